@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.polar import FilterCriteria, ManeuverData, PolarError, direct_polar, polar_points
+from analysis.polar import FilterCriteria, PolarError, PolarManeuver, direct_polar, polar_points
 from analysis.polar.direct import PolarPoints
 from analysis.polar.model_based import model_polar
 from analysis.polar.result import PolarFit
@@ -147,7 +147,7 @@ def _load(
     *,
     corrections: Mapping[str, float] | None,
     use_compatibility: bool,
-) -> tuple[ManeuverData, Any, dict[str, Any]]:
+) -> tuple[PolarManeuver, Any, dict[str, Any]]:
     from ftdb.runs import maneuver_data
 
     raw = maneuver_data(catalog, maneuver_id)
@@ -178,7 +178,7 @@ def _load(
         mass = info["mass"]
     for s in SETTINGS:
         ch.pop(s, None)
-    data = ManeuverData.from_arrays(
+    data = PolarManeuver.from_arrays(
         f"maneuver {maneuver_id}", time=frame.index.to_numpy(dtype=float), mass=mass, **ch
     )
     return data, raw, {**info, "corrections": corr}

@@ -1,10 +1,10 @@
 """Drag polars from dynamic maneuvers: direct (per-sample CL-CD) and model-based (output error).
 
-Public API: ``ManeuverData`` (input), ``direct_polar``, ``model_polar``, ``PolarFit``,
+Public API: ``PolarManeuver`` (input), ``direct_polar``, ``model_polar``, ``PolarFit``,
 ``FilterCriteria``, ``PolarError``. See docs/polar.md.
 """
 
-from analysis.polar.data import ManeuverData
+from analysis.polar.data import PolarManeuver
 from analysis.polar.direct import DirectPolarResult, PolarPoints, direct_polar, polar_points
 from analysis.polar.errors import PolarError
 from analysis.polar.filtering import REASONS, FilterCriteria
@@ -15,7 +15,7 @@ __all__ = [
     "REASONS",
     "DirectPolarResult",
     "FilterCriteria",
-    "ManeuverData",
+    "PolarManeuver",
     "ModelFitDetail",
     "ModelPolarResult",
     "PolarError",

@@ -9,14 +9,14 @@ from numpy.typing import ArrayLike
 
 from analysis.polar.errors import PolarError
 
-__all__ = ["ManeuverData"]
+__all__ = ["PolarManeuver"]
 
 _REQUIRED = ("time", "ax", "az", "alpha", "qbar", "mach")
 _OPTIONAL = ("ay", "beta", "p", "q", "r", "phi", "theta", "vtas", "h")
 
 
 @dataclass(frozen=True, eq=False)
-class ManeuverData:
+class PolarManeuver:
     """Time histories of one maneuver, all arrays of one length, SI units.
 
     time [s]; ax, ay, az specific force at the CG [m/s^2]; alpha, beta [rad]; qbar [Pa];
@@ -96,7 +96,7 @@ class ManeuverData:
             )
 
     @classmethod
-    def from_arrays(cls, name: str, **channels: ArrayLike | None) -> ManeuverData:
+    def from_arrays(cls, name: str, **channels: ArrayLike | None) -> PolarManeuver:
         """Build from keyword arrays, ignoring channels this container does not know."""
         known = {f.name for f in fields(cls)}
         return cls(name=name, **{k: v for k, v in channels.items() if k in known})

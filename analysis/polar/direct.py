@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.polar.coefficients import lift_drag_coefficients
-from analysis.polar.data import ManeuverData
+from analysis.polar.data import PolarManeuver
 from analysis.polar.errors import PolarError
 from analysis.polar.filtering import (
     REASONS,
@@ -72,7 +72,7 @@ class DirectPolarResult:
     criteria: FilterCriteria
 
 
-def _require_maneuvers_with_thrust(maneuvers: Sequence[ManeuverData]) -> None:
+def _require_maneuvers_with_thrust(maneuvers: Sequence[PolarManeuver]) -> None:
     if not maneuvers:
         raise PolarError("no maneuvers given")
     for m in maneuvers:
@@ -80,7 +80,7 @@ def _require_maneuvers_with_thrust(maneuvers: Sequence[ManeuverData]) -> None:
 
 
 def _coefficients(
-    maneuvers: Sequence[ManeuverData], *, s: float, tilt: float, thrust_scale: float
+    maneuvers: Sequence[PolarManeuver], *, s: float, tilt: float, thrust_scale: float
 ) -> tuple[np.ndarray, np.ndarray]:
     cls, cds = [], []
     for m in maneuvers:
@@ -102,7 +102,7 @@ def _coefficients(
 
 
 def polar_points(
-    maneuvers: Sequence[ManeuverData],
+    maneuvers: Sequence[PolarManeuver],
     *,
     s: float,
     tilt: float = 0.0,
@@ -199,7 +199,7 @@ def _screen_outliers(
 
 
 def direct_polar(
-    maneuvers: Sequence[ManeuverData],
+    maneuvers: Sequence[PolarManeuver],
     *,
     s: float,
     aspect_ratio: float,

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.polar.coefficients import lift_drag_coefficients, wind_axis_specific_force
-from analysis.polar.data import ManeuverData
+from analysis.polar.data import PolarManeuver
 from analysis.polar.errors import PolarError
 from analysis.polar.filtering import (
     FilterCriteria,
@@ -82,7 +82,7 @@ def _block_mean(a: np.ndarray, step: int) -> np.ndarray:
 
 
 def _prepare(
-    m: ManeuverData,
+    m: PolarManeuver,
     *,
     s: float,
     tilt: float,
@@ -425,7 +425,7 @@ def _tic(y: np.ndarray, yhat: np.ndarray) -> float:
 
 
 def model_polar(
-    maneuvers: Sequence[ManeuverData],
+    maneuvers: Sequence[PolarManeuver],
     *,
     s: float,
     aspect_ratio: float,
@@ -446,7 +446,7 @@ def model_polar(
     s: wing area [m^2]; aspect_ratio: b^2/S; tilt [rad]; thrust_uncertainty: 1-sigma fraction,
     propagated by refitting with thrust x (1 +/- sigma); bands: None (one band), a width, or
     (lo, hi) pairs - each maneuver goes to the band of its mean Mach; cl_regressors: extra
-    ``ManeuverData`` channels in the CL model besides 1 and alpha (e.g. ``"q"``);
+    ``PolarManeuver`` channels in the CL model besides 1 and alpha (e.g. ``"q"``);
     lift: ``"measured"`` - CL in the equations is the measured one (from the lift-direction
     specific force, low noise) and only CD0, k and initial states are estimated, default
     outputs V and aX; or ``"model"`` - CL = CL0 + CLa alpha (+ cl_regressors) is estimated

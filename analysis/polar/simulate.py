@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from analysis.polar.data import ManeuverData
+from analysis.polar.data import PolarManeuver
 from analysis.polar.pointmass import body_from_ned, body_from_wind, point_mass_rates
 from analysis.thrust import ThrustTable
 from ftdb import atmosphere as isa
@@ -105,8 +105,8 @@ class SensorNoise:
 class SimulatedManeuver:
     """Noisy measured maneuver plus the noise-free truth it came from."""
 
-    data: ManeuverData
-    clean: ManeuverData
+    data: PolarManeuver
+    clean: PolarManeuver
     kind: str
     cl_true: np.ndarray
     cd_true: np.ndarray
@@ -280,7 +280,7 @@ def simulate_drag_maneuver(
     omega = -np.einsum("nij,nkj->nik", np.gradient(c_bn, dt, axis=0), c_bn)
     p, q, r = omega[:, 2, 1], omega[:, 0, 2], omega[:, 1, 0]
 
-    clean = ManeuverData(
+    clean = PolarManeuver(
         name=name or f"{kind}-M{mach:.2f}-h{altitude:.0f}",
         time=t,
         ax=f_b[:, 0],
@@ -307,15 +307,15 @@ def simulate_drag_maneuver(
 
 
 def add_noise(
-    clean: ManeuverData, noise: SensorNoise, rng: np.random.Generator, name: str | None = None
-) -> ManeuverData:
+    clean: PolarManeuver, noise: SensorNoise, rng: np.random.Generator, name: str | None = None
+) -> PolarManeuver:
     """A noisy copy of noise-free maneuver data (white Gaussian, seeded ``rng``)."""
     n = clean.n
 
     def noisy(arr: np.ndarray, sigma: float) -> np.ndarray:
         return arr + sigma * rng.standard_normal(n) if sigma > 0 else arr.copy()
 
-    return ManeuverData(
+    return PolarManeuver(
         name=name or clean.name,
         time=clean.time,
         ax=noisy(clean.ax, noise.accel),
@@ -463,7 +463,7 @@ def simulate_6dof_maneuver(
     rng = rng if rng is not None else np.random.default_rng(0)
     table = thrust_table_of(ac)
     thrust_deck = table(tr["mach"], tr["h"], tr["throttle"]) / (1.0 + thrust_error)
-    clean = ManeuverData(
+    clean = PolarManeuver(
         name=name or f"6dof-{kind}-{aircraft}-h{altitude:.0f}-v{vtas:.0f}",
         time=t,
         ax=tr["ax"], ay=tr["ay"], az=tr["az"], alpha=tr["alpha"], beta=tr["beta"],
