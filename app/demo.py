@@ -91,7 +91,8 @@ def run_demo(
         summary.runs = _analyses(catalog, quick=quick, say=say)
         summary.timings["analyses_s"] = time.perf_counter() - t2
     for camp in _campaigns(matrices):
-        summary.coverage[camp["name"]] = coverage_summary(coverage(catalog, camp["name"]))
+        rows = coverage(catalog, camp["name"], configuration=False)
+        summary.coverage[camp["name"]] = coverage_summary(rows)
     summary.timings["total_s"] = time.perf_counter() - t0
     return summary
 

@@ -12,8 +12,10 @@ and filtering it there. Target: median <= 20 ms per query, with the query plan u
 from __future__ import annotations
 
 import argparse
+import statistics
 import sys
 import tempfile
+import time
 import uuid
 from pathlib import Path
 
@@ -28,7 +30,7 @@ from benchmarks.synthetic_catalog import build  # noqa: E402
 from ftdb.catalog import Catalog  # noqa: E402
 from ftdb.query import ManeuverFilter, explain, query_maneuvers  # noqa: E402
 from ftdb.settings import load_settings  # noqa: E402
-from ftdb.testpoints import coverage  # noqa: E402
+from ftdb.testpoints import coverage, explain_coverage  # noqa: E402
 
 TARGET_S = 0.020
 QUERIES = {
@@ -79,6 +81,17 @@ def _baseline(engine, name: str):
     return run
 
 
+def _cpu_median(fn, repeat: int) -> float:
+    """Median process CPU time [s] of ``fn`` (this process only; the database server of
+    PostgreSQL is not included)."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        times.append(time.process_time() - t0)
+    return statistics.median(times)
+
+
 def _uses_index(plan: str) -> bool:
     p = plan.lower()
     return (
@@ -98,6 +111,7 @@ def bench_backend(label: str, url: str, n_flights: int, n_maneuvers: int, repeat
     for name, filt in QUERIES.items():
         n = len(query_maneuvers(cat, filt))
         t = median_time(lambda f=filt: query_maneuvers(cat, f), repeat=repeat)
+        cpu = _cpu_median(lambda f=filt: query_maneuvers(cat, f), repeat)
         base = median_time(_baseline(cat.engine, name), repeat=max(3, repeat // 5), warmup=1)
         plan = explain(cat, filt)
         idx = _uses_index(plan)
@@ -110,20 +124,30 @@ def bench_backend(label: str, url: str, n_flights: int, n_maneuvers: int, repeat
                 "<= 20 ms, plan uses indexes",
                 t <= TARGET_S and idx,
                 rows=n,
+                cpu_ms=cpu * 1e3,
                 uses_index=idx,
                 plan=plan.splitlines()[:8],
             )
         )
+    rows = coverage(cat, "bench-campaign")
     t = median_time(lambda: coverage(cat, "bench-campaign"), repeat=repeat)
+    cpu = _cpu_median(lambda: coverage(cat, "bench-campaign"), repeat)
     base = median_time(_baseline(cat.engine, "coverage"), repeat=max(3, repeat // 5), warmup=1)
+    plan = explain_coverage(cat, "bench-campaign")
     figs.append(
         figure(
             f"{label} coverage of {counts['test_points']}-point campaign median latency",
             t * 1e3,
             "ms",
             base * 1e3,
-            "<= 20 ms",
-            t <= TARGET_S,
+            "<= 20 ms, plan uses indexes",
+            t <= TARGET_S and _uses_index(plan),
+            rows=len(rows),
+            maneuvers=sum(len(r["maneuvers"]) for r in rows),
+            runs=sum(len(r["runs"]) for r in rows),
+            cpu_ms=cpu * 1e3,
+            uses_index=_uses_index(plan),
+            plan=plan.splitlines()[:24],
         )
     )
     cat.close()

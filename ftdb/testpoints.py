@@ -15,13 +15,26 @@ units of tolerance). Coverage status of a point:
 from __future__ import annotations
 
 import csv
+import json
 import math
 import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, select, update
+from sqlalchemy import (
+    Connection,
+    Row,
+    Select,
+    Text,
+    bindparam,
+    case,
+    cast,
+    func,
+    null,
+    select,
+    update,
+)
 
 from ftdb.catalog import Catalog, CatalogError
 from ftdb.models import (
@@ -232,96 +245,185 @@ def match(catalog: Catalog, campaign: str | int) -> dict[int, int | None]:
 
 
 def coverage(
-    catalog: Catalog, campaign: str | int, *, quality_threshold: float = QUALITY_THRESHOLD
+    catalog: Catalog,
+    campaign: str | int,
+    *,
+    quality_threshold: float = QUALITY_THRESHOLD,
+    configuration: bool = True,
 ) -> list[dict[str, Any]]:
-    """One row per test point: target, matched maneuvers, best quality, runs, status."""
-    with catalog.session() as s:
-        camp = _campaign(s, campaign)
-        tps = s.execute(
-            select(
-                TestPoint.id,
-                TestPoint.name,
-                TestPoint.maneuver_type,
-                TestPoint.altitude,
-                TestPoint.mach,
-                TestPoint.vcas,
-                TestPoint.configuration,
-                TestPoint.input_design_id,
-            )
-            .where(TestPoint.campaign_id == camp.id)
-            .order_by(TestPoint.id)
-        ).all()
-        # IN (subquery) lets SQLite and PostgreSQL start from ix_maneuvers_test_point.
-        in_campaign = Maneuver.test_point_id.in_(
-            select(TestPoint.id).where(TestPoint.campaign_id == camp.id)
-        )
-        by_tp: dict[int, list[tuple[int, float | None]]] = {}
-        for tpid, mid, q in s.execute(
-            select(Maneuver.test_point_id, Maneuver.id, Maneuver.quality).where(in_campaign)
-        ).tuples():
-            by_tp.setdefault(tpid, []).append((mid, q))
-        runs_by_tp: dict[int, dict[int, str | None]] = {}
-        tp_of = {mid: tpid for tpid, ms in by_tp.items() for mid, _ in ms}
-        # run_inputs looked up by maneuver (ix_run_inputs_maneuver), never scanned
-        run_rows = s.execute(
-            select(RunInput.maneuver_id, RunInput.run_id).where(
-                RunInput.maneuver_id.in_(select(Maneuver.id).where(in_campaign))
-            )
-        ).all()
-        verdicts_of = _latest_verdicts(s, {rid for _, rid in run_rows})
-        for mid, rid in run_rows:
-            runs_by_tp.setdefault(tp_of[mid], {})[rid] = verdicts_of.get(rid)
-        ac_name = s.scalar(select(Aircraft.name).where(Aircraft.id == camp.aircraft_id))
-        rows = []
-        for tp in tps:
-            ms = by_tp.get(tp.id, [])
-            runs = runs_by_tp.get(tp.id, {})
-            verdicts = list(runs.values())
-            qualities = [q for _, q in ms if q is not None]
-            all_low = len(qualities) == len(ms) and max(qualities, default=1.0) < quality_threshold
-            if not ms:
-                status = "planned"
-            elif "accepted" in verdicts:
-                status = "accepted"
-            elif all_low or (runs and all(v in ("rejected", "repeat") for v in verdicts)):
-                status = "repeat"
-            else:
-                status = "flown"
-            rows.append(
-                {
-                    "test_point_id": tp.id,
-                    "campaign": camp.name,
-                    "aircraft": ac_name,
-                    "name": tp.name,
-                    "maneuver_type": tp.maneuver_type,
-                    "altitude": tp.altitude,
-                    "mach": tp.mach,
-                    "vcas": tp.vcas,
-                    "configuration": tp.configuration,
-                    "input_design_id": tp.input_design_id,
-                    "maneuvers": sorted(mid for mid, _ in ms),
-                    "best_quality": max(qualities) if qualities else None,
-                    "runs": sorted(runs),
-                    "status": status,
-                }
-            )
-        return rows
+    """One row per test point: target, matched maneuvers, best quality, runs, status.
 
-
-def _latest_verdicts(s: Any, run_ids: set[int]) -> dict[int, str]:
-    """The latest run-level review verdict of each run (runs without review are absent)."""
-    out: dict[int, str] = {}
-    ids = sorted(run_ids)
-    for start in range(0, len(ids), 1000):
-        chunk = ids[start : start + 1000]
-        latest = (
-            select(func.max(Review.id))
-            .where(Review.run_id.in_(chunk), Review.estimate_id.is_(None))
-            .group_by(Review.run_id)
+    Two Core queries: the campaign, then one row per test point with its maneuver and run
+    aggregates computed in SQL. ``configuration=False`` leaves the test points' configuration
+    labels out of the rows (``None``) and skips decoding them.
+    """
+    with catalog.engine.connect() as conn:
+        camp_id, camp_name, ac_name = _campaign_row(conn, campaign)
+        rows = conn.execute(_statement("coverage", configuration), {"campaign_id": camp_id}).all()
+    configs: list[Any] = [None] * len(rows)
+    if configuration and rows:
+        # one decode of a JSON array instead of one per row (SQLite and PostgreSQL give text)
+        configs = json.loads("[" + ",".join(r[7] or "null" for r in rows) + "]")
+    out = []
+    for r, cfg in zip(rows, configs, strict=True):
+        tp_id, name, mtype, alt, mach, vcas, design, _, n_m, n_q, q_max, m_ids = r[:12]
+        n_runs, n_acc, n_rej, run_ids = r[12:]
+        if not n_m:
+            status = "planned"
+        elif n_acc:
+            status = "accepted"
+        elif (n_q == n_m and q_max < quality_threshold) or (n_runs and n_rej == n_runs):
+            status = "repeat"
+        else:
+            status = "flown"
+        out.append(
+            {
+                "test_point_id": tp_id,
+                "campaign": camp_name,
+                "aircraft": ac_name,
+                "name": name,
+                "maneuver_type": mtype,
+                "altitude": alt,
+                "mach": mach,
+                "vcas": vcas,
+                "configuration": cfg,
+                "input_design_id": design,
+                "maneuvers": _ids(m_ids),
+                "best_quality": q_max,
+                "runs": _ids(run_ids),
+                "status": status,
+            }
         )
-        q = select(Review.run_id, Review.verdict).where(Review.id.in_(latest))
-        out.update(s.execute(q).tuples().all())
     return out
+
+
+_STATEMENTS: dict[tuple[str, bool], Select[Any]] = {}
+
+
+def _statement(kind: str, flag: bool) -> Select[Any]:
+    """Build each coverage statement once (bound parameters; SQLAlchemy caches the SQL)."""
+    key = (kind, flag)
+    if key not in _STATEMENTS:
+        _STATEMENTS[key] = _campaign_stmt(flag) if kind == "campaign" else _coverage_stmt(flag)
+    return _STATEMENTS[key]
+
+
+def _campaign_stmt(by_id: bool) -> Select[Any]:
+    """Campaign id, name and aircraft name, by id or by name (parameter ``key``)."""
+    c, a = Campaign.__table__, Aircraft.__table__
+    key = bindparam("key")
+    return (
+        select(c.c.id, c.c.name, a.c.name)
+        .select_from(c.outerjoin(a, a.c.id == c.c.aircraft_id))
+        .where(c.c.id == key if by_id else c.c.name == key)
+    )
+
+
+def _coverage_stmt(with_configuration: bool) -> Select[Any]:
+    """One row per test point of campaign ``campaign_id`` (ordered by id): the point, its
+    configuration as JSON text (or NULL), then over its matched maneuvers the count, the count
+    with a quality, the best quality and the ids; over the runs that used them the count, the
+    counts whose latest run-level review is accepted / rejected or repeat, and the run ids."""
+    tp, m = TestPoint.__table__, Maneuver.__table__
+    ri, rv = RunInput.__table__, Review.__table__
+    cid = bindparam("campaign_id")
+    # IN (subquery) lets SQLite and PostgreSQL start from ix_maneuvers_test_point.
+    in_campaign = m.c.test_point_id.in_(select(tp.c.id).where(tp.c.campaign_id == cid))
+    m_agg = (
+        select(
+            m.c.test_point_id.label("tp_id"),
+            func.count(m.c.id).label("n"),
+            func.count(m.c.quality).label("n_q"),
+            func.max(m.c.quality).label("q_max"),
+            func.aggregate_strings(cast(m.c.id, Text), ",").label("ids"),
+        )
+        .where(in_campaign)
+        .group_by(m.c.test_point_id)
+        .subquery("m_agg")
+    )
+    latest = (  # the latest run-level review of the run (reviews by ix_reviews_run)
+        select(rv.c.verdict)
+        .where(rv.c.run_id == ri.c.run_id, rv.c.estimate_id.is_(None))
+        .order_by(rv.c.id.desc())
+        .limit(1)
+        .scalar_subquery()
+    )
+    pairs = (  # distinct (test point, run); run_inputs looked up by maneuver
+        select(m.c.test_point_id.label("tp_id"), ri.c.run_id, latest.label("verdict"))
+        .select_from(ri.join(m, m.c.id == ri.c.maneuver_id))
+        .where(in_campaign)
+        .distinct()
+        .subquery("pairs")
+    )
+    rejected = pairs.c.verdict.in_(("rejected", "repeat"))
+    r_agg = (
+        select(
+            pairs.c.tp_id,
+            func.count().label("n"),
+            func.sum(case((pairs.c.verdict == "accepted", 1), else_=0)).label("n_acc"),
+            func.sum(case((rejected, 1), else_=0)).label("n_rej"),
+            func.aggregate_strings(cast(pairs.c.run_id, Text), ",").label("ids"),
+        )
+        .group_by(pairs.c.tp_id)
+        .subquery("r_agg")
+    )
+    cfg = cast(tp.c.configuration, Text) if with_configuration else null()
+    joined = tp.outerjoin(m_agg, m_agg.c.tp_id == tp.c.id).outerjoin(
+        r_agg, r_agg.c.tp_id == tp.c.id
+    )
+    return (
+        select(
+            tp.c.id,
+            tp.c.name,
+            tp.c.maneuver_type,
+            tp.c.altitude,
+            tp.c.mach,
+            tp.c.vcas,
+            tp.c.input_design_id,
+            cfg,
+            m_agg.c.n,
+            m_agg.c.n_q,
+            m_agg.c.q_max,
+            m_agg.c.ids,
+            r_agg.c.n,
+            r_agg.c.n_acc,
+            r_agg.c.n_rej,
+            r_agg.c.ids,
+        )
+        .select_from(joined)
+        .where(tp.c.campaign_id == cid)
+        .order_by(tp.c.id)
+    )
+
+
+def _campaign_row(conn: Connection, campaign: str | int) -> Row[Any]:
+    """(id, name, aircraft name) of a campaign given by name or id."""
+    key = str(campaign)
+    by_id = key.isdigit()
+    row = conn.execute(_statement("campaign", by_id), {"key": int(key) if by_id else key}).first()
+    if row is None:
+        raise CatalogError(f"no campaign {campaign!r}")
+    return row
+
+
+def explain_coverage(catalog: Catalog, campaign: str | int) -> str:
+    """The database's plan of the coverage query (EXPLAIN QUERY PLAN / EXPLAIN)."""
+    sqlite = catalog.engine.dialect.name == "sqlite"
+    with catalog.engine.connect() as conn:
+        camp_id = _campaign_row(conn, campaign)[0]
+        stmt = _statement("coverage", True).params(campaign_id=camp_id)
+        compiled = stmt.compile(conn, compile_kwargs={"literal_binds": True})
+        # literal_binds leaves the aggregate separators as parameters
+        params = {k: v for k, v in compiled.params.items() if k.startswith("aggregate_strings")}
+        prefix = "EXPLAIN QUERY PLAN " if sqlite else "EXPLAIN "
+        args = tuple(params.values()) if sqlite else params
+        rows = conn.exec_driver_sql(prefix + str(compiled), args).all()
+    return "\n".join(" ".join(str(c) for c in r) for r in rows)
+
+
+def _ids(joined: str | None) -> list[int]:
+    """Sorted ids from a comma-joined aggregate (empty for NULL)."""
+    return sorted(map(int, joined.split(","))) if joined else []
 
 
 def coverage_summary(rows: Iterable[Mapping[str, Any]]) -> dict[str, int]:
