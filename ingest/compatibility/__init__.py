@@ -2,8 +2,11 @@
 
 Pure: arrays in, frozen dataclasses out. ``reconstruct`` checks one maneuver,
 ``reconstruct_record`` a whole record, ``apply_corrections`` removes the estimated sensor
-errors from measured channels.
+errors from measured channels. The catalog side (``step.py``: the post-ingest step and
+``run_on_record``, which checks a record already in the catalog) is loaded on first use.
 """
+
+from typing import Any
 
 from .config import CompatibilityConfig, CompatibilityLimits, SensorGeometry
 from .corrections import apply_corrections
@@ -26,4 +29,13 @@ __all__ = [
     "apply_corrections",
     "reconstruct",
     "reconstruct_record",
+    "run_on_record",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "run_on_record":
+        from .step import run_on_record
+
+        return run_on_record
+    raise AttributeError(name)

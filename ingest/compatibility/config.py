@@ -122,6 +122,8 @@ class CompatibilityConfig:
     (``input_scale_factors``), initial states, and the wind when ``vn ve vd`` are given
     (``estimate_wind=None``) or when asked. ``values``: values of fixed parameters and start
     values of free ones (defaults: biases 0, scale factors 1, states from the first samples).
+    ``fixed``: names held at their ``values`` (or nominal) even when ``free`` or the default
+    set lists them (for example a known vane upwash factor ``alpha_scale``).
     ``colored_residuals``: correct the Cramér-Rao standard errors for residual
     autocorrelation (lags up to ``max_lag_fraction`` of the window; Klein & Morelli ch. 6);
     ``input_noise_draws``: Monte-Carlo draws for the standard-error share of the noise on the
@@ -134,6 +136,7 @@ class CompatibilityConfig:
     limits: CompatibilityLimits = field(default_factory=CompatibilityLimits)
     free: tuple[str, ...] | None = None
     values: Mapping[str, float] = field(default_factory=dict)
+    fixed: tuple[str, ...] = ()
     input_scale_factors: bool = False
     airdata_scale_factors: bool = True
     attitude_biases: bool = False

@@ -112,12 +112,14 @@ def _prepare(
 def _free_sets(
     outputs: Mapping[str, np.ndarray], config: CompatibilityConfig
 ) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """Global and local free parameter names, explicit (``config.free``) or default."""
+    """Global and local free parameter names, explicit (``config.free``) or default, less
+    ``config.fixed``."""
+    unknown = tuple(n for n in (*(config.free or ()), *config.fixed) if n not in PARAMETERS)
+    if unknown:
+        raise CompatibilityError("unknown parameter names", parameters=unknown)
+    held = set(config.fixed)
     if config.free is not None:
-        unknown = tuple(n for n in config.free if n not in PARAMETERS)
-        if unknown:
-            raise CompatibilityError("unknown parameter names", parameters=unknown)
-        free = set(config.free)
+        free = set(config.free) - held
         return (
             tuple(n for n in global_names() if n in free),
             tuple(n for n in local_names() if n in free),
@@ -143,7 +145,10 @@ def _free_sets(
     wind = has_vel if config.estimate_wind is None else config.estimate_wind
     if wind:
         loc += ["wind_n", "wind_e", "wind_d"]
-    return tuple(n for n in global_names() if n in g), tuple(n for n in local_names() if n in loc)
+    return (
+        tuple(n for n in global_names() if n in g and n not in held),
+        tuple(n for n in local_names() if n in loc and n not in held),
+    )
 
 
 # Order in which default-set parameters are given up when unidentifiable: scale factors, then
@@ -308,7 +313,7 @@ def _run(
     se_by_label = dict(zip(fit.names, fit.std_errors, strict=True))
 
     params: list[ParameterEstimate] = []
-    given = set(config.values)
+    given = set(config.values) | set(config.fixed)
     for name in global_names():
         spec = PARAMETERS[name]
         if name in global_free or name in given:

@@ -1,18 +1,43 @@
-"""The catalog side of the compatibility check: the post-ingest step.
+"""The catalog side of the compatibility check: the post-ingest step and ``run_on_record``.
 
-Per maneuver of the new record (``--config compat=on``): read the channels over the maneuver,
-reconstruct the flight path (:func:`ingest.compatibility.reconstruct`) with the sensor
-geometry, free parameters and limits of the channel profile, and store a ``compatibility``
-check result with the summary figures.
+Per maneuver (or over a whole record): read the channels over the time range, reconstruct the
+flight path (:func:`ingest.compatibility.reconstruct`, or ``reconstruct_record`` in windows)
+with the sensor geometry, free parameters and limits of the channel profile, write the
+measured and reconstructed time histories as one store file (``result.signals()``: ``X`` and
+``X_reconstructed`` columns) and store a ``compatibility`` check result whose figures are the
+summary plus ``store_path``. At ingest (``--config compat=on``) this runs inside the record's
+transaction; ``run_on_record`` runs it on a record already in the catalog, in a transaction of
+its own. Store files written by a transaction that rolls back are deleted again (unless a
+committed row points to the same content); a killed process leaves at most orphans for
+``ftdb store gc``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ingest.quality import CheckResult
 
-__all__ = ["COMPAT_CHANNELS", "post_ingest_step"]
+from .config import CompatibilityConfig, CompatibilityLimits, SensorGeometry
+from .errors import CompatibilityError
+from .parameters import PARAMETERS
+from .reconstruct import reconstruct, reconstruct_record
+from .result import CompatibilityResult
+
+__all__ = [
+    "COMPAT_CHANNELS",
+    "CompatRun",
+    "config_from_profile",
+    "post_ingest_step",
+    "run_on_record",
+    "settings_names",
+    "signals_table",
+]
 
 COMPAT_CHANNELS = (
     "ax",
@@ -34,10 +59,168 @@ COMPAT_CHANNELS = (
     "ve",
     "vd",
 )
+SENSORS = ("alpha_vane", "beta_vane", "accelerometer", "pitot", "gps_antenna")
+ReadWindow = Callable[[Sequence[str], float, float], tuple[np.ndarray, dict[str, np.ndarray]]]
 
 
-def _pos(profile: Any, sensor: str) -> tuple[float, float, float] | None:
-    return profile.position(sensor) if profile is not None else None
+@dataclass(frozen=True)
+class _Target:
+    """One time range to check: a maneuver (``maneuver_id``) or the whole record (None)."""
+
+    maneuver_id: int | None
+    t_start: float
+    t_end: float
+
+
+@dataclass(frozen=True)
+class CompatRun:
+    """What ``run_on_record`` stored: one dict per check result (``id``, ``maneuver_id``,
+    ``verdict``, ``message``, ``store_path``, ``figures``) and notes."""
+
+    record_id: int
+    checks: tuple[dict[str, Any], ...]
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form."""
+        return {"record_id": self.record_id, "checks": list(self.checks), "notes": list(self.notes)}
+
+
+def config_from_profile(
+    profile: Any,
+    *,
+    free: Sequence[str] | None = None,
+    fixed: Mapping[str, float] | None = None,
+    settings: Mapping[str, Any] | None = None,
+    notes: list[str] | None = None,
+) -> CompatibilityConfig:
+    """The check's configuration from a channel profile: ``[positions]`` give the sensor
+    geometry, ``[compatibility]`` the config fields and ``[compatibility.limits]`` the limits.
+
+    ``free`` replaces the profile's free set; ``fixed`` (name -> value) is merged over its
+    ``values`` and held fixed; ``settings`` (other config fields, e.g. ``attitude_biases``)
+    are merged over the profile's. A bad profile table is noted in ``notes`` and its defaults
+    used.
+    """
+    notes = notes if notes is not None else []
+    comp = dict(profile.compatibility) if profile is not None else {}
+    pos = {k: v for k in SENSORS if (v := profile.position(k) if profile else None)}
+    geometry = SensorGeometry(**pos)
+    limits_kw = comp.get("limits", {})
+    try:
+        limits = CompatibilityLimits(**limits_kw) if limits_kw else CompatibilityLimits()
+    except TypeError as exc:
+        notes.append(f"compatibility: bad [compatibility.limits] in profile: {exc}")
+        limits = CompatibilityLimits()
+    cfg_kw = {k: v for k, v in comp.items() if k != "limits"}
+    cfg_kw.update(settings or {})
+    if free is not None:
+        cfg_kw["free"] = tuple(free)
+    elif cfg_kw.get("free") is not None:
+        cfg_kw["free"] = tuple(cfg_kw["free"])
+    if fixed:
+        cfg_kw["values"] = {**dict(cfg_kw.get("values", {})), **dict(fixed)}
+        cfg_kw["fixed"] = tuple(dict.fromkeys((*cfg_kw.get("fixed", ()), *fixed)))
+    try:
+        return CompatibilityConfig(geometry=geometry, limits=limits, **cfg_kw)
+    except TypeError as exc:
+        notes.append(f"compatibility: bad [compatibility] in profile: {exc}")
+        return CompatibilityConfig(geometry=geometry, limits=limits)
+
+
+def signals_table(result: CompatibilityResult) -> Any:
+    """The store table of a result's measured and reconstructed time histories: ``time`` [ns
+    since record start] and ``result.signals()`` (``X``, ``X_reconstructed``), SI units."""
+    from ftdb.store import ChannelMeta, make_table, seconds_to_ns
+    from ftdb.vocab import CHANNELS_BY_NAME
+
+    sig = result.signals()
+    meta = {}
+    for name in sig:
+        base = name.removesuffix("_reconstructed")
+        ch = CHANNELS_BY_NAME.get(base) or CHANNELS_BY_NAME.get(base.removesuffix("_vane"))
+        meta[name] = ChannelMeta(unit=ch.unit if ch else "", source_name=base, derived=name != base)
+    return make_table(seconds_to_ns(result.t), sig, meta, {"ftdb_content": "compatibility"})
+
+
+def _track_written(catalog: Any, session: Any) -> list[str]:
+    """Store keys written in ``session``'s transaction; deleted again if it rolls back
+    (unless a committed row references the same content-addressed file)."""
+    from sqlalchemy import event
+
+    written: list[str] = []
+
+    def discard(_session: Any) -> None:
+        if not written:
+            return
+        try:
+            used = catalog.referenced_store_keys()
+            for key in dict.fromkeys(written):
+                if key not in used and catalog.store.exists(key):
+                    catalog.store.delete(key)
+        except Exception:  # noqa: BLE001 - best effort; `ftdb store gc` removes the rest
+            pass
+        written.clear()
+
+    event.listen(session, "after_rollback", discard)
+    return written
+
+
+def _run_checks(
+    *,
+    catalog: Any,
+    read_window: ReadWindow,
+    add_check: Callable[[CheckResult, int | None], None],
+    written: list[str],
+    config: CompatibilityConfig,
+    targets: Iterable[_Target],
+    window_s: float | None = None,
+    strict: bool = False,
+    extra: Mapping[str, Any] | None = None,
+) -> None:
+    """Check each target and store its result (failures as a ``fail`` check, as at ingest).
+
+    ``window_s``: whole-record fit in windows of that length. ``strict``: a problem with the
+    requested parameters (a ``CompatibilityError`` naming parameters) raises instead.
+    """
+    for tg in targets:
+        where = f"maneuver {tg.maneuver_id}" if tg.maneuver_id is not None else "the record"
+        t, chans = read_window(COMPAT_CHANNELS, tg.t_start, tg.t_end)
+        try:
+            if window_s is None:
+                res = reconstruct(t, chans, config=config)
+            else:
+                res = reconstruct_record(t, chans, config=config, window_s=window_s)
+        except Exception as exc:  # noqa: BLE001 - one maneuver must not sink the record
+            if strict and isinstance(exc, CompatibilityError) and exc.parameters:
+                raise CompatibilityError(
+                    f"{where}: {exc.problem}", channel=exc.channel, parameters=exc.parameters
+                ) from None
+            problem = getattr(exc, "problem", None) or str(exc)
+            add_check(
+                CheckResult(
+                    "compatibility",
+                    "fail",
+                    {"error": str(problem)[:500], **(extra or {})},
+                    f"compatibility could not run on {where}: {str(exc)[:300]}",
+                ),
+                tg.maneuver_id,
+            )
+            continue
+        stored = catalog.store.write(signals_table(res))
+        written.append(stored.path)
+        figures = {
+            **res.summary(),
+            "t_start": float(tg.t_start),
+            "t_end": float(tg.t_end),
+            **(extra or {}),
+            "store_path": stored.path,
+        }
+        add_check(
+            CheckResult("compatibility", res.verdict, figures, f"compatibility {res.verdict} "
+                        f"on {where}"),
+            tg.maneuver_id,
+        )  # fmt: skip
 
 
 def post_ingest_step(ctx: Any) -> None:
@@ -50,48 +233,243 @@ def post_ingest_step(ctx: Any) -> None:
     if not ctx.maneuvers:
         ctx.notes.append("compatibility: no maneuvers to check")
         return
-    from ingest import compatibility as compat
+    config = config_from_profile(ctx.profile, notes=ctx.notes)
+    _run_checks(
+        catalog=ctx.catalog,
+        read_window=ctx.read_window,
+        add_check=lambda c, mid: ctx.add_check(c, maneuver_id=mid),
+        written=_track_written(ctx.catalog, ctx.session),
+        config=config,
+        targets=[_Target(m.id, m.t_start, m.t_end) for m in ctx.maneuvers],
+        extra={"run": "ingest"},
+    )
 
-    prof = ctx.profile
-    comp = dict(prof.compatibility) if prof else {}
-    sensors = ("alpha_vane", "beta_vane", "accelerometer", "pitot", "gps_antenna")
-    geometry = compat.SensorGeometry(**{k: v for k in sensors if (v := _pos(prof, k))})
-    limits_kw = comp.get("limits", {})
-    try:
-        limits = (
-            compat.CompatibilityLimits(**limits_kw) if limits_kw else compat.CompatibilityLimits()
-        )
-    except TypeError as exc:
-        ctx.notes.append(f"compatibility: bad [compatibility.limits] in profile: {exc}")
-        limits = compat.CompatibilityLimits()
-    cfg_kw = {k: v for k, v in comp.items() if k != "limits"}
-    try:
-        config = compat.CompatibilityConfig(geometry=geometry, limits=limits, **cfg_kw)
-    except TypeError as exc:
-        ctx.notes.append(f"compatibility: bad [compatibility] in profile: {exc}")
-        config = compat.CompatibilityConfig(geometry=geometry, limits=limits)
-    for m in ctx.maneuvers:
-        t, chans = ctx.read_window(COMPAT_CHANNELS, m.t_start, m.t_end)
+
+def _resolve_profile(record: Any, profile: Any, notes: list[str]) -> Any:
+    """The profile given, else the built-in one the record was ingested with, else None."""
+    from ingest.profiles import ProfileError, builtin_profiles, load_profile
+
+    if profile is not None:
         try:
-            res = compat.reconstruct(t, chans, config=config)
-        except Exception as exc:  # noqa: BLE001 - one maneuver must not sink the record
-            problem = getattr(exc, "problem", None) or str(exc)
-            ctx.add_check(
-                CheckResult(
-                    "compatibility",
-                    "fail",
-                    {"error": str(problem)[:500]},
-                    f"compatibility could not run: {str(exc)[:300]}",
-                ),
-                maneuver_id=m.id,
+            prof = load_profile(profile)
+        except (ProfileError, OSError) as exc:
+            raise CompatibilityError(f"profile {exc}") from None
+        if record.profile_hash and prof.content_hash != record.profile_hash:
+            notes.append(
+                f"profile {prof.label} differs from the one record {record.id} was ingested with"
+                f" ({record.profile_name} {record.profile_version or ''})".rstrip()
             )
-            continue
-        ctx.add_check(
-            CheckResult(
-                "compatibility",
-                res.verdict,
-                res.summary(),
-                f"compatibility {res.verdict} on maneuver {m.id}",
-            ),
-            maneuver_id=m.id,
+        return prof
+    if not record.profile_name:
+        notes.append("record ingested without a profile: sensor positions zero, default limits")
+        return None
+    path = builtin_profiles().get(record.profile_name)
+    if path is None:
+        raise CompatibilityError(
+            f"record {record.id} was ingested with profile {record.profile_name!r}, which is not"
+            " built in: give it (--profile FILE) for its sensor positions and limits"
         )
+    prof = load_profile(path)
+    if record.profile_hash and prof.content_hash != record.profile_hash:
+        notes.append(f"built-in profile {record.profile_name} changed since ingest; used as is")
+    return prof
+
+
+def _check_names(free: Sequence[str] | None, fixed: Mapping[str, float]) -> None:
+    names = [*(free or ()), *fixed]
+    unknown = tuple(dict.fromkeys(n for n in names if n not in PARAMETERS))
+    if unknown:
+        raise CompatibilityError(
+            f"unknown parameter name(s); known: {', '.join(PARAMETERS)}", parameters=unknown
+        )
+    both = tuple(n for n in (free or ()) if n in fixed)
+    if both:
+        raise CompatibilityError("both free and fixed", parameters=both)
+    bad = tuple(n for n, v in fixed.items() if not np.isfinite(float(v)))
+    if bad:
+        raise CompatibilityError("fixed value not finite", parameters=bad)
+
+
+_NOT_SETTINGS = frozenset({"geometry", "limits", "free", "values", "fixed"})
+
+
+def settings_names() -> tuple[str, ...]:
+    """``CompatibilityConfig`` fields ``run_on_record(settings=...)`` accepts."""
+    return tuple(f.name for f in fields(CompatibilityConfig) if f.name not in _NOT_SETTINGS)
+
+
+def _coerce_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Settings with values of the field's type (strings such as ``on``/``off``/``0.5`` from
+    the command line converted); an unknown name or a bad value raises CompatibilityError."""
+    out: dict[str, Any] = {}
+    default = CompatibilityConfig()
+    for key, value in (settings or {}).items():
+        if key not in settings_names():
+            raise CompatibilityError(
+                f"unknown setting {key!r}; known: {', '.join(settings_names())}"
+            )
+        ref = getattr(default, key)
+        text = str(value).strip().lower()
+        try:
+            if isinstance(ref, bool) or ref is None:
+                if isinstance(value, bool):
+                    out[key] = value
+                elif text in {"on", "true", "yes", "1"}:
+                    out[key] = True
+                elif text in {"off", "false", "no", "0"}:
+                    out[key] = False
+                elif ref is None and text in {"auto", "none"}:
+                    out[key] = None
+                else:
+                    raise ValueError(value)
+            elif isinstance(ref, int):
+                out[key] = int(value)
+            else:
+                out[key] = float(value)
+        except (TypeError, ValueError):
+            kind = "on or off" if isinstance(ref, bool) or ref is None else type(ref).__name__
+            raise CompatibilityError(f"setting {key}={value!r}: expected {kind}") from None
+    return out
+
+
+def run_on_record(
+    catalog: Any,
+    record_id: int,
+    *,
+    maneuver_ids: Sequence[int] | None = None,
+    whole_record: bool = False,
+    window_s: float = 60.0,
+    free: Sequence[str] | None = None,
+    fixed: Mapping[str, float] | None = None,
+    settings: Mapping[str, Any] | None = None,
+    profile: str | Path | Any | None = None,
+) -> CompatRun:
+    """Run the compatibility check on a record already in the catalog and store the results
+    (check results with their time histories, one transaction) the same way as at ingest.
+
+    ``maneuver_ids``: the record's maneuvers to check (default: all of them);
+    ``whole_record``: one fit over the whole record in windows of about ``window_s`` s (the
+    result belongs to the record, not a maneuver); ``free``: the parameters to estimate
+    (replaces the default and the profile's set; see ``PARAMETERS``); ``fixed``: parameters
+    held at the given values; ``settings``: other ``CompatibilityConfig`` fields over the
+    profile's (``settings_names()``, e.g. ``attitude_biases=True``); ``profile``: channel
+    profile (default: the built-in profile the record was ingested with).
+
+    Bad requests raise ``CompatibilityError`` (one line) and store nothing: unknown record, a
+    maneuver of another record, unknown parameter or setting names, or requested parameters
+    the data cannot identify. A maneuver whose channels do not allow the check gets a
+    ``fail`` check naming the problem, as at ingest.
+    """
+    from sqlalchemy import select
+
+    from ftdb.models import Aircraft, Flight, Maneuver, Record, RecordFile
+    from ftdb.models import Channel as ChannelRow
+    from ftdb.models import CheckResult as CheckRow
+    from ingest.pipeline import IngestContext, IngestOptions
+
+    fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
+    free = None if free is None else tuple(free)
+    _check_names(free, fixed)
+    settings = _coerce_settings(settings)
+    if whole_record and maneuver_ids:
+        raise CompatibilityError("give maneuvers or the whole record, not both")
+    if whole_record and not window_s > 0:
+        raise CompatibilityError("window_s must be positive")
+    notes: list[str] = []
+    strict = free is not None or bool(fixed) or bool(settings)
+    with catalog.session() as s:
+        rec = s.get(Record, int(record_id))
+        if rec is None:
+            raise CompatibilityError(f"no record {record_id}")
+        if whole_record:
+            targets = [_Target(None, 0.0, float(rec.duration))]
+        else:
+            q = select(Maneuver).where(Maneuver.record_id == rec.id)
+            if maneuver_ids:
+                q = select(Maneuver).where(Maneuver.id.in_([int(i) for i in maneuver_ids]))
+            rows = {m.id: m for m in s.scalars(q.order_by(Maneuver.t_start, Maneuver.id))}
+            for mid in maneuver_ids or ():
+                m = rows.get(int(mid))
+                if m is None:
+                    raise CompatibilityError(f"no maneuver {mid}")
+                if m.record_id != rec.id:
+                    raise CompatibilityError(
+                        f"maneuver {mid} belongs to record {m.record_id}, not record {rec.id}"
+                    )
+            if not rows:
+                raise CompatibilityError(
+                    f"record {rec.id} has no maneuvers: check the whole record instead"
+                )
+            targets = [_Target(m.id, m.t_start, m.t_end) for m in rows.values()]
+        prof = _resolve_profile(rec, profile, notes)
+        config = config_from_profile(prof, free=free, fixed=fixed, settings=settings, notes=notes)
+        files = {
+            f.group: f for f in s.scalars(select(RecordFile).where(RecordFile.record_id == rec.id))
+        }
+        by_id = {f.id: f.group for f in files.values()}
+        chan_q = select(ChannelRow.name, ChannelRow.file_id).where(ChannelRow.record_id == rec.id)
+        channels = {n: by_id[fid] for n, fid in s.execute(chan_q).tuples() if fid in by_id}
+        flight = s.get(Flight, rec.flight_id) if rec.flight_id is not None else None
+        ctx = IngestContext(
+            catalog=catalog,
+            session=s,
+            path=Path(rec.source_path or rec.source_name),
+            record=rec,
+            flight=flight,
+            aircraft=s.get(Aircraft, flight.aircraft_id) if flight is not None else None,
+            configuration=None,
+            profile=prof,
+            sidecar=None,
+            options=IngestOptions(compat=True),
+            files=files,
+            channels=channels,
+        )
+        request = {
+            "run": "request",
+            "free": list(free) if free is not None else None,
+            "fixed": dict(fixed),
+            "settings": dict(settings),
+            "whole_record": bool(whole_record),
+            "window_s": float(window_s) if whole_record else None,
+            "profile": prof.label if prof is not None else None,
+        }
+        added: list[CheckRow] = []
+
+        def add(c: CheckResult, maneuver_id: int | None) -> None:
+            row = CheckRow(record_id=rec.id, maneuver_id=maneuver_id, name=c.name,
+                           channel=c.channel, verdict=c.verdict, figures=dict(c.figures),
+                           message=c.message)  # fmt: skip
+            s.add(row)
+            added.append(row)
+
+        _run_checks(
+            catalog=catalog,
+            read_window=ctx.read_window,
+            add_check=add,
+            written=_track_written(catalog, s),
+            config=config,
+            targets=targets,
+            window_s=float(window_s) if whole_record else None,
+            strict=strict,
+            extra=request,
+        )
+        s.flush()
+        checks = tuple(
+            {
+                "id": c.id,
+                "maneuver_id": c.maneuver_id,
+                "verdict": c.verdict,
+                "message": c.message,
+                "store_path": (c.figures or {}).get("store_path"),
+                "figures": dict(c.figures or {}),
+            }
+            for c in added
+        )
+        catalog.audit(
+            s,
+            "record",
+            rec.id,
+            "compatibility",
+            {**request, "checks": [c["id"] for c in checks], "notes": notes},
+        )
+    return CompatRun(int(record_id), checks, tuple(notes))
