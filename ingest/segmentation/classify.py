@@ -35,7 +35,7 @@ import numpy as np
 from ftdb.atmosphere import G0
 from ingest.segmentation.events import AXIS_OF, ControlTrack, InputEvent, _onset, _to_stop
 from ingest.segmentation.shapes import Shape, recognise
-from ingest.segmentation.signals import fill_gaps, moving_average
+from ingest.segmentation.signals import FilledChannels, moving_average, sample_interval
 
 __all__ = ["PREROLL", "Classification", "classify"]
 
@@ -58,38 +58,45 @@ class Classification:
     i_onset: int | None = None  # input onset when it is not the event's (windup: roll-in)
 
 
-def _resp(ch: Mapping[str, np.ndarray], name: str, i0: int, i1: int, n: int) -> np.ndarray | None:
-    x = ch.get(name)
-    if x is None:
+def _resp(filled: FilledChannels, name: str, i0: int, i1: int, n: int) -> np.ndarray | None:
+    hit = filled.get(name)
+    if hit is None or hit[1]:
         return None
-    x, bad = fill_gaps(x)
-    if bad.all():
-        return None
-    return moving_average(x[i0:i1], n)
+    return moving_average(hit[0][i0:i1], n)
 
 
 def response_figures(
-    t: np.ndarray, ch: Mapping[str, np.ndarray], i0: int, i1: int
+    t: np.ndarray,
+    ch: Mapping[str, np.ndarray],
+    i0: int,
+    i1: int,
+    *,
+    dt: float | None = None,
+    filled: FilledChannels | None = None,
 ) -> dict[str, float]:
-    """nz range and extremes, bank extremes [rad], relative speed change, altitude change [m]."""
-    dt = float(np.median(np.diff(t)))
+    """nz range and extremes, bank extremes [rad], relative speed change, altitude change [m].
+
+    ``dt``: the record's median sample interval [s] and ``filled``: its gap-filled channels,
+    when the caller has them (computed here otherwise)."""
+    dt = sample_interval(t) if dt is None else dt
+    filled = FilledChannels(ch) if filled is None else filled
     n = max(1, int(round(0.5 / dt)))
     fig: dict[str, float] = {"duration": float(t[i1 - 1] - t[i0])}
-    nz = _resp(ch, "nz", i0, i1, n)
-    if nz is None and (az := _resp(ch, "az", i0, i1, n)) is not None:
+    nz = _resp(filled, "nz", i0, i1, n)
+    if nz is None and (az := _resp(filled, "az", i0, i1, n)) is not None:
         nz = -az / G0
     if nz is not None:
         fig.update(nz_min=float(nz.min()), nz_max=float(nz.max()))
-    phi = _resp(ch, "phi", i0, i1, n)
+    phi = _resp(filled, "phi", i0, i1, n)
     if phi is not None:
         third = max(1, len(phi) // 3)
         growth = float(abs(phi[-third:]).mean() - abs(phi[:third]).mean())
         fig.update(phi_max=float(phi.max()), phi_min=float(phi.min()), phi_growth=growth)
-    v = _resp(ch, "vtas", i0, i1, n)
+    v = _resp(filled, "vtas", i0, i1, n)
     if v is not None and v[0] > 1.0:
         fig.update(dv_rel=float((v[-1] - v[0]) / v[0]), v_rel_max=float(v.max() / v[0] - 1),
                    v_rel_min=float(v.min() / v[0] - 1))  # fmt: skip
-    h = _resp(ch, "h", i0, i1, n)
+    h = _resp(filled, "h", i0, i1, n)
     if h is not None:
         fig.update(dh=float(h[-1] - h[0]), h_range=float(np.ptp(h)))
     return fig
@@ -117,11 +124,16 @@ def classify(
     tracks: Mapping[str, ControlTrack],
     t: np.ndarray,
     ch: Mapping[str, np.ndarray],
+    *,
+    dt: float | None = None,
+    filled: FilledChannels | None = None,
 ) -> Classification | None:
-    """The maneuver an accepted input event is, or None when it is not a maneuver."""
-    dt = float(np.median(np.diff(t)))
+    """The maneuver an accepted input event is, or None when it is not a maneuver.
+
+    ``dt`` [s] and ``filled`` as in :func:`response_figures`."""
+    dt = sample_interval(t) if dt is None else dt
     i0, i_in, i1 = event.i_onset, event.i_input_end, max(event.i_end, event.i_onset + 2)
-    fig = response_figures(t, ch, i0, i1)
+    fig = response_figures(t, ch, i0, i1, dt=dt, filled=filled)
     shapes: dict[str, Shape] = {}
     for c in event.inputs:
         tr = tracks[c]

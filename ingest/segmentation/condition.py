@@ -28,9 +28,17 @@ def _mean(x: np.ndarray | None, i0: int, i1: int) -> float | None:
     return float(seg.mean()) if len(seg) else None
 
 
-def _first_finite(x: np.ndarray) -> float | None:
-    ok = np.flatnonzero(np.isfinite(x))
-    return float(x[ok[0]]) if len(ok) else None
+def _first_finite(x: np.ndarray, chunk: int = 4096) -> float | None:
+    """The first finite value of x, scanning in growing chunks (the record start is usually
+    finite, so this rarely reads more than one chunk)."""
+    lo = 0
+    while lo < len(x):
+        ok = np.flatnonzero(np.isfinite(x[lo : lo + chunk]))
+        if len(ok):
+            return float(x[lo + ok[0]])
+        lo += chunk
+        chunk *= 2
+    return None
 
 
 def flight_condition(

@@ -14,8 +14,10 @@ maneuver; without a throttle channel at least one control must be held.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -90,10 +92,19 @@ class ControlTrack:
     dropouts: np.ndarray
     edges: tuple[Edge, ...]
 
-    @property
+    @cached_property
     def active(self) -> np.ndarray:
-        """Samples moving faster than the hold threshold."""
+        """Samples moving faster than the hold threshold (computed once)."""
         return np.abs(self.change) > self.hold_threshold
+
+    @cached_property
+    def edge_starts(self) -> list[int]:
+        """``i_on`` of the edges, in order (for bisection)."""
+        return [e.i_on for e in self.edges]
+
+    def edges_from(self, i: int) -> tuple[Edge, ...]:
+        """The edges starting at or after sample i."""
+        return self.edges[bisect_left(self.edge_starts, i) :]
 
 
 @dataclass(frozen=True)
@@ -162,8 +173,11 @@ def find_events(
     long_gap = int(round(2.0 / dt))
     held_gap = int(round(cfg.held_gap / dt))
     lag = int(round(cfg.throttle_lag / dt))
+    longest = int(round(cfg.max_duration / dt))
     active = {c: tr.active for c, tr in tracks.items()}
     all_edges = sorted((e for tr in tracks.values() for e in tr.edges), key=lambda e: e.i_on)
+    all_starts = [e.i_on for e in all_edges]
+    edge_span = max((e.i_off - e.i_on for e in all_edges), default=0)
     events: list[InputEvent] = []
     pos = 0
     i = 0
@@ -179,27 +193,34 @@ def find_events(
             start = i
         onset = _onset(tracks[e0.channel], e0, dt)
         cl = [e0]
+        in_cl = {e0.channel}
         last = e0.i_off
         j = i + 1
-        while j < len(all_edges) and (
-            all_edges[j].i_on - last <= gap
-            or (
-                all_edges[j].i_on - last <= held_gap
-                and _deflected(tracks, cl, onset, last, all_edges[j].i_on, dt)
+        while (
+            j < len(all_edges)
+            and all_edges[j].i_on - onset < longest  # no maneuver is longer than max_duration
+            and (
+                all_edges[j].i_on - last <= gap
+                or (
+                    all_edges[j].i_on - last <= held_gap
+                    and _deflected(tracks, cl, onset, last, all_edges[j].i_on, dt)
+                )
             )
         ):
             e = all_edges[j]
             if e.i_on - last > long_gap and _joint_start(tracks, e, dt):
                 break  # several controls start together after a pause: the recovery
-            if e.channel not in {x.channel for x in cl} and e.i_on - onset > chk:
+            if e.channel not in in_cl and e.i_on - onset > chk:
                 # a control held since the onset starts moving: the pilot resumes control
                 f = _first(active[e.channel], onset, e.i_off)
                 if f is not None and f - onset > chk:
                     break
             cl.append(e)
+            in_cl.add(e.channel)
             last = max(last, e.i_off)
             j += 1
         i = j
+        last = min(last, n - 1)
         cl = _drop_leading(tracks, cl, dt)
         if cl[0] is not e0:
             e0 = cl[0]
@@ -234,16 +255,18 @@ def find_events(
                 cl.append(e2)
                 last = e2.i_off
                 i_end, reason = _end(tracks, held, inputs, cl, onset, last, n, dt, cfg)
-            extra = [e for c in inputs for e in tracks[c].edges
-                     if last < e.i_on and e.i_off + margin < i_end and e not in cl]  # fmt: skip
+            mine = {(e.channel, e.i_on) for e in cl}
+            extra = [e for c in inputs for e in tracks[c].edges_from(last + 1)
+                     if e.i_off + margin < i_end and (c, e.i_on) not in mine]  # fmt: skip
             cl = sorted([e for e in cl if e.i_on < i_end] + extra, key=lambda e: e.i_on)
-            last = max(e.i_off for e in cl)
+            last = min(max(e.i_off for e in cl), n - 1)
         else:
             i_end, reason = last, why
         events.append(InputEvent(onset, last, i_end, tuple(cl), inputs, tuple(held), baseline,
                                  reason, ok))  # fmt: skip
         if ok:
-            pos = _quiet_after(all_edges, i_end, quiet)
+            first = bisect_left(all_starts, i_end - edge_span)
+            pos = _quiet_after(all_edges, i_end, quiet, first)
         else:  # not a maneuver: its later edges may still start one
             pos, i = e0.i_off, start + 1
     events += _bank_events(t, controls, tracks, events, cfg)
@@ -280,21 +303,20 @@ def _bank_events(
         busy[max(0, e.i_onset - n1) : e.i_end + 1] = True
     out: list[InputEvent] = []
     chk = int(round(cfg.check_time / dt))
+    banked = np.abs(ph) > 5.0 * DEG
     for a, _b in runs(np.abs(ph) > cfg.bank_trigger):
         if busy[a]:
             continue
-        i5 = a
-        while i5 > 0 and abs(ph[i5 - 1]) > 5.0 * DEG and not busy[i5 - 1]:
-            i5 -= 1
+        i5 = _stretch_start(banked, busy, a)
         w0, w1 = max(0, i5 - int(round(6.0 / dt))), max(1, i5 - n1)
         ref = ph[w0:w1]
-        if busy[w0:w1].any() or abs(float(np.median(ref))) > 5.0 * DEG:
+        med = float(np.median(ref))
+        if busy[w0:w1].any() or abs(med) > 5.0 * DEG:
             continue  # not from a wings-level trim
         tol = max(1.0 * DEG, 2.0 * float(np.std(ref)))
-        i = i5
-        while i > w0 and abs(ph[i] - float(np.median(ref))) > tol:
-            i -= 1
-        onset = i
+        # the last sample in (w0, i5] back within tol of the trim bank, else w0
+        near = np.flatnonzero(np.abs(ph[w0 + 1 : i5 + 1] - med) <= tol)
+        onset = w0 + 1 + int(near[-1]) if len(near) else w0
         held = [c for c, tr in tracks.items()
                 if c != "da" and _first(tr.active, onset, onset + chk) is None]  # fmt: skip
         thr = tracks.get("throttle")
@@ -306,6 +328,20 @@ def _bank_events(
         out.append(InputEvent(onset, a, i_end, (), ("da",), tuple(held), base, reason, True))
         busy[onset : i_end + 1] = True
     return out
+
+
+def _stretch_start(banked: np.ndarray, busy: np.ndarray, a: int, chunk: int = 256) -> int:
+    """Smallest i <= a with every sample of [i, a) banked and not busy (searched backwards in
+    growing chunks)."""
+    hi = a
+    while hi > 0:
+        lo = max(0, hi - chunk)
+        off = np.flatnonzero(~banked[lo:hi] | busy[lo:hi])
+        if len(off):
+            return lo + int(off[-1]) + 1
+        hi = lo
+        chunk *= 2
+    return 0
 
 
 def _stop_edge(
@@ -346,8 +382,9 @@ def _reverse_stop(
     if not _to_stop(tr, first):
         return None
     one = int(round(1.0 / dt))
-    for e in tr.edges:
-        if e.i_on < i_end - one or e.i_on in {x.i_on for x in cluster}:
+    mine = {x.i_on for x in cluster}
+    for e in tr.edges_from(i_end - one):
+        if e.i_on in mine:
             continue
         if e.i_on > i_end + one:
             return None
@@ -449,11 +486,12 @@ def _drop_leading(tracks: Mapping[str, ControlTrack], cl: list[Edge], dt: float)
     main = max(cl, key=lambda e: abs(e.change) / tracks[e.channel].edge_threshold).channel
     first = next(e for e in cl if e.channel == main)
     h = int(round(0.5 / dt))
+    later_on = {x.channel for x in cl if x.i_on >= first.i_on}
     keep = []
     for e in cl:
         lead = e.i_on < first.i_on - h and e.channel != main
         small = abs(e.change) < LARGE_EDGE * tracks[e.channel].edge_threshold
-        later = any(x.channel == e.channel and x.i_on >= first.i_on for x in cl)
+        later = e.channel in later_on
         if not (lead and small and not later):
             keep.append(e)
     return keep
@@ -473,9 +511,7 @@ def _can_start(tr: ControlTrack, e: Edge, k: int, pre: int) -> bool:
     if abs(e.change) >= LARGE_EDGE * tr.edge_threshold:
         return True
     act = tr.active
-    a = e.i_on
-    while a > 0 and act[a - 1]:
-        a -= 1
+    a = _run_start(act, e.i_on, pre)  # a run reaching back ``pre`` samples fails anyway
     if not act[max(0, a - pre) : a].any() and e.i_on - a < pre:
         return True
     if tr.name == "throttle":
@@ -492,12 +528,14 @@ def _to_stop(tr: ControlTrack, e: Edge) -> bool:
     return bool(seg.min() <= 0.03) if e.change < 0 else bool(seg.max() >= 0.97)
 
 
-def _quiet_after(all_edges: list[Edge], start: int, quiet: int) -> int:
+def _quiet_after(all_edges: list[Edge], start: int, quiet: int, first: int = 0) -> int:
     """First index >= start followed by ``quiet`` samples without an edge starting, looking
     at most ``2 quiet`` samples past start (in turbulence the trim is never free of edges;
-    later recovery motion is rejected by the held-throttle rule instead)."""
+    later recovery motion is rejected by the held-throttle rule instead). ``first``: index of
+    the first edge that can end at or after start (the earlier ones are skipped)."""
     pos = start
-    for e in all_edges:
+    for j in range(first, len(all_edges)):
+        e = all_edges[j]
         if e.i_off < pos:
             continue
         if e.i_on - pos >= quiet or e.i_on > start + 2 * quiet:
@@ -569,8 +607,8 @@ def _end(
     for c, tr in tracks.items():
         if c in inputs:
             continue
-        for e in tr.edges:
-            if id(e) in in_cluster or e.i_on < lo:
+        for e in tr.edges_from(lo):
+            if id(e) in in_cluster:
                 continue
             if e.i_on >= best[0]:
                 break

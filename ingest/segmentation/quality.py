@@ -14,7 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ingest.segmentation.signals import fill_gaps, moving_average, noise_sigma
+from ingest.segmentation.signals import (
+    FilledChannels,
+    fill_gaps,
+    moving_average,
+    noise_sigma,
+    runs,
+    sample_interval,
+)
 
 __all__ = ["FLAGS", "PENALTY", "QualityThresholds", "mode_frequency", "rate_quality"]
 
@@ -133,10 +140,17 @@ def rate_quality(
     i_man: tuple[int, int],
     limits: Mapping[str, tuple[float, float]] | None = None,
     thresholds: QualityThresholds | None = None,
+    dt: float | None = None,
+    filled: FilledChannels | None = None,
 ) -> tuple[float, tuple[str, ...], dict[str, float]]:
-    """(score, flags, figures) of one maneuver; index pairs are [start, stop) samples."""
+    """(score, flags, figures) of one maneuver; index pairs are [start, stop) samples.
+
+    ``dt``: the record's median sample interval [s] and ``filled``: its gap-filled channels,
+    when the caller has them (computed here otherwise). Only the samples of the maneuver and
+    its trim are read."""
     th = thresholds or QualityThresholds()
-    dt = float(np.median(np.diff(t)))
+    dt = sample_interval(t) if dt is None else dt
+    filled = FilledChannels(ch) if filled is None else filled
     n1 = max(1, int(round(1.0 / dt)))
     t0, t1 = i_trim
     m0, m1 = i_man
@@ -170,10 +184,10 @@ def rate_quality(
     if mtype in SMALL_AMPLITUDE or mtype in ("bank_to_bank",):
         snr = 0.0
         for r in RESPONSE.get(axis, ()):
-            x = ch.get(r)
-            if x is None:
+            hit = filled.get(r)
+            if hit is None:
                 continue
-            y, _ = fill_gaps(np.asarray(x, dtype=np.float64))
+            y = hit[0]
             ref = float(np.median(y[t0:t1])) if t1 > t0 else float(y[m0])
             peak = float(np.max(np.abs(moving_average(y[m0:m1], 5) - ref)))
             sig = noise_sigma(y[m0:m1]) or 1e-12
@@ -185,17 +199,17 @@ def rate_quality(
     if mtype in SMALL_AMPLITUDE:
         big = False
         for name, lim in (("alpha", th.max_alpha), ("beta", th.max_beta)):
-            x = ch.get(name) if ch.get(name) is not None else ch.get(f"{name}_vane")
-            if x is None:
+            hit = filled.get(name) if ch.get(name) is not None else filled.get(f"{name}_vane")
+            if hit is None:
                 continue
-            y, _ = fill_gaps(np.asarray(x, dtype=np.float64))
+            y = hit[0]
             ref = float(np.median(y[t0:t1])) if t1 > t0 else float(y[m0])
             exc = float(np.max(np.abs(moving_average(y[m0:m1], 5) - ref)))
             fig[f"d{name}"] = exc
             big |= exc > lim
-        x = ch.get("mach")
-        if x is not None and mtype != "phugoid":
-            y, _ = fill_gaps(np.asarray(x, dtype=np.float64))
+        hit = filled.get("mach")
+        if hit is not None and mtype != "phugoid":
+            y = hit[0]
             ref = float(np.median(y[t0:t1])) if t1 > t0 else float(y[m0])
             dm = float(np.max(np.abs(moving_average(y[m0:m1], n1) - ref)))
             fig["dmach"] = dm
@@ -240,8 +254,6 @@ def rate_quality(
         y = moving_average(fill_gaps(np.asarray(x[m0:m1], dtype=np.float64))[0], 5)
         tol = th.limit_margin * (hi - lo)
         at = (y <= lo + tol) | (y >= hi - tol)
-        from ingest.segmentation.signals import runs
-
         if any(b - a >= need for a, b in runs(at)):
             flags.append("saturation")
             fig["saturated_channel"] = float("nan")

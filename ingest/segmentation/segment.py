@@ -20,6 +20,7 @@ from ingest.segmentation.configuration import (
 )
 from ingest.segmentation.events import EventConfig, InputEvent, find_events
 from ingest.segmentation.quality import QualityThresholds, rate_quality
+from ingest.segmentation.signals import FilledChannels, sample_interval
 
 __all__ = ["DetectedManeuver", "Segmentation", "TrimSegment", "segment"]
 
@@ -93,7 +94,8 @@ def segment(
     n = len(t)
     if n < 10:
         return Segmentation((), (), (), ("record too short to segment",))
-    dt = float(np.median(np.diff(t)))
+    dt = sample_interval(t)
+    filled = FilledChannels(channels)
     evs, tracks = find_events(t, channels, events)
     out: list[DetectedManeuver] = []
     rejected: list[tuple[float, float, str]] = []
@@ -101,14 +103,16 @@ def segment(
     prev_end = 0
     for ev in evs:
         if not ev.accepted:
-            rejected.append((float(t[ev.i_onset]), float(t[ev.i_end]), ev.end_reason))
+            rejected.append((float(t[ev.i_onset]), float(t[min(ev.i_end, n - 1)]), ev.end_reason))
             continue
-        cls = classify(ev, tracks, t, channels)
+        cls = classify(ev, tracks, t, channels, dt=dt, filled=filled)
         if cls is None:
-            rejected.append((float(t[ev.i_onset]), float(t[ev.i_end]), "closed-loop throttle"))
+            rejected.append(
+                (float(t[ev.i_onset]), float(t[min(ev.i_end, n - 1)]), "closed-loop throttle")
+            )
             continue
         m = _maneuver(t, channels, ev, cls, prev_end, dt, configurations, preferred, limits,
-                      thresholds)  # fmt: skip
+                      thresholds, filled)  # fmt: skip
         if _overlaps(m.t_start, m.t_end, declared):
             rejected.append((m.t_start, m.t_end, "overlaps a declared maneuver"))
             continue
@@ -130,6 +134,7 @@ def _maneuver(
     preferred: Sequence[str],
     limits: Mapping[str, tuple[float, float]] | None,
     thresholds: QualityThresholds | None,
+    filled: FilledChannels,
 ) -> DetectedManeuver:
     n = len(t)
     if cls.i_onset is not None:
@@ -148,7 +153,7 @@ def _maneuver(
     score, flags, fig = rate_quality(
         t, ch, mtype=cls.type, axis=cls.axis, inputs=ev.inputs, baseline=ev.baseline,
         i_trim=(g0, g1), i_input=(ev.i_onset, ev.i_input_end), i_man=(i_start, i_end + 1),
-        limits=limits, thresholds=thresholds,
+        limits=limits, thresholds=thresholds, dt=dt, filled=filled,
     )  # fmt: skip
     return DetectedManeuver(
         t_start=float(t[i_start]),

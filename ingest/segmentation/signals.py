@@ -5,11 +5,27 @@ All pure numpy on uniformly sampled arrays; times in s, values in the channel's 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Edge", "edges", "fill_gaps", "moving_average", "noise_sigma", "runs", "shift_diff"]
+__all__ = [
+    "Edge",
+    "FilledChannels",
+    "edges",
+    "fill_gaps",
+    "moving_average",
+    "noise_sigma",
+    "runs",
+    "sample_interval",
+    "shift_diff",
+]
+
+
+def sample_interval(t: np.ndarray) -> float:
+    """Median sample interval [s] of a time base."""
+    return float(np.median(np.diff(np.asarray(t, dtype=np.float64))))
 
 
 def fill_gaps(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -24,6 +40,26 @@ def fill_gaps(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     y = x.copy()
     y[bad] = np.interp(i[bad], i[~bad], x[~bad])
     return y, bad
+
+
+class FilledChannels:
+    """Whole channels with NaN gaps interpolated (:func:`fill_gaps`), each filled once on first
+    use, so that per-maneuver code slices them instead of refilling the whole record."""
+
+    def __init__(self, channels: Mapping[str, np.ndarray]) -> None:
+        self._channels = channels
+        self._cache: dict[str, tuple[np.ndarray, bool]] = {}
+
+    def get(self, name: str) -> tuple[np.ndarray, bool] | None:
+        """(filled channel, True when every sample was NaN), or None when absent."""
+        hit = self._cache.get(name)
+        if hit is None:
+            x = self._channels.get(name)
+            if x is None:
+                return None
+            y, bad = fill_gaps(np.asarray(x, dtype=np.float64))
+            hit = self._cache[name] = (y, bool(bad.all()))
+        return hit
 
 
 def moving_average(x: np.ndarray, n: int) -> np.ndarray:
