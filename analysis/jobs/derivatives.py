@@ -4,39 +4,63 @@ Reads each maneuver's time histories through ``ftdb.runs.maneuver_data`` (fastes
 group's time base), geometry from the aircraft and mass / inertias from the maneuver's
 configuration (a ``mass`` channel overrides the mass), optionally applies the sensor biases and
 scale factors of the maneuver's (or record's) newest passed compatibility check, runs the pure
-estimator of ``analysis.estimation`` (output error, equation error, filter error or stabilised
-output error) on all maneuvers together, and records via ``ftdb.runs.RunRecorder``: one
+estimator of ``analysis.estimation`` (output error, equation error, stepwise regression, filter
+error or stabilised output error) on all maneuvers together with any registered model
+(``analysis.estimation.register_model``), and records via ``ftdb.runs.RunRecorder``: one
 estimate per free derivative with its Cramer-Rao (or coloured-residual) standard error, the
-fit quality per maneuver, the correlation matrix, and the modal characteristics with their
-MIL-F-8785C levels (``analysis.modal``) for the aircraft's class.
+fit quality per maneuver, the correlation matrix, the modal characteristics with their
+MIL-F-8785C levels (``analysis.modal``) for the aircraft's class, the prediction quality of
+held-out validation maneuvers, and one Parquet store file per run with the measured and model
+time histories and residuals (``AnalysisRun.store_path``; layout in ``write_series``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import importlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from sqlalchemy import select
 
-from analysis.estimation import AircraftConstants, EstimationError, Maneuver, get_model
+from analysis.estimation import (
+    AircraftConstants,
+    EstimationError,
+    Maneuver,
+    Model,
+    available_models,
+    get_model,
+)
 from ftdb.catalog import Catalog, CatalogError
 
-__all__ = ["DerivativesJobResult", "MODELS", "METHODS", "demo_runs", "run_derivatives"]
+__all__ = [
+    "BUILTIN_MODELS",
+    "DerivativesJobResult",
+    "METHODS",
+    "MODELS",
+    "demo_runs",
+    "import_plugins",
+    "run_derivatives",
+    "write_series",
+]
 
-METHODS = ("oe", "ee", "fem", "soe")
-MODELS = ("short_period", "lateral", "longitudinal")
+METHODS = ("oe", "ee", "swr", "fem", "soe")
+BUILTIN_MODELS = ("short_period", "lateral", "longitudinal")
+MODELS = BUILTIN_MODELS  # the built-in ones; any registered model name is accepted
 OPTIONAL = ("thrust", "phi", "theta", "q", "p", "r", "ax", "ay", "az", "mass", "alpha", "beta")
 DEFAULT_BIASES = {"short_period": ("q", "az"), "lateral": ("beta", "ay"), "longitudinal": ()}
 DEFAULT_ABSENT = {"lateral": ("CYp", "CYda", "Cl0", "Cn0")}
 FLIGHT_PHASE = {"short_period": "A", "lateral": "A", "longitudinal": "B"}
+INERTIAL = ("mass", "ix", "iy", "iz")
 
 
 @dataclass(frozen=True)
 class DerivativesJobResult:
     """What a derivatives job wrote: run id, method, model, estimates with standard errors,
-    per-maneuver fit quality, modal characteristics and the maneuvers used."""
+    per-maneuver fit quality, modal characteristics, the maneuvers used, validation quality
+    of held-out maneuvers and the store file of the time histories."""
 
     run_id: int
     method: str
@@ -47,6 +71,9 @@ class DerivativesJobResult:
     modes: dict[str, Any]
     maneuver_ids: tuple[int, ...]
     poorly_identified: tuple[str, ...] = ()
+    validation: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
+    stepwise: dict[str, Any] = field(default_factory=dict)
+    store_path: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON view."""
@@ -60,7 +87,19 @@ class DerivativesJobResult:
             "modes": self.modes,
             "maneuver_ids": list(self.maneuver_ids),
             "poorly_identified": list(self.poorly_identified),
+            "validation": self.validation,
+            "stepwise": self.stepwise,
+            "store_path": self.store_path,
         }
+
+
+def import_plugins(modules: Sequence[str] | None) -> None:
+    """Import Python modules by name (e.g. ones that call ``register_model``)."""
+    for name in modules or ():
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            raise EstimationError(f"cannot import model module {name!r}: {exc}") from exc
 
 
 def _aircraft(catalog: Catalog, aircraft_id: int | None, configuration_id: int | None):
@@ -91,7 +130,13 @@ def _aircraft(catalog: Catalog, aircraft_id: int | None, configuration_id: int |
     return info
 
 
-def _load(catalog: Catalog, maneuver_id: int, needed: Sequence[str], use_compat: bool):
+def _load(
+    catalog: Catalog,
+    maneuver_id: int,
+    needed: Sequence[str],
+    use_compat: bool,
+    optional: Sequence[str] = OPTIONAL,
+):
     from ftdb.runs import apply_sensor_corrections, maneuver_data, sensor_corrections
 
     raw = maneuver_data(catalog, maneuver_id)
@@ -104,7 +149,7 @@ def _load(catalog: Catalog, maneuver_id: int, needed: Sequence[str], use_compat:
     absent = [c for c in chans if c not in units]
     if absent:
         raise EstimationError(f"maneuver {maneuver_id} lacks channel(s) {', '.join(absent)}")
-    extra = [c for c in OPTIONAL if c in units and c not in chans]
+    extra = [c for c in dict.fromkeys(optional) if c in units and c not in chans]
     frame = raw.on_time_base(chans + extra)
     sig = {c.removesuffix("_vane"): frame[c].to_numpy(dtype=float) for c in chans + extra}
     corr = sensor_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}
@@ -126,7 +171,7 @@ CORE_OUTPUTS = {"short_period": 2, "lateral": 4, "longitudinal": 4}
 
 
 def _outputs(catalog: Catalog, maneuver_id: int, model: str) -> tuple[str, ...]:
-    """The model's outputs: its state channels plus the accelerations the record has."""
+    """A built-in model's outputs: its state channels plus the accelerations the record has."""
     from ftdb.models import Channel
     from ftdb.models import Maneuver as ManeuverRow
 
@@ -141,25 +186,64 @@ def _outputs(catalog: Catalog, maneuver_id: int, model: str) -> tuple[str, ...]:
     return outs[:core] + tuple(o for o in outs[core:] if o in have)
 
 
-def _constants(info: Mapping[str, Any], mass_channel: np.ndarray | None) -> AircraftConstants:
+def _build_model(
+    catalog: Catalog, first_id: int, model: str, outputs: Sequence[str] | None
+) -> Model:
+    """The registered model ``model``; built-in ones with ``outputs`` (default: states plus
+    the recorded accelerations), user models with their own outputs unless given."""
+    if model not in available_models():
+        raise EstimationError(
+            f"model must be one of {', '.join(available_models())} (or register one with "
+            f"analysis.estimation.register_model), not {model!r}"
+        )
+    if model in OUTPUTS:
+        outs = tuple(outputs) if outputs else _outputs(catalog, first_id, model)
+        return get_model(model, outputs=outs)
+    if not outputs:
+        return get_model(model)
+    try:
+        return get_model(model, outputs=tuple(outputs))
+    except TypeError:
+        mdl = get_model(model)
+        if tuple(outputs) != mdl.outputs:
+            raise EstimationError(
+                f"model {model!r} has fixed outputs {list(mdl.outputs)}; --outputs cannot "
+                f"change them"
+            ) from None
+        return mdl
+
+
+def _constants(
+    info: Mapping[str, Any], mass_channel: np.ndarray | None, required: Sequence[str] = INERTIAL
+) -> AircraftConstants:
     mass = float(np.mean(mass_channel)) if mass_channel is not None else info["mass"]
-    missing = [k for k in ("ix", "iy", "iz") if info[k] is None]
-    if mass is None:
-        missing.insert(0, "mass")
+    have = {"mass": mass, "ix": info["ix"], "iy": info["iy"], "iz": info["iz"]}
+    missing = [k for k in INERTIAL if have[k] is None and k in required]
     if missing:
         raise EstimationError(
             f"aircraft {info['name']!r} configuration {info['configuration']!r} lacks "
             f"{', '.join(missing)} (needed for the derivative estimate)"
         )
+    # constants the model does not use may be unknown: NaN, so any use of them shows
+    vals = {k: (np.nan if v is None else float(v)) for k, v in have.items()}
     return AircraftConstants(
-        s=info["s"], b=info["b"], cbar=info["cbar"], mass=mass, ix=info["ix"], iy=info["iy"],
-        iz=info["iz"], ixz=info["ixz"] or 0.0, thrust_tilt=info["tilt"],
+        s=info["s"], b=info["b"], cbar=info["cbar"], mass=vals["mass"], ix=vals["ix"],
+        iy=vals["iy"], iz=vals["iz"], ixz=info["ixz"] or 0.0, thrust_tilt=info["tilt"],
     )  # fmt: skip
+
+
+def _has_modes(model: Model) -> bool:
+    """Whether ``analysis.modal`` can rate the model: lateral states, or longitudinal states
+    with the nondimensional CLa (for n/alpha)."""
+    states, names = set(model.states), set(model.parameter_names)
+    return {"beta", "p", "r", "phi"} <= states or ({"alpha", "q"} <= states and "CLa" in names)
 
 
 def _modes(model, estimates, consts, man: Maneuver, hq_class: str, category: str) -> dict:
     from analysis.modal import modes_from_estimates
 
+    if not _has_modes(model):
+        return {}
     inputs = {k: float(np.mean(man[k][: max(5, man.n // 20)])) for k in model.inputs}
     for k in model.optional_inputs:
         if man.has(k):
@@ -171,7 +255,7 @@ def _modes(model, estimates, consts, man: Maneuver, hq_class: str, category: str
             model, estimates, consts, inputs=inputs, x_trim=x_trim, hq_class=hq_class,
             category=category,
         )  # fmt: skip
-    except EstimationError as exc:
+    except (EstimationError, KeyError) as exc:
         return {"error": str(exc)}
 
     def mode(md) -> dict[str, float]:
@@ -195,9 +279,240 @@ def _modes(model, estimates, consts, man: Maneuver, hq_class: str, category: str
 def _finite(v: Any) -> Any:
     if isinstance(v, dict):
         return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_finite(x) for x in v]
     if isinstance(v, float) and not np.isfinite(v):
         return None
     return v
+
+
+# -- time histories in the store ----------------------------------------------------------
+@dataclass(frozen=True)
+class Series:
+    """Measured ``z`` and model ``y`` (N, ny) of one maneuver's outputs (or, for equation
+    error, of its coefficient equations) on time ``t`` [s since the maneuver start]."""
+
+    maneuver_id: int
+    names: tuple[str, ...]
+    t: np.ndarray
+    z: np.ndarray
+    y: np.ndarray
+    validation: bool = False
+
+
+def write_series(catalog: Catalog, series: Sequence[Series], units: Mapping[str, str]) -> str:
+    """Write one Parquet store file for a run and return its key.
+
+    Rows are the samples of every maneuver, one after the other; columns: ``time`` (the
+    store's int64 ns, time since the maneuver start), ``maneuver_id``, ``validation`` (1 for
+    a held-out maneuver predicted with the estimates, else 0), and per output ``X``
+    (measured), ``X_model`` and ``X_residual`` = measured - model (NaN where a maneuver has
+    no such output). Units (SI) in the field metadata.
+    """
+    from ftdb.store import ChannelMeta, make_table, seconds_to_ns
+
+    names = list(dict.fromkeys(n for s in series for n in s.names))
+    n_all = sum(s.t.size for s in series)
+    cols: dict[str, np.ndarray] = {
+        "maneuver_id": np.concatenate([np.full(s.t.size, float(s.maneuver_id)) for s in series]),
+        "validation": np.concatenate([np.full(s.t.size, float(s.validation)) for s in series]),
+    }
+    for n in names:
+        for suffix in ("", "_model", "_residual"):
+            cols[n + suffix] = np.full(n_all, np.nan)
+    start = 0
+    for s in series:
+        sl = slice(start, start + s.t.size)
+        for j, n in enumerate(s.names):
+            cols[n][sl] = s.z[:, j]
+            cols[n + "_model"][sl] = s.y[:, j]
+            cols[n + "_residual"][sl] = s.z[:, j] - s.y[:, j]
+        start += s.t.size
+    meta = {k: ChannelMeta(unit=units.get(k.removesuffix("_model").removesuffix("_residual"),
+                                          ""))
+            for k in cols}  # fmt: skip
+    meta["maneuver_id"] = meta["validation"] = ChannelMeta(unit="1")
+    t = np.concatenate([s.t for s in series])
+    return catalog.store.write(make_table(seconds_to_ns(t), cols, meta)).path
+
+
+def _output_units(model: Model) -> dict[str, str]:
+    from ftdb.vocab import CHANNELS_BY_NAME
+
+    out = {}
+    for j, name in enumerate(model.outputs):
+        if model.output_units:
+            out[name] = model.output_units[j]
+        elif name in CHANNELS_BY_NAME:
+            out[name] = CHANNELS_BY_NAME[name].unit
+    for r in model.regressions:
+        out[r.name] = r.unit
+    return out
+
+
+def _quality(names: Sequence[str], q) -> dict[str, dict[str, float]]:
+    return {
+        "tic": dict(zip(names, np.asarray(q.tic, float).tolist(), strict=True)),
+        "r_squared": dict(zip(names, np.asarray(q.r_squared, float).tolist(), strict=True)),
+    }
+
+
+def _split(values: np.ndarray, mans: Sequence[Maneuver]) -> list[np.ndarray] | None:
+    sizes = [m.n for m in mans]
+    if sum(sizes) != values.size:
+        return None
+    return np.split(values, np.cumsum(sizes)[:-1])
+
+
+def _regression_series(ids, mans, regs: Mapping[str, Any]) -> list[Series]:
+    """Per maneuver: measured coefficient (fitted + residual) and the fit, per equation."""
+    out = []
+    names = tuple(regs)
+    parts = {k: (_split(r.fitted, mans), _split(r.residuals, mans)) for k, r in regs.items()}
+    if not names or any(f is None or v is None for f, v in parts.values()):
+        return out
+    for i, (mid, man) in enumerate(zip(ids, mans, strict=True)):
+        y = np.column_stack([parts[k][0][i] for k in names])
+        z = y + np.column_stack([parts[k][1][i] for k in names])
+        out.append(Series(mid, names, man.t, z, y))
+    return out
+
+
+# -- the estimators ------------------------------------------------------------------------
+@dataclass
+class _Estimate:
+    est: dict[str, float]
+    sd: dict[str, float]
+    fit: dict[str, Any]
+    result: dict[str, Any]
+    series: list[Series]
+    excluded: tuple[str, ...] = ()
+
+
+def _correlation_blocks(regs: Mapping[str, Any]) -> dict[str, Any]:
+    """Block-diagonal correlation of independently fitted equations."""
+    names = [n for r in regs.values() for n in r.names]
+    m = np.zeros((len(names), len(names)))
+    k = 0
+    for r in regs.values():
+        p = len(r.names)
+        m[k : k + p, k : k + p] = r.correlation()
+        k += p
+    return {"names": names, "matrix": m.tolist()}
+
+
+def _stepwise(mdl: Model, mans: Sequence[Maneuver], consts, f_in: float, f_out: float):
+    """Stepwise regression of each of the model's equations (partial-F entry and exit, PSE);
+    the equation's constant term is the always-included bias."""
+    from analysis.estimation.equation_error import regression_data
+    from analysis.estimation.simulation import constants_dict
+    from analysis.estimation.stepwise import stepwise_regression
+
+    if not mdl.regressions:
+        raise EstimationError(f"model {mdl.name!r} defines no equation-error form for swr")
+    c = constants_dict(consts)
+    regs, info, skipped, excluded = {}, {}, {}, []
+    for reg in mdl.regressions:
+        try:
+            z, cols, seg = regression_data(mdl, mans, c, reg.name)
+        except EstimationError as exc:
+            skipped[reg.name] = str(exc)
+            continue
+        const = [k for k, v in cols.items() if np.ptp(v) == 0 and v.size and v[0] != 0]
+        bias = const[0] if const else f"{reg.name}_bias"
+        cand = {k: v for k, v in cols.items() if k != bias}
+        res = stepwise_regression(z, cand, bias_name=bias, f_in=f_in, f_out=f_out, segments=seg)
+        regs[reg.name] = res.fit
+        excluded += [k for k in cand if k not in res.selected]
+        info[reg.name] = {
+            "selected": list(res.selected),
+            "excluded": [k for k in cand if k not in res.selected],
+            "bias": bias,
+            "pse": res.pse,
+            "r_squared": res.fit.r_squared,
+            "f": res.fit.f_statistic,
+            "history": [
+                {
+                    "action": h.action,
+                    "term": h.term,
+                    "partial_f": h.partial_f,
+                    "r_squared": h.r_squared,
+                    "pse": h.pse,
+                }
+                for h in res.history
+            ],  # fmt: skip
+        }
+    if not regs:
+        raise EstimationError(f"stepwise regression: no equation could be fitted ({skipped})")
+    return regs, info, skipped, tuple(excluded)
+
+
+def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out) -> _Estimate:
+    from analysis.estimation.equation_error import equation_error
+    from analysis.estimation.filter_error import filter_error
+    from analysis.estimation.fit_quality import predict
+    from analysis.estimation.output_error import output_error
+    from analysis.estimation.stabilized import stabilized_output_error
+
+    if method in ("ee", "swr"):
+        if method == "ee":
+            ee = equation_error(mdl, mans, consts, skip_missing=True)
+            regs, skipped, excluded = ee.regressions, ee.skipped, ()
+            result: dict[str, Any] = {"skipped": skipped}
+        else:
+            regs, info, skipped, excluded = _stepwise(mdl, mans, consts, f_in, f_out)
+            result = {"skipped": skipped, "stepwise": info}
+        est = {k: v for r in regs.values() for k, v in r.as_dict().items()
+               if k in mdl.parameter_names}  # fmt: skip
+        sd = {k: v for r in regs.values() for k, v in r.std_dict().items() if k in est}
+        fit: dict[str, Any] = {
+            name: {"r_squared": {name: r.r_squared}, "f": {name: r.f_statistic}}
+            for name, r in regs.items()
+        }
+        if method == "swr":
+            for name in regs:
+                fit[name]["pse"] = {name: result["stepwise"][name]["pse"]}
+        result["correlation"] = _correlation_blocks(regs)
+        return _Estimate(est, sd, fit, result, _regression_series(ids, mans, regs), excluded)
+    if method == "oe":
+        res = output_error(mdl, mans, consts, bias_free=biases)
+    elif method == "soe":
+        res = stabilized_output_error(mdl, mans, consts, bias_free=biases)
+    else:
+        res = filter_error(mdl, mans, consts, bias_free=biases)
+    est = {k: res.estimates[k] for k in res.names}
+    sd = dict(res.std_errors)
+    result = {"correlation": {"names": list(res.names), "matrix": res.correlation.tolist()}}
+    outs = tuple(mdl.outputs)
+    if method == "fem":
+        fit = {f"maneuver {i}": _quality(outs, q) for i, q in zip(ids, res.quality, strict=True)}
+        result.update(process_noise=res.process_noise, iterations=res.iterations)
+        # the filter's innovations are not a model time history: the stored model output is
+        # the deterministic simulation with the estimates (x0 and biases fitted)
+        full = mdl.values() | est
+        series = []
+        for i, man in zip(ids, mans, strict=True):
+            p = predict(mdl, full, man, consts, bias_free=biases or False)
+            series.append(Series(i, outs, p.t, p.z, p.y))
+    else:
+        fit = {f"maneuver {i}": _quality(outs, m.quality)
+               for i, m in zip(ids, res.maneuvers, strict=True)}  # fmt: skip
+        result.update(iterations=res.iterations, cost=res.cost, start_method=res.start_method)
+        series = [Series(i, outs, m.t, m.z, m.y) for i, m in zip(ids, res.maneuvers, strict=True)]
+    return _Estimate(est, sd, fit, result, series)
+
+
+def _validate(mdl, full, consts, val_loaded, biases) -> tuple[dict, list[Series]]:
+    """Predict held-out maneuvers with the estimates (their x0 and biases fitted)."""
+    from analysis.estimation.fit_quality import predict
+
+    quality, series = {}, []
+    outs = tuple(mdl.outputs)
+    for mid, man in val_loaded:
+        p = predict(mdl, full, man, consts, bias_free=tuple(biases) or False)
+        quality[f"maneuver {mid}"] = _quality(outs, p.quality)
+        series.append(Series(mid, outs, p.t, p.z, p.y, validation=True))
+    return quality, series
 
 
 def run_derivatives(
@@ -211,105 +526,119 @@ def run_derivatives(
     fixed: Mapping[str, float] | None = None,
     use_compatibility: bool = True,
     category: str | None = None,
+    outputs: Sequence[str] | None = None,
+    validate: str | Sequence[int] | None = None,
+    store_series: bool = True,
+    f_in: float = 4.0,
+    f_out: float = 4.0,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
-    ``analysis.jobs.polar.parse_maneuver_spec``) by ``method`` (oe, ee, fem, soe) and record
-    the run. The run is stored as failed, with the error, when the estimator raises."""
-    from analysis.estimation.equation_error import equation_error
-    from analysis.estimation.filter_error import filter_error
-    from analysis.estimation.output_error import output_error
-    from analysis.estimation.stabilized import stabilized_output_error
+    ``analysis.jobs.polar.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
+    record the run.
+
+    ``model`` is any registered model; ``outputs`` chooses a built-in model's outputs.
+    ``use_compatibility`` applies each maneuver's compatibility corrections (recorded in the
+    run's parameters). ``validate`` (ids or a query) names held-out maneuvers predicted with
+    the estimates; their TIC and R^2 go into the run. ``swr`` selects each equation's terms
+    by stepwise regression (``f_in``, ``f_out``). With ``store_series`` the measured and
+    model time histories and residuals are written to one store file (``store_path``).
+    A bad request (unknown method or model, missing channels or inertias) raises before a run
+    starts; the run is stored as failed, with the error, when the estimator raises.
+    """
     from analysis.jobs.polar import resolve_maneuvers
     from ftdb.runs import RunRecorder
 
     if method not in METHODS:
         raise EstimationError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
-    if model not in MODELS:
-        raise EstimationError(f"model must be one of {', '.join(MODELS)}, not {model!r}")
     ids = resolve_maneuvers(catalog, maneuvers)
-    mdl = get_model(model, outputs=_outputs(catalog, ids[0], model))
+    val_ids = [] if validate is None else resolve_maneuvers(catalog, validate)
+    both = sorted(set(ids) & set(val_ids))
+    if both:
+        raise EstimationError(f"maneuver(s) {both} cannot be both estimated and validated")
+    mdl = _build_model(catalog, ids[0], model, outputs)
     ab = DEFAULT_ABSENT.get(model, ()) if absent is None else tuple(absent)
     if ab:
         mdl = mdl.with_parameters(absent=ab)
     if fixed:
         mdl = mdl.with_parameters(fixed=dict(fixed))
-    biases = DEFAULT_BIASES[model] if bias_free is None else tuple(bias_free)
+    biases = DEFAULT_BIASES.get(model, ()) if bias_free is None else tuple(bias_free)
+    biases = tuple(b for b in biases if b in mdl.outputs)
     needed = list(dict.fromkeys([*mdl.inputs, *mdl.outputs, *mdl.state_channels]))
-    loaded = [_load(catalog, i, needed, use_compatibility) for i in ids]
+    optional = [*OPTIONAL, *mdl.optional_inputs]
+    loaded = [_load(catalog, i, needed, use_compatibility, optional) for i in ids]
+    val = [_load(catalog, i, needed, use_compatibility, optional) for i in val_ids]
     raws = [x[1] for x in loaded]
     infos = [_aircraft(catalog, r.info.get("aircraft_id"), r.info.get("configuration_id"))
-             for r in raws]  # fmt: skip
+             for r in raws + [x[1] for x in val]]  # fmt: skip
     if len({i["name"] for i in infos}) > 1:
         raise EstimationError("maneuvers of different aircraft cannot share one estimate")
     info = infos[0]
     mans = [x[0] for x in loaded]
     mass = np.concatenate([m["mass"] for m in mans]) if all(m.has("mass") for m in mans) else None
-    consts = _constants(info, mass)
+    required = INERTIAL if model in BUILTIN_MODELS else tuple(mdl.constants)
+    consts = _constants(info, mass, required)
     params = {
         "maneuvers": ids,
         "model": model,
+        "outputs": list(mdl.outputs),
         "bias_free": list(biases),
         "absent": list(ab),
         "fixed": dict(fixed or {}),
         "configurations": sorted({str(i["configuration"]) for i in infos}),
+        "corrected": bool(use_compatibility),
         "corrections": loaded[0][2],
+        "corrections_by_maneuver": {str(i): x[2] for i, x in zip(ids, loaded, strict=True)},
+        "validation": [
+            {"maneuver_id": x[1].maneuver_id, "data_hash": x[1].data_hash, "corrections": x[2]}
+            for x in val
+        ],  # fmt: skip
     }
-    with RunRecorder(
+    if method == "swr":
+        params.update(f_in=f_in, f_out=f_out)
+    run = RunRecorder(
         catalog, kind="derivatives", method=method, model=model, parameters=params, inputs=raws
-    ) as run:
-        if method == "ee":
-            ee = equation_error(mdl, mans, consts, skip_missing=True)
-            est, sd = ee.estimates, ee.std_errors
-            fit = {name: {"r_squared": {name: r.r_squared}, "f": {name: r.f_statistic}}
-                   for name, r in ee.regressions.items()}  # fmt: skip
-            result: dict[str, Any] = {"skipped": ee.skipped}
-        else:
-            if method == "oe":
-                res = output_error(mdl, mans, consts, bias_free=biases)
-            elif method == "soe":
-                res = stabilized_output_error(mdl, mans, consts, bias_free=biases)
-            else:
-                res = filter_error(mdl, mans, consts, bias_free=biases)
-            est = {k: res.estimates[k] for k in res.names}
-            sd = dict(res.std_errors)
-            if method == "fem":
-                fit = {
-                    f"maneuver {i}": {
-                        "tic": dict(zip(mdl.outputs, q.tic.tolist(), strict=True)),
-                        "r_squared": dict(zip(mdl.outputs, q.r_squared.tolist(), strict=True)),
-                    }
-                    for i, q in zip(ids, res.quality, strict=True)
-                }
-                result = {"process_noise": res.process_noise, "iterations": res.iterations}
-            else:
-                fit = {
-                    f"maneuver {i}": {
-                        "tic": dict(zip(mdl.outputs, m.quality.tic.tolist(), strict=True)),
-                        "r_squared": dict(
-                            zip(mdl.outputs, m.quality.r_squared.tolist(), strict=True)
-                        ),
-                    }
-                    for i, m in zip(ids, res.maneuvers, strict=True)
-                }
-                result = {"iterations": res.iterations, "cost": res.cost,
-                          "start_method": res.start_method}  # fmt: skip
-            result["correlation"] = {"names": list(res.names), "matrix": res.correlation.tolist()}
-        full = mdl.values()
-        full.update(est)
-        modes = _modes(mdl, full, consts, mans[0], info["hq_class"],
-                       category or FLIGHT_PHASE[model])  # fmt: skip
-        for k, v in est.items():
-            run.add_estimate(k, v, sd.get(k), mdl.parameter(k).unit)
-        # derivatives the data barely determine (1-sigma above half the estimate): flagged
-        result["poorly_identified"] = [
-            k for k, v in est.items() if k in sd and v != 0 and sd[k] > 0.5 * abs(v)
-        ]
-        run.result = _finite({**result, "fit": fit, "modes": modes})
+    )
+    try:
+        with run:
+            e = _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out)
+            full = mdl.values()
+            full.update({k: 0.0 for k in e.excluded if k in full})
+            full.update(e.est)
+            validation, val_series = {}, []
+            if val:
+                validation, val_series = _validate(
+                    mdl,
+                    full,
+                    consts,
+                    [(i, x[0]) for i, x in zip(val_ids, val, strict=True)],
+                    biases,
+                )
+            modes = _modes(mdl, full, consts, mans[0], info["hq_class"],
+                           category or FLIGHT_PHASE.get(model, "A"))  # fmt: skip
+            for k, v in e.est.items():
+                run.add_estimate(k, v, e.sd.get(k), mdl.parameter(k).unit)
+            # derivatives the data barely determine (1-sigma above half the estimate): flagged
+            e.result["poorly_identified"] = [
+                k for k, v in e.est.items() if k in e.sd and v != 0 and e.sd[k] > 0.5 * abs(v)
+            ]
+            series = e.series + val_series
+            if store_series and series:
+                run.store_path = write_series(catalog, series, _output_units(mdl))
+            run.result = _finite({**e.result, "fit": e.fit, "modes": modes,
+                                  "validation": validation})  # fmt: skip
+    except Exception as exc:
+        # the run is stored as failed; let callers (the batch) know which run holds the error
+        if run.run_id is not None:
+            with contextlib.suppress(AttributeError):
+                exc.ftdb_run_id = run.run_id  # type: ignore[attr-defined]
+        raise
     assert run.run_id is not None
     return DerivativesJobResult(
-        run_id=run.run_id, method=method, model=model, estimates=dict(est),
-        std_errors=dict(sd), fit=_finite(fit), modes=modes, maneuver_ids=tuple(ids),
-        poorly_identified=tuple(result["poorly_identified"]),
+        run_id=run.run_id, method=method, model=model, estimates=dict(e.est),
+        std_errors=dict(e.sd), fit=_finite(e.fit), modes=modes, maneuver_ids=tuple(ids),
+        poorly_identified=tuple(e.result["poorly_identified"]),
+        validation=_finite(validation), stepwise=_finite(e.result.get("stepwise", {})),
+        store_path=run.store_path,
     )  # fmt: skip
 
 

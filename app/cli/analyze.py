@@ -102,49 +102,100 @@ def _fixed(text: str | None) -> dict[str, float]:
     return out
 
 
+MANEUVERS_OPTION = typer.Option(
+    ...,
+    "--maneuvers",
+    "-m",
+    help="Maneuver ids ('3,5,7-9') or a query ('type=short_period aircraft=NAME').",
+)
+MODEL_OPTION = typer.Option(
+    "short_period",
+    "--model",
+    help="Any registered model: short_period, lateral, longitudinal, or one registered with "
+    "analysis.estimation.register_model (see --plugin).",
+)
+METHOD_HELP = (
+    "oe (output error), ee (equation error), swr (stepwise regression), fem (filter error), "
+    "soe (stabilised output error)."
+)
+OUTPUTS_OPTION = typer.Option(
+    None, "--outputs", help="Model outputs, e.g. 'alpha,q,az' (default: states + recorded accels)."
+)
+BIASES_OPTION = typer.Option(
+    None, "--biases", help="Outputs with an estimated bias, e.g. 'q,az' (model default)."
+)
+ABSENT_OPTION = typer.Option(
+    None, "--absent", help="Derivatives left out of the model, e.g. 'CYp,CYda'."
+)
+FIX_OPTION = typer.Option(None, "--fix", help="Derivatives held fixed, e.g. 'Cmadot=-7.3'.")
+CORRECTED_OPTION = typer.Option(
+    True,
+    "--corrected/--raw",
+    help="Apply the compatibility check's sensor biases and scale factors (default) or use the "
+    "raw channels; the run records which were applied.",
+)
+NO_COMPAT_OPTION = typer.Option(False, "--no-compat", hidden=True, help="Same as --raw.")
+PLUGIN_OPTION = typer.Option(
+    None, "--plugin", help="Python module to import first (registers user models); repeatable."
+)
+
+
+def _job_options(model, biases, absent, fix, outputs, corrected, no_compat) -> dict:
+    from analysis.estimation import available_models
+
+    if model not in available_models():
+        raise CliError(f"--model must be one of {', '.join(available_models())} (or --plugin)")
+    return {
+        "bias_free": _names(biases), "absent": _names(absent), "fixed": _fixed(fix),
+        "outputs": _names(outputs), "use_compatibility": corrected and not no_compat,
+    }  # fmt: skip
+
+
+def _plugins(plugin: list[str] | None) -> list[str]:
+    from analysis.estimation import EstimationError
+    from analysis.jobs.derivatives import import_plugins
+
+    try:
+        import_plugins(plugin)
+    except EstimationError as exc:
+        raise CliError(str(exc)) from exc
+    return list(plugin or [])
+
+
 @app.command("derivatives")
 def derivatives(
-    maneuvers: str = typer.Option(
-        ...,
-        "--maneuvers",
-        "-m",
-        help="Maneuver ids ('3,5,7-9') or a query ('type=short_period aircraft=NAME').",
+    maneuvers: str = MANEUVERS_OPTION,
+    model: str = MODEL_OPTION,
+    method: str = typer.Option("oe", "--method", help=METHOD_HELP),
+    outputs: str = OUTPUTS_OPTION,
+    biases: str = BIASES_OPTION,
+    absent: str = ABSENT_OPTION,
+    fix: str = FIX_OPTION,
+    corrected: bool = CORRECTED_OPTION,
+    no_compat: bool = NO_COMPAT_OPTION,
+    validate: str = typer.Option(
+        None,
+        "--validate",
+        help="Held-out maneuvers (ids or a query) predicted with the estimates; their TIC and "
+        "R^2 are stored with the run.",
     ),
-    model: str = typer.Option(
-        "short_period", "--model", help="short_period, lateral or longitudinal."
-    ),
-    method: str = typer.Option(
-        "oe",
-        "--method",
-        help="oe (output error), ee (equation error), fem (filter error), "
-        "soe (stabilised output error).",
-    ),
-    biases: str = typer.Option(
-        None, "--biases", help="Outputs with an estimated bias, e.g. 'q,az' (model default)."
-    ),
-    absent: str = typer.Option(
-        None, "--absent", help="Derivatives left out of the model, e.g. 'CYp,CYda'."
-    ),
-    fix: str = typer.Option(None, "--fix", help="Derivatives held fixed, e.g. 'Cmadot=-7.3'."),
-    no_compat: bool = typer.Option(
-        False, "--no-compat", help="Do not apply the record's compatibility corrections."
-    ),
+    plugin: list[str] = PLUGIN_OPTION,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Stability and control derivatives with standard errors; records a run, its estimates,
-    fit quality and modal characteristics (MIL-F-8785C levels)."""
+    fit quality, modal characteristics (MIL-F-8785C levels) and, in the store, the measured and
+    model time histories with residuals."""
     from analysis.estimation import EstimationError
-    from analysis.jobs.derivatives import METHODS, MODELS, run_derivatives
+    from analysis.jobs.derivatives import METHODS, run_derivatives
 
     if method not in METHODS:
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
-    if model not in MODELS:
-        raise CliError(f"--model must be one of {', '.join(MODELS)}")
+    _plugins(plugin)
+    opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat)
     try:
         res = run_derivatives(
-            open_catalog(), maneuvers, model=model, method=method, bias_free=_names(biases),
-            absent=_names(absent), fixed=_fixed(fix), use_compatibility=not no_compat,
-        )  # fmt: skip
+            open_catalog(), maneuvers, model=model, method=method, validate=validate, **opts
+        )
     except EstimationError as exc:
         raise CliError(str(exc)) from exc
     if as_json:
@@ -161,9 +212,92 @@ def derivatives(
     ]
     emit(rows, False, title=f"run {res.run_id}: {model} derivatives ({method}), maneuvers "
                             f"{', '.join(map(str, res.maneuver_ids))}")  # fmt: skip
-    typer.echo("per rad; std error: Cramer-Rao bound (oe, fem, soe) or coloured-residual (ee)")
+    typer.echo(
+        "std error: Cramer-Rao bound (oe, fem, soe) or coloured-residual (ee, swr); units as "
+        "stored (per rad for the built-in models)"
+    )
+    for eq, info in res.stepwise.items():
+        stats = f"R^2 {info['r_squared']:.4f}, F {info['f']:.4g}, PSE {info['pse']:.4g}"
+        typer.echo(f"stepwise {eq}: entered {', '.join(info['selected'])}; {stats}")
     if res.poorly_identified:
         typer.echo("poorly identified (sd > 50 %): " + ", ".join(res.poorly_identified))
     levels = res.modes.get("levels")
     if levels:
         typer.echo("MIL-F-8785C levels: " + ", ".join(f"{k} {v}" for k, v in levels.items()))
+    for name, q in res.validation.items():
+        tic = ", ".join(f"{k} {v:.3f}" for k, v in q["tic"].items())
+        typer.echo(f"validation {name}: TIC {tic}")
+
+
+@app.command("batch")
+def batch(
+    maneuvers: str = MANEUVERS_OPTION,
+    model: str = MODEL_OPTION,
+    method: str = typer.Option("oe", "--method", help=METHOD_HELP),
+    workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (1: in process)."),
+    outputs: str = OUTPUTS_OPTION,
+    biases: str = BIASES_OPTION,
+    absent: str = ABSENT_OPTION,
+    fix: str = FIX_OPTION,
+    corrected: bool = CORRECTED_OPTION,
+    no_compat: bool = NO_COMPAT_OPTION,
+    plugin: list[str] = PLUGIN_OPTION,
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """One derivatives run per maneuver of a query, in parallel worker processes; each run is
+    written back as it finishes, a failed maneuver is recorded as a failed run with its error."""
+    import sys
+
+    from analysis.estimation import EstimationError
+    from analysis.jobs.batch import run_batch
+    from analysis.jobs.derivatives import METHODS
+
+    if method not in METHODS:
+        raise CliError(f"--method must be one of {', '.join(METHODS)}")
+    plugins = _plugins(plugin)
+    opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat)
+    cat = open_catalog()
+    kw = dict(model=model, method=method, workers=workers, plugins=plugins, **opts)
+    try:
+        if as_json or not sys.stderr.isatty():
+            res = run_batch(cat, maneuvers, **kw)
+        else:
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                       TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
+                       TimeRemainingColumn())  # fmt: skip
+            with Progress(*columns, console=Console(stderr=True)) as bar:
+                task = bar.add_task(f"{model} ({method})", total=None, failed=0)
+                failed = 0
+
+                def step(done: int, total: int, item) -> None:
+                    nonlocal failed
+                    failed += item.status == "failed"
+                    bar.update(task, completed=done, total=total, failed=failed)
+
+                res = run_batch(cat, maneuvers, progress=step, **kw)
+    except EstimationError as exc:
+        raise CliError(str(exc)) from exc
+    if as_json:
+        print_json(res.to_dict())
+        return
+    emit(
+        [{"maneuvers": len(res.items), "done": res.n_done, "failed": res.n_failed,
+          "workers": res.workers, "wall s": res.wall_s, "per s": res.throughput}],
+        False, title=f"batch: {model} ({method})",
+    )  # fmt: skip
+    if res.n_done:
+        emit(res.estimate_summary(), False, title="estimates over the done runs")
+    failed = [{"maneuver": i.maneuver_id, "run": i.run_id, "error": i.error}
+              for i in res.items if i.status == "failed"]  # fmt: skip
+    if failed:
+        emit(failed, False, title="failed maneuvers (stored as failed runs)")
