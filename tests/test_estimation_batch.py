@@ -1,0 +1,94 @@
+"""Batch derivatives job (analysis.jobs.batch, `ftdb analyze batch`): one run per maneuver in
+worker processes writing to the catalog (SQLite and PostgreSQL), a bad maneuver recorded as a
+failed run without stopping the batch. Truth: ftdb.sim 6-DOF short-period maneuvers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+sim = pytest.importorskip("ftdb.sim")
+
+from analysis.jobs.batch import run_batch  # noqa: E402
+from analysis.jobs.derivatives import run_derivatives  # noqa: E402
+from ftdb.models import AnalysisRun  # noqa: E402
+from tests import estimation_user_model as user_model  # noqa: E402
+from tests.catalog_fill import add_maneuver_record  # noqa: E402
+from tests.test_estimation_job import NOISE, UNITS, _cli, _definition  # noqa: E402
+
+N_GOOD = 4
+
+
+@pytest.fixture
+def batch_catalog(catalog):
+    """Four good 10-s short-period maneuvers and, third in id order, one without elevator."""
+    catalog.add_aircraft(_definition())
+    ac = sim.get_aircraft("ftdb-light")
+    tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
+    for i in range(N_GOOD + 1):
+        de = {"de": lambda t, i=i: sim.inputs.multistep(t, t0=1.0, dt=0.4 + 0.05 * i,
+                                                          amplitude=0.03)}  # fmt: skip
+        res = sim.simulate(ac, tp, duration=10.0, inputs=de, dt=0.005, rate=50.0, seed=i)
+        rng = np.random.default_rng(20 + i)
+        ch = {k: np.asarray(res.true[k], float) for k in UNITS}
+        for k, s in NOISE.items():
+            ch[k] = ch[k] + s * rng.standard_normal(ch[k].size)
+        if i == 2:
+            ch.pop("de")  # the bad maneuver: no elevator channel
+        add_maneuver_record(catalog, "ftdb-light", f"B{i}", res.t, ch, UNITS, "short_period")
+    return catalog, ac.aero_for("clean")
+
+
+def _runs(catalog):
+    with catalog.session() as s:
+        return {r.id: (r.status, r.error, r.store_path, len(r.estimates), [i.maneuver_id
+                for i in r.inputs]) for r in s.query(AnalysisRun).all()}  # fmt: skip
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_batch_records_every_maneuver_and_a_failed_one(batch_catalog, workers):
+    catalog, aero = batch_catalog
+    seen = []
+    res = run_batch(catalog, "type=short_period", model="short_period", method="oe",
+                    workers=workers, chunksize=2, fixed={"CLq": aero.CLq},
+                    progress=lambda done, total, item: seen.append((done, total)))  # fmt: skip
+    assert [i.maneuver_id for i in res.items] == [1, 2, 3, 4, 5]
+    assert (res.n_done, res.n_failed) == (N_GOOD, 1)
+    assert seen[-1] == (5, 5) and len(seen) == 5
+    bad = res.items[2]
+    assert bad.status == "failed" and "de" in bad.error and bad.run_id is not None
+    runs = _runs(catalog)
+    assert len(runs) == N_GOOD + 1  # one run per maneuver, written by the workers
+    status, error, path, n_est, inputs = runs[bad.run_id]
+    assert status == "failed" and "lacks channel(s) de" in error and inputs == [3]
+    for item in res.items:
+        if item.status == "done":
+            status, _, path, n_est, inputs = runs[item.run_id]
+            assert status == "done" and path and n_est == len(item.estimates)
+            assert inputs == [item.maneuver_id]
+            assert item.estimates["Cmde"] == pytest.approx(aero.Cmde, rel=0.05)
+    if workers == 2:
+        assert len({i.worker for i in res.items}) == 2
+        # the same numbers as a run in this process (reproducible from the catalog)
+        again = run_derivatives(catalog, [4], fixed={"CLq": aero.CLq})
+        assert again.estimates == res.items[3].estimates
+    summary = {r["parameter"]: r for r in res.estimate_summary()}
+    assert summary["Cma"]["n"] == N_GOOD
+
+
+def test_batch_user_model_in_workers_and_cli(batch_catalog, capsys):
+    catalog, _ = batch_catalog
+    res = run_batch(catalog, [1, 2], model=user_model.NAME, workers=2,
+                    plugins=["tests.estimation_user_model"])  # fmt: skip
+    assert res.n_done == 2 and all("Mde" in i.estimates for i in res.items)
+    code, out, err = _cli(capsys, "analyze", "batch", "-m", "4,5,3", "--workers", "1",
+                          "--method", "ee", "--json")  # fmt: skip
+    assert code == 0, err
+    data = json.loads(out)
+    assert (data["done"], data["failed"]) == (2, 1)
+    assert [i["maneuver_id"] for i in data["items"]] == [4, 5, 3]
+    code, out, err = _cli(capsys, "analyze", "batch", "-m", "3", "--method", "ee")
+    assert code == 0, err
+    assert "failed maneuvers" in out and "lacks channel(s) de" in out
