@@ -74,6 +74,14 @@ def test_store_holds_measured_model_residual_and_validation(three):
     assert summary["result"]["validation"] == res.validation
     assert [v["maneuver_id"] for v in summary["parameters"]["validation"]] == [3]
     assert [i["maneuver_id"] for i in summary["inputs"]] == [1, 2]  # held out: not an input
+    # what the dashboard's estimates view plots: one frame per maneuver, measured/model pairs
+    from app.dashboard import queries
+
+    parts = queries.split_run_series(df)
+    assert list(parts) == ["maneuver 1", "maneuver 2", "maneuver 3 (validation)"]
+    t, pairs = queries.series_pairs(parts["maneuver 2"])
+    assert {p["output"] for p in pairs} == {"alpha", "q", "az"}
+    assert t[0] == 0.0 and len(t) == len(parts["maneuver 2"])
     with pytest.raises(EstimationError, match="both estimated and validated"):
         run_derivatives(catalog, [1, 2], validate=[2])
 
@@ -167,3 +175,23 @@ def test_cli_swr_validate_raw_outputs(three, capsys):
     assert "Mde" in out
     code, _, err = _cli(capsys, "analyze", "derivatives", "-m", "1", "--model", "nope")
     assert code == 1 and "model must be one of" in err
+
+
+def test_dashboard_shows_a_real_runs_fit(three):
+    pytest.importorskip("streamlit")
+    from streamlit.testing.v1 import AppTest
+
+    catalog, *_ = three
+    res = run_derivatives(catalog, [1, 2], validate=[3])
+    at = AppTest.from_string(
+        "from app.dashboard.views.estimates import render\nrender()", default_timeout=60
+    ).run()
+    assert not at.exception and not at.error, [e.value for e in [*at.exception, *at.error]]
+    box = at.selectbox(key=f"es_series_man_{res.run_id}")
+    assert box.options == ["maneuver 1", "maneuver 2", "maneuver 3 (validation)"]
+    box.set_value("maneuver 3 (validation)").run()
+    assert not at.exception
+    spec = json.loads(at.get("plotly_chart")[-1].proto.spec)
+    names = [tr.get("name") for tr in spec["data"]]
+    assert names.count("measured") == 3 and names.count("model") == 3  # alpha, q, az
+    assert any("Held-out maneuver" in c.value for c in at.caption)

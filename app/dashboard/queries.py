@@ -527,6 +527,23 @@ def run_series(cat: Catalog, store_path: str | None) -> pd.DataFrame | None:
     return cat.store.read_frame(store_path)
 
 
+RUN_SERIES_KEYS = ("maneuver_id", "validation")
+
+
+def split_run_series(frame: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """A stored run frame per maneuver: ``{"maneuver 3": frame, "maneuver 7 (validation)":
+    ...}`` when it has a ``maneuver_id`` column (the derivatives job's layout), else
+    ``{"all": frame}``; the key columns (``maneuver_id``, ``validation``) are dropped."""
+    if "maneuver_id" not in frame.columns:
+        return {"all": frame}
+    out: dict[str, pd.DataFrame] = {}
+    for mid, g in frame.groupby("maneuver_id", sort=False):
+        held = "validation" in g.columns and bool(g["validation"].max() > 0)
+        label = f"maneuver {int(mid)}" + (" (validation)" if held else "")
+        out[label] = g.drop(columns=[c for c in RUN_SERIES_KEYS if c in g.columns])
+    return out
+
+
 def pair_series(columns: Sequence[str]) -> list[dict[str, str | None]]:
     """Group stored run columns into outputs: measured, model and residual column names.
 

@@ -129,7 +129,10 @@ def _correlation(result: dict[str, Any], est: pd.DataFrame) -> tuple[list[str], 
 
 def _fit_metrics(result: dict[str, Any]) -> None:
     st.subheader("Fit metrics")
-    fit = result.get("fit") or result.get("fit_metrics") or {}
+    fit = dict(result.get("fit") or result.get("fit_metrics") or {})
+    validation = result.get("validation")
+    if isinstance(validation, dict):
+        fit.update({f"{k} (validation)": v for k, v in validation.items()})
     rows = []
     if isinstance(fit, dict):
         for man, metrics in fit.items():
@@ -233,13 +236,19 @@ def _series(run: dict[str, Any]) -> None:
     if not run["store_path"]:
         st.info("This run stored no time histories.")
         return
-    frame = data.run_series(run["store_path"])
-    t, pairs = queries.series_pairs(frame)
+    parts = queries.split_run_series(data.run_series(run["store_path"]))
+    label = next(iter(parts))
+    if len(parts) > 1:
+        label = st.selectbox("Maneuver", list(parts), key=f"es_series_man_{run['id']}")
+    t, pairs = queries.series_pairs(parts[label])
     if not pairs:
         st.info("The stored time histories have no measured/model column pairs.")
         return
     units = {p["output"]: _unit(p["output"]) for p in pairs}
     st.plotly_chart(plots.measured_vs_model(t, pairs, units), width="stretch", key="es_series")
+    if label.endswith("(validation)"):
+        st.caption("Held-out maneuver predicted with the estimates (initial states and output "
+                   "biases fitted).")  # fmt: skip
 
 
 def _unit(name: str) -> str:
