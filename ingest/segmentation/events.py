@@ -476,6 +476,8 @@ def _frozen(tr: ControlTrack, lo: int, hi: int) -> bool:
     """The control is still within its measurement noise over [lo, hi): the std of its
     change is at most ``FROZEN`` times what white noise of the estimated sigma gives."""
     seg = tr.change[max(0, lo) : max(lo + 2, hi)]
+    if len(seg) == 0:  # past the record end: nothing shows the control still
+        return False
     return float(np.std(seg)) <= FROZEN * tr.change_sigma
 
 
