@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import typer
 
-from app.cli.common import JSON_OPTION, emit, emit_mapping, open_catalog
+from app.cli.common import (
+    JSON_OPTION,
+    CliError,
+    emit,
+    emit_mapping,
+    open_catalog,
+    parse_key_values,
+    print_json,
+)
 
-app = typer.Typer(help="List and show ingested records (one per file).")
+app = typer.Typer(help="List and show ingested records (one per file); check them (compat).")
 
 
 @app.command("list")
@@ -39,3 +47,116 @@ def show(
             "max",
         ]
         emit(data["channel_list"], False, cols, "channels")
+
+
+@app.command("compat")
+def compat(
+    record_id: int = typer.Argument(..., help="Record id."),
+    maneuvers: str | None = typer.Option(
+        None, "--maneuvers", "-m", help="Maneuver ids of the record ('3,5,7-9'; default all)."
+    ),
+    whole: bool = typer.Option(
+        False, "--whole", help="One fit over the whole record, in windows (see --window)."
+    ),
+    window: float = typer.Option(
+        60.0, "--window", help="Window length [s] of a whole-record fit (initial states, wind)."
+    ),
+    free: str | None = typer.Option(
+        None,
+        "--free",
+        help="The parameters to estimate, e.g. 'ax_bias,...,u0,v0,w0,phi0,theta0' (replaces "
+        "the default set; names in docs/compatibility.md).",
+    ),
+    fix: str | None = typer.Option(
+        None, "--fix", help="Parameters held fixed, e.g. 'alpha_scale=1.06,wind_d=0'."
+    ),
+    settings: list[str] = typer.Option(
+        [],
+        "--set",
+        help="KEY=VALUE of the check's configuration, e.g. attitude_biases=on, "
+        "input_scale_factors=on, estimate_wind=off, colored_residuals=on. Repeatable.",
+    ),
+    profile: str | None = typer.Option(
+        None,
+        "--profile",
+        "-p",
+        help="Channel profile (built-in name or TOML file; default: the record's built-in one).",
+    ),
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Run the compatibility check (flight-path reconstruction) on an ingested record, per
+    maneuver or over the whole record; stores check results with their measured and
+    reconstructed time histories (the analyses then apply the corrections)."""
+    from ingest.compatibility import CompatibilityError, run_on_record
+
+    try:
+        res = run_on_record(
+            open_catalog(), record_id, maneuver_ids=_ids(maneuvers), whole_record=whole,
+            window_s=window, free=_names(free), fixed=_fixed(fix),
+            settings=parse_key_values(settings, "--set"), profile=profile,
+        )  # fmt: skip
+    except CompatibilityError as exc:
+        raise CliError(str(exc)) from exc
+    if as_json:
+        print_json(res.to_dict())
+        return
+    rows = [
+        {
+            "check": c["id"],
+            "maneuver": c["maneuver_id"] if c["maneuver_id"] is not None else "record",
+            "verdict": c["verdict"],
+            "converged": c["figures"].get("converged"),
+            "windows": len(c["figures"].get("windows") or []) or None,
+            "message": c["message"],
+        }
+        for c in res.checks
+    ]
+    emit(rows, False, title=f"record {record_id}: compatibility")
+    params = [
+        {
+            "check": c["id"],
+            "parameter": p["name"],
+            "value": p["value"],
+            "std error": p["std_error"],
+            "unit": p["unit"],
+            "free": p["free"],
+        }
+        for c in res.checks
+        for p in c["figures"].get("parameters", [])
+        if p.get("channel")
+    ]
+    if params:
+        emit(params, False, title="sensor errors (measured = scale * true + bias; SI)")
+    for note in res.notes:
+        typer.echo(f"note: {note}")
+
+
+def _names(text: str | None) -> list[str] | None:
+    return None if text is None else [t for t in text.replace(",", " ").split() if t]
+
+
+def _fixed(text: str | None) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for term in _names(text) or []:
+        key, sep, value = term.partition("=")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not key:
+            raise CliError(f"--fix {term!r}: use NAME=VALUE (e.g. alpha_scale=1.06)")
+    return out
+
+
+def _ids(text: str | None) -> list[int] | None:
+    """'3,5,7-9' -> [3, 5, 7, 8, 9]."""
+    if text is None:
+        return None
+    out: list[int] = []
+    for term in _names(text) or []:
+        lo, sep, hi = term.partition("-")
+        try:
+            out.extend(range(int(lo), int(hi) + 1) if sep else [int(lo)])
+        except ValueError:
+            raise CliError(f"--maneuvers {term!r}: use ids such as '3,5,7-9'") from None
+    return out

@@ -193,9 +193,9 @@ def _run_checks(
                 res = reconstruct_record(t, chans, config=config, window_s=window_s)
         except Exception as exc:  # noqa: BLE001 - one maneuver must not sink the record
             if strict and isinstance(exc, CompatibilityError) and exc.parameters:
-                raise CompatibilityError(
-                    f"{where}: {exc.problem}", channel=exc.channel, parameters=exc.parameters
-                ) from None
+                err = CompatibilityError(f"{where}: {exc}")
+                err.channel, err.parameters = exc.channel, exc.parameters
+                raise err from None
             problem = getattr(exc, "problem", None) or str(exc)
             add_check(
                 CheckResult(

@@ -1,0 +1,220 @@
+"""The compatibility check against the catalog: stored time histories at ingest, and
+`ftdb records compat` / ``run_on_record`` on records already ingested.
+
+Truth: the demo flight's sensor errors (``ftdb demo --quick``, 6-DOF simulation, its truth
+file) and the synthetic kinematic flight of tests/ingest_fixtures.py. Criterion as in
+tests/test_compat_sim6dof.py (Klein & Morelli 2006, ch. 10): every injected error within 3
+standard errors.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sqlalchemy import select
+
+from app.cli import main
+from ftdb.catalog import Catalog
+from ftdb.models import CheckResult, Maneuver, Record
+from ftdb.runs import sensor_corrections
+from ftdb.settings import load_settings
+from ingest.compatibility import CompatibilityError, reconstruct, run_on_record
+from ingest.compatibility.step import COMPAT_CHANNELS, config_from_profile
+from ingest.pipeline import ingest_path, register_post_ingest_step
+from ingest.profiles import load_profile
+from tests.ingest_fixtures import snapshot, write_flight
+
+# Model parameter -> (demo sensor channel, error attribute) in the truth file.
+PARAM_SOURCE = {
+    "ax_bias": ("ax", "bias"), "ay_bias": ("ay", "bias"), "az_bias": ("az", "bias"),
+    "p_bias": ("p", "bias"), "q_bias": ("q", "bias"), "r_bias": ("r", "bias"),
+    "alpha_bias": ("alpha_vane", "bias"), "alpha_scale": ("alpha_vane", "scale"),
+    "beta_bias": ("beta_vane", "bias"), "beta_scale": ("beta_vane", "scale"),
+    "vtas_bias": ("vtas", "bias"), "vtas_scale": ("vtas", "scale"),
+    "phi_bias": ("phi", "bias"), "theta_bias": ("theta", "bias"), "psi_bias": ("psi", "bias"),
+}  # fmt: skip
+
+
+def _run(args: list[str], capsys) -> tuple[int, str, str]:
+    code = 0
+    try:
+        main(args)
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def _ingested(catalog: Catalog, tmp_path: Path, *, compat: bool) -> tuple[int, Path]:
+    csv, prof, _ = write_flight(
+        tmp_path / "c", duration=40.0, errors={"az_bias": 0.2, "alpha_bias": 0.02}
+    )
+    sidecar = {"maneuvers": [{"t_start": 2.0, "t_end": 38.0, "type": "multisine"}]}
+    csv.with_name(csv.stem + ".flight.json").write_text(json.dumps(sidecar))
+    res = ingest_path(catalog, csv, profile=prof, config={"compat": "on" if compat else "off"})
+    assert res.status == "ingested", res.error
+    return int(res.record_id), prof
+
+
+def test_stored_time_histories_are_the_reconstruction(catalog, tmp_path) -> None:
+    record_id, prof = _ingested(catalog, tmp_path, compat=True)
+    with catalog.session() as s:
+        row = s.scalars(select(CheckResult).where(CheckResult.name == "compatibility")).one()
+        m = s.get(Maneuver, row.maneuver_id)
+        figures, t0, t1 = dict(row.figures), m.t_start, m.t_end
+    frame = catalog.store.read_frame(figures["store_path"])
+    # the pure estimator on the same samples (all compatibility channels are in one group)
+    groups = catalog.read_channels(record_id, None, t0, t1)
+    main_group = next(df for df in groups.values() if "ax" in df)
+    chans = {c: main_group[c].to_numpy() for c in COMPAT_CHANNELS if c in main_group}
+    t_ns = np.rint(main_group.index.to_numpy() * 1e9).astype(np.int64)  # as the store has it
+    res = reconstruct(t_ns * 1e-9, chans, config=config_from_profile(load_profile(prof)))
+    sig = res.signals()
+    assert list(frame.columns) == list(sig)
+    assert {"alpha_vane", "alpha_vane_reconstructed", "vtas_reconstructed"} <= set(sig)
+    np.testing.assert_allclose(frame.index.to_numpy(), res.t, rtol=0, atol=1e-9)
+    for name, y in sig.items():
+        np.testing.assert_array_equal(frame[name].to_numpy(), y, err_msg=name)
+    assert figures["parameters"] == res.summary()["parameters"]
+    assert catalog.store.channel_meta(figures["store_path"])["alpha_vane"].unit == "rad"
+    # the store file is referenced: gc keeps it
+    assert figures["store_path"] not in catalog.gc_store(dry_run=True)
+
+
+def test_ingest_failure_after_the_check_removes_its_store_files(
+    catalog, tmp_path, monkeypatch
+) -> None:
+    import ingest.pipeline as pl
+
+    csv, prof, _ = write_flight(tmp_path / "c", duration=20.0)
+    sidecar = {"maneuvers": [{"t_start": 1.0, "t_end": 19.0, "type": "multisine"}]}
+    csv.with_name(csv.stem + ".flight.json").write_text(json.dumps(sidecar))
+    seen: list[str] = []
+
+    def after(ctx) -> None:
+        seen.extend(c.figures.get("store_path") for c in ctx.extra_checks)
+        raise RuntimeError("a later step failed")
+
+    monkeypatch.setattr(pl, "POST_INGEST_STEPS", list(pl.POST_INGEST_STEPS))
+    register_post_ingest_step("later", after)
+    before = snapshot(catalog)
+    with pytest.raises(RuntimeError, match="a later step failed"):
+        ingest_path(catalog, csv, profile=prof, config={"compat": "on"})
+    assert seen and all(seen)  # the check ran and wrote its file ...
+    assert snapshot(catalog) == before  # ... which went with the rollback
+
+
+@pytest.fixture
+def demo(demo_catalog, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """A copy of the session's quick demo catalog as the CLI's catalog; (catalog, record id
+    of the light aircraft's sortie, its truth)."""
+    root = tmp_path / "demo"
+    root.mkdir()
+    for f in demo_catalog.root.glob("catalog.db*"):
+        shutil.copy2(f, root / f.name)
+    shutil.copytree(demo_catalog.data, root / "store")
+    url = f"sqlite:///{(root / 'catalog.db').as_posix()}"
+    monkeypatch.setenv("FTDB_URL", url)
+    monkeypatch.setenv("FTDB_DATA", (root / "store").as_posix())
+    monkeypatch.delenv("FTDB_CONFIG", raising=False)
+    cat = Catalog(load_settings())
+    with cat.session() as s:
+        rec = s.scalars(select(Record).where(Record.source_name == "FTL-Q01.csv")).one()
+        record_id = rec.id
+    truth = json.loads((demo_catalog.demo_dir / "truth" / "FTL-Q01.truth.json").read_text())
+    yield cat, record_id, truth
+    cat.close()
+
+
+def test_cli_whole_record_recovers_the_injected_sensor_errors(demo, capsys) -> None:
+    cat, record_id, truth = demo
+    errors = truth["sensors"]["errors"]
+    args = ["records", "compat", str(record_id), "--whole", "--set", "attitude_biases=on"]
+    code, out, err = _run([*args, "--json"], capsys)
+    assert code == 0, err
+    data = json.loads(out)
+    (check,) = data["checks"]
+    assert check["maneuver_id"] is None and check["verdict"] in ("pass", "warn")
+    assert len(check["figures"]["windows"]) == 3  # 180 s in 60-s windows
+    params = {p["name"]: p for p in check["figures"]["parameters"] if p["window"] is None}
+    for name, (channel, attr) in PARAM_SOURCE.items():
+        p, true = params[name], float(errors[channel][attr])
+        assert p["free"], name
+        assert abs(p["value"] - true) < 3.0 * p["std_error"], (name, p["value"], true)
+    # the analyses pick the corrections up (no maneuver check: the record's)
+    with cat.session() as s:
+        mid = s.scalars(select(Maneuver.id).where(Maneuver.record_id == record_id)).first()
+    corr = sensor_corrections(cat, record_id, mid)
+    assert corr["alpha_scale"] == pytest.approx(params["alpha_scale"]["value"], rel=1e-12)
+    assert corr["q_bias"] == pytest.approx(params["q_bias"]["value"], rel=1e-12)
+    frame = cat.store.read_frame(check["store_path"])
+    assert {"alpha_vane", "alpha_vane_reconstructed", "vn_reconstructed"} <= set(frame.columns)
+    assert check["store_path"] not in cat.gc_store(dry_run=True)
+    # the table form names every check
+    code, out, err = _run(args, capsys)
+    assert code == 0, err
+    assert "compatibility" in out and "alpha_scale" in out
+
+
+def test_api_per_maneuver_with_fixed_and_explicit_free_parameters(demo) -> None:
+    cat, record_id, truth = demo
+    with cat.session() as s:
+        mans = s.scalars(select(Maneuver).where(Maneuver.record_id == record_id)).all()
+        dutch = next(m.id for m in mans if m.type == "dutch_roll")
+    scale = float(truth["sensors"]["errors"]["alpha_vane"]["scale"])
+    run = run_on_record(cat, record_id, maneuver_ids=[dutch], fixed={"alpha_scale": scale})
+    (check,) = run.checks
+    params = {p["name"]: p for p in check["figures"]["parameters"]}
+    assert params["alpha_scale"] == {**params["alpha_scale"], "value": scale, "free": False}
+    assert check["figures"]["fixed"] == {"alpha_scale": scale}
+    free = ("ax_bias", "ay_bias", "az_bias", "p_bias", "q_bias", "r_bias", "beta_bias",
+            "u0", "v0", "w0", "phi0", "theta0", "psi0", "h0")  # fmt: skip
+    run = run_on_record(cat, record_id, maneuver_ids=[dutch], free=free)
+    (check,) = run.checks
+    got = {p["name"] for p in check["figures"]["parameters"] if p["free"]}
+    assert got == set(free)
+    # one check per maneuver by default, newest first for the analyses
+    run = run_on_record(cat, record_id)
+    assert sorted(c["maneuver_id"] for c in run.checks) == sorted(m.id for m in mans)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--maneuvers", "OTHER"], "belongs to record"),
+        (["--free", "ax_bias,alpha_bais"], "parameters alpha_bais: unknown parameter"),
+        (["--fix", "wind_x=0"], "parameters wind_x: unknown parameter"),
+        (["--set", "attitude_bias=on"], "unknown setting 'attitude_bias'"),
+        (["--set", "attitude_biases=maybe"], "expected on or off"),
+        (["--whole", "--maneuvers", "OTHER"], "not both"),
+        (["--free", "ax_bias,h0,h_bias"], ": parameters h_bias, h0: these parameters cannot"),
+        (["--free", "u0", "--fix", "u0=50"], "both free and fixed"),
+    ],
+)
+def test_bad_requests_give_one_line_and_write_nothing(demo, capsys, extra, message) -> None:
+    cat, record_id, _ = demo
+    with cat.session() as s:
+        other = s.scalars(select(Maneuver.id).where(Maneuver.record_id != record_id)).first()
+    extra = [str(other) if a == "OTHER" else a for a in extra]
+    before = snapshot(cat)
+    code, out, err = _run(["records", "compat", str(record_id), *extra], capsys)
+    assert code == 1 and out == ""
+    assert err.startswith("error: ") and err.count("\n") == 1 and message in err, err
+    assert snapshot(cat) == before
+
+
+def test_unknown_record_and_profile_not_built_in(catalog, tmp_path, capsys) -> None:
+    before = snapshot(catalog)
+    code, _, err = _run(["records", "compat", "99"], capsys)
+    assert code == 1 and err == "error: no record 99\n"
+    record_id, prof = _ingested(catalog, tmp_path, compat=False)
+    before = snapshot(catalog)
+    with pytest.raises(CompatibilityError, match="not built in: give it"):
+        run_on_record(catalog, record_id)
+    assert snapshot(catalog) == before
+    run = run_on_record(catalog, record_id, profile=prof)
+    assert len(run.checks) == 1 and run.checks[0]["store_path"]
