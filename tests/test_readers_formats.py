@@ -105,16 +105,23 @@ def test_csv_slow_channel_is_its_own_rate_group(samples):
     assert "h" not in main.channels
 
 
-def test_csv_lazy_streaming_path_equals_loaded(samples, monkeypatch):
+@pytest.mark.parametrize("stash_limit", [10**9, 0])
+def test_csv_lazy_streaming_path_equals_loaded(samples, monkeypatch, stash_limit):
+    """Large-file path: the base group streams; sparse groups are kept from the scan pass
+    (or, over the stash limit, stream too); either way the samples equal the loaded read."""
     from ingest.readers import text
 
     path = samples["csv_units_row.csv"][0]
     loaded = read(path)
     monkeypatch.setattr(text, "LOAD_LIMIT_BYTES", 0)
     monkeypatch.setattr(text, "BLOCK_BYTES", 2048)  # many pyarrow blocks
+    monkeypatch.setattr(text, "SLICE_BLOCKS", 2)  # many parse slices, cut at line ends
+    monkeypatch.setattr(text, "STASH_LIMIT_VALUES", stash_limit)
     lazy = read(path)
+    assert len(lazy.groups) == len(loaded.groups) == 2
     for g in lazy.groups:
-        assert not g.is_loaded and g.n_rows == loaded.group(g.name).n_rows
+        assert g.n_rows == loaded.group(g.name).n_rows
+        assert g.is_loaded == (g.name != "main" and stash_limit > 0)
         full = g.load()
         ref = loaded.group(g.name)
         np.testing.assert_array_equal(full.time, ref.time)

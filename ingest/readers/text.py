@@ -15,9 +15,13 @@ Layout understood:
   their exact presence pattern, one rate group each named by its rate (``"10Hz"`` for a 10 Hz
   channel in a 100 Hz file).
 
-Parsing uses ``pyarrow.csv`` (streaming reader) for delimited files and pandas' C parser for
-blank-separated files. Two streaming passes keep memory bounded for large files: a scan pass
-(checks, presence patterns) and, when the groups are iterated, a data pass.
+Parsing uses ``pyarrow.csv`` for delimited files, slice by slice (``SLICE_BYTES`` of text cut at
+a line end, each parsed on all cores), and pandas' C parser for blank-separated files. Files up
+to ``LOAD_LIMIT_BYTES`` are parsed once and kept. Larger files are parsed twice with bounded
+memory: a scan pass (checks, presence patterns; it also keeps the samples of the sparse
+channels, up to ``STASH_LIMIT_VALUES``) and, when the base group is iterated, a data pass that
+converts only the base group's columns. A sparse group not kept (over the limit) is streamed
+by a pass of its own.
 """
 
 from __future__ import annotations
@@ -53,6 +57,8 @@ NAME = "csv"
 SNIFF_BYTES = 64 * 1024
 LOAD_LIMIT_BYTES = 64 * 1024 * 1024  # above this, groups are lazy (streamed on demand)
 BLOCK_BYTES = 2 * 1024 * 1024  # pyarrow block: small blocks keep read-ahead memory low
+SLICE_BLOCKS = 16  # a parse slice is this many blocks of text, parsed in parallel
+STASH_LIMIT_VALUES = 8_000_000  # sparse samples kept from the scan pass (16 B each with time)
 COMMENT_PREFIXES = ("#", "%", "//", ";")
 DELIMITERS = (",", "\t", ";", "|", " ")
 BASE_FRACTION = 0.5
@@ -207,14 +213,30 @@ def _sniff(
     )
 
 
+_SNIFFED: dict[tuple[Any, ...], tuple[bytes, _Layout | None]] = {}
+
+
+def _sniff_file(
+    path: Path, delimiters: tuple[str, ...] = DELIMITERS
+) -> tuple[bytes, _Layout | None]:
+    """(head bytes, layout) of a file; the last answer is kept, so that detection
+    (``can_read``) and ``read`` sniff a file once. Keyed by path, size, mtime and delimiters."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns, st.st_ino, delimiters)
+    hit = _SNIFFED.get(key)
+    if hit is not None:
+        return hit
+    raw = read_head(path, SNIFF_BYTES)
+    layout = _sniff(path, raw, len(raw) < SNIFF_BYTES, delimiters) if raw else None
+    _SNIFFED.clear()
+    _SNIFFED[key] = (raw, layout)
+    return raw, layout
+
+
 def can_read(path: str | PathLike[str]) -> bool:
     """True for a delimited numeric text table (content sniffed, suffix not used)."""
     try:
-        raw = read_head(path, SNIFF_BYTES)
-        if not raw:
-            return False
-        complete = len(raw) < SNIFF_BYTES
-        layout = _sniff(Path(path), raw, complete)
+        _raw, layout = _sniff_file(Path(path))
         return layout is not None and bool(layout.sample)
     except Exception:  # noqa: BLE001 - can_read never raises
         return False
@@ -340,8 +362,39 @@ def _float_values(col: Any) -> np.ndarray:
     return vals
 
 
-def _iter_raw(path: Path, spec: _Spec, block_bytes: int) -> Iterator[tuple[int, dict[str, Any]]]:
-    """Yield (start_row, {column: array}) blocks; time column raw (float64 or str)."""
+def _slices(path: Path, size: int, skip_lines: int) -> Iterator[memoryview]:
+    """The file's bytes in slices of about ``size`` bytes, each ending at a line end; the first
+    slice holds at least ``skip_lines + 1`` line ends (the lines pyarrow skips)."""
+    with open(path, "rb") as fh:
+        rest = b""
+        first = True
+        while True:
+            data = fh.read(size)
+            buf = rest + data if rest else data
+            if not data:
+                if buf:
+                    yield memoryview(buf)
+                return
+            if first and buf.count(b"\n") + buf.count(b"\r") <= skip_lines:
+                rest = buf  # the header lines are longer than a slice: read on
+                continue
+            cut = max(buf.rfind(b"\n"), buf.rfind(b"\r"))
+            if cut < 0:
+                rest = buf  # one line longer than a slice
+                continue
+            first = False
+            view = memoryview(buf)
+            yield view[: cut + 1]
+            rest = bytes(view[cut + 1 :])
+
+
+def _iter_raw(
+    path: Path, spec: _Spec, block_bytes: int, columns: list[str] | None = None
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """Yield (start_row, {column: array}) blocks; time column raw (float64 or str).
+
+    ``columns``: convert only these (and the time column); every column by default.
+    """
     import pyarrow as pa
 
     names = spec.names
@@ -374,34 +427,44 @@ def _iter_raw(path: Path, spec: _Spec, block_bytes: int) -> Iterator[tuple[int, 
 
     import pyarrow.csv as pcsv
 
-    types = {n: pa.float64() for n in names}
+    wanted = set(columns) if columns is not None else set(names)
+    include = [n for n in names if n == tname or n in wanted]
+    types = {n: pa.float64() for n in include}
     if spec.time_kind != "num":
         types[tname] = pa.string()
-    read_opts = pcsv.ReadOptions(
-        skip_rows=spec.layout.skip_lines,
-        column_names=names,
-        block_size=block_bytes,
-        encoding="utf8",
-    )
     parse_opts = pcsv.ParseOptions(delimiter=spec.layout.delimiter)
     conv_opts = pcsv.ConvertOptions(
         column_types=types,
+        include_columns=include,
         null_values=["", "NA", "NaN", "nan", "null", "NULL", "-"],
         strings_can_be_null=True,
     )
+    skip = spec.layout.skip_lines
     try:
-        reader = pcsv.open_csv(
-            path, read_options=read_opts, parse_options=parse_opts, convert_options=conv_opts
-        )
-        for batch in reader:
-            out = {}
-            for n, col in zip(names, batch.columns, strict=True):
-                if n == tname and spec.time_kind != "num":
-                    out[n] = col  # text time stays an Arrow array (parsed vectorised)
-                else:
-                    out[n] = _float_values(col)
-            yield start, out
-            start += batch.num_rows
+        for view in _slices(path, block_bytes * SLICE_BLOCKS, skip):
+            read_opts = pcsv.ReadOptions(
+                skip_rows=skip,
+                column_names=names,
+                block_size=block_bytes,
+                encoding="utf8",
+                use_threads=True,
+            )
+            skip = 0
+            table = pcsv.read_csv(
+                pa.py_buffer(view),
+                read_options=read_opts,
+                parse_options=parse_opts,
+                convert_options=conv_opts,
+            )
+            for batch in table.to_batches():
+                out = {}
+                for n, col in zip(include, batch.columns, strict=True):
+                    if n == tname and spec.time_kind != "num":
+                        out[n] = col  # text time stays an Arrow array (parsed vectorised)
+                    else:
+                        out[n] = _float_values(col)
+                yield start, out
+                start += batch.num_rows
     except pa.ArrowInvalid:
         raise _locate_bad_cell(path, spec) from None
 
@@ -483,6 +546,9 @@ class _Scan:
     start_time: datetime | None = None
     last_t: int | None = None
     blocks: list[tuple[np.ndarray, dict[str, np.ndarray]]] | None = None
+    # samples of the channels sparse so far: name -> (times, values) at their present rows
+    stash: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] | None = None
+    stash_values: int = 0
 
 
 def _time_block(path: Path, spec: _Spec, raw: np.ndarray, row0: int, scan: _Scan) -> np.ndarray:
@@ -512,25 +578,49 @@ def _time_block(path: Path, spec: _Spec, raw: np.ndarray, row0: int, scan: _Scan
 
 
 def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
-    scan = _Scan(blocks=[] if keep else None)
+    """The scan pass: time checks, presence counts and patterns (every block kept when
+    ``keep``; else the samples of the channels sparse so far, see ``_Scan.stash``)."""
+    scan = _Scan(blocks=[] if keep else None, stash=None if keep else {})
     tname = spec.names[spec.time_index]
     chans = [n for n in spec.names if n != tname and n not in spec.ignore]
     for n in chans:
         scan.present[n] = 0
         scan.hashes[n] = hashlib.blake2b(digest_size=16)
+        if scan.stash is not None:
+            scan.stash[n] = ([], [])
     for row0, block in _iter_raw(path, spec, BLOCK_BYTES):
         t = _time_block(path, spec, block[tname], row0, scan)
+        n_block = int(t.shape[0])
+        n_rows = scan.n_rows + n_block
+        tail = n_block.to_bytes(8, "little")
         vals = {}
+        t_at: dict[bytes, np.ndarray] = {}  # t at a presence pattern, shared by its channels
+        stash = scan.stash
         for n in chans:
             v = block[n]
             mask = ~np.isnan(v)
-            scan.present[n] += int(mask.sum())
+            count = int(np.count_nonzero(mask))
+            scan.present[n] += count
+            # a full block hashes as b"" (a packed mask of a non-empty block is never empty)
+            key = b"" if count == n_block else np.packbits(mask).tobytes()
             ft = scan.first_times.setdefault(n, [])
-            if len(ft) < 2:
+            if count and len(ft) < 2:
                 ft.extend(int(x) for x in t[mask][: 2 - len(ft)])
-            scan.hashes[n].update(np.packbits(mask).tobytes() + len(mask).to_bytes(8, "little"))
+            scan.hashes[n].update(key + tail)
             vals[n] = v
-        scan.n_rows += int(t.shape[0])
+            if stash is not None and n in stash:
+                if scan.present[n] > BASE_FRACTION * n_rows:
+                    del stash[n]  # dense so far: read again in the data pass if it ends sparse
+                elif count:
+                    tk = t_at.get(key)
+                    if tk is None:
+                        tk = t_at[key] = t[mask]
+                    stash[n][0].append(tk)
+                    stash[n][1].append(v[mask])
+                    scan.stash_values += count
+        if stash is not None and scan.stash_values > STASH_LIMIT_VALUES:
+            scan.stash = None  # too many sparse samples to keep: their groups stream
+        scan.n_rows = n_rows
         if scan.blocks is not None:
             scan.blocks.append((t, vals))
     if scan.n_rows == 0:
@@ -564,6 +654,23 @@ def _group_plan(scan: _Scan, chans: list[str]) -> list[tuple[str, list[str], boo
     if empty:
         plan[0] = ("main", base + empty, True)
     return plan
+
+
+def _kept_group(scan: _Scan, cols: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
+    """(time, values) of a sparse group from the samples kept by the scan pass, or None when
+    the scan did not keep all of them."""
+    if scan.stash is None or any(c not in scan.stash for c in cols):
+        return None
+    ts, _ = scan.stash[cols[0]]
+    t = np.concatenate(ts) if ts else np.empty(0, np.int64)
+    values = {}
+    for c in cols:
+        vs = scan.stash[c][1]
+        v = np.concatenate(vs) if vs else np.empty(0)
+        if v.shape != t.shape:  # same presence hash, other pattern: cannot happen in practice
+            return None
+        values[c] = v
+    return t, values
 
 
 def _group_chunks(
@@ -619,16 +726,14 @@ def read(
 ) -> RecordData:
     """Read a delimited text file; see the module docstring for the layouts understood."""
     p = ensure_file(path)
-    raw = read_head(p, SNIFF_BYTES)
-    complete = len(raw) < SNIFF_BYTES
-    layout = _sniff(p, raw, complete, _delimiters(profile))
+    raw, layout = _sniff_file(p, _delimiters(profile))
     if layout is None:
         text = _decode(raw)
         if text is None:
             raise ReaderError(p, "not a text table (binary content)", offset=0)
         wanted = _delimiters(profile)
         if wanted != DELIMITERS:
-            other = _sniff(p, raw, complete)
+            other = _sniff(p, raw, len(raw) < SNIFF_BYTES)
             if other is not None and (other.delimiter,) != wanted:
                 raise ReaderError(
                     p,
@@ -680,13 +785,17 @@ def read(
                 for c in cols
             }
             groups.append(RateGroup(gname, channels, time=t, metadata=meta))
+        elif not is_base and (kept := _kept_group(scan, cols)) is not None:
+            t, values = kept  # sparse samples kept from the scan pass: no second parse
+            channels = {c: SourceChannel(c, values[c], units[c]) for c in cols}
+            groups.append(RateGroup(gname, channels, time=t, metadata=meta))
         else:
 
             def loader(max_rows: int, _cols=cols, _base=is_base) -> Iterator[Chunk]:
                 s = _Scan()
                 blocks = (
                     (_time_block(p, spec, b[tname], r0, s), {c: b[c] for c in _cols})
-                    for r0, b in _iter_raw(p, spec, BLOCK_BYTES)
+                    for r0, b in _iter_raw(p, spec, BLOCK_BYTES, columns=_cols)
                 )
                 yield from _group_chunks(blocks, _cols, _base, max_rows)
 
