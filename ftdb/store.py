@@ -82,6 +82,17 @@ def make_schema(channels: Mapping[str, ChannelMeta], extra: Mapping[str, str] | 
     return pa.schema(fields, metadata=md or None)
 
 
+def arrow_array(values: np.ndarray, dtype: type = np.float64) -> pa.Array:
+    """A 1-D numpy array as an Arrow array of ``dtype`` (float64 or int64), zero-copy when it
+    is contiguous and of that dtype; NaN stays a value (no nulls). Unlike ``pa.array`` this
+    does not import pandas (about 0.3 s at the first call)."""
+    arr = np.ascontiguousarray(values, dtype=dtype)
+    if arr.ndim != 1:
+        raise ValueError(f"expected a 1-D array, got shape {arr.shape}")
+    typ = pa.float64() if arr.dtype == np.float64 else pa.from_numpy_dtype(arr.dtype)
+    return pa.Array.from_buffers(typ, arr.shape[0], [None, pa.py_buffer(arr)])
+
+
 def make_table(
     time_ns: np.ndarray,
     columns: Mapping[str, np.ndarray],
@@ -91,8 +102,8 @@ def make_table(
     """Build a store table from int64 nanosecond times and float columns."""
     meta = meta or {}
     schema = make_schema({n: meta.get(n, ChannelMeta()) for n in columns}, extra)
-    arrays = [pa.array(np.asarray(time_ns, dtype=np.int64))]
-    arrays += [pa.array(np.asarray(columns[n], dtype=np.float64)) for n in columns]
+    arrays = [arrow_array(time_ns, np.int64)]
+    arrays += [arrow_array(columns[n]) for n in columns]
     return pa.Table.from_arrays(arrays, schema=schema)
 
 

@@ -126,6 +126,13 @@ class IngestOptions:
             disabled_steps=frozenset(n for n in steps if n in config and not flag(n, True)),
         )
 
+    def runs_step(self, name: str) -> bool:
+        """Whether post-ingest step ``name`` runs: not switched off, and ``compatibility``
+        only with ``compat`` on (so that its libraries are not even imported otherwise)."""
+        if name == "compatibility" and not self.compat:
+            return False
+        return name not in self.disabled_steps
+
 
 @dataclass(frozen=True)
 class IngestResult:
@@ -554,7 +561,7 @@ def _stream_group(
 ) -> _GroupOut:
     import pyarrow as pa
 
-    from ftdb.store import ChannelMeta, make_schema
+    from ftdb.store import ChannelMeta, arrow_array, make_schema
 
     derived_names = [n for d in derivations for n in d.outputs]
     metas: dict[str, ChannelMeta] = {}
@@ -600,8 +607,8 @@ def _stream_group(
             if options.derive:
                 for d in derivations:
                     cols.update(_derive(d, t, cols, aux, profile, hold))
-            arrays = [pa.array(t, type=pa.int64())]
-            arrays += [pa.array(cols[n], type=pa.float64()) for n in schema.names[1:]]
+            arrays = [arrow_array(t, np.int64)]
+            arrays += [arrow_array(cols[n]) for n in schema.names[1:]]
             batch = pa.RecordBatch.from_arrays(arrays, schema=schema)
             if pending is not None:
                 pending.result()
@@ -999,7 +1006,7 @@ def ingest_path(
                 channels=chan_group,
             )
             for name, step in list(POST_INGEST_STEPS):
-                if name not in options.disabled_steps:
+                if options.runs_step(name):
                     step(ctx)
             notes.extend(ctx.notes)
             results.extend(ctx.extra_checks)
