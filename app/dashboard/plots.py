@@ -419,7 +419,10 @@ def bias_bars(rows: Sequence[Mapping[str, Any]], columns: int = 4) -> go.Figure:
         se = (r.get("std_error") or 0.0) * k
         ideal = (
             1.0
-            if str(r.get("name", "")).lower().startswith(("k_", "scale", "k"))
+            if (
+                str(r.get("name", "")).lower().startswith(("k_", "scale", "k"))
+                or str(r.get("name", "")).endswith("_scale")
+            )
             and unit in ("-", "1", "")
             else 0.0
         )
