@@ -7,6 +7,7 @@ import pandas as pd
 import streamlit as st
 
 from app.dashboard import data, plots, queries, ui
+from ftdb.catalog import CatalogError
 from ftdb.vocab import VERDICTS
 
 
@@ -47,7 +48,7 @@ def _compatibility() -> None:
         return
     labels = {
         int(r.id): f"{r.id}: record {r.record_id} {r.record}"
-        + (f", maneuver {int(r.maneuver_id)}" if pd.notna(r.maneuver_id) else "")
+        + (f", maneuver {int(r.maneuver_id)}" if pd.notna(r.maneuver_id) else ", whole record")
         + f" — {r.verdict}"
         for r in comp.itertuples()
     }
@@ -55,6 +56,7 @@ def _compatibility() -> None:
     res = data.check_figures(int(cid))
     fig = res["figures"]
     st.markdown(f"**Verdict: {res['verdict']}** — {res['message']}")
+    _provenance(fig)
     params = [
         p for p in fig.get("parameters", []) if p.get("channel") and p.get("value") is not None
     ]
@@ -71,10 +73,44 @@ def _compatibility() -> None:
     _signals(res)
 
 
+def _provenance(fig: dict) -> None:
+    """How the check was run: at ingest or on request (free, fixed, settings), its windows."""
+    parts = []
+    if fig.get("run") == "request":
+        parts.append("run on request (`ftdb records compat`)")
+        if fig.get("free"):
+            parts.append("free: " + ", ".join(fig["free"]))
+        if fig.get("fixed"):
+            parts.append("fixed: " + ", ".join(f"{k}={v:g}" for k, v in fig["fixed"].items()))
+        if fig.get("settings"):
+            parts.append(", ".join(f"{k}={v}" for k, v in fig["settings"].items()))
+    elif fig.get("run") == "ingest":
+        parts.append("run at ingest")
+    windows = fig.get("windows") or []
+    if len(windows) > 1:
+        parts.append(f"{len(windows)} windows over {windows[0][0]:.1f}–{windows[-1][1]:.1f} s")
+    if fig.get("warnings"):
+        parts.append(f"{len(fig['warnings'])} warning(s) below")
+    if parts:
+        st.caption("; ".join(parts) + ".")
+    if fig.get("warnings"):
+        with st.expander("Fit warnings"):
+            st.write("\n".join(f"- {w}" for w in fig["warnings"]))
+
+
+# Shown first when the stored signals hold them (flow angles, airspeed, attitude).
+SHOWN = ("alpha_vane", "alpha", "beta_vane", "beta", "vtas", "phi", "theta")
+
+
 def _signals(res: dict) -> None:
     st.subheader("Measured and reconstructed signals")
     path = res["figures"].get("store_path") or res["figures"].get("signals_path")
-    frame = data.run_series(path) if path else None
+    try:
+        frame = data.run_series(path) if path else None
+    except CatalogError as exc:
+        st.warning(f"{exc}; the measured signals are shown alone.")
+        _measured_only(res)
+        return
     if frame is None:
         st.info(
             "The reconstructed signals of this check were not stored (figures['store_path'] "
@@ -83,12 +119,21 @@ def _signals(res: dict) -> None:
         _measured_only(res)
         return
     t, pairs = queries.series_pairs(frame)
-    units = {p["output"]: _unit(p["output"]) for p in pairs}
     if not pairs:
         st.info("No measured/reconstructed column pairs in the stored signals.")
         return
+    outputs = [p["output"] for p in pairs]
+    chosen = st.multiselect(
+        "Signals", outputs, default=[o for o in outputs if o in SHOWN] or outputs, key="ck_sig_pick"
+    )
+    pairs = [p for p in pairs if p["output"] in chosen]
+    if not pairs:
+        st.info("Choose the signals to show.")
+        return
+    units = {p["output"]: _unit(p["output"]) for p in pairs}
     st.plotly_chart(plots.measured_vs_model(t, pairs, units), width="stretch", key="ck_sig")
-    st.caption("Model = reconstructed (sensor errors applied); residual = measured − model.")
+    span = f"; {len(t):,} samples, {t[0]:.1f}–{t[-1]:.1f} s of the record" if len(t) else ""
+    st.caption(f"Model = reconstructed (sensor errors applied); residual = measured − model{span}.")
 
 
 def _unit(name: str) -> str:
