@@ -201,7 +201,7 @@ def filter_error(
     mans = [maneuvers] if isinstance(maneuvers, Maneuver) else list(maneuvers)
     c = constants_dict(aircraft)
     model.check_constants(c)
-    preps = [prepare(model, m, constant_inputs=constant_inputs) for m in mans]
+    preps = [prepare(model, m, constant_inputs=constant_inputs, constants=c) for m in mans]
     for p in preps:
         p.maneuver.require([s for s in model.state_channels if s in model.outputs], "filter error")
     vals, _ = start_values(model, mans, c, start, start_method, constant_inputs)

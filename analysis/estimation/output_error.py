@@ -485,7 +485,7 @@ def output_error(
     c = constants_dict(aircraft)
     model.check_constants(c)
     preps = [
-        prepare(model, m, constant_inputs=constant_inputs, interpolation=interpolation)
+        prepare(model, m, constant_inputs=constant_inputs, interpolation=interpolation, constants=c)
         for m in mans
     ]
     vals, used = start_values(model, mans, c, start, start_method, constant_inputs)
@@ -530,23 +530,19 @@ def output_error(
         singular_check(m, lay.names)
         dm = np.diag(np.diag(m))
         accepted = False
-        first = True
         while True:
             delta = _bounded_step(m + lam * dm, g, th, prob.lower, prob.upper)
             th_new = np.clip(th + delta, prob.lower, prob.upper)
             new_sens = None
             cost_new = np.inf
             if np.all(np.isfinite(th_new)):
-                # the first trial computes the sensitivities too: accepted steps (the usual
-                # case) then need one batch integration per iteration
-                if first:
-                    res_new, new_sens, new_cols = prob.sensitivities(th_new)
-                else:
-                    res_new = prob.residuals(th_new)
+                # every trial computes the sensitivities too: the batch costs about as much as
+                # the nominal row alone (per-step overhead dominates), and an accepted step
+                # then needs no further integration
+                res_new, new_sens, new_cols = prob.sensitivities(th_new)
                 cost_new = _cost(res_new, w)
-                if new_sens is not None and not all(np.all(np.isfinite(x)) for x in new_sens):
+                if not all(np.all(np.isfinite(x)) for x in new_sens):
                     cost_new = np.inf
-            first = False
             if cost_new <= cost:
                 accepted = True
                 lam = 0.0 if lam <= 1e-4 else lam / 10.0

@@ -31,6 +31,8 @@ class Prepared:
     x0: np.ndarray  # (nx,) initial states from the (smoothed) measured state channels
     view: SignalView
     dt: float
+    mid_columns: dict[str, np.ndarray] | None = None  # inputs at the integration midpoints
+    interpolation: str = "linear"
 
     @property
     def n(self) -> int:
@@ -45,31 +47,66 @@ class Stacked:
 
     n: int
     dt: float
-    step_inputs: tuple[dict[str, np.ndarray], ...]
-    mid_inputs: tuple[dict[str, np.ndarray], ...]
+    step_inputs: tuple[dict[str, np.ndarray | float], ...]
+    mid_inputs: tuple[dict[str, np.ndarray | float], ...]
     rows: tuple[slice, ...]
 
 
 def stack_prepared(
     preps: Sequence[Prepared], rows: Sequence[int], interpolation: str = "linear"
 ) -> Stacked:
-    """One batch for ``preps`` with ``rows[i]`` batch rows for maneuver i."""
+    """One batch for ``preps`` with ``rows[i]`` batch rows for maneuver i.
+
+    Per step, an input is a Python float when it is the same on every row (one maneuver, or
+    a channel constant over the whole batch), else an array over the batch rows; shorter
+    maneuvers are padded with their last input sample."""
     n = max(p.n for p in preps)
     names = list(preps[0].inputs)
-    cols = {}
-    for k in names:
-        parts = []
-        for p, r in zip(preps, rows, strict=True):
-            a = p.inputs[k]
-            a = np.concatenate([a, np.full(n - a.size, a[-1])]) if a.size < n else a
-            parts.append(np.repeat(a[:, None], r, axis=1))
-        cols[k] = np.concatenate(parts, axis=1)  # (n, nb)
-    steps = tuple({k: cols[k][i] for k in names} for i in range(n))
-    if interpolation == "hold":
-        mid_cols = {k: v[:-1] for k, v in cols.items()}
+
+    def mids_of(p: Prepared) -> dict[str, np.ndarray]:
+        if p.mid_columns is not None and p.interpolation == interpolation:
+            return p.mid_columns
+        if interpolation == "hold":
+            return {k: v[:-1] for k, v in p.inputs.items()}
+        return {k: 0.5 * (v[:-1] + v[1:]) for k, v in p.inputs.items()}
+
+    def pad(a: np.ndarray, size: int) -> np.ndarray:
+        a = np.asarray(a, dtype=float)
+        return np.concatenate([a, np.full(size - a.size, a[-1])]) if a.size < size else a
+
+    mid_src = [mids_of(p) for p in preps]
+    if len(preps) == 1 and preps[0].interpolation == interpolation:
+        steps, mids = preps[0].step_inputs, preps[0].mid_inputs  # already per-step floats
+    elif len(preps) == 1:
+        steps = _rows({k: preps[0].inputs[k] for k in names}, n)
+        mids = _rows({k: mid_src[0][k] for k in names}, n - 1)
     else:
-        mid_cols = {k: 0.5 * (v[:-1] + v[1:]) for k, v in cols.items()}
-    mids = tuple({k: mid_cols[k][i] for k in names} for i in range(n - 1))
+        step_cols, mid_cols = {}, {}
+        for k in names:
+            for src, out, size in (
+                ([p.inputs[k] for p in preps], step_cols, n),
+                ([m[k] for m in mid_src], mid_cols, n - 1),
+            ):
+                parts = [pad(a, size) for a in src]
+                if all(np.all(a == parts[0][0]) for a in parts):
+                    out[k] = float(parts[0][0])  # constant over the batch
+                else:
+                    out[k] = np.concatenate(
+                        [
+                            np.repeat(a[:, None], r, axis=1)
+                            for a, r in zip(parts, rows, strict=True)
+                        ],
+                        axis=1,
+                    )  # (size, nb)
+
+        def per_step(cols: dict[str, object], size: int) -> tuple[dict[str, object], ...]:
+            return tuple(
+                {k: (v if isinstance(v, float) else v[i]) for k, v in cols.items()}
+                for i in range(size)
+            )
+
+        steps = per_step(step_cols, n)
+        mids = per_step(mid_cols, n - 1)
     slices, start = [], 0
     for r in rows:
         slices.append(slice(start, start + r))
@@ -95,12 +132,14 @@ def prepare(
     interpolation: str = "linear",
     smoothing_window_s: float = 0.2,
     need_outputs: bool = True,
+    constants: Mapping[str, float] | None = None,
 ) -> Prepared:
     """Inputs, measurements and initial states of ``maneuver`` for ``model``.
 
     ``constant_inputs`` (e.g. ``("qbar", "vtas")``) are held at their mean over the first
     ``trim_window_s`` seconds (the trim value). Outputs named ``<x>dot`` missing from the data
-    are formed by smoothed differentiation of channel ``<x>``.
+    are formed by smoothed differentiation of channel ``<x>``. With ``constants`` (the
+    aircraft constants) the model's derived input channels (``Model.input_fn``) are added.
     """
     if interpolation not in ("linear", "hold"):
         raise EstimationError("interpolation must be 'linear' or 'hold'")
@@ -134,12 +173,35 @@ def prepare(
         if ch in maneuver.signals:
             w = min(smoothing_window_s, 0.1 * (maneuver.t[-1] - maneuver.t[0]))
             x0[i] = smooth(maneuver.signals[ch], dt, window_s=max(w, 4 * dt))[0]
+    if interpolation == "hold":
+        mid_cols = {k: v[:-1] for k, v in u.items()}
+    else:
+        mid_cols = {k: 0.5 * (v[:-1] + v[1:]) for k, v in u.items()}
+    if constants is not None and model.input_fn is not None:
+        u = dict(u)
+        u.update(_derived(model, u, constants, n))
+        mid_cols.update(_derived(model, mid_cols, constants, n - 1))
     names = list(u)
-    arr = np.stack([u[k] for k in names], axis=-1)
-    steps = tuple(dict(zip(names, row.tolist(), strict=True)) for row in arr)
-    mid = arr[:-1] if interpolation == "hold" else 0.5 * (arr[:-1] + arr[1:])
-    mids = tuple(dict(zip(names, row.tolist(), strict=True)) for row in mid)
-    return Prepared(maneuver, u, steps, mids, z, x0, view, dt)
+    steps = _rows({k: u[k] for k in names}, n)
+    mids = _rows({k: mid_cols[k] for k in names}, n - 1)
+    return Prepared(maneuver, u, steps, mids, z, x0, view, dt, mid_cols, interpolation)
+
+
+def _derived(
+    model: Model, u: Mapping[str, np.ndarray], c: Mapping[str, float], n: int
+) -> dict[str, np.ndarray]:
+    """The model's derived input channels over a whole history (arrays of length n)."""
+    out = model.input_fn(u, c)  # type: ignore[misc]
+    return {k: np.broadcast_to(np.asarray(v, dtype=float), (n,)) for k, v in out.items()}
+
+
+def _rows(cols: Mapping[str, np.ndarray], n: int) -> tuple[dict[str, float], ...]:
+    """Per-sample dicts of Python floats from columns of length n."""
+    names = list(cols)
+    if not names:
+        return tuple({} for _ in range(n))
+    arr = np.stack([np.asarray(cols[k], dtype=float) for k in names], axis=-1)
+    return tuple(dict(zip(names, row, strict=True)) for row in arr.tolist())
 
 
 def integrate(
@@ -166,21 +228,25 @@ def integrate(
     n = prep.n
     dt = prep.dt
     x = np.array(x0, dtype=float)
-    out = np.empty((x.shape[0], n, x.shape[1]))
-    out[:, 0] = x
+    # time-major storage: out[k] is contiguous; returned as a (nb, N, nx) view
+    out = np.empty((n, x.shape[0], x.shape[1]))
+    out[0] = x
     steps, mids = prep.step_inputs, prep.mid_inputs
     hold = interpolation == "hold"
     h2, h6 = 0.5 * dt, dt / 6.0
     if gain is None:
         for k in range(n - 1):
             um = mids[k]
-            u1 = um if hold else steps[k + 1]
             k1 = f(x, steps[k], params, c)
             k2 = f(x + h2 * k1, um, params, c)
             k3 = f(x + h2 * k2, um, params, c)
-            k4 = f(x + dt * k3, u1, params, c)
-            x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            out[:, k + 1] = x
+            k4 = f(x + dt * k3, um if hold else steps[k + 1], params, c)
+            acc = k2 + k3  # x + h6 (k1 + 2 k2 + 2 k3 + k4), in place on a fresh array
+            acc *= 2.0
+            acc += k1
+            acc += k4
+            acc *= h6
+            x = np.add(x, acc, out=out[k + 1])
     else:
         kt = np.asarray(gain, dtype=float).T
         xm = np.asarray(x_meas, dtype=float)  # (N, nx) or (N, nb, nx)
@@ -202,8 +268,8 @@ def integrate(
             xc = x + dt * k3
             k4 = f(xc, u1, params, c) + (x1 - xc) @ kt
             x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-            out[:, k + 1] = x
-    return out
+            out[k + 1] = x
+    return out.transpose(1, 0, 2)
 
 
 def outputs(

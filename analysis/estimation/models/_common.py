@@ -11,7 +11,10 @@ from analysis.estimation.models.base import SignalView
 
 def stack_last(*cols) -> np.ndarray:
     """Columns stacked along a new last axis (faster than np.stack for small arrays)."""
-    shape = np.broadcast_shapes(*(np.shape(c) for c in cols))
+    shapes = [np.shape(c) for c in cols]
+    shape = shapes[0]
+    if any(sh != shape for sh in shapes):
+        shape = np.broadcast_shapes(*shapes)
     out = np.empty(shape + (len(cols),))
     for i, c in enumerate(cols):
         out[..., i] = c

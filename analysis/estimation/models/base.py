@@ -132,6 +132,7 @@ class Model:
     output_units: tuple[str, ...] = ()
     description: str = ""
     param_transform: Callable[[Mapping[str, object]], Mapping[str, object]] | None = None
+    input_fn: Callable[[Mapping[str, object], Mapping[str, float]], dict[str, object]] | None = None
 
     def __post_init__(self) -> None:
         if len(self.state_channels) != len(self.states):

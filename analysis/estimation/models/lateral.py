@@ -63,9 +63,28 @@ def lateral(
         out["_theta"] = th
         return out
 
+    def derived(u, c):
+        """Input-only factors of the state equations (per sample; see Model.input_fn)."""
+        v, qbar, alpha, theta = u["vtas"], u["qbar"], u["alpha"], u["theta"]
+        ix, iz, ixz = c["ix"], c["iz"], c["ixz"]
+        qsb = qbar * c["s"] * c["b"]
+        d = {
+            "_lat_kb": c["b"] / (2.0 * v),
+            "_lat_ky": qbar * c["s"] / (c["mass"] * v),
+            "_lat_sa": np.sin(alpha),
+            "_lat_ca": np.cos(alpha),
+            "_lat_gct": c["g"] / v * np.cos(theta),
+            "_lat_tt": np.tan(theta),
+        }
+        if ixz == 0.0:
+            d["_lat_lp"], d["_lat_nr"] = qsb / ix, qsb / iz
+        else:
+            d["_lat_qsb"] = qsb
+        return d
+
     def coefs(x, u, p, c):
         th = p["_theta"] if "_theta" in p else transform(p)["_theta"]
-        k = c["b"] / (2.0 * u["vtas"])
+        k = u["_lat_kb"] if "_lat_kb" in u else c["b"] / (2.0 * u["vtas"])
         reg = np.empty(x.shape[:-1] + (6,))
         reg[..., 0] = 1.0
         reg[..., 1] = x[..., 0]
@@ -77,34 +96,43 @@ def lateral(
         return co[..., 0], co[..., 1], co[..., 2]
 
     def f(x, u, p, c):
+        if "_lat_kb" not in u:
+            u = {**u, **derived(u, c)}
         pr, r, phi = x[..., 1], x[..., 2], x[..., 3]
         cy, cl, cn = coefs(x, u, p, c)
-        v, qbar, alpha, theta, q = u["vtas"], u["qbar"], u["alpha"], u["theta"], u["q"]
-        ix, iy, iz, ixz = c["ix"], c["iy"], c["iz"], c["ixz"]
-        qsb = qbar * c["s"] * c["b"]
+        q = u["q"]
+        q_on = not (q.__class__ is float and q == 0.0)
         bdot = (
-            (qbar * c["s"] / (c["mass"] * v)) * cy
-            + np.sin(alpha) * pr
-            - np.cos(alpha) * r
-            + (c["g"] / v * np.cos(theta)) * np.sin(phi)
+            u["_lat_ky"] * cy + u["_lat_sa"] * pr - u["_lat_ca"] * r + u["_lat_gct"] * np.sin(phi)
         )
-        lb = qsb * cl
-        nb = qsb * cn
-        if np.any(q != 0.0):
-            lb = lb + (ixz * q) * pr - ((iz - iy) * q) * r
-            nb = nb - (ixz * q) * r - ((iy - ix) * q) * pr
-        det = ix * iz - ixz**2
-        if ixz == 0.0:
-            pdot = lb / ix
-            rdot = nb / iz
+        ix, iy, iz, ixz = c["ix"], c["iy"], c["iz"], c["ixz"]
+        if ixz == 0.0 and not q_on:
+            pdot = u["_lat_lp"] * cl
+            rdot = u["_lat_nr"] * cn
         else:
-            pdot = (iz / det) * lb + (ixz / det) * nb
-            rdot = (ixz / det) * lb + (ix / det) * nb
-        if np.any(q != 0.0):
-            phidot = pr + np.tan(theta) * (q * np.sin(phi) + r * np.cos(phi))
+            qsb = u["_lat_qsb"] if "_lat_qsb" in u else u["qbar"] * c["s"] * c["b"]
+            lb = qsb * cl
+            nb = qsb * cn
+            if q_on:
+                lb = lb + (ixz * q) * pr - ((iz - iy) * q) * r
+                nb = nb - (ixz * q) * r - ((iy - ix) * q) * pr
+            if ixz == 0.0:
+                pdot = lb / ix
+                rdot = nb / iz
+            else:
+                det = ix * iz - ixz**2
+                pdot = (iz / det) * lb + (ixz / det) * nb
+                rdot = (ixz / det) * lb + (ix / det) * nb
+        if q_on:
+            phidot = pr + u["_lat_tt"] * (q * np.sin(phi) + r * np.cos(phi))
         else:
-            phidot = pr + np.tan(theta) * (r * np.cos(phi))
-        return cm.stack_last(bdot, pdot, rdot, phidot)
+            phidot = pr + u["_lat_tt"] * (r * np.cos(phi))
+        out = np.empty(np.shape(bdot) + (4,))
+        out[..., 0] = bdot
+        out[..., 1] = pdot
+        out[..., 2] = rdot
+        out[..., 3] = phidot
+        return out
 
     def h(x, xdot, u, p, c):
         cols = []
@@ -163,4 +191,5 @@ def lateral(
         output_units=tuple(_OUTPUTS[o] for o in outputs),
         description="lateral-directional (beta, p, r, phi), nondimensional derivatives",
         param_transform=transform,
+        input_fn=derived,
     )

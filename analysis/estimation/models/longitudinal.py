@@ -108,52 +108,47 @@ def short_period(
         raise EstimationError("short_period: gravity must be 'attitude' or 'level'")
     use_att = gravity == "attitude"
 
-    def transform(p):
-        """Adds p["_sp"]: (CL, Cm) derivatives on (1, alpha, qhat, de) as a (nb, 4, 2) matrix."""
-        arrays = [v for v in p.values() if isinstance(v, np.ndarray)]
-        shape = arrays[0].shape if arrays else ()
-        th = np.empty(shape + (4, 2))
-        for j, (cl_name, cm_name) in enumerate(_SP_TERMS):
-            th[..., j, 0] = p[cl_name]
-            th[..., j, 1] = p[cm_name]
-        out = dict(p)
-        out["_sp"] = th
-        return out
+    def derived(u, c):
+        """Input-only factors of the state equations (per sample; see Model.input_fn)."""
+        v, qbar, thrust = u["vtas"], u["qbar"], u["thrust"]
+        mv = c["mass"] * v
+        d = {
+            "_sp_kq": c["cbar"] / (2.0 * v),
+            "_sp_k1": qbar * c["s"] / mv,
+            "_sp_k2": qbar * c["s"] * c["cbar"] / c["iy"],
+            "_sp_gv": c["g"] / v,
+            "_sp_tmv": thrust / mv,
+        }
+        if use_att:
+            ph, th_ = u["phi"], u["theta"]
+            d["_sp_cc"] = np.cos(ph) * np.cos(th_)
+            d["_sp_st"] = np.sin(th_)
+        return d
 
     def f(x, u, p, c):
-        th = p["_sp"] if "_sp" in p else transform(p)["_sp"]
-        v, qbar, de, thrust = u["vtas"], u["qbar"], u["de"], u["thrust"]
+        if "_sp_k1" not in u:
+            u = {**u, **derived(u, c)}
         alpha, q = x[..., 0], x[..., 1]
-        reg = np.empty(x.shape[:-1] + (4,))
-        reg[..., 0] = 1.0
-        reg[..., 1] = alpha
-        reg[..., 2] = q
-        reg[..., 2] *= c["cbar"] / (2.0 * v)
-        reg[..., 3] = de
-        if reg.ndim == 2 and th.ndim == 3:
-            co = (reg[:, None, :] @ th)[:, 0, :]
-        elif th.ndim == 2:
-            co = reg @ th
-        else:  # (nb, N, 4) regressors with (nb, 1, 4, 2) derivatives
-            co = np.einsum("...j,...jk->...k", reg, th)
-        mv = c["mass"] * v
-        adot = q - (qbar * c["s"] / mv) * co[..., 0]
+        kq = u["_sp_kq"]
+        qhat = q * kq
+        de = u["de"]
+        cl = cm.lin(p, "CL0", (("CLa", alpha), ("CLq", qhat), ("CLde", de)))
+        cmo = cm.lin(p, "Cm0", (("Cma", alpha), ("Cmq", qhat), ("Cmde", de)))
+        adot = q - u["_sp_k1"] * cl
+        gv = u["_sp_gv"]
         if use_att:
-            th_, ph = u["theta"], u["phi"]
-            grav = (np.cos(ph) * np.cos(th_)) * np.cos(alpha) + np.sin(th_) * np.sin(alpha)
-            adot = adot + (c["g"] / v) * grav
+            adot = adot + gv * (u["_sp_cc"] * np.cos(alpha) + u["_sp_st"] * np.sin(alpha))
         else:
-            adot = adot + c["g"] / v
-        if not (thrust.__class__ is float and thrust == 0.0):
-            adot = adot - (thrust / mv) * np.sin(alpha + c["thrust_tilt"])
-        cmo = co[..., 1]
+            adot = adot + gv
+        tmv = u["_sp_tmv"]
+        if not (tmv.__class__ is float and tmv == 0.0):
+            adot = adot - tmv * np.sin(alpha + c["thrust_tilt"])
         cmadot = p["Cmadot"]
         if not (cmadot.__class__ is float and cmadot == 0.0):
-            cmo = cmo + cmadot * (c["cbar"] / (2.0 * v)) * adot
-        out = np.empty(adot.shape + (2,))
+            cmo = cmo + cmadot * kq * adot
+        out = np.empty(np.shape(adot) + (2,))
         out[..., 0] = adot
-        out[..., 1] = cmo
-        out[..., 1] *= qbar * c["s"] * c["cbar"] / c["iy"]
+        out[..., 1] = cmo * u["_sp_k2"]
         return out
 
     def h(x, xdot, u, p, c):
@@ -205,7 +200,7 @@ def short_period(
         regressions=regs,
         output_units=tuple(_SP_OUTPUTS[o] for o in outputs),
         description="longitudinal short period, nondimensional derivatives",
-        param_transform=transform,
+        input_fn=derived,
     )
 
 
