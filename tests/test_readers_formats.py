@@ -358,6 +358,40 @@ def test_csv_two_slow_rates_and_dropout_in_fast_channel(tmp_path):
     np.testing.assert_array_equal(fuel.time, np.round(t[3::10] * 1e9).astype(np.int64))
 
 
+def test_csv_large_file_base_channels_from_the_head(tmp_path, monkeypatch):
+    """Large-file path: a channel dense in the first HEAD_ROWS rows stays a base channel after
+    a long dropout; one absent at first and dense later is base too; a 10 Hz one is a group."""
+    from ingest.readers import text
+
+    n = 200
+    p = tmp_path / "head.csv"
+    with open(p, "w") as f:
+        f.write("time,alpha,dead,late,h\n")
+        for k in range(n):
+            dead = f"{k * 0.5:.1f}" if k < 60 else ""  # dense for 30 % of the rows, then blank
+            late = f"{k * 2.0:.1f}" if k >= 30 else ""
+            h = f"{1000 + k}" if k % 5 == 0 else ""
+            f.write(f"{k * 0.02:.2f},{k * 0.1:.1f},{dead},{late},{h}\n")
+    monkeypatch.setattr(text, "LOAD_LIMIT_BYTES", 0)
+    monkeypatch.setattr(text, "BLOCK_BYTES", 512)
+    monkeypatch.setattr(text, "SLICE_BLOCKS", 2)
+    monkeypatch.setattr(text, "HEAD_ROWS", 20)
+    rec = read(p)
+    assert [g.name for g in rec.groups] == ["main", "10Hz"]
+    main = rec.group("main").load()
+    assert list(main.channels) == ["alpha", "dead", "late"] and main.n_rows == n
+    dead = main.channels["dead"].values
+    np.testing.assert_array_equal(dead[:60], np.arange(60) * 0.5)
+    assert np.isnan(dead[60:]).all()
+    late = main.channels["late"].values
+    assert np.isnan(late[:30]).all()
+    np.testing.assert_array_equal(late[30:], np.arange(30, n) * 2.0)
+    np.testing.assert_array_equal(main.channels["alpha"].values, np.round(np.arange(n) * 0.1, 1))
+    h = rec.group("10Hz")
+    np.testing.assert_array_equal(h.channels["h"].values, 1000 + np.arange(0, n, 5))
+    np.testing.assert_array_equal(h.time, np.arange(0, n, 5) * 20_000_000)
+
+
 def test_ulog_header_only_lists_formats():
     p = rs.SHARED_FORMATS / "ulog" / "sample_log_small.ulg"
     if not p.is_file():

@@ -13,7 +13,9 @@ Layout understood:
 * blank cells mean "no sample". Channels present in more than half of the rows go to the
   base group (``"main"``, every row; their blanks become NaN); sparser channels are grouped by
   their exact presence pattern, one rate group each named by its rate (``"10Hz"`` for a 10 Hz
-  channel in a 100 Hz file).
+  channel in a 100 Hz file). In files above ``LOAD_LIMIT_BYTES`` a channel present in more
+  than half of the first ``HEAD_ROWS`` rows is a base channel whatever follows (a later
+  dropout stays NaN in the base group).
 
 Parsing uses ``pyarrow.csv`` for delimited files, slice by slice (``SLICE_BYTES`` of text cut at
 a line end, each parsed on all cores), and pandas' C parser for blank-separated files. Files up
@@ -30,7 +32,7 @@ import csv as _csv
 import hashlib
 import math
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from os import PathLike
@@ -59,6 +61,7 @@ LOAD_LIMIT_BYTES = 64 * 1024 * 1024  # above this, groups are lazy (streamed on 
 BLOCK_BYTES = 2 * 1024 * 1024  # pyarrow block: small blocks keep read-ahead memory low
 SLICE_BLOCKS = 16  # a parse slice is this many blocks of text, parsed in parallel
 STASH_LIMIT_VALUES = 8_000_000  # sparse samples kept from the scan pass (16 B each with time)
+HEAD_ROWS = 1000  # large files: channels present in most of the first rows are base channels
 COMMENT_PREFIXES = ("#", "%", "//", ";")
 DELIMITERS = (",", "\t", ";", "|", " ")
 BASE_FRACTION = 0.5
@@ -389,11 +392,15 @@ def _slices(path: Path, size: int, skip_lines: int) -> Iterator[memoryview]:
 
 
 def _iter_raw(
-    path: Path, spec: _Spec, block_bytes: int, columns: list[str] | None = None
+    path: Path,
+    spec: _Spec,
+    block_bytes: int,
+    columns: list[str] | Callable[[], list[str] | None] | None = None,
 ) -> Iterator[tuple[int, dict[str, Any]]]:
     """Yield (start_row, {column: array}) blocks; time column raw (float64 or str).
 
-    ``columns``: convert only these (and the time column); every column by default.
+    ``columns``: convert only these (and the time column); every column when None. A callable
+    is asked again before each parse slice (the scan pass narrows the columns after the head).
     """
     import pyarrow as pa
 
@@ -427,21 +434,29 @@ def _iter_raw(
 
     import pyarrow.csv as pcsv
 
-    wanted = set(columns) if columns is not None else set(names)
-    include = [n for n in names if n == tname or n in wanted]
-    types = {n: pa.float64() for n in include}
-    if spec.time_kind != "num":
-        types[tname] = pa.string()
+    def convert_options(cols: list[str] | None) -> tuple[list[str], Any]:
+        wanted = set(cols) if cols is not None else set(names)
+        include = [n for n in names if n == tname or n in wanted]
+        types = {n: pa.float64() for n in include}
+        if spec.time_kind != "num":
+            types[tname] = pa.string()
+        opts = pcsv.ConvertOptions(
+            column_types=types,
+            include_columns=include,
+            null_values=["", "NA", "NaN", "nan", "null", "NULL", "-"],
+            strings_can_be_null=True,
+        )
+        return include, opts
+
     parse_opts = pcsv.ParseOptions(delimiter=spec.layout.delimiter)
-    conv_opts = pcsv.ConvertOptions(
-        column_types=types,
-        include_columns=include,
-        null_values=["", "NA", "NaN", "nan", "null", "NULL", "-"],
-        strings_can_be_null=True,
-    )
+    current = columns() if callable(columns) else columns
+    include, conv_opts = convert_options(current)
     skip = spec.layout.skip_lines
     try:
         for view in _slices(path, block_bytes * SLICE_BLOCKS, skip):
+            if callable(columns) and (cols := columns()) != current:
+                current = cols
+                include, conv_opts = convert_options(current)
             read_opts = pcsv.ReadOptions(
                 skip_rows=skip,
                 column_names=names,
@@ -549,6 +564,7 @@ class _Scan:
     # samples of the channels sparse so far: name -> (times, values) at their present rows
     stash: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] | None = None
     stash_values: int = 0
+    head_base: set[str] = field(default_factory=set)  # base channels found in the head
 
 
 def _time_block(path: Path, spec: _Spec, raw: np.ndarray, row0: int, scan: _Scan) -> np.ndarray:
@@ -578,8 +594,13 @@ def _time_block(path: Path, spec: _Spec, raw: np.ndarray, row0: int, scan: _Scan
 
 
 def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
-    """The scan pass: time checks, presence counts and patterns (every block kept when
-    ``keep``; else the samples of the channels sparse so far, see ``_Scan.stash``)."""
+    """The scan pass: time checks, presence counts and patterns.
+
+    ``keep``: every block is kept (the file is parsed once). Otherwise the channels present in
+    more than half of the first ``HEAD_ROWS`` rows are base channels (``_Scan.head_base``) and
+    are not converted after the head (the data pass converts them), and the samples of the
+    channels sparse so far are kept (``_Scan.stash``).
+    """
     scan = _Scan(blocks=[] if keep else None, stash=None if keep else {})
     tname = spec.names[spec.time_index]
     chans = [n for n in spec.names if n != tname and n not in spec.ignore]
@@ -588,7 +609,9 @@ def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
         scan.hashes[n] = hashlib.blake2b(digest_size=16)
         if scan.stash is not None:
             scan.stash[n] = ([], [])
-    for row0, block in _iter_raw(path, spec, BLOCK_BYTES):
+    active = chans  # channels still scanned
+    narrow: list[list[str] | None] = [None]  # columns the parser converts (None: all)
+    for row0, block in _iter_raw(path, spec, BLOCK_BYTES, None if keep else lambda: narrow[0]):
         t = _time_block(path, spec, block[tname], row0, scan)
         n_block = int(t.shape[0])
         n_rows = scan.n_rows + n_block
@@ -596,7 +619,7 @@ def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
         vals = {}
         t_at: dict[bytes, np.ndarray] = {}  # t at a presence pattern, shared by its channels
         stash = scan.stash
-        for n in chans:
+        for n in active:
             v = block[n]
             mask = ~np.isnan(v)
             count = int(np.count_nonzero(mask))
@@ -610,7 +633,7 @@ def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
             vals[n] = v
             if stash is not None and n in stash:
                 if scan.present[n] > BASE_FRACTION * n_rows:
-                    del stash[n]  # dense so far: read again in the data pass if it ends sparse
+                    del stash[n]  # dense so far: read again in a pass of its own if sparse
                 elif count:
                     tk = t_at.get(key)
                     if tk is None:
@@ -623,6 +646,10 @@ def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
         scan.n_rows = n_rows
         if scan.blocks is not None:
             scan.blocks.append((t, vals))
+        elif narrow[0] is None and n_rows >= HEAD_ROWS:
+            scan.head_base = {n for n in active if scan.present[n] > BASE_FRACTION * n_rows}
+            active = [n for n in active if n not in scan.head_base]
+            narrow[0] = active
     if scan.n_rows == 0:
         raise ReaderError(path, "no data rows", row=spec.layout.skip_lines + 1)
     return scan
@@ -630,7 +657,9 @@ def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
 
 def _group_plan(scan: _Scan, chans: list[str]) -> list[tuple[str, list[str], bool]]:
     """[(group name, channels, is_base)] from the presence statistics."""
-    base = [n for n in chans if scan.present[n] > BASE_FRACTION * scan.n_rows]
+    base = [
+        n for n in chans if n in scan.head_base or scan.present[n] > BASE_FRACTION * scan.n_rows
+    ]
     sparse: dict[bytes, list[str]] = {}
     for n in chans:
         if n in base or scan.present[n] == 0:
