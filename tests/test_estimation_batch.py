@@ -80,7 +80,8 @@ def test_batch_records_every_maneuver_and_a_failed_one(batch_catalog, workers):
 
 def test_batch_user_model_in_workers_and_cli(batch_catalog, capsys):
     catalog, _ = batch_catalog
-    res = run_batch(catalog, [1, 2], model=user_model.NAME, workers=2,
+    # fresh (spawned) workers import the user's module to find the model
+    res = run_batch(catalog, [1, 2], model=user_model.NAME, workers=2, start_method="spawn",
                     plugins=["tests.estimation_user_model"])  # fmt: skip
     assert res.n_done == 2 and all("Mde" in i.estimates for i in res.items)
     code, out, err = _cli(capsys, "analyze", "batch", "-m", "4,5,3", "--workers", "1",

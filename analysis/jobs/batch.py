@@ -2,9 +2,11 @@
 
 ``run_batch(catalog, "type=short_period aircraft=NAME", model="short_period", method="oe",
 workers=2)`` resolves the maneuvers once in the calling process and hands them out in chunks
-to ``workers`` processes (``concurrent.futures.ProcessPoolExecutor``, ``spawn`` by default).
-Each worker opens its own catalog connection from the catalog's settings, limits BLAS and
-OpenMP to one thread (set in the environment before the worker imports numpy) and runs
+to ``workers`` processes (``concurrent.futures.ProcessPoolExecutor``; ``fork`` where the
+platform has it, as it starts a worker without re-importing numpy, scipy and the package,
+else ``spawn``). Each worker opens its own catalog connection from the catalog's settings
+(a forked worker never touches the parent's connections), limits BLAS and OpenMP to one
+thread (in the environment, read when a spawned worker imports numpy) and runs
 ``analysis.jobs.derivatives.run_derivatives`` on one maneuver at a time: every run is written
 back by the worker as soon as it finishes (SQLite in WAL mode with a busy timeout,
 ``ftdb.db.make_engine``; PostgreSQL as it is). A maneuver that fails is recorded as a failed
@@ -49,6 +51,7 @@ class BatchItem:
     wall_s: float = 0.0
     cpu_s: float = 0.0
     worker: int = 0
+    process_cpu_s: float = 0.0  # CPU time of the process that ran it, when it finished
 
 
 @dataclass(frozen=True)
@@ -139,10 +142,11 @@ def _one(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], worker: int)
         return BatchItem(
             maneuver_id, "failed", run_id, f"{type(exc).__name__}: {exc}",
             wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0, worker=worker,
+            process_cpu_s=time.process_time(),
         )  # fmt: skip
     return BatchItem(
         maneuver_id, "done", res.run_id, None, dict(res.estimates), dict(res.std_errors),
-        time.perf_counter() - t0, time.process_time() - c0, worker,
+        time.perf_counter() - t0, time.process_time() - c0, worker, time.process_time(),
     )  # fmt: skip
 
 
@@ -191,14 +195,16 @@ def run_batch(
     workers: int = 1,
     chunksize: int | None = None,
     plugins: Sequence[str] = (),
-    start_method: str = "spawn",
+    start_method: str | None = None,
     progress: Callable[[int, int, BatchItem], None] | None = None,
     **job: Any,
 ) -> BatchResult:
     """One ``run_derivatives`` run per maneuver of ``maneuvers`` (ids or a query string).
 
     ``workers`` processes (1: in this process) take chunks of ``chunksize`` maneuvers
-    (default: about four chunks per worker, at most 16 maneuvers); ``plugins`` are modules the
+    (default: at least eight chunks per worker, at most 4 maneuvers each, so that the workers
+    finish together); ``start_method`` fork, spawn or forkserver (default fork where
+    available, else spawn); ``plugins`` are modules the
     workers import first (e.g. ones registering user models); ``job`` keywords go to
     ``run_derivatives`` (``bias_free``, ``absent``, ``fixed``, ``use_compatibility``,
     ``outputs``, ...). ``progress(done, total, item)`` is called in this process as each
@@ -238,7 +244,10 @@ def run_batch(
     else:
         import multiprocessing
 
-        size = chunksize or max(1, min(16, math.ceil(len(ids) / (4 * workers))))
+        size = chunksize or max(1, min(4, len(ids) // (8 * workers)))
+        if start_method is None:
+            methods = multiprocessing.get_all_start_methods()
+            start_method = "fork" if "fork" in methods else "spawn"
         ctx = multiprocessing.get_context(start_method)
         with _one_thread_env(), ProcessPoolExecutor(
             max_workers=min(workers, len(ids)), mp_context=ctx, initializer=_init_worker,

@@ -275,7 +275,8 @@ def batch(
             columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                        TextColumn("{task.fields[failed]} failed"), TimeElapsedColumn(),
                        TimeRemainingColumn())  # fmt: skip
-            with Progress(*columns, console=Console(stderr=True)) as bar:
+            # no refresh thread: forked workers start from a single-threaded parent
+            with Progress(*columns, console=Console(stderr=True), auto_refresh=False) as bar:
                 task = bar.add_task(f"{model} ({method})", total=None, failed=0)
                 failed = 0
 
@@ -283,6 +284,7 @@ def batch(
                     nonlocal failed
                     failed += item.status == "failed"
                     bar.update(task, completed=done, total=total, failed=failed)
+                    bar.refresh()
 
                 res = run_batch(cat, maneuvers, progress=step, **kw)
     except EstimationError as exc:
