@@ -71,6 +71,24 @@ def test_two_lateral_maneuvers_primary_within_5_percent():
         assert m.bias["beta"] == pytest.approx(np.radians(0.2), abs=4 * m.bias_std["beta"])
 
 
+def test_weakly_identified_direction_reaches_the_likelihood_minimum():
+    """With the q and az biases free, CL0, Cm0, x0[q] and both biases nearly span a null
+    direction (a constant q offset), identified only by the cos(alpha) in az: the CRB of CL0
+    is about its own size. The estimate must still be the maximum-likelihood one, whatever the
+    start: from equation error (close to the truth in CL0) and from the truth the estimator
+    ends at the same point, within 1 % of a standard error. (A Levenberg-Marquardt step damped
+    along that direction once counted as convergence: the estimate then stayed near its start,
+    and its Monte-Carlo scatter fell to 0.25x the Cramer-Rao bound for CL0, 0.6x for CLa.)"""
+    man, model, truth = short_period_maneuver(np.random.default_rng(0))
+    a = output_error(model, man, AIRCRAFT, bias_free=("q", "az"))
+    b = output_error(model, man, AIRCRAFT, bias_free=("q", "az"), start=truth)
+    assert a.start_method == "equation error"
+    assert a.std_errors["CL0"] > 0.3 * truth["CL0"]  # the weak direction is really there
+    for k in a.names:
+        assert abs(a.estimates[k] - b.estimates[k]) < 0.01 * a.std_errors[k], k
+    assert np.linalg.det(a.r) == pytest.approx(np.linalg.det(b.r), rel=1e-6)
+
+
 def _jategaonkar_sp(values):
     return linear_model(
         "sp_linear_test",

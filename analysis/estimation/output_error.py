@@ -47,12 +47,14 @@ from analysis.estimation.simulation import (
 
 @dataclass(frozen=True)
 class Iteration:
-    """One accepted iteration: weighted cost, det(R), max relative step, damping."""
+    """One accepted iteration: weighted cost, det(R), max relative undamped Gauss-Newton step,
+    damping after the step, fraction of the step taken (1, or halved)."""
 
     cost: float
     det_r: float
     max_rel_step: float
     lm_lambda: float
+    step_fraction: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -125,6 +127,9 @@ class OutputErrorResult:
 
 
 # ------------------------------------------------------------------------------------------
+_HALVINGS = 4  # halvings of a failed undamped Gauss-Newton step before damping
+
+
 @dataclass
 class _Layout:
     """Where each unknown sits in the full parameter vector."""
@@ -529,22 +534,38 @@ def output_error(
         m, g = prob.normal_equations(sens, res, cols, w)
         singular_check(m, lay.names)
         dm = np.diag(np.diag(m))
+        # the undamped Gauss-Newton step: the distance to the minimum of the local quadratic
+        # model, which the convergence test judges (a damped or shortened step is no sign of
+        # convergence: along a weakly identified direction it is much shorter)
+        gn = _bounded_step(m, g, th, prob.lower, prob.upper)
+        try:
+            sd = np.sqrt(np.abs(np.diag(np.linalg.inv(m))))
+            step_sd = float(np.max(np.abs(gn) / sd))
+        except np.linalg.LinAlgError:
+            step_sd = np.inf
+        step_rel = float(np.max(np.abs(gn) / np.maximum(np.abs(th), prob.scale)))
         accepted = False
         while True:
-            delta = _bounded_step(m + lam * dm, g, th, prob.lower, prob.upper)
-            th_new = np.clip(th + delta, prob.lower, prob.upper)
-            new_sens = None
-            cost_new = np.inf
-            if np.all(np.isfinite(th_new)):
-                # every trial computes the sensitivities too: the batch costs about as much as
-                # the nominal row alone (per-step overhead dominates), and an accepted step
-                # then needs no further integration
-                res_new, new_sens, new_cols = prob.sensitivities(th_new)
-                cost_new = _cost(res_new, w)
-                if not all(np.all(np.isfinite(x)) for x in new_sens):
-                    cost_new = np.inf
-            if cost_new <= cost:
-                accepted = True
+            delta = gn if lam == 0.0 else _bounded_step(m + lam * dm, g, th, prob.lower, prob.upper)
+            # undamped steps that raise the cost are first shortened (halved up to
+            # ``_HALVINGS`` times) along the Gauss-Newton direction, then damped
+            fractions = (1.0,) if lam > 0.0 else tuple(0.5**k for k in range(_HALVINGS + 1))
+            for frac in fractions:
+                th_new = np.clip(th + frac * delta, prob.lower, prob.upper)
+                new_sens = None
+                cost_new = np.inf
+                if np.all(np.isfinite(th_new)):
+                    # every trial computes the sensitivities too: the batch costs about as much
+                    # as the nominal row alone (per-step overhead dominates), and an accepted
+                    # step then needs no further integration
+                    res_new, new_sens, new_cols = prob.sensitivities(th_new)
+                    cost_new = _cost(res_new, w)
+                    if not all(np.all(np.isfinite(x)) for x in new_sens):
+                        cost_new = np.inf
+                if cost_new <= cost:
+                    accepted = True
+                    break
+            if accepted:
                 lam = 0.0 if lam <= 1e-4 else lam / 10.0
                 break
             lam = 1e-3 if lam == 0.0 else lam * 10.0
@@ -558,12 +579,6 @@ def output_error(
                 )
             converged = True  # no step reduces the cost: a (local) minimum
             break
-        step_rel = float(np.max(np.abs(th_new - th) / np.maximum(np.abs(th), prob.scale)))
-        try:
-            sd = np.sqrt(np.abs(np.diag(np.linalg.inv(m))))
-            step_sd = float(np.max(np.abs(th_new - th) / sd))
-        except np.linalg.LinAlgError:
-            step_sd = np.inf
         th = th_new
         if new_sens is None:
             res_new, new_sens, new_cols = prob.sensitivities(th)
@@ -571,7 +586,7 @@ def output_error(
         r = _estimate_r(res, full_r, floor)
         w = np.linalg.inv(r)
         det_new = float(np.linalg.det(r))
-        history.append(Iteration(cost_new, det_new, step_rel, lam))
+        history.append(Iteration(cost_new, det_new, step_rel, lam, frac))
         rel_det = abs(det_new - det_r) / max(abs(det_r), 1e-300)
         det_r = det_new
         if (rel_det < tol_cost and step_sd < tol_sd) or step_rel < tol_param:
