@@ -310,6 +310,9 @@ class AircraftModel:
                 }
                 for c in self.configurations
             ],
+            # actuator position limits, canonical sign convention, SI (rad; throttle 0..1):
+            # the saturation flag of the maneuver quality rating reads them
+            "limits": {n: [a.lower, a.upper] for n, a in self.actuators.items()},
             "predicted": {
                 **derivs,
                 "polar": {"cd0": round(pred.CD0, 6), "k": round(pred.k, 6)},
