@@ -134,9 +134,10 @@ def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
                 notes="quick demo: short period, Dutch roll, roller coaster"), None),
             ("ftdb-jet", SortiePlan(
                 "FTJ-Q01", (Leg(6000.0, 190.0, "clean", ("short_period_3211",
-                                                          "aileron_doublet")),),
+                                                          "aileron_doublet", "dutch_roll")),),
                 wind=(-5.0, 4.0, 0.0), crew=("C. Pilot", "D. Engineer"),
-                notes="quick demo: short period, aileron doublet, light turbulence"), 0.7),
+                notes="quick demo: short period, aileron and rudder doublets, light turbulence"),
+             0.7),
         ]  # fmt: skip
     return [
         ("ftdb-light", SortiePlan(
@@ -151,9 +152,9 @@ def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
          None),
         ("ftdb-light", SortiePlan(
             "FTL-002",
-            (Leg(1800.0, 58.0, "clean-aft", ("short_period_3211", "dutch_roll", "multisine",
-                                             "slowdown", "level_accel_decel",
-                                             "roller_coaster")),
+            (Leg(1800.0, 58.0, "clean-aft", ("short_period_3211", "aileron_doublet",
+                                             "dutch_roll", "multisine", "slowdown",
+                                             "level_accel_decel", "roller_coaster")),
              Leg(2300.0, 50.0, "clean-aft", ("short_period_doublet", "bank_to_bank",
                                              "windup_turn"))),
             wind=(-4.0, 1.5, 0.0), date="2026-03-04", crew=("A. Pilot", "E. Engineer"),
@@ -164,14 +165,15 @@ def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
             (Leg(6000.0, 190.0, "clean", LIGHT_ALL),
              Leg(7500.0, 200.0, "clean", ("short_period_3211", "dutch_roll",
                                           "roller_coaster", "windup_turn")),
-             Leg(5000.0, 110.0, "approach", ("short_period_3211", "dutch_roll"))),
+             Leg(5000.0, 110.0, "approach", ("short_period_3211", "aileron_doublet",
+                                             "dutch_roll"))),
             wind=(-6.0, 5.0, 0.0), date="2026-03-03", crew=("C. Pilot", "D. Engineer"),
             notes="stability and control at M 0.6 and 7.5 km; approach configuration"), None),
         ("ftdb-jet", SortiePlan(
             "FTJ-002",
-            (Leg(7000.0, 180.0, "clean-light", ("short_period_3211", "dutch_roll",
-                                                "slowdown", "level_accel_decel", "multisine",
-                                                "roller_coaster")),
+            (Leg(7000.0, 180.0, "clean-light", ("short_period_3211", "aileron_doublet",
+                                                "dutch_roll", "slowdown", "level_accel_decel",
+                                                "multisine", "roller_coaster")),
              Leg(5000.0, 160.0, "clean-light", ("short_period_doublet", "bank_to_bank",
                                                 "windup_turn"))),
             wind=(8.0, 2.0, 0.0), date="2026-03-05", crew=("C. Pilot", "F. Engineer"),
