@@ -240,14 +240,14 @@ def find_events(
             if _first(active[c], lo, hi) is None and _frozen(tracks[c], lo, hi):
                 held.append(c)
         ok = "throttle" in held if "throttle" in tracks else bool(held)
-        stop = e0.channel == "throttle" and _to_stop(tracks["throttle"], e0)
-        small = not stop and _input_snr(tracks, cl, onset, last, dt) < cfg.min_input_snr
         thr = tracks.get("throttle")
         if ok and thr is not None and "throttle" not in inputs and _at_stop(thr, onset):
             ok = False
         why = "throttle not held" if "throttle" in tracks else "nothing held"
-        if ok and small:
-            ok, why = False, "input within the trim activity"
+        if ok:  # the input must stand out of the trim activity (a throttle to a stop is exempt)
+            stop = e0.channel == "throttle" and _to_stop(tracks["throttle"], e0)
+            if not stop and _input_snr(tracks, cl, onset, last, dt) < cfg.min_input_snr:
+                ok, why = False, "input within the trim activity"
         if ok:
             i_end, reason = _end(tracks, held, inputs, cl, onset, last, n, dt, cfg)
             e2 = _reverse_stop(tracks, cl, inputs, i_end, reason, dt)

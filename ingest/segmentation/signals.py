@@ -67,11 +67,20 @@ def moving_average(x: np.ndarray, n: int) -> np.ndarray:
     n = max(int(n), 1)
     if n == 1 or len(x) == 0:
         return np.asarray(x, dtype=np.float64).copy()
+    m = len(x)
     c = np.concatenate([[0.0], np.cumsum(x, dtype=np.float64)])
-    i = np.arange(len(x))
-    lo = np.clip(i - n // 2, 0, len(x))
-    hi = np.clip(i - n // 2 + n, 0, len(x))
-    return (c[hi] - c[lo]) / np.maximum(hi - lo, 1)
+    h, a = n // 2, n - n // 2  # sample i averages [max(i - h, 0), min(i + a, m))
+    k_lo, k_hi = min(h, m), max(0, min(m, m - a + 1))  # first i with i - h >= 0; i + a <= m
+    upper = np.empty(m)
+    upper[:k_hi] = c[a : a + k_hi]
+    upper[k_hi:] = c[m]
+    lower = np.empty(m)
+    lower[:k_lo] = c[0]
+    lower[k_lo:] = c[: m - k_lo]
+    count = np.full(m, float(n))
+    count[:k_lo] = np.minimum(np.arange(k_lo) + a, m)
+    count[k_hi:] = m - np.maximum(np.arange(k_hi, m) - h, 0)
+    return (upper - lower) / count
 
 
 def noise_sigma(x: np.ndarray) -> float:
