@@ -57,6 +57,34 @@ def read_head(path: str | PathLike[str], n: int, offset: int = 0) -> bytes:
         return b""
 
 
+def arrow_values(col: Any) -> np.ndarray:
+    """A primitive Arrow array as numpy without pandas (``Array.to_numpy`` imports it).
+
+    Numbers without nulls: zero-copy, their own dtype. With nulls: float64, NaN for nulls.
+    Booleans: uint8 (float64 with NaN when there are nulls). Other types: ``to_numpy``.
+    """
+    import pyarrow as pa
+
+    typ = col.type
+    n = len(col)
+    if pa.types.is_integer(typ) or pa.types.is_floating(typ):
+        kind = "f" if pa.types.is_floating(typ) else "i" if pa.types.is_signed_integer(typ) else "u"
+        dtype = np.dtype(f"{kind}{typ.bit_width // 8}")
+        data = col.buffers()[1]
+        vals = np.frombuffer(data, dtype=dtype, count=col.offset + n)[col.offset :]
+    elif pa.types.is_boolean(typ):
+        data = np.frombuffer(col.buffers()[1], dtype=np.uint8)
+        vals = np.unpackbits(data, bitorder="little")[col.offset : col.offset + n]
+    else:
+        return col.to_numpy(zero_copy_only=False)
+    if col.null_count == 0:
+        return vals
+    valid = np.unpackbits(np.frombuffer(col.buffers()[0], dtype=np.uint8), bitorder="little")
+    out = vals.astype(np.float64)
+    out[~valid[col.offset : col.offset + n].astype(bool)] = np.nan
+    return out
+
+
 def package_version(dist: str) -> str:
     """Installed version of distribution ``dist``, ``"unknown"`` if absent."""
     try:

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ingest.readers._common import (
+    arrow_values,
     check_time_chunk,
     check_unique,
     ensure_file,
@@ -150,13 +151,13 @@ def read(
         for batch in pf.iter_batches(batch_size=max_rows, columns=cols):
             tcol = batch.column(0)
             if tcol.null_count:
-                i = int(np.flatnonzero(np.asarray(tcol.is_null()))[0])
+                i = int(np.flatnonzero(np.isnan(arrow_values(tcol)))[0])
                 raise ReaderError(p, "missing time value", channel=tname, row=row + i)
             if tkind == "timestamp":
-                raw = tcol.cast(pa.timestamp("ns", tz=ttype.tz)).cast(pa.int64()).to_numpy()
+                raw = arrow_values(tcol.cast(pa.timestamp("ns", tz=ttype.tz)).cast(pa.int64()))
                 t = raw - np.int64(t0_raw)
             else:
-                raw = tcol.to_numpy()
+                raw = arrow_values(tcol)
                 if raw.dtype.kind in "iu" and scale == 1.0:
                     t = raw.astype(np.int64) - np.int64(t0_raw)
                 else:
@@ -166,12 +167,7 @@ def read(
                 last = int(t[-1])
             vals = {}
             for name, col in zip(cols[1:], batch.columns[1:], strict=True):
-                v = col.to_numpy(zero_copy_only=False)
-                if v.dtype.kind == "b":
-                    v = v.astype(np.uint8)
-                elif v.dtype.kind == "O":  # nullable ints with nulls
-                    v = col.cast(pa.float64()).to_numpy(zero_copy_only=False)
-                vals[name] = v
+                vals[name] = arrow_values(col)  # nulls -> NaN, booleans -> uint8
             yield Chunk(row, t, vals)
             row += t.shape[0]
 

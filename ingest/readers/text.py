@@ -58,8 +58,8 @@ from ingest.record import Chunk, RateGroup, ReaderError, RecordData, SourceChann
 NAME = "csv"
 SNIFF_BYTES = 64 * 1024
 LOAD_LIMIT_BYTES = 64 * 1024 * 1024  # above this, groups are lazy (streamed on demand)
-BLOCK_BYTES = 2 * 1024 * 1024  # pyarrow block: small blocks keep read-ahead memory low
-SLICE_BLOCKS = 16  # a parse slice is this many blocks of text, parsed in parallel
+BLOCK_BYTES = 4 * 1024 * 1024  # pyarrow block (one batch of rows)
+SLICE_BLOCKS = 8  # a parse slice is this many blocks of text, parsed in parallel
 STASH_LIMIT_VALUES = 8_000_000  # sparse samples kept from the scan pass (16 B each with time)
 HEAD_ROWS = 1000  # large files: channels present in most of the first rows are base channels
 COMMENT_PREFIXES = ("#", "%", "//", ";")
@@ -365,28 +365,45 @@ def _float_values(col: Any) -> np.ndarray:
     return vals
 
 
+def _has_line_ends(buf: bytearray, end: int, n: int) -> bool:
+    """True when ``buf[:end]`` holds at least ``n`` line ends (LF, or CR in CR-only files)."""
+    for sep in (b"\n", b"\r"):
+        pos, found = -1, 0
+        while found < n:
+            pos = buf.find(sep, pos + 1, end)
+            if pos < 0:
+                break
+            found += 1
+        if found >= n:
+            return True
+    return False
+
+
 def _slices(path: Path, size: int, skip_lines: int) -> Iterator[memoryview]:
     """The file's bytes in slices of about ``size`` bytes, each ending at a line end; the first
-    slice holds at least ``skip_lines + 1`` line ends (the lines pyarrow skips)."""
-    with open(path, "rb") as fh:
+    slice holds at least ``skip_lines + 1`` line ends (the lines pyarrow skips, then data)."""
+    with open(path, "rb", buffering=0) as fh:
         rest = b""
-        first = True
+        need = skip_lines + 1
         while True:
-            data = fh.read(size)
-            buf = rest + data if rest else data
-            if not data:
-                if buf:
-                    yield memoryview(buf)
+            buf = bytearray(len(rest) + size)
+            buf[: len(rest)] = rest
+            end = len(rest)
+            while end < len(buf):  # a raw read may return less than asked
+                n = fh.readinto(memoryview(buf)[end:])
+                if not n:
+                    break
+                end += n
+            if end == len(rest):  # end of file
+                if end:
+                    yield memoryview(buf)[:end]
                 return
-            if first and buf.count(b"\n") + buf.count(b"\r") <= skip_lines:
-                rest = buf  # the header lines are longer than a slice: read on
+            view = memoryview(buf)[:end]
+            cut = max(buf.rfind(b"\n", 0, end), buf.rfind(b"\r", 0, end))
+            if cut < 0 or (need and not _has_line_ends(buf, end, need)):
+                rest = bytes(view)  # a line (or the header) longer than a slice: read on
                 continue
-            cut = max(buf.rfind(b"\n"), buf.rfind(b"\r"))
-            if cut < 0:
-                rest = buf  # one line longer than a slice
-                continue
-            first = False
-            view = memoryview(buf)
+            need = 0
             yield view[: cut + 1]
             rest = bytes(view[cut + 1 :])
 
