@@ -7,7 +7,8 @@
 (b) speed: output error on a 30-s 50-Hz longitudinal maneuver and on a two-maneuver lateral
     case, median wall time beside scipy.optimize.least_squares with a finite-difference
     Jacobian on the same model, data and unknowns (target <= 1 s and faster than baseline);
-(c) batch throughput of 200 maneuvers (quick: 40), 1 worker vs 2 processes (target >= 1.6x).
+(c) batch throughput of 200 maneuvers (quick: 40), 1 worker vs 2 processes (target >= 1.6x):
+    ``benchmarks/estimation_batch.batch_figures``.
 
     python benchmarks/estimation.py [--quick]
 
@@ -142,13 +143,14 @@ def speed(repeat: int) -> list[dict]:
     )
     for name, make, bias in cases:
         man, model, truth = make()
-        ours, base, iters = [], [], []
+        ours, cpu, base, iters = [], [], [], []
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             res = output_error(model, man, AIRCRAFT, bias_free=bias)
             ours.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
             iters.append(res.iterations)
-        for _ in range(max(1, repeat // 2)):
+        for _ in range(max(1, repeat // 4)):
             t0 = time.perf_counter()
             out = _scipy_baseline(model, man if isinstance(man, list) else [man], bias)
             base.append(time.perf_counter() - t0)
@@ -156,10 +158,21 @@ def speed(repeat: int) -> list[dict]:
         figs.append(
             figure(f"output error wall time, {name}", t_ours, "s", t_base,
                    "<= 1 s and < baseline", t_ours <= 1.0 and t_ours < t_base,
-                   iterations=statistics.median(iters), baseline_nfev=int(out.nfev),
+                   cpu_s=statistics.median(cpu), iterations=statistics.median(iters),
+                   baseline_nfev=int(out.nfev),
                    baseline_method="scipy.optimize.least_squares trf, 2-point jac")
         )  # fmt: skip
     return figs
+
+
+def throughput(quick: bool) -> list[dict]:
+    """Section (c): the batch job's throughput, 1 worker vs 2 (benchmarks/estimation_batch.py
+    when present, else the in-process loop against a process pool below)."""
+    try:
+        from benchmarks.estimation_batch import batch_figures
+    except ImportError:
+        return _pool_throughput(20 if quick else 200)
+    return batch_figures(quick)
 
 
 def _one_job(seed: int) -> float:
@@ -168,7 +181,7 @@ def _one_job(seed: int) -> float:
     return res.estimates["Cma"]
 
 
-def throughput(n: int) -> list[dict]:
+def _pool_throughput(n: int) -> list[dict]:
     seeds = list(range(5000, 5000 + n))
     t0 = time.perf_counter()
     serial = [_one_job(s) for s in seeds]
@@ -192,9 +205,9 @@ def main() -> None:
     args = ap.parse_args()
     t0 = time.perf_counter()
     if args.quick:
-        figs = accuracy(runs=10, duration=12.0) + speed(repeat=1) + throughput(20)
+        figs = accuracy(runs=10, duration=12.0) + speed(repeat=1) + throughput(True)
     else:
-        figs = accuracy(runs=30, duration=30.0) + speed(repeat=3) + throughput(200)
+        figs = accuracy(runs=30, duration=30.0) + speed(repeat=5) + throughput(False)
     name = "estimation_quick" if args.quick else "estimation"
     write_results(
         name,
