@@ -5,9 +5,10 @@ Records (built in memory, written to a throwaway SQLite catalog and store, 100 H
 
 * ``sortie_calm``: a light-aircraft sortie with all 11 maneuver types in calm air, and
   ``sortie_turbulent``: a jet sortie with the same maneuvers in 1 m/s Dryden turbulence
-  (``ftdb.sim.fly_sortie``, demo sensor errors; about 14 minutes each), flown once and tiled
-  to the record length. The simulation's maneuver list, tiled alike, scores the detections
-  (found / extent within 1 s / type / false), a check that the speed did not cost accuracy.
+  (``ftdb.sim.fly_sortie``, demo sensor errors; about 14 minutes each; ``--quick``: 5 types,
+  about 6 minutes), flown once and tiled to the record length. The simulation's maneuver
+  list, tiled alike, scores the detections (found / extent within 1 s / type / false), a
+  check that the speed did not cost accuracy.
 * ``ingest_flight``: the kinematic channels and control sines of the ingest benchmark's
   generated flight (``benchmarks/ingest.py``): controls that never stop moving, so every
   edge starts an input cluster that is then rejected, the worst case for event detection.
@@ -58,6 +59,7 @@ TOL = 1.0  # s on start and end, as in the tests
 ALL = ("short_period_3211", "short_period_doublet", "phugoid", "aileron_doublet",
        "bank_to_bank", "dutch_roll", "multisine", "roller_coaster", "windup_turn", "slowdown",
        "level_accel_decel")  # fmt: skip
+QUICK = ("short_period_3211", "aileron_doublet", "dutch_roll", "roller_coaster", "slowdown")
 AIRCRAFT = {
     "ftdb-light": {"geometry": {"s": 16.2, "b": 10.9, "cbar": 1.49}, "mass": 1202.0},
     "ftdb-jet": {"geometry": {"s": 21.4, "b": 10.4, "cbar": 2.2}, "mass": 5897.0},
@@ -69,7 +71,9 @@ Truth = list[tuple[float, float, str]]
 # ------------------------------------------------------------------------------ records
 
 
-def _sortie(turbulent: bool) -> tuple[np.ndarray, dict[str, np.ndarray], Truth]:
+def _sortie(
+    turbulent: bool, kinds: tuple[str, ...] = ALL
+) -> tuple[np.ndarray, dict[str, np.ndarray], Truth]:
     """One simulated sortie at 100 Hz: (t, canonical SI channels, truth maneuvers)."""
     from ftdb.sim import Leg, SortiePlan, demo_sensors, fly_sortie
     from ftdb.sim.sensors import FAST_CHANNELS, RateGroup
@@ -79,10 +83,10 @@ def _sortie(turbulent: bool) -> tuple[np.ndarray, dict[str, np.ndarray], Truth]:
     groups = tuple(g for g in sensors.groups if g.name != "fast")
     sensors = replace(sensors, groups=(RateGroup("fast", RATE, FAST_CHANNELS), *groups))
     if turbulent:
-        plan = SortiePlan("SEG-TURB", (Leg(6000.0, 190.0, "clean", ALL),), wind=(-5.0, 4.0, 0.0))
+        plan = SortiePlan("SEG-TURB", (Leg(6000.0, 190.0, "clean", kinds),), wind=(-5.0, 4.0, 0.0))
         res = fly_sortie(name, plan, seed=12, turbulence=1.0, sensors=sensors, dt=0.01, rate=RATE)
     else:
-        plan = SortiePlan("SEG-CALM", (Leg(1500.0, 60.0, "clean", ALL),), wind=(3.0, -2.0, 0.0))
+        plan = SortiePlan("SEG-CALM", (Leg(1500.0, 60.0, "clean", kinds),), wind=(3.0, -2.0, 0.0))
         res = fly_sortie(name, plan, seed=11, sensors=sensors, dt=0.01, rate=RATE)
     t, ch = res.measured["fast"]
     truth = [(m.t_start, m.t_end, m.maneuver_type) for m in res.maneuvers]
@@ -112,7 +116,8 @@ def _ingest_tile() -> tuple[np.ndarray, dict[str, np.ndarray], Truth]:
 def tiled(
     base: tuple[np.ndarray, dict[str, np.ndarray], Truth], hours: float
 ) -> tuple[np.ndarray, dict[str, np.ndarray], Truth]:
-    """The base record repeated to ``hours`` (time continued, truth shifted alike)."""
+    """The base record repeated to ``hours`` (time continued, truth shifted alike; a maneuver
+    cut by the record end is left out of the truth and of the scoring)."""
     t0, ch0, truth0 = base
     dt = 1.0 / RATE
     n = int(round(hours * 3600.0 * RATE))
@@ -120,14 +125,16 @@ def tiled(
     span = len(t0) * dt
     t = np.arange(n) * dt
     ch = {k: np.tile(v, reps)[:n] for k, v in ch0.items()}
-    truth = [(a + r * span, b + r * span, ty) for r in range(reps) for a, b, ty in truth0
-             if b + r * span <= t[-1]]  # fmt: skip
+    truth = [(a + r * span, min(b + r * span, t[-1]), ty if b + r * span <= t[-1] else "cut")
+             for r in range(reps) for a, b, ty in truth0 if a + r * span < t[-1]]  # fmt: skip
     return t, ch, truth
 
 
 def score(truth: Truth, maneuvers: Any) -> dict[str, float]:
     """Found / extent within TOL / type-right fractions of the truth, and the false fraction."""
-    det = list(maneuvers)
+    cut = [(a, b) for a, b, ty in truth if ty == "cut"]
+    truth = [x for x in truth if x[2] != "cut"]
+    det = [d for d in maneuvers if not any(d.t_start < b and d.t_end > a for a, b in cut)]
     if not truth:
         return {"detected": float(len(det))}
     used: set[int] = set()
@@ -279,9 +286,10 @@ def main() -> None:
     runs = args.runs or (3 if args.quick else 5)
     w_start = time.perf_counter()
     print("flying the sorties (100 Hz) ...")
+    kinds = QUICK if args.quick else ALL
     bases = {
-        "sortie_calm": ("ftdb-light", _sortie(turbulent=False)),
-        "sortie_turbulent": ("ftdb-jet", _sortie(turbulent=True)),
+        "sortie_calm": ("ftdb-light", _sortie(turbulent=False, kinds=kinds)),
+        "sortie_turbulent": ("ftdb-jet", _sortie(turbulent=True, kinds=kinds)),
         "ingest_flight": ("ftdb-light", _ingest_tile()),
     }
     rows = []
