@@ -10,6 +10,7 @@ import pytest
 
 from ftdb.sim import inputs
 from ingest.segmentation.shapes import recognise
+from ingest.segmentation.signals import FilledChannels, fill_gaps, moving_average
 
 DT = 0.02
 T = np.arange(0.0, 30.0, DT)
@@ -56,3 +57,25 @@ def test_multisine_is_not_a_multistep() -> None:
                          amplitude=2 * DEG)  # fmt: skip
     y = _measured(u, seed=3)
     assert recognise(y[int(0.9 / DT) : int(21.5 / DT)], DT).input_type == "multisine"
+
+
+def test_moving_average_is_the_mean_over_the_shrinking_centred_window() -> None:
+    """Against a direct mean per sample over [i - n//2, i - n//2 + n) clipped to the record."""
+    rng = np.random.default_rng(5)
+    for m in (0, 1, 2, 5, 17, 40):
+        x = rng.standard_normal(m) * 10.0
+        for n in (1, 2, 3, 4, 7, 10, 25, 60):
+            want = np.array(
+                [x[max(0, i - n // 2) : min(m, i - n // 2 + n)].mean() for i in range(m)]
+            )
+            assert np.allclose(moving_average(x, n), want, rtol=0, atol=1e-12), (m, n)
+
+
+def test_filled_channels_fill_each_channel_once_like_fill_gaps() -> None:
+    x = np.array([np.nan, 1.0, np.nan, np.nan, 4.0, np.nan])
+    filled = FilledChannels({"a": x, "b": np.full(4, np.nan)})
+    y, all_bad = filled.get("a")
+    assert np.array_equal(y, fill_gaps(x)[0]) and not all_bad
+    assert np.allclose(y, [1.0, 1.0, 2.0, 3.0, 4.0, 4.0])
+    assert filled.get("a")[0] is y  # computed once
+    assert filled.get("b")[1] and filled.get("c") is None

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from ftdb.sim import Leg, SortiePlan, demo_sensors, fly_sortie
+from ingest.segmentation.events import EventConfig, find_events
 from ingest.segmentation.segment import segment
 
 ALL = ("short_period_3211", "short_period_doublet", "phugoid", "aileron_doublet",
@@ -111,3 +112,41 @@ def test_no_maneuver_in_a_steady_record(calm) -> None:
     sel = t < first
     seg = segment(t[sel], {k: np.asarray(v)[sel] for k, v in ch.items()})
     assert seg.maneuvers == ()
+
+
+def test_record_ending_during_an_input(calm) -> None:
+    """A record cut while the elevator is moving (the input's edge runs to the last sample):
+    segmentation finishes and the maneuvers before the cut are still found."""
+    t, ch = _measured(calm)
+    k = next(i for i, m in enumerate(calm.maneuvers) if i > 0 and m.axis == "pitch")
+    m = calm.maneuvers[k]
+    _evs, tracks = find_events(t, ch)
+    edge = next(e for e in tracks["de"].edges if e.i_on > np.searchsorted(t, m.t_start))
+    sel = slice(0, edge.i_peak + 2)
+    seg = segment(t[sel], {c: np.asarray(v)[sel] for c, v in ch.items()})
+    before = [x for x in calm.maneuvers if x.t_end < m.t_start]
+    for x in before:
+        d = [d for d in seg.maneuvers if d.t_start < x.t_end and d.t_end > x.t_start]
+        assert d and abs(d[0].t_start - x.t_start) <= TOL and abs(d[0].t_end - x.t_end) <= TOL
+        assert d[0].type == x.maneuver_type
+    assert all(d.t_end <= t[sel][-1] for d in seg.maneuvers)
+
+
+def test_controls_that_never_stop_give_no_maneuver_and_bounded_clusters() -> None:
+    """Controls in continuous sine motion (no trim, nothing held): no maneuver, and no rejected
+    input cluster is longer than the maximum maneuver duration (180 s) plus its last edge (a
+    few s at these rates; it used to chain the whole record)."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 900.0, 0.01)
+    deg = np.pi / 180.0
+    ch = {
+        "de": 1.5 * deg * np.sin(2 * np.pi * 0.4 * t) + 0.01 * deg * rng.standard_normal(t.size),
+        "da": 2.0 * deg * np.sin(2 * np.pi * 0.25 * t) + 0.01 * deg * rng.standard_normal(t.size),
+        "dr": 1.0 * deg * np.sin(2 * np.pi * 0.15 * t) + 0.01 * deg * rng.standard_normal(t.size),
+        "q": 0.02 * np.sin(2 * np.pi * 0.4 * t - 0.5),
+        "phi": 0.05 * np.sin(2 * np.pi * 0.25 * t),
+    }
+    seg = segment(t, ch)
+    assert seg.maneuvers == ()
+    assert len(seg.rejected) > 100
+    assert max(b - a for a, b, _why in seg.rejected) <= EventConfig().max_duration + 5.0
