@@ -93,6 +93,29 @@ def arrow_array(values: np.ndarray, dtype: type = np.float64) -> pa.Array:
     return pa.Array.from_buffers(typ, arr.shape[0], [None, pa.py_buffer(arr)])
 
 
+def column_numpy(table: pa.Table, name: str) -> np.ndarray:
+    """A numeric column of a table as one numpy array (zero-copy for one chunk without nulls;
+    nulls become NaN), without pandas (``to_numpy`` imports it)."""
+    col = table.column(name)
+    typ = col.type
+    if not (pa.types.is_integer(typ) or pa.types.is_floating(typ)):
+        return col.to_numpy()
+    kind = "f" if pa.types.is_floating(typ) else "i" if pa.types.is_signed_integer(typ) else "u"
+    dtype = np.dtype(f"{kind}{typ.bit_width // 8}")
+    parts = []
+    for chunk in col.chunks:
+        n, off = len(chunk), chunk.offset
+        vals = np.frombuffer(chunk.buffers()[1], dtype=dtype, count=off + n)[off:]
+        if chunk.null_count:
+            bits = np.unpackbits(np.frombuffer(chunk.buffers()[0], np.uint8), bitorder="little")
+            vals = vals.astype(np.float64)
+            vals[~bits[off : off + n].astype(bool)] = np.nan
+        parts.append(vals)
+    if len(parts) == 1:
+        return parts[0]
+    return np.concatenate(parts) if parts else np.empty(0, dtype)
+
+
 def make_table(
     time_ns: np.ndarray,
     columns: Mapping[str, np.ndarray],
@@ -283,7 +306,7 @@ class TimeHistoryStore:
                 return empty.empty_table()
             table = pf.read_row_groups(groups, columns=cols)
         if t0_ns is not None or t1_ns is not None:
-            t = table.column(TIME).to_numpy()
+            t = column_numpy(table, TIME)
             lo = 0 if t0_ns is None else int(np.searchsorted(t, t0_ns, side="left"))
             hi = len(t) if t1_ns is None else int(np.searchsorted(t, t1_ns, side="right"))
             table = table.slice(lo, hi - lo)

@@ -228,6 +228,8 @@ class IngestContext:
         Other groups are linearly interpolated onto it (NaN outside their span). Returns
         ``(t [s], {name: values})``; absent names are left out.
         """
+        from ftdb.store import column_numpy
+
         store = self.catalog.store
         by_group: dict[str, list[str]] = {}
         for n in names:
@@ -241,12 +243,12 @@ class IngestContext:
             for g, cols in by_group.items()
         }
         host = max(tables, key=lambda g: (self.files[g].sample_rate or 0.0, tables[g].num_rows))
-        t_host = tables[host].column("time").to_numpy()
+        t_host = column_numpy(tables[host], "time")
         out: dict[str, np.ndarray] = {}
         for g, table in tables.items():
-            tg = table.column("time").to_numpy()
+            tg = column_numpy(table, "time")
             for n in by_group[g]:
-                v = table.column(n).to_numpy(zero_copy_only=False).astype(np.float64)
+                v = column_numpy(table, n).astype(np.float64, copy=False)
                 if g == host:
                     out[n] = v
                 else:
