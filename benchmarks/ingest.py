@@ -7,8 +7,12 @@ units row) and Parquet; plus a 4-hour CSV (``--quick``: 12 minutes) for memory s
 kinematic channels come from a known-truth synthetic maneuver (ingest.compatibility.synthetic),
 tiled, so that compatibility can run on 10 maneuvers (``--quick``: 3).
 
-Every measurement runs in its own subprocess; wall time from a monotonic clock, peak RSS from
-``os.wait4`` (the child's ru_maxrss). Medians over ``--runs`` runs (the naive peer: fewer
+Every measurement runs in its own subprocess; wall time from a monotonic clock, CPU time
+(user + system, all threads) and peak RSS from ``os.wait4`` (the child's rusage). ``ftdb
+ingest`` runs as it does by default (quality checks, derived channels, segmentation) except for
+the compatibility figure, which adds ``compat=on`` and leaves segmentation off so that
+compatibility runs on exactly the sidecar's maneuvers. The floor and ingest runs alternate (a
+load change on a shared machine hits both). Medians over ``--runs`` runs (the naive peer: fewer
 runs in full mode, it is slow). Writes benchmarks/results/ingest.json:
 ``{"figures": [{"name", "value", "unit", "baseline", "ratio", "target", "met"}], ...}``.
 
@@ -221,8 +225,8 @@ con.close()
 """
 
 
-def measure(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
-    """Wall time [s] and peak RSS [MB] of one subprocess."""
+def measure(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
+    """Wall time [s], peak RSS [MB] and CPU time (user + system) [s] of one subprocess."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, cwd=DATA, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     _pid, status, usage = os.wait4(proc.pid, 0)
@@ -236,15 +240,14 @@ def measure(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, f
         res = json.loads(out)
         if res["failed"] or not res["ingested"]:
             raise RuntimeError(f"ingest did not ingest: {out[-2000:]}")
-    return wall, usage.ru_maxrss / 1024.0  # Linux: kB
+    return wall, usage.ru_maxrss / 1024.0, usage.ru_utime + usage.ru_stime  # Linux: kB
 
 
 def ftdb_cmd(path: Path, *extra: str) -> list[str]:
+    """``ftdb ingest`` of ``path`` with the benchmark profile (default steps; ``extra`` adds)."""
     code = "import sys; from app.cli import main; main(sys.argv[1:])"
-    # segmentation (maneuver detection) is another part's post-ingest step: off here, so that
-    # the figures measure ingest itself and compatibility runs on exactly the sidecar maneuvers
     return [sys.executable, "-c", code, "ingest", str(path), "--profile", str(DATA / "bench.toml"),
-            "--force", "--json", "--config", "segment=off", *extra]  # fmt: skip
+            "--force", "--json", *extra]  # fmt: skip
 
 
 def ftdb_env() -> dict[str, str]:
@@ -267,13 +270,28 @@ def reset_catalog() -> None:
     subprocess.run([sys.executable, "-c", code], env=env, cwd=DATA, check=True, capture_output=True)
 
 
-def median_of(runs: int, fn) -> tuple[float, float, list[float]]:
-    walls, rss = [], []
+def median_of(runs: int, fn) -> tuple[float, float, list[float], float]:
+    """(median wall [s], max peak RSS [MB], walls, median CPU [s]) of ``runs`` runs."""
+    return summary([fn() for _ in range(runs)])
+
+
+def summary(samples: list[tuple[float, float, float]]) -> tuple[float, float, list[float], float]:
+    walls = [s[0] for s in samples]
+    return (
+        statistics.median(walls),
+        max(s[1] for s in samples),
+        walls,
+        statistics.median(s[2] for s in samples),
+    )
+
+
+def alternating(runs: int, fns: dict[str, object]) -> dict[str, tuple]:
+    """Run each of ``fns`` once per repetition, in turn; the summary of each."""
+    samples: dict[str, list] = {k: [] for k in fns}
     for _ in range(runs):
-        w, r = fn()
-        walls.append(w)
-        rss.append(r)
-    return statistics.median(walls), max(rss), walls
+        for k, fn in fns.items():
+            samples[k].append(fn())
+    return {k: summary(v) for k, v in samples.items()}
 
 
 def figure(name, value, unit, baseline=None, target=None, met=None, ratio=None, **extra):
@@ -343,19 +361,18 @@ def main() -> None:
         return lambda: measure(ftdb_cmd(src, *extra), env)
 
     res = {}
-    res["floor_csv"] = median_of(runs, floor(csv1))
-    res["ingest_csv"] = median_of(runs, ingest(csv1))
-    res["floor_parquet"] = median_of(runs, floor(pq1))
-    res["ingest_parquet"] = median_of(runs, ingest(pq1))
+    res |= alternating(runs, {"floor_csv": floor(csv1), "ingest_csv": ingest(csv1)})
+    res |= alternating(runs, {"floor_parquet": floor(pq1), "ingest_parquet": ingest(pq1)})
     res["ingest_csv_compat"] = median_of(
-        max(1, runs - 1), ingest(compat_csv, "--config", "compat=on")
+        max(1, runs - 1),
+        ingest(compat_csv, "--config", "compat=on", "--config", "segment=off"),
     )
     res["ingest_csv_4x"] = median_of(1 if not args.quick else runs, ingest(csv4))
     res["naive_csv"] = median_of(naive_runs, naive(csv1))
     figures = []
     for fmt in ("csv", "parquet"):
-        w, r, _ = res[f"ingest_{fmt}"]
-        fw, fr, _ = res[f"floor_{fmt}"]
+        w, r, _, c = res[f"ingest_{fmt}"]
+        fw, fr, _, fc = res[f"floor_{fmt}"]
         figures.append(
             figure(
                 f"ingest_{fmt}_wall_vs_floor",
@@ -366,10 +383,13 @@ def main() -> None:
                 w / fw <= 1.5,
                 peak_rss_mb=round(r, 1),
                 floor_peak_rss_mb=round(fr, 1),
+                cpu_s=round(c, 3),
+                floor_cpu_s=round(fc, 3),
+                cpu_ratio=round(c / fc, 4),
             )
         )
-    w, _r, _ = res["ingest_csv"]
-    nw, nr, _ = res["naive_csv"]
+    w, _r, _, _c = res["ingest_csv"]
+    nw, nr, _, _nc = res["naive_csv"]
     figures.append(
         figure(
             "ingest_csv_speedup_vs_naive",
@@ -383,7 +403,22 @@ def main() -> None:
             naive_peak_rss_mb=round(nr, 1),
         )
     )
-    cw, cr, _ = res["ingest_csv_compat"]
+    fw = res["floor_csv"][0]
+    figures.append(
+        figure(
+            "floor_csv_speedup_vs_naive",
+            nw / fw,
+            "x",
+            None,
+            None,
+            None,
+            floor_wall_s=round(fw, 3),
+            naive_wall_s=round(nw, 3),
+            note="how far the floor itself is from the naive peer: a bound on the speed-up "
+            "any ingest that parses the CSV can reach; no target",
+        )
+    )
+    cw, cr, _, _ = res["ingest_csv_compat"]
     figures.append(
         figure(
             f"ingest_csv_compat_{n_man}_maneuvers_wall",
@@ -428,6 +463,7 @@ def main() -> None:
         "generate_s": round(gen_s, 1),
         "elapsed_s": round(time.perf_counter() - t0, 1),
         "walls_s": {k: [round(x, 3) for x in v[2]] for k, v in res.items()},
+        "cpu_s_median": {k: round(v[3], 3) for k, v in res.items()},
         "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
         "figures": figures,
     }
