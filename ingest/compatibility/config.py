@@ -129,7 +129,14 @@ class CompatibilityConfig:
     ``input_noise_draws``: Monte-Carlo draws for the standard-error share of the noise on the
     measured accelerations and rates (estimated from the data; 0 = ignore input noise);
     ``max_correlation``: pairwise estimate correlation above which the problem is called
-    unidentifiable.
+    unidentifiable. ``identify``: with the default free set, fit a single maneuver only with
+    the parameters it identifies: a sensor parameter whose standard error times
+    ``limits.sigma_factor`` exceeds its limit, or whose estimate correlates above
+    ``identified_correlation`` with another free parameter, is fixed at its ``values`` entry
+    (a prior, e.g. a whole-record estimate) or nominal value and the fit repeated; the
+    vertical wind is fixed (at its ``values`` entry or 0) when it cannot be told from the
+    alpha bias, the horizontal wind when a prior is given in ``values`` (see
+    docs/compatibility.md, "Identifiability rule").
     """
 
     geometry: SensorGeometry = field(default_factory=SensorGeometry)
@@ -149,3 +156,5 @@ class CompatibilityConfig:
     colored_residuals: bool = False
     max_lag_fraction: float = 0.25
     input_noise_draws: int = 24
+    identify: bool = True
+    identified_correlation: float = 0.95

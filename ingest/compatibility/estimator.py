@@ -36,7 +36,8 @@ class OutputErrorFit:
     ``names`` are the free parameter labels (local ones suffixed ``@k`` for window k when
     there are several windows), ``values``/``std_errors`` their estimates and Cramér-Rao
     standard errors, ``covariance`` M^-1, ``noise_variance`` R per output channel,
-    ``values_by_segment`` every parameter's value (free and fixed) per window.
+    ``values_by_segment`` every parameter's value (free and fixed) per window,
+    ``information`` the Fisher information M at the estimate (before the input-noise share).
     """
 
     names: tuple[str, ...]
@@ -49,6 +50,7 @@ class OutputErrorFit:
     converged: bool
     cost: float
     warnings: tuple[str, ...]
+    information: np.ndarray | None = None
 
 
 def _residual(name: str, z: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -433,4 +435,5 @@ def fit_output_error(
         converged=converged,
         cost=float(0.5 * sum(prob.nobs[n] * np.log(rvar[n]) for n in prob.outputs)),
         warnings=tuple(warnings),
+        information=m,
     )

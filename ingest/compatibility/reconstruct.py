@@ -9,11 +9,11 @@ import numpy as np
 from .config import CompatibilityConfig
 from .corrections import apply_corrections, smoothed_derivative
 from .errors import CompatibilityError
-from .estimator import fit_output_error
+from .estimator import OutputErrorFit, fit_output_error
 from .kinematics import SegmentData, euler_to_quaternion, simulate, wrap_angle
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
 from .result import ChannelFit, CompatibilityResult, ParameterEstimate
-from .verdict import judge
+from .verdict import judge, limit_of
 
 __all__ = ["reconstruct", "reconstruct_record"]
 
@@ -169,6 +169,100 @@ def _first_to_fix(involved: tuple[str, ...]) -> str | None:
     return None
 
 
+# Give-up order of the identifiability rule (first = fixed first when two are confounded):
+# scale factors, attitude biases, the vertical wind (calm-air prior 0), the horizontal wind
+# when a prior is given in config.values, air-data biases, inertial biases. Initial states
+# and the horizontal wind without a prior are never fixed.
+_GIVE_UP: tuple[str, ...] = (
+    "vtas_scale", "beta_scale", "alpha_scale",
+    "ax_scale", "ay_scale", "az_scale", "p_scale", "q_scale", "r_scale",
+    "psi_bias", "phi_bias", "theta_bias", "h_bias", "wind_d",
+)  # fmt: skip
+_AIR_BIASES: tuple[str, ...] = ("vtas_bias", "beta_bias", "alpha_bias")
+_INERTIAL_BIASES: tuple[str, ...] = tuple(f"{c}_bias" for c in ACCEL_CHANNELS + GYRO_CHANNELS)
+
+
+def _give_up_order(config: CompatibilityConfig) -> tuple[str, ...]:
+    wind = ("wind_n", "wind_e")
+    known = tuple(w for w in wind if w in config.values)
+    return _GIVE_UP + known + _AIR_BIASES + _INERTIAL_BIASES
+
+
+def _unidentified(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str, str]:
+    """Free parameters a single-maneuver fit does not identify, name -> reason.
+
+    Works on the fit's information matrix M, fixing one parameter at a time (fixing =
+    deleting its row and column of M). (1) In the give-up order, a candidate is fixed when
+    its estimate correlates above ``identified_correlation`` with another free parameter
+    and a judged sensor parameter of the two is vague (``sigma_factor`` standard errors
+    above ``warn_fraction`` of its limit: the data cannot tell pass from warn); initial
+    states, and the horizontal wind without a prior, are never fixed. (2) Then, largest
+    ratio first, a judged parameter whose ``sigma_factor`` standard errors exceed its limit.
+    Standard errors carry the fit's input-noise share as a per-parameter inflation factor.
+    """
+    m = fit.information
+    if m is None:
+        return {}
+    names = list(fit.names)
+    limits = {n: limit_of(n, config.limits) for n in names}
+    judged = {n for n in names if PARAMETERS[n].channel is not None and limits[n] is not None}
+    d = np.sqrt(np.diag(m))
+    plain = np.sqrt(np.diag(np.linalg.pinv(m / np.outer(d, d)))) / d
+    inflate = dict(zip(names, np.maximum(fit.std_errors / plain, 1.0), strict=True))
+    keep = list(names)
+    out: dict[str, str] = {}
+
+    def stats() -> tuple[np.ndarray, np.ndarray]:
+        idx = [names.index(n) for n in keep]
+        sub = m[np.ix_(idx, idx)]
+        ds = np.sqrt(np.diag(sub))
+        cov = np.linalg.pinv(sub / np.outer(ds, ds))
+        sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+        return cov / np.outer(sd, sd), sd / ds
+
+    def vague(n: str, se: np.ndarray) -> bool:
+        """A judged parameter whose uncertainty cannot tell pass from warn."""
+        if n not in judged:
+            return False
+        u = config.limits.sigma_factor * se[keep.index(n)] * inflate[n]
+        return bool(u > config.limits.warn_fraction * limits[n])
+
+    for cand in _give_up_order(config):
+        if cand not in keep or len(keep) < 2:
+            continue
+        corr, se = stats()
+        i = keep.index(cand)
+        partners = [
+            (abs(float(corr[i, j])), float(corr[i, j]), x)
+            for j, x in enumerate(keep)
+            if x != cand
+            and abs(corr[i, j]) > config.identified_correlation
+            and (vague(cand, se) or vague(x, se))
+        ]
+        top = max(partners, default=None)
+        if top is not None:
+            why = f"correlated {top[1]:+.3f} with {top[2]}"
+            out[cand] = f"not identifiable from this maneuver ({why})"
+            keep.remove(cand)
+    while len(keep) > 1:
+        _, se = stats()
+        ratios = {
+            n: config.limits.sigma_factor * se[i] * inflate[n] / limits[n]
+            for i, n in enumerate(keep)
+            if n in judged
+        }
+        worst = max(ratios, key=lambda n: ratios[n], default=None)
+        if worst is None or ratios[worst] <= 1.0:
+            break
+        s_err = se[keep.index(worst)] * inflate[worst]
+        out[worst] = (
+            f"not identifiable from this maneuver (standard error {s_err:.2g} x "
+            f"{config.limits.sigma_factor:g} exceeds its limit {limits[worst]:.3g})"
+        )
+        keep.remove(worst)
+    return out
+
+
 def _first(a: np.ndarray, k: int = 5) -> float:
     """Median of the first k finite samples."""
     f = a[np.isfinite(a)]
@@ -281,39 +375,59 @@ def _run(
     # without excitation, a bias confounded with a state) are fixed one by one and named in
     # the warnings; an explicit free set is taken as given and raises instead.
     fixed_notes: list[str] = []
-    while True:
-        try:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                fit = fit_output_error(
-                    segments,
-                    starts,
-                    global_free=global_free,
-                    local_free=local_free,
-                    geometry=config.geometry,
-                    gravity=config.gravity,
-                    max_iterations=config.max_iterations,
-                    tolerance=config.tolerance,
-                    max_correlation=config.max_correlation,
-                    colored_residuals=config.colored_residuals,
-                    max_lag_fraction=config.max_lag_fraction,
-                    input_noise_draws=config.input_noise_draws,
+
+    def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]) -> tuple[OutputErrorFit, ...]:
+        nonlocal fixed_notes
+        while True:
+            try:
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    out = fit_output_error(
+                        segments,
+                        starts,
+                        global_free=gfree,
+                        local_free=lfree,
+                        geometry=config.geometry,
+                        gravity=config.gravity,
+                        max_iterations=config.max_iterations,
+                        tolerance=config.tolerance,
+                        max_correlation=config.max_correlation,
+                        colored_residuals=config.colored_residuals,
+                        max_lag_fraction=config.max_lag_fraction,
+                        input_noise_draws=config.input_noise_draws,
+                    )
+                return out, gfree
+            except CompatibilityError as exc:
+                drop = None if config.free is not None else _first_to_fix(exc.parameters)
+                if drop is None:
+                    raise
+                gfree = tuple(n for n in gfree if n != drop)
+                fixed_notes.append(
+                    f"{drop} fixed at {sensor[drop]:g}: not identifiable from this maneuver "
+                    f"(with {', '.join(n for n in exc.parameters if n != drop)})"
                 )
-            break
-        except CompatibilityError as exc:
-            drop = None if config.free is not None else _first_to_fix(exc.parameters)
-            if drop is None:
-                raise
-            global_free = tuple(n for n in global_free if n != drop)
-            value = sensor[drop]
-            fixed_notes.append(
-                f"{drop} fixed at {value:g}: not identifiable from this maneuver "
-                f"(with {', '.join(n for n in exc.parameters if n != drop)})"
-            )
+
+    fit, global_free = fit_with(global_free, local_free)
+    # Identifiability rule (single maneuvers, default set): fix what the maneuver does not
+    # identify, refit, and repeat with the new estimate's statistics (at most three rounds).
+    reasons: dict[str, str] = {}
+    if config.free is None and config.identify and len(segments) == 1:
+        for _ in range(3):
+            drops = _unidentified(fit, config)
+            if not drops:
+                break
+            for name, why in drops.items():
+                # the prior: config.values, else nominal (biases and vertical wind 0)
+                value = float(config.values.get(name, PARAMETERS[name].nominal))
+                starts[0][name] = value
+                reasons[name] = f"fixed at {value:.4g}: {why}"
+            global_free = tuple(n for n in global_free if n not in drops)
+            local_free = tuple(n for n in local_free if n not in drops)
+            fit, global_free = fit_with(global_free, local_free)
     multi = len(segments) > 1
     se_by_label = dict(zip(fit.names, fit.std_errors, strict=True))
 
     params: list[ParameterEstimate] = []
-    given = set(config.values) | set(config.fixed)
+    given = set(config.values) | set(config.fixed) | set(reasons)
     for name in global_names():
         spec = PARAMETERS[name]
         if name in global_free or name in given:
@@ -325,6 +439,7 @@ def _run(
                     unit=spec.unit,
                     free=name in global_free,
                     channel=spec.channel,
+                    reason=reasons.get(name),
                 )
             )
     for k in range(len(segments)):
@@ -339,6 +454,7 @@ def _run(
                         unit=PARAMETERS[name].unit,
                         free=name in local_free,
                         window=k if multi else None,
+                        reason=reasons.get(name),
                     )
                 )
 
@@ -398,7 +514,9 @@ def _run(
         gravity=config.gravity,
         channel_sources=sources,
         windows=tuple((float(t[i0]), float(t[i1 - 1])) for i0, i1 in bounds),
-        warnings=tuple(fixed_notes) + fit.warnings,
+        warnings=tuple(fixed_notes)
+        + tuple(f"{n} {why}" for n, why in reasons.items())
+        + fit.warnings,
         measured=outputs,
     )
 

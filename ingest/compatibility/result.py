@@ -19,7 +19,8 @@ class ParameterEstimate:
 
     ``channel`` is the sensor channel the parameter belongs to (``None`` for states and
     wind); ``window`` the time-window index of a per-window parameter in a whole-record fit
-    (``None`` for sensor parameters and single-maneuver fits).
+    (``None`` for sensor parameters and single-maneuver fits); ``reason`` why a parameter of
+    the default free set was fixed (not identifiable from this maneuver), else ``None``.
     """
 
     name: str
@@ -29,6 +30,7 @@ class ParameterEstimate:
     free: bool
     channel: str | None = None
     window: int | None = None
+    reason: str | None = None
 
 
 @dataclass(frozen=True)
@@ -122,6 +124,12 @@ class CompatibilityResult:
             out[f"{src}_reconstructed"] = y
         return out
 
+    @property
+    def unidentified(self) -> dict[str, str]:
+        """Parameters of the default free set fixed because this maneuver cannot identify
+        them: name -> reason (their values are in ``parameters``, ``free=False``)."""
+        return {p.name: p.reason for p in self.parameters if p.reason}
+
     def correlation(self) -> np.ndarray:
         """Correlation matrix of the free parameters (order of ``covariance_names``)."""
         sd = np.sqrt(np.diag(self.covariance))
@@ -148,6 +156,7 @@ class CompatibilityResult:
                     "free": p.free,
                     "channel": p.channel,
                     "window": p.window,
+                    "reason": p.reason,
                 }
                 for p in self.parameters
             ],

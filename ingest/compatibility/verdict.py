@@ -5,9 +5,10 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from .config import CompatibilityLimits
+from .parameters import PARAMETERS
 from .result import ChannelFit, LimitCheck, ParameterEstimate
 
-__all__ = ["judge", "worst"]
+__all__ = ["judge", "limit_of", "worst"]
 
 _RANK = {"pass": 0, "warn": 1, "fail": 2}
 
@@ -19,6 +20,18 @@ def worst(verdicts: Iterable[str]) -> str:
         if _RANK[v] > _RANK[out]:
             out = v
     return out
+
+
+def limit_of(name: str, limits: CompatibilityLimits) -> float | None:
+    """The verdict limit of a sensor parameter (max |bias| or max |K - 1|), None if unjudged."""
+    spec = PARAMETERS.get(name)
+    if spec is None or spec.channel is None:
+        return None
+    if name.endswith("_bias"):
+        return limits.max_bias.get(spec.channel)
+    if name.endswith("_scale"):
+        return limits.max_scale_error.get(spec.channel)
+    return None
 
 
 def _grade(value: float, sigma: float, limit: float, limits: CompatibilityLimits) -> str:
