@@ -19,7 +19,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,7 @@ __all__ = [
     "demo_runs",
     "import_plugins",
     "run_derivatives",
+    "with_maneuver_constants",
     "write_series",
 ]
 
@@ -51,7 +52,17 @@ BUILTIN_MODELS = ("short_period", "lateral", "longitudinal")
 MODELS = BUILTIN_MODELS  # the built-in ones; any registered model name is accepted
 OPTIONAL = ("thrust", "phi", "theta", "q", "p", "r", "ax", "ay", "az", "mass", "alpha", "beta")
 DEFAULT_BIASES = {"short_period": ("q", "az"), "lateral": ("beta", "ay"), "longitudinal": ()}
-DEFAULT_ABSENT = {"lateral": ("CYp", "CYda", "Cl0", "Cn0")}
+# Constant terms. A control-position sensor bias or a trim that differs between maneuvers is
+# a constant moment: Clda * bias_da is a Cl0. Left out, it biases the derivatives (the demo
+# jet's aileron doublet of 0.52 deg with a -0.1 deg aileron bias gave Clda -0.08 for -0.178).
+# Output error (oe): Cl0 and Cn0 are estimated per maneuver (MOMENT_BIASES), like the
+# initial states and output biases; CY0 is left out because a constant sideslip shift
+# (x0[beta] + d, bias[beta] - d, CY0 - CYb d, Cl0 - Clb d, Cn0 - Cnb d) leaves every output
+# unchanged when all of them are free (a singular information matrix). Equation error has
+# no such shift (beta is a regressor): every equation keeps its constant term there.
+DEFAULT_ABSENT = {"lateral": ("CYp", "CYda", "CY0")}
+DEFAULT_ABSENT_REGRESSION = {"lateral": ("CYp", "CYda")}
+MOMENT_BIASES = {"lateral": ("Cl0", "Cn0")}
 FLIGHT_PHASE = {"short_period": "A", "lateral": "A", "longitudinal": "B"}
 INERTIAL = ("mass", "ix", "iy", "iz")
 
@@ -74,6 +85,7 @@ class DerivativesJobResult:
     validation: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)
     stepwise: dict[str, Any] = field(default_factory=dict)
     store_path: str | None = None
+    maneuver_constants: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON view."""
@@ -90,6 +102,7 @@ class DerivativesJobResult:
             "validation": self.validation,
             "stepwise": self.stepwise,
             "store_path": self.store_path,
+            "maneuver_constants": self.maneuver_constants,
         }
 
 
@@ -230,6 +243,53 @@ def _constants(
         s=info["s"], b=info["b"], cbar=info["cbar"], mass=vals["mass"], ix=vals["ix"],
         iy=vals["iy"], iz=vals["iz"], ixz=info["ixz"] or 0.0, thrust_tilt=info["tilt"],
     )  # fmt: skip
+
+
+def with_maneuver_constants(model: Model, names: Sequence[str]) -> Model:
+    """``model`` with the parameters ``names`` (constant terms of the state equations, e.g. Cl0
+    and Cn0) estimated per maneuver.
+
+    Each becomes an extra state with zero derivative (state augmentation), so the output-error
+    estimator fits its value per maneuver as one more initial state (``x0[Cl0]@maneuver``);
+    the shared parameters become absent. Start value: the maneuver's channel of that name, if
+    any, else 0. The named parameters must enter the state equations only: the output
+    equations see them only through the state derivatives.
+    """
+    names = tuple(names)
+    for n in names:
+        model.parameter(n)  # raises for unknown names
+    if not names:
+        return model
+    nx = len(model.states)
+    base_f, base_h, transform = model.state_fn, model.output_fn, model.param_transform
+
+    def _sub(x: np.ndarray, p: Mapping[str, Any]) -> dict[str, Any]:
+        p2 = dict(p)
+        for j, n in enumerate(names):
+            v = x[..., nx + j]
+            # constant in time: over a whole history (nb, N) one value per batch row (nb, 1)
+            p2[n] = v[..., :1] if v.ndim >= 2 else v
+        return dict(transform(p2)) if transform is not None else p2
+
+    def f(x, u, p, c):
+        xd = base_f(x[..., :nx], u, _sub(x, p), c)
+        out = np.zeros(xd.shape[:-1] + (nx + len(names),))
+        out[..., :nx] = xd
+        return out
+
+    def h(x, xdot, u, p, c):
+        return base_h(x[..., :nx], xdot[..., :nx], u, _sub(x, p), c)
+
+    base = model.with_parameters(absent=names)
+    return replace(
+        base,
+        states=(*model.states, *names),
+        state_channels=(*model.state_channels, *names),
+        state_fn=f,
+        output_fn=h,
+        param_transform=None,
+        description=f"{model.description}; {', '.join(names)} per maneuver",
+    )
 
 
 def _has_modes(model: Model) -> bool:
@@ -447,7 +507,21 @@ def _stepwise(mdl: Model, mans: Sequence[Maneuver], consts, f_in: float, f_out: 
     return regs, info, skipped, tuple(excluded)
 
 
-def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out) -> _Estimate:
+def _start(base: Model, names: Sequence[str], mans, consts) -> dict[str, float] | None:
+    """Equation-error start values with ``names`` as shared constant terms (the per-maneuver
+    model has none in its equation-error form); None when equation error cannot run."""
+    from analysis.estimation.equation_error import equation_error
+
+    if not names or not base.regressions:
+        return None
+    try:
+        ee = equation_error(base.with_parameters(free=names), mans, consts, skip_missing=True)
+    except EstimationError:
+        return None
+    return {k: v for k, v in ee.estimates.items() if k in base.free and k not in names}
+
+
+def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out, start=None) -> _Estimate:
     from analysis.estimation.equation_error import equation_error
     from analysis.estimation.filter_error import filter_error
     from analysis.estimation.fit_quality import predict
@@ -475,7 +549,7 @@ def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out) -> _Estimate:
         result["correlation"] = _correlation_blocks(regs)
         return _Estimate(est, sd, fit, result, _regression_series(ids, mans, regs), excluded)
     if method == "oe":
-        res = output_error(mdl, mans, consts, bias_free=biases)
+        res = output_error(mdl, mans, consts, bias_free=biases, start=start)
     elif method == "soe":
         res = stabilized_output_error(mdl, mans, consts, bias_free=biases)
     else:
@@ -499,6 +573,13 @@ def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out) -> _Estimate:
                for i, m in zip(ids, res.maneuvers, strict=True)}  # fmt: skip
         result.update(iterations=res.iterations, cost=res.cost, start_method=res.start_method)
         series = [Series(i, outs, m.t, m.z, m.y) for i, m in zip(ids, res.maneuvers, strict=True)]
+        extra = [s for s in mdl.states if s in mdl.parameter_names]  # per-maneuver constants
+        if extra:
+            result["maneuver_constants"] = {
+                str(i): {**{k: m.x0[k] for k in extra},
+                         **{f"{k}_std": m.x0_std.get(k, float("nan")) for k in extra}}
+                for i, m in zip(ids, res.maneuvers, strict=True)
+            }  # fmt: skip
     return _Estimate(est, sd, fit, result, series)
 
 
@@ -531,6 +612,7 @@ def run_derivatives(
     store_series: bool = True,
     f_in: float = 4.0,
     f_out: float = 4.0,
+    moment_biases: Sequence[str] | None = None,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
     ``analysis.jobs.polar.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
@@ -540,7 +622,12 @@ def run_derivatives(
     ``use_compatibility`` applies each maneuver's compatibility corrections (recorded in the
     run's parameters). ``validate`` (ids or a query) names held-out maneuvers predicted with
     the estimates; their TIC and R^2 go into the run. ``swr`` selects each equation's terms
-    by stepwise regression (``f_in``, ``f_out``). With ``store_series`` the measured and
+    by stepwise regression (``f_in``, ``f_out``). ``moment_biases`` names constant terms
+    (default for oe: Cl0 and Cn0 of the lateral model) estimated per maneuver, like the
+    initial states and output biases (``with_maneuver_constants``); they absorb
+    control-position sensor biases and trim differences between maneuvers; ``()`` turns
+    them off (then those terms are shared, unless ``absent``). Their values are in
+    ``maneuver_constants``. With ``store_series`` the measured and
     model time histories and residuals are written to one store file (``store_path``).
     A bad request (unknown method or model, missing channels or inertias) raises before a run
     starts; the run is stored as failed, with the error, when the estimator raises.
@@ -556,14 +643,30 @@ def run_derivatives(
     if both:
         raise EstimationError(f"maneuver(s) {both} cannot be both estimated and validated")
     mdl = _build_model(catalog, ids[0], model, outputs)
-    ab = DEFAULT_ABSENT.get(model, ()) if absent is None else tuple(absent)
+    regression = method in ("ee", "swr")
+    if absent is not None:
+        ab = tuple(absent)
+    else:
+        ab = (DEFAULT_ABSENT_REGRESSION if regression else DEFAULT_ABSENT).get(model, ())
     if ab:
         mdl = mdl.with_parameters(absent=ab)
     if fixed:
         mdl = mdl.with_parameters(fixed=dict(fixed))
+    if moment_biases is None:
+        mb = MOMENT_BIASES.get(model, ()) if method == "oe" else ()
+        mb = tuple(n for n in mb if n in mdl.free)
+    else:
+        mb = tuple(moment_biases)
+        if mb and method != "oe":
+            raise EstimationError(f"moment biases per maneuver need method oe, not {method!r}")
+        not_free = [n for n in mb if mdl.parameter(n).status != "free"]
+        if not_free:
+            raise EstimationError(f"moment biases {not_free} are fixed or absent in the model")
+    base_mdl = mdl
+    mdl = with_maneuver_constants(base_mdl, mb)
     biases = DEFAULT_BIASES.get(model, ()) if bias_free is None else tuple(bias_free)
     biases = tuple(b for b in biases if b in mdl.outputs)
-    needed = list(dict.fromkeys([*mdl.inputs, *mdl.outputs, *mdl.state_channels]))
+    needed = list(dict.fromkeys([*mdl.inputs, *mdl.outputs, *base_mdl.state_channels]))
     optional = [*OPTIONAL, *mdl.optional_inputs]
     loaded = [_load(catalog, i, needed, use_compatibility, optional) for i in ids]
     val = [_load(catalog, i, needed, use_compatibility, optional) for i in val_ids]
@@ -584,6 +687,7 @@ def run_derivatives(
         "bias_free": list(biases),
         "absent": list(ab),
         "fixed": dict(fixed or {}),
+        "moment_biases": list(mb),
         "configurations": sorted({str(i["configuration"]) for i in infos}),
         "corrected": bool(use_compatibility),
         "corrections": loaded[0][2],
@@ -600,11 +704,14 @@ def run_derivatives(
     )
     try:
         with run:
-            e = _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out)
+            start = _start(base_mdl, mb, mans, consts) if method == "oe" else None
+            e = _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out, start)
             full = mdl.values()
             full.update({k: 0.0 for k in e.excluded if k in full})
             full.update(e.est)
             validation, val_series = {}, []
+            # modes of the shared model (the per-maneuver constants do not change them)
+            mdl_modes = base_mdl.with_parameters(absent=mb) if mb else base_mdl
             if val:
                 validation, val_series = _validate(
                     mdl,
@@ -613,7 +720,7 @@ def run_derivatives(
                     [(i, x[0]) for i, x in zip(val_ids, val, strict=True)],
                     biases,
                 )
-            modes = _modes(mdl, full, consts, mans[0], info["hq_class"],
+            modes = _modes(mdl_modes, full, consts, mans[0], info["hq_class"],
                            category or FLIGHT_PHASE.get(model, "A"))  # fmt: skip
             for k, v in e.est.items():
                 run.add_estimate(k, v, e.sd.get(k), mdl.parameter(k).unit)
@@ -639,6 +746,7 @@ def run_derivatives(
         poorly_identified=tuple(e.result["poorly_identified"]),
         validation=_finite(validation), stepwise=_finite(e.result.get("stepwise", {})),
         store_path=run.store_path,
+        maneuver_constants=_finite(e.result.get("maneuver_constants", {})),
     )  # fmt: skip
 
 
