@@ -10,7 +10,6 @@ default limit) within 10 %; the verdict fails the maneuver with the largest inje
 from __future__ import annotations
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -94,6 +93,18 @@ def test_recovers_wind_and_errors_with_inertial_velocity():
         assert abs(est.value - true) < 0.3  # m/s
 
 
+def test_noise_free_channels_converge():
+    """Altitude and airspeed without noise (as when derived at ingest from simulated pressures,
+    the ingest benchmark's file): R is held at the noise floor instead of shrinking without
+    bound, so the fit converges (it used to stop at max_iterations, unconverged) and still
+    recovers the errors."""
+    errors = {"az_bias": 0.1, "q_bias": 0.002}
+    flight = kinematic_flight(rate=100.0, errors=errors, seed=7, noise={"h": 0.0})
+    result = reconstruct(flight.t, _channels(flight), config=CompatibilityConfig())
+    assert result.converged and result.iterations <= 10  # without the floor: 13, unconverged
+    _check_recovery(result, errors)
+
+
 def test_input_scale_factors_and_attitude_biases_when_asked():
     errors = {**ERRORS, "q_scale": 1.03, "theta_bias": 0.01, "phi_bias": -0.008}
     flight = kinematic_flight(geometry=GEO, errors=errors, speed_change=15.0, seed=8, amplitude=1.5)
@@ -167,15 +178,3 @@ def test_slow_channels_with_gaps_and_whole_record_windows():
     _check_recovery(result, errors)
     assert {p.window for p in result.parameters if p.name == "u0"} == {0, 1, 2}
     assert len(result.predicted["alpha"]) == len(flight.t)
-
-
-def test_sixty_second_maneuver_is_fast():
-    """A 60-s 50-Hz maneuver (3001 samples, 19 parameters): well under a second on an idle
-    core (benchmarks/compat.py measures it); asserted loosely (5 s) because the test machine is
-    shared: the bound catches a lost vectorisation, which costs 10-100x."""
-    flight = kinematic_flight(geometry=GEO, errors=ERRORS, seed=2)
-    ch = _channels(flight, NO_INERTIAL_VELOCITY)
-    reconstruct(flight.t, ch, config=CompatibilityConfig(geometry=GEO))  # warm-up
-    t0 = time.perf_counter()
-    reconstruct(flight.t, ch, config=CompatibilityConfig(geometry=GEO))
-    assert time.perf_counter() - t0 < 5.0

@@ -27,6 +27,14 @@ OUTPUT_ONLY = frozenset(
     {f"{c}_bias" for c in ("alpha", "beta", "vtas", "phi", "theta", "psi", "h")}
     | {f"{c}_scale" for c in ("alpha", "beta", "vtas")}
 )
+# Floor of the noise standard deviation per output (about twice the model's own integration
+# error, docs/compatibility.md "Integration"): a channel derived from noise-free data (e.g.
+# pressure altitude of a simulated static pressure) would otherwise drive R towards 0 and the
+# likelihood without bound, and the fit would never converge.
+NOISE_FLOOR: dict[str, float] = {
+    "alpha": 1e-5, "beta": 1e-5, "phi": 1e-5, "theta": 1e-5, "psi": 1e-5,
+    "vtas": 1e-3, "vn": 1e-3, "ve": 1e-3, "vd": 1e-3, "h": 1e-2,
+}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -176,7 +184,7 @@ def _noise_variance(prob: _Problem, res: list[dict[str, np.ndarray]]) -> dict[st
     r = {}
     for n in prob.outputs:
         ss = sum(float(np.sum(v[n] ** 2)) for v in res if n in v)
-        r[n] = max(ss / max(prob.nobs[n], 1), 1e-30)
+        r[n] = max(ss / max(prob.nobs[n], 1), NOISE_FLOOR.get(n, 1e-15) ** 2)
     return r
 
 
