@@ -27,7 +27,7 @@ import hashlib
 import math
 import os
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -351,6 +351,86 @@ def hash_file(path: str | Path, block: int = 1 << 22) -> tuple[str, int]:
     return h.hexdigest(), size
 
 
+class _Duplicate(Exception):  # noqa: N818 - control flow, not an error
+    """The file is in the catalog already (and ``force`` is off): stop and skip it."""
+
+
+class _Identity:
+    """The file's SHA-256, computed in a background thread while the file is read (hashlib
+    releases the GIL), and the duplicate decision, taken as soon as the hash is known.
+
+    :meth:`poll` (after every chunk) decides when the hash is ready; :meth:`decide` waits for
+    it. Both raise :class:`_Duplicate` for a file already ingested (without ``force``), so a
+    duplicate stops the read early. ``decide`` runs before any store file is moved to its
+    content address and before the catalog transaction, so nothing of a duplicate is kept.
+    """
+
+    def __init__(self, catalog: Any, path: Path, force: bool, pool: ThreadPoolExecutor) -> None:
+        self._catalog = catalog
+        self._force = force
+        self._future = pool.submit(hash_file, path)
+        self.resolved = False
+        self.sha = ""
+        self.size = 0
+        self.prior: Any = None  # (id, version, format) of the newest record with this hash
+
+    def resolve(self) -> None:
+        """Wait for the hash and look the file up in the catalog (once)."""
+        if self.resolved:
+            return
+        from sqlalchemy import select
+
+        from ftdb.models import Record
+
+        self.sha, self.size = self._future.result()
+        with self._catalog.session() as s:
+            self.prior = s.execute(
+                select(Record.id, Record.version, Record.format)
+                .where(Record.sha256 == self.sha)
+                .order_by(Record.version.desc())
+            ).first()
+        self.resolved = True
+
+    @property
+    def duplicate(self) -> bool:
+        """Known to be in the catalog already, and not to be ingested again."""
+        return self.resolved and self.prior is not None and not self._force
+
+    def poll(self) -> None:
+        """Decide if the hash is ready (no waiting); raise _Duplicate for a duplicate."""
+        if not self.resolved and self._future.done():
+            self.decide()
+
+    def decide(self) -> None:
+        """Wait for the hash and decide; raise _Duplicate for a duplicate."""
+        self.resolve()
+        if self.duplicate:
+            raise _Duplicate()
+
+
+_END = object()
+
+
+def _prefetch(chunks: Iterator[Any], pool: ThreadPoolExecutor) -> Iterator[Any]:
+    """The items of ``chunks``, the next one read in ``pool`` while the caller works on the
+    current one (one item ahead: memory for one more chunk). Reader errors come out here,
+    in order."""
+    future = pool.submit(next, chunks, _END)
+    try:
+        while True:
+            item = future.result()
+            if item is _END:
+                return
+            future = pool.submit(next, chunks, _END)
+            yield item
+    finally:
+        with contextlib.suppress(Exception):  # already raised above, or a read not needed
+            future.result()
+        close = getattr(chunks, "close", None)
+        if close is not None:
+            close()
+
+
 def iter_files(paths: Iterable[str | Path]) -> list[Path]:
     """Files named, and files under folders named (recursive, sorted; hidden files, sidecars
     and text/config files (``SKIP_SUFFIXES``: profiles, notes) skipped in folders)."""
@@ -560,7 +640,11 @@ def _stream_group(
     thresholds: Thresholds,
     on_rows: Callable[[int], None],
     pool: ThreadPoolExecutor,
+    read_pool: ThreadPoolExecutor,
+    identity: _Identity,
 ) -> _GroupOut:
+    """Stream one group: read (one chunk ahead in ``read_pool``), map, derive, check, and
+    write (in ``pool``, overlapping the checks of the same chunk) its store file."""
     import pyarrow as pa
 
     from ftdb.store import ChannelMeta, arrow_array, make_schema
@@ -600,8 +684,9 @@ def _stream_group(
     writer = store.open_writer(schema)
     hold = _Hold()
     pending: Future | None = None
+    chunks = _prefetch(iter(group.iter_chunks(options.chunk_rows)), read_pool)
     try:
-        for chunk in group.iter_chunks(options.chunk_rows):
+        for chunk in chunks:
             t = np.asarray(chunk.time, dtype=np.int64)
             cols: dict[str, np.ndarray] = {}
             for cp in plans:
@@ -623,11 +708,14 @@ def _stream_group(
                 for n, (_cp, acc) in checks.items():
                     acc.update(cols[n])
             on_rows(int(t.shape[0]))
+            identity.poll()
         if pending is not None:
             pending.result()
             pending = None
+        identity.decide()  # a duplicate stops here, before its file gets an address
         stored = writer.close()
     except BaseException:
+        chunks.close()
         if pending is not None:
             with contextlib.suppress(Exception):  # the original error matters more
                 pending.result()
@@ -681,13 +769,6 @@ def ingest_path(
     :class:`IngestError` (one line: file, channel, row or byte offset) on bad input, leaving
     catalog and store as they were.
     """
-    from sqlalchemy import func, insert, select
-
-    from ftdb.catalog import CatalogError
-    from ftdb.models import Channel, Configuration, Record, RecordFile
-    from ftdb.models import CheckResult as CheckRow
-    from ingest.readers import registry
-
     t_start = time.perf_counter()
     p = Path(path)
     if not p.is_file():
@@ -703,27 +784,59 @@ def ingest_path(
             progress(str(p), frac, msg)
 
     report(0.0, "hashing")
-    sha, size = hash_file(p)
-    if size == 0:
+    if p.stat().st_size == 0:
         raise IngestError(p, "empty file", offset=0)
-    with catalog.session() as s:
-        prior = s.execute(
-            select(Record.id, Record.version, Record.format)
-            .where(Record.sha256 == sha)
-            .order_by(Record.version.desc())
-        ).first()
-    if prior is not None and not force:
+    hash_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-hash")
+    identity = _Identity(catalog, p, force, hash_pool)
+
+    def skipped() -> IngestResult:
+        prior = identity.prior
         report(1.0, "already ingested")
         return IngestResult(
             str(p),
             "skipped",
             record_id=prior.id,
             version=prior.version,
-            sha256=sha,
+            sha256=identity.sha,
             format=prior.format,
             elapsed_s=time.perf_counter() - t_start,
             notes=(f"already ingested as record {prior.id} (use --force for a new version)",),
         )
+
+    try:
+        return _ingest(
+            catalog, p, identity, aircraft, flight, profile, options, fmt, report, t_start
+        )
+    except _Duplicate:
+        return skipped()
+    except IngestError:
+        identity.resolve()  # a file already ingested is skipped, as before, not an error
+        if identity.duplicate:
+            return skipped()
+        raise
+    finally:
+        hash_pool.shutdown(wait=True)
+
+
+def _ingest(
+    catalog: Any,
+    p: Path,
+    identity: _Identity,
+    aircraft: str | int | None,
+    flight: str | None,
+    profile: str | Path | Profile | None,
+    options: IngestOptions,
+    fmt: str | None,
+    report: Callable[[float, str], None],
+    t_start: float,
+) -> IngestResult:
+    """The body of :func:`ingest_path` once the hash is under way."""
+    from sqlalchemy import func, insert, select
+
+    from ftdb.catalog import CatalogError
+    from ftdb.models import Channel, Configuration, Record, RecordFile
+    from ftdb.models import CheckResult as CheckRow
+    from ingest.readers import registry
 
     sc_path = find_sidecar(p)
     try:
@@ -804,6 +917,7 @@ def ingest_path(
     written: list[str] = []
     plans_by_group = {g.name: plan.for_group(g.name) for g in order}
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-write")
+    read_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-read")
     try:
         # pre-pass for inputs that live in a group processed after the one needing them
         for gname, names in prepass.items():
@@ -828,6 +942,8 @@ def ingest_path(
                 thresholds,
                 on_rows,
                 pool,
+                read_pool,
+                identity,
             )
             for n in capture[g.name]:
                 aux.finish(n)
@@ -843,6 +959,9 @@ def ingest_path(
         raise
     finally:
         pool.shutdown(wait=True)
+        read_pool.shutdown(wait=True)
+    identity.decide()  # (already decided before the first store file was closed)
+    sha, size, prior = identity.sha, identity.size, identity.prior
 
     # ---- results
     results: list[CheckResult] = []

@@ -89,6 +89,37 @@ def test_same_file_skipped_force_makes_a_new_version(catalog, flight) -> None:
     assert sorted(versions) == [1, 2]
 
 
+def test_duplicate_stops_the_read_and_leaves_catalog_and_store_unchanged(catalog, flight) -> None:
+    # the hash runs beside the read; a duplicate found mid-stream stops it, before any
+    # store file gets an address, and deletes the partial file
+    csv, prof, _ = flight
+    first = ingest_path(catalog, csv, profile=prof)
+    before = snapshot(catalog)
+    seen: list[str] = []
+    again = ingest_path(
+        catalog,
+        csv,
+        profile=prof,
+        config={"chunk_rows": "64"},
+        progress=lambda _p, _f, msg: seen.append(msg),
+    )
+    assert again.status == "skipped" and again.record_id == first.record_id
+    assert again.sha256 == first.sha256 and seen[-1] == "already ingested"
+    assert snapshot(catalog) == before and catalog.store.partials() == []
+
+
+def test_duplicate_with_a_bad_profile_is_skipped_not_failed(catalog, flight, tmp_path) -> None:
+    # as when the hash came first: a file already ingested is recognised whatever else fails
+    csv, prof, _ = flight
+    first = ingest_path(catalog, csv, profile=prof)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\nversion = "1"\n[channels]\nNOPE = { to = "q" }\n')
+    again = ingest_path(catalog, csv, profile=bad)
+    assert again.status == "skipped" and again.record_id == first.record_id
+    with pytest.raises(IngestError, match="NOPE"):
+        ingest_path(catalog, csv, profile=bad, force=True)
+
+
 def test_sidecar_gives_flight_and_maneuvers(catalog, flight) -> None:
     csv, prof, _ = flight
     catalog.add_aircraft(AIRCRAFT)
