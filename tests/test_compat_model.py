@@ -149,3 +149,22 @@ def test_apply_corrections_inverts_the_sensor_model():
     # Accelerometer lever arm removed with a smoothed rate derivative: small residual error.
     for c in ("ax", "ay", "az"):
         assert np.max(np.abs(out[c][5:-5] - tr[c][5:-5])) < 5e-3, c
+
+
+@pytest.mark.parametrize(("n", "window_s"), [(3001, 0.2), (120, 0.2), (300, 0.05)])
+def test_smoothed_derivative_is_the_savitzky_golay_derivative(n, window_s):
+    """The numpy local-quadratic derivative equals scipy's savgol_filter (deriv=1, mode interp:
+    edges from the quadratic through the first and last windows) to rounding, and is exact for
+    a quadratic."""
+    from scipy.signal import savgol_filter
+
+    t = np.arange(n) * 0.02
+    rng = np.random.default_rng(n)
+    y = np.column_stack([np.sin(1.3 * t), np.cos(0.4 * t), t**2]) + 1e-3 * rng.standard_normal(
+        (n, 3)
+    )
+    got = smoothed_derivative(t, y, window_s)
+    w = max(int(round(window_s / 0.02)) | 1, 5)
+    ref = savgol_filter(y, w, 2, deriv=1, delta=0.02, axis=0, mode="interp")
+    np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9)
+    np.testing.assert_allclose(smoothed_derivative(t, 3.0 * t**2 - t), 6.0 * t - 1.0, atol=1e-8)

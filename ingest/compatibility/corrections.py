@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from .config import SensorGeometry
 from .kinematics import vane_angles
@@ -13,6 +12,24 @@ from .parameters import PARAMETERS
 from .result import CompatibilityResult
 
 __all__ = ["apply_corrections", "smoothed_derivative"]
+
+
+def _savgol_derivative(y: np.ndarray, n: int, dt: float) -> np.ndarray:
+    """First derivative along axis 0 by a local quadratic least-squares fit over n (odd)
+    samples; the first and last n // 2 samples from the quadratic fitted to the first and last
+    n samples (what ``scipy.signal.savgol_filter(y, n, 2, deriv=1, mode="interp")`` does)."""
+    m = n // 2
+    x = np.arange(n, dtype=float) - m  # centred: better conditioned
+    vander = np.vander(x, 3, increasing=True)  # (n, 3): 1, x, x^2
+    fit = np.linalg.pinv(vander)  # (3, n) polynomial coefficients from n samples
+    # Derivative at each window position x: a1 + 2 a2 x (per sample step; divided by dt).
+    deriv = (fit[1][None, :] + 2.0 * x[:, None] * fit[2][None, :]) / dt  # (n, n)
+    out = np.empty_like(y, dtype=float)
+    win = np.lib.stride_tricks.sliding_window_view(y, n, axis=0)  # (N-n+1, ..., n)
+    out[m : len(y) - m] = np.einsum("...k,k->...", win, deriv[m])
+    out[:m] = np.einsum("jk,k...->j...", deriv[:m], y[:n])
+    out[len(y) - m :] = np.einsum("jk,k...->j...", deriv[n - m :], y[len(y) - n :])
+    return out
 
 
 def smoothed_derivative(t: np.ndarray, y: np.ndarray, window_s: float = 0.2) -> np.ndarray:
@@ -24,7 +41,7 @@ def smoothed_derivative(t: np.ndarray, y: np.ndarray, window_s: float = 0.2) -> 
     n = max(n, 5)
     if len(t) < n:
         return np.gradient(y, t, axis=0)
-    return savgol_filter(y, n, 2, deriv=1, delta=dt, axis=0, mode="interp")
+    return _savgol_derivative(np.asarray(y, float), n, dt)
 
 
 def _value(values: Mapping[str, float], name: str) -> float:
