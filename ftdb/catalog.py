@@ -34,6 +34,56 @@ from ftdb.models import (
 from ftdb.settings import Settings, load_settings
 from ftdb.store import TimeHistoryStore
 
+_VERSIONS_DIR = Path(__file__).resolve().parent.parent / "migrations" / "versions"
+
+
+def _plain_heads() -> tuple[str, ...] | None:
+    """The single head revision of the migration scripts, read with ``ast`` (no Alembic);
+    None when a script does not state ``revision`` and ``down_revision`` as plain strings
+    (or None), or when there is not exactly one head."""
+    import ast
+
+    revs: set[str] = set()
+    downs: set[str] = set()
+    for path in sorted(_VERSIONS_DIR.glob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        top = text.split("\ndef ", 1)[0]  # the assignments come before the functions
+        try:
+            tree = ast.parse(top)
+        except SyntaxError:
+            return None
+        found: dict[str, object] = {}
+        for node in tree.body:
+            target = node.target if isinstance(node, ast.AnnAssign) else None
+            if isinstance(node, ast.Assign) and len(node.targets) == 1:
+                target = node.targets[0]
+            if isinstance(target, ast.Name) and target.id in ("revision", "down_revision"):
+                value = node.value  # type: ignore[union-attr]
+                if not isinstance(value, ast.Constant):
+                    return None  # tuples (merges) and expressions: left to Alembic
+                found[target.id] = value.value
+        rev, down = found.get("revision", ...), found.get("down_revision", ...)
+        if not isinstance(rev, str) or not (down is None or isinstance(down, str)):
+            return None
+        revs.add(rev)
+        if down is not None:
+            downs.add(down)
+    heads = revs - downs
+    return (heads.pop(),) if len(heads) == 1 and downs <= revs else None
+
+
+def _plain_revision(engine: Engine) -> str | None:
+    """The one row of ``alembic_version`` (None: no table, no row or several rows)."""
+    from sqlalchemy import text
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        with engine.connect() as conn:
+            rows = conn.execute(text("SELECT version_num FROM alembic_version")).all()
+    except SQLAlchemyError:
+        return None
+    return str(rows[0][0]) if len(rows) == 1 else None
+
 
 class CatalogError(Exception):
     """A catalog request that cannot be served (unknown name, bad definition, old schema)."""
@@ -88,7 +138,15 @@ class Catalog:
         _ = self.store
 
     def require_current(self) -> None:
-        """Raise a clear error when the schema is missing or behind the code."""
+        """Raise a clear error when the schema is missing or behind the code.
+
+        Fast path without Alembic (about 0.1 s of imports, on every ingest): the database's
+        ``alembic_version`` row equals the one head read from the migration scripts'
+        ``revision``/``down_revision`` lines. Anything else (no or several rows, several
+        heads, a script not read plainly) is decided by Alembic.
+        """
+        if _plain_revision(self.engine) in (_plain_heads() or ()):
+            return
         from ftdb import migrate
 
         if not migrate.is_current(self.engine):
