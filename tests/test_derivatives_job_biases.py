@@ -107,3 +107,38 @@ def test_short_period_with_elevator_bias(catalog):
                           fixed={"CLq": aero.CLq})  # fmt: skip
     for k in ("CLa", "Cmde"):
         assert res.estimates[k] == pytest.approx(getattr(aero, k), rel=0.05), k
+
+
+def test_cli_moment_biases_option(lateral_pair, capsys):
+    """`--moment-biases` of `ftdb analyze derivatives` and `ftdb analyze batch`: names, or
+    'none' for shared terms; the run parameters record what was estimated per maneuver."""
+    import json
+
+    from ftdb.runs import run_summary
+    from tests.test_estimation_job import _cli
+
+    catalog, _ = lateral_pair
+    q = "type=dutch_roll,aileron_roll"
+    code, out, err = _cli(capsys, "analyze", "derivatives", "-m", q, "--model", "lateral",
+                          "--moment-biases", "Cl0", "--json")  # fmt: skip
+    assert code == 0, err
+    data = json.loads(out)
+    assert run_summary(catalog, data["run_id"])["parameters"]["moment_biases"] == ["Cl0"]
+    assert all(set(c) == {"Cl0", "Cl0_std"} for c in data["maneuver_constants"].values())
+    assert "Cn0" in data["estimates"]  # shared again
+    code, out, err = _cli(capsys, "analyze", "derivatives", "-m", q, "--model", "lateral",
+                          "--moment-biases", "none", "--json")  # fmt: skip
+    assert code == 0, err
+    data = json.loads(out)
+    assert run_summary(catalog, data["run_id"])["parameters"]["moment_biases"] == []
+    assert data["maneuver_constants"] == {} and {"Cl0", "Cn0"} <= set(data["estimates"])
+    code, out, err = _cli(capsys, "analyze", "batch", "-m", q, "--model", "lateral",
+                          "--moment-biases", "none", "--json")  # fmt: skip
+    assert code == 0, err
+    items = json.loads(out)["items"]
+    assert len(items) == 2 and all(i["status"] == "done" for i in items)
+    for i in items:
+        assert run_summary(catalog, i["run_id"])["parameters"]["moment_biases"] == []
+    code, _, err = _cli(capsys, "analyze", "derivatives", "-m", q, "--model", "lateral",
+                        "--method", "ee", "--moment-biases", "Cl0")  # fmt: skip
+    assert code == 1 and "need method oe" in err

@@ -34,7 +34,8 @@ __all__ = ["BatchItem", "BatchResult", "run_batch"]
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")  # fmt: skip
 JOB_OPTIONS = ("model", "method", "bias_free", "absent", "fixed", "use_compatibility",
-               "category", "outputs", "store_series", "f_in", "f_out")  # fmt: skip
+               "category", "outputs", "store_series", "f_in", "f_out",
+               "moment_biases")  # fmt: skip
 
 
 @dataclass(frozen=True)

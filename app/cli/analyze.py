@@ -135,12 +135,27 @@ CORRECTED_OPTION = typer.Option(
     "raw channels; the run records which were applied.",
 )
 NO_COMPAT_OPTION = typer.Option(False, "--no-compat", hidden=True, help="Same as --raw.")
+MOMENT_BIASES_OPTION = typer.Option(
+    None,
+    "--moment-biases",
+    help="Constant terms estimated per maneuver (output error), e.g. 'Cl0,Cn0', or 'none' to "
+    "share them over the maneuvers (default: the job's, Cl0,Cn0 for lateral oe).",
+)
 PLUGIN_OPTION = typer.Option(
     None, "--plugin", help="Python module to import first (registers user models); repeatable."
 )
 
 
-def _job_options(model, biases, absent, fix, outputs, corrected, no_compat) -> dict:
+def _moment_biases(text: str | None) -> list[str] | None:
+    """'Cl0,Cn0' -> names, 'none' -> [] (shared terms), None -> the job's default."""
+    if text is not None and text.strip().lower() == "none":
+        return []
+    return _names(text)
+
+
+def _job_options(
+    model, biases, absent, fix, outputs, corrected, no_compat, moment_biases=None
+) -> dict:
     from analysis.estimation import available_models
 
     if model not in available_models():
@@ -148,6 +163,7 @@ def _job_options(model, biases, absent, fix, outputs, corrected, no_compat) -> d
     return {
         "bias_free": _names(biases), "absent": _names(absent), "fixed": _fixed(fix),
         "outputs": _names(outputs), "use_compatibility": corrected and not no_compat,
+        "moment_biases": _moment_biases(moment_biases),
     }  # fmt: skip
 
 
@@ -173,6 +189,7 @@ def derivatives(
     fix: str = FIX_OPTION,
     corrected: bool = CORRECTED_OPTION,
     no_compat: bool = NO_COMPAT_OPTION,
+    moment_biases: str = MOMENT_BIASES_OPTION,
     validate: str = typer.Option(
         None,
         "--validate",
@@ -191,7 +208,7 @@ def derivatives(
     if method not in METHODS:
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
     _plugins(plugin)
-    opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat)
+    opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     try:
         res = run_derivatives(
             open_catalog(), maneuvers, model=model, method=method, validate=validate, **opts
@@ -241,6 +258,7 @@ def batch(
     fix: str = FIX_OPTION,
     corrected: bool = CORRECTED_OPTION,
     no_compat: bool = NO_COMPAT_OPTION,
+    moment_biases: str = MOMENT_BIASES_OPTION,
     plugin: list[str] = PLUGIN_OPTION,
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -255,7 +273,7 @@ def batch(
     if method not in METHODS:
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
     plugins = _plugins(plugin)
-    opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat)
+    opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     cat = open_catalog()
     kw = dict(model=model, method=method, workers=workers, plugins=plugins, **opts)
     try:
