@@ -19,11 +19,13 @@ from ingest.compatibility.kinematics import (
     _prefix_product,
     _qmul,
     simulate,
+    simulate_tangent,
     wrap_angle,
 )
 from ingest.compatibility.parameters import PARAMETERS
 from ingest.compatibility.synthetic import kinematic_flight
 
+G = 9.80665
 GEO = SensorGeometry(
     alpha_vane=(4.0, 0.5, -0.3),
     beta_vane=(4.0, 0.0, -0.5),
@@ -168,3 +170,56 @@ def test_smoothed_derivative_is_the_savitzky_golay_derivative(n, window_s):
     ref = savgol_filter(y, w, 2, deriv=1, delta=0.02, axis=0, mode="interp")
     np.testing.assert_allclose(got, ref, rtol=1e-10, atol=1e-9)
     np.testing.assert_allclose(smoothed_derivative(t, 3.0 * t**2 - t), 6.0 * t - 1.0, atol=1e-8)
+
+
+STATE_PARAMETERS = [
+    n for n, spec in PARAMETERS.items() if spec.local or n.split("_")[0] in ("ax", "ay", "az",
+                                                                           "p", "q", "r")
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("geometry", [GEO, SensorGeometry()], ids=["lever-arms", "at-cg"])
+def test_tangent_model_matches_central_differences(geometry):
+    """simulate_tangent's derivatives of every output with respect to every state-affecting
+    parameter equal central differences of simulate (step 1e-5 of the parameter's scale,
+    truncation error ~1e-9 relative) to 1e-6 of each derivative's largest value (plus the
+    differences' own rounding), at a point
+    with scale factors, biases, wind and a non-level attitude; the input-noise directions
+    equal simulate with the perturbed inputs to first order (tactical-grade noise, 0.01 m/s^2
+    and 5e-4 rad/s: the second-order remainder is 0.17 % in airspeed and scales with the noise
+    level, 0.017 % at a tenth of it; asserted < 0.5 %)."""
+    wind = (5.0, -3.0, 0.5)
+    flight = kinematic_flight(geometry=geometry, seed=1, amplitude=2.0, wind=wind)
+    seg = _segment(flight)
+    par = {k: float(v[0]) for k, v in _true_params(flight, wind).items()}
+    par.update(ax_bias=0.1, q_bias=0.003, p_scale=1.02, az_scale=0.98, alpha_scale=1.1,
+               beta_scale=0.95, vtas_scale=1.02, theta0=par["theta0"] + 0.01)  # fmt: skip
+    nominal, sens = simulate_tangent(seg, par, STATE_PARAMETERS, geometry=geometry, gravity=G)
+    ref = simulate(seg, {k: np.array([v]) for k, v in par.items()}, geometry=geometry, gravity=G)
+    for o in seg.outputs:
+        np.testing.assert_array_equal(nominal[o], ref[o][0])
+    for j, name in enumerate(STATE_PARAMETERS):
+        h = 1e-5 * (abs(par[name]) + PARAMETERS[name].scale)
+        batch = {k: np.array([v, v]) for k, v in par.items()}
+        batch[name] = np.array([par[name] + h, par[name] - h])
+        y = simulate(seg, batch, geometry=geometry, gravity=G)
+        for o in seg.outputs:
+            fd = wrap_angle(y[o][0] - y[o][1]) / (2 * h)
+            rounding = 1e-13 * np.max(np.abs(ref[o])) / h  # of the differences themselves
+            tol = 1e-6 * np.max(np.abs(fd)) + rounding
+            assert np.max(np.abs(sens[o][j] - fd)) < tol, (name, o)
+    rng = np.random.default_rng(3)
+    n = len(seg.t)
+    noise = (0.01 * rng.standard_normal((2, n, 3)), 5e-4 * rng.standard_normal((2, n, 3)))
+    _, dy = simulate_tangent(seg, par, (), geometry=geometry, gravity=G, input_noise=noise)
+    pert = SegmentData(
+        t=seg.t,
+        accel=seg.accel[None] + noise[0],
+        rates=seg.rates[None] + noise[1],
+        rates_dot=np.broadcast_to(seg.rates_dot, (2, n, 3)),
+        outputs=seg.outputs,
+    )
+    y = simulate(pert, {k: np.full(2, v) for k, v in par.items()}, geometry=geometry, gravity=G)
+    for o in seg.outputs:
+        d = wrap_angle(y[o] - nominal[o])
+        assert np.max(np.abs(dy[o] - d)) < 5e-3 * np.max(np.abs(d)), o

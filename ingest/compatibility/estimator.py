@@ -16,7 +16,7 @@ import numpy as np
 
 from .config import SensorGeometry
 from .errors import CompatibilityError
-from .kinematics import SegmentData, simulate, wrap_angle
+from .kinematics import SegmentData, simulate, simulate_tangent, wrap_angle
 from .parameters import PARAMETERS
 
 __all__ = ["OutputErrorFit", "fit_output_error"]
@@ -132,25 +132,20 @@ class _Problem:
                 self.segments[k], batch, geometry=self.geometry, gravity=self.gravity, full=full
             )
             return {n: a[0] for n, a in y.items()}, None
-        # Output-only parameters (y = K s + b) get exact sensitivities; the others are
-        # perturbed together in one batch (forward differences).
+        # Output-only parameters (y = K s + b) get exact sensitivities; the others come from
+        # the tangent-linear model (one nominal evaluation, all directions stacked).
         fd = [i for i, n in enumerate(names) if n not in OUTPUT_ONLY]
-        nb = len(fd) + 1
-        batch = {n: np.full(nb, v) for n, v in vals.items()}
-        steps = np.empty(len(fd))
-        for j, i in enumerate(fd):
-            n = names[i]
-            steps[j] = 1e-6 * (abs(vals[n]) + PARAMETERS[n].scale)
-            batch[n][j + 1] += steps[j]
-        y = simulate(self.segments[k], batch, geometry=self.geometry, gravity=self.gravity)
-        nominal = {n: a[0] for n, a in y.items()}
+        nominal, d = simulate_tangent(
+            self.segments[k],
+            vals,
+            [names[i] for i in fd],
+            geometry=self.geometry,
+            gravity=self.gravity,
+        )
         sens = {}
         for name in self.segments[k].outputs:
-            d = y[name][1:] - y[name][0]
-            if name in ANGLE_WRAPPED:
-                d = wrap_angle(d)
             s = np.zeros((len(nominal[name]), len(names)))
-            s[:, fd] = (d / steps[:, None]).T
+            s[:, fd] = d[name].T
             for i, n in enumerate(names):
                 if n in OUTPUT_ONLY and PARAMETERS[n].channel == name:
                     if n.endswith("_bias"):
@@ -192,6 +187,17 @@ def _weighted_cost(res: list[dict[str, np.ndarray]], rvar: Mapping[str, float]) 
     return 0.5 * sum(float(np.sum(v**2)) / rvar[n] for seg in res for n, v in seg.items())
 
 
+def _gram(a: np.ndarray, block: int = 256) -> np.ndarray:
+    """a' a for a tall (K, P) array, as a sum of products of row blocks: each block product is
+    below OpenBLAS' threading threshold. One threaded product costs 3-5 times the CPU time of
+    the whole fit on a loaded 2-core machine (the threads spin), per-output einsums 5 times
+    that of the blocks."""
+    nb = len(a) // block
+    head = a[: nb * block].reshape(nb, block, a.shape[1])
+    tail = a[nb * block :]
+    return np.matmul(head.transpose(0, 2, 1), head).sum(axis=0) + tail.T @ tail
+
+
 def _information(
     prob: _Problem, x: np.ndarray, rvar: Mapping[str, float], evaluations: list | None = None
 ) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
@@ -207,13 +213,17 @@ def _information(
             evaluations.append((y, sens))
         idx = prob.index(k)
         rk = {}
+        ws, vs = [], []
         for n in seg.outputs:
             mask = prob.masks[k][n]
             v = np.where(mask, _residual(n, seg.outputs[n], y[n]), 0.0)
             rk[n] = v
-            s = sens[n][mask]
-            m[np.ix_(idx, idx)] += s.T @ s / rvar[n]
-            g[idx] += s.T @ v[mask] / rvar[n]
+            scale = 1.0 / np.sqrt(rvar[n])
+            ws.append(sens[n][mask] * scale)
+            vs.append(v[mask] * scale)
+        w_all = np.concatenate(ws)  # W = R^-1/2 S, all outputs stacked
+        m[np.ix_(idx, idx)] += _gram(w_all)
+        g[idx] += np.einsum("ki,k->i", w_all, np.concatenate(vs))
         res.append(rk)
     return m, g, res
 
@@ -288,28 +298,24 @@ def _input_noise_covariance(
     grads = np.zeros((draws, prob.size))
     for k, seg in enumerate(prob.segments):
         vals = prob.segment_values(x, k)
-        y0, sens = evaluations[k]
+        _, sens = evaluations[k]
         sa = input_noise_sigma(seg.accel)
         sw = input_noise_sigma(seg.rates)
         n = len(seg.t)
-        pert = SegmentData(
-            t=seg.t,
-            accel=seg.accel[None] + sa * rng.standard_normal((draws, n, 3)),
-            rates=seg.rates[None] + sw * rng.standard_normal((draws, n, 3)),
-            rates_dot=np.broadcast_to(seg.rates_dot, (draws, n, 3)),
-            outputs=seg.outputs,
-            alpha_at_vane=seg.alpha_at_vane,
-            beta_at_vane=seg.beta_at_vane,
+        noise_acc = sa * rng.standard_normal((draws, n, 3))
+        noise_rates = sw * rng.standard_normal((draws, n, 3))
+        _, dy = simulate_tangent(
+            seg,
+            vals,
+            (),
+            geometry=prob.geometry,
+            gravity=prob.gravity,
+            input_noise=(noise_acc, noise_rates),
         )
-        batch = {name: np.full(draws, v) for name, v in vals.items()}
-        y = simulate(pert, batch, geometry=prob.geometry, gravity=prob.gravity)
         idx = prob.index(k)
         for o in seg.outputs:
             mask = prob.masks[k][o]
-            dy = y[o] - y0[o][None, :]
-            if o in ANGLE_WRAPPED:
-                dy = wrap_angle(dy)
-            grads[:, idx] += (dy[:, mask] @ sens[o][mask]) / rvar[o]
+            grads[:, idx] += np.einsum("dk,kj->dj", dy[o][:, mask], sens[o][mask]) / rvar[o]
     dtheta = grads @ minv.T
     return dtheta.T @ dtheta / draws
 

@@ -31,6 +31,7 @@ __all__ = [
     "probe_speed",
     "euler_to_quaternion",
     "simulate",
+    "simulate_tangent",
     "vane_angles",
     "wrap_angle",
 ]
@@ -149,13 +150,18 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
+def _rotation_vectors(t: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Rotation vector of each sample interval (U, N-1, 3) from rates w (U, N, 3) [rad/s]:
+    the interval integral of the rate plus Bortz' coning term dt^2/12 w_k x w_k+1."""
+    dt = np.diff(t)[None, :, None]
+    return _interval_integrals(w, t, axis=1) + (dt**2 / 12.0) * _cross(w[:, :-1], w[:, 1:])
+
+
 def _attitude(
     t: np.ndarray, w: np.ndarray, phi0: np.ndarray, theta0: np.ndarray, psi0: np.ndarray
 ) -> np.ndarray:
     """Direction cosines body-to-NED, shape (3, 3, U, N), from rates w (U, N, 3) [rad/s]."""
-    dt = np.diff(t)[None, :, None]
-    w0, w1 = w[:, :-1, :], w[:, 1:, :]
-    rv = _interval_integrals(w, t, axis=1) + (dt**2 / 12.0) * _cross(w0, w1)
+    rv = _rotation_vectors(t, w)
     ang = np.sqrt(np.sum(rv**2, axis=-1))
     half = 0.5 * np.sinc(ang / (2.0 * np.pi))  # sin(ang/2)/ang, finite at 0
     dq = np.stack((np.cos(ang / 2), half * rv[..., 0], half * rv[..., 1], half * rv[..., 2]))
@@ -244,12 +250,14 @@ def simulate(
     geometry: SensorGeometry,
     gravity: float,
     full: bool = False,
+    keep: dict[str, np.ndarray] | None = None,
 ) -> dict[str, np.ndarray]:
     """Model outputs, each (B, N), as the sensors would read them, for B parameter sets.
 
     ``params`` maps every name of ``parameters.PARAMETERS`` to a (B,) array. With ``full``
     the reconstructed true signals at the CG are added under ``true_<name>`` (alpha, beta,
-    vtas, phi, theta, psi, h, u, v, w, and the corrected inputs ax ay az p q r).
+    vtas, phi, theta, psi, h, u, v, w, and the corrected inputs ax ay az p q r). ``keep``,
+    when given, receives the intermediate signals (for ``simulate_tangent``).
     """
     t = seg.t
     bsz = len(np.asarray(params["p_bias"]))
@@ -277,6 +285,8 @@ def simulate(
     ab = np.stack([np.asarray(params[f"{c_}_bias"], float) for c_ in ("ax", "ay", "az")], -1)
     ak = np.stack([np.asarray(params[f"{c_}_scale"], float) for c_ in ("ax", "ay", "az")], -1)
     f = (accel - ab[:, None, :]) / ak[:, None, :]
+    f_acc = f
+    wdot = None
     r_acc = np.asarray(geometry.accelerometer, float)
     if np.any(r_acc != 0.0):
         wdot = (seg.rates_dot if seg.rates_dot.ndim == 3 else seg.rates_dot[None]) / gk[:, None, :]
@@ -331,6 +341,9 @@ def simulate(
             c[:, 0] * lever[..., 0] + c[:, 1] * lever[..., 1] + c[:, 2] * lever[..., 2]
         )
     out["vn"], out["ve"], out["vd"] = vel_n[0], vel_n[1], vel_n[2]
+    if keep is not None:
+        keep.update(c=c, w=w, wdot=wdot, f_acc=f_acc, an=an, va_n=va_n, u=u, v=v, wz=wz, vt=vt)
+        keep.update(gk=gk, ak=ak, alpha_s=alpha_s, beta_s=beta_s)
     if full:
         true = {
             "alpha": alpha,
@@ -352,3 +365,198 @@ def simulate(
         }
         out.update({f"true_{k}": val for k, val in true.items()})
     return out
+
+
+_GYRO_AXES = {"p": 0, "q": 1, "r": 2}
+_ACCEL_AXES = {"ax": 0, "ay": 1, "az": 2}
+
+
+def _cx(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over axis -2 (length 3; layout (..., 3, N)), with broadcasting."""
+    a0, a1, a2 = a[..., 0, :], a[..., 1, :], a[..., 2, :]
+    b0, b1, b2 = b[..., 0, :], b[..., 1, :], b[..., 2, :]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-2)
+
+
+def _right_jacobian(rv: np.ndarray) -> np.ndarray:
+    """Right Jacobian of SO(3), J(phi) = I - a [phi x] + b [phi x]^2, for rotation vectors
+    rv (3, M): Exp(phi + d) = Exp(phi) Exp(J(phi) d) to first order. Shape (3, 3, M)."""
+    ang = np.sqrt(np.sum(rv**2, axis=0))
+    a = 0.5 * np.sinc(ang / (2.0 * np.pi)) ** 2  # (1 - cos x) / x^2
+    small = ang < 1e-2
+    x = np.where(small, 1.0, ang)
+    b = np.where(small, 1 / 6 - ang**2 / 120 + ang**4 / 5040, (x - np.sin(x)) / x**3)
+    z = np.zeros_like(ang)
+    k = np.array([[z, -rv[2], rv[1]], [rv[2], z, -rv[0]], [-rv[1], rv[0], z]])  # [phi x]
+    eye = np.eye(3)[:, :, None]
+    return eye - a * k + b * np.einsum("ijm,jlm->ilm", k, k)
+
+
+def simulate_tangent(
+    seg: SegmentData,
+    params: Mapping[str, float],
+    names: tuple[str, ...] | list[str],
+    *,
+    geometry: SensorGeometry,
+    gravity: float,
+    input_noise: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """Model outputs (N,) of one parameter set and their exact first derivatives (P, N).
+
+    The tangent-linear model of ``simulate``: derivatives with respect to the state-affecting
+    parameters ``names`` (inertial biases and scale factors, initial states, wind; P of them),
+    or, with ``input_noise`` = (accel, rates) perturbations (D, N, 3) of the measured inputs,
+    the output changes those cause (P = D; the rate derivative in the accelerometer lever-arm
+    term is left unperturbed). The attitude perturbation is carried as a small rotation psi
+    in NED axes, C' = (I + [psi x]) C, propagated with the discrete model's own increments,
+    psi_k+1 = psi_k + C_k+1 J(rv_k) d(rv_k) (J the right Jacobian of SO(3)); everything else
+    is linear in the perturbations (the interval integrals are linear), so this is the
+    derivative of the discrete model, not of the continuous equations. One nominal
+    evaluation plus a few vectorised passes over a (P, 3, N) stack replace P + 1 model
+    evaluations by finite differences.
+    """
+    t = seg.t
+    n = len(t)
+    batch = {k: np.array([float(v)]) for k, v in params.items()}
+    nb: dict[str, np.ndarray] = {}
+    y = simulate(seg, batch, geometry=geometry, gravity=gravity, keep=nb)
+    nominal = {k: a[0] for k, a in y.items()}
+    c = nb["c"][:, :, 0, :]  # (3, 3, N)
+    w = nb["w"][0].T  # (3, N)
+    wdot = None if nb["wdot"] is None else nb["wdot"][0].T
+    f_acc = nb["f_acc"][0].T
+    gk, ak = nb["gk"][0], nb["ak"][0]
+
+    if input_noise is not None:
+        noise_acc, noise_rates = input_noise
+        size = noise_acc.shape[0]
+        dw = np.moveaxis(noise_rates, -1, -2) / gk[None, :, None]
+        df = np.moveaxis(noise_acc, -1, -2) / ak[None, :, None]
+        dwdot = None
+        psi0 = dvel0 = dwind = np.zeros((size, 3))
+        dh0 = np.zeros(size)
+        has_dw = True
+    else:
+        size = len(names)
+        dw = np.zeros((size, 3, n))
+        df = np.zeros((size, 3, n))
+        dwdot = np.zeros((size, 3, n)) if wdot is not None else None
+        psi0, dvel0, dwind = np.zeros((size, 3)), np.zeros((size, 3)), np.zeros((size, 3))
+        dh0 = np.zeros(size)
+        ph, th, ps = (float(params[k]) for k in ("phi0", "theta0", "psi0"))
+        axes0 = {
+            "phi0": (np.cos(th) * np.cos(ps), np.cos(th) * np.sin(ps), -np.sin(th)),
+            "theta0": (-np.sin(ps), np.cos(ps), 0.0),
+            "psi0": (0.0, 0.0, 1.0),
+        }
+        has_dw = False
+        for j, name in enumerate(names):
+            ch, _, kind = name.rpartition("_")
+            if ch in _GYRO_AXES:
+                i = _GYRO_AXES[ch]
+                has_dw = True
+                if kind == "bias":
+                    dw[j, i] = -1.0 / gk[i]
+                else:
+                    dw[j, i] = -w[i] / gk[i]
+                    if dwdot is not None and wdot is not None:
+                        dwdot[j, i] = -wdot[i] / gk[i]
+            elif ch in _ACCEL_AXES:
+                i = _ACCEL_AXES[ch]
+                df[j, i] = -1.0 / ak[i] if kind == "bias" else -f_acc[i] / ak[i]
+            elif name in axes0:
+                psi0[j] = axes0[name]
+            elif name in ("u0", "v0", "w0"):
+                dvel0[j] = c[:, "uvw".index(name[0]), 0]
+            elif name.startswith("wind_"):
+                dwind[j, "ned".index(name[-1])] = 1.0
+            elif name == "h0":
+                dh0[j] = 1.0
+            else:
+                raise ValueError(f"{name} does not act on the states")
+
+    # Attitude: psi (P, 3, N).
+    psi = np.broadcast_to(psi0[:, :, None], (size, 3, n)).copy()
+    if has_dw:
+        rv = _rotation_vectors(t, w.T[None])[0].T  # (3, N-1)
+        dt = np.diff(t)
+        drv = _interval_integrals(dw, t) + (dt**2 / 12.0) * (
+            _cx(dw[..., :-1], w[:, 1:]) + _cx(w[:, :-1], dw[..., 1:])
+        )
+        amat = np.einsum("ijm,jlm->ilm", c[:, :, 1:], _right_jacobian(rv))
+        psi[..., 1:] += np.cumsum(np.einsum("ijm,pjm->pim", amat, drv), axis=-1)
+
+    # Specific force at the CG and its NED rate of change of velocity.
+    r_acc = np.asarray(geometry.accelerometer, float)[:, None]
+    if np.any(r_acc != 0.0):
+        df = df - _cx(dw, _cx(w, r_acc)) - _cx(w, _cx(dw, r_acc))
+        if dwdot is not None:
+            df = df - _cx(dwdot, r_acc)
+    sf_n = nb["an"][:, 0, :].copy()
+    sf_n[2] -= gravity
+    dan = _cx(psi, sf_n) + np.einsum("ijm,pjm->pim", c, df)
+    va_n = nb["va_n"][:, 0, :]  # (3, N)
+    dvn0 = _cx(psi0[:, :, None], va_n[:, :1])[..., 0] + dvel0 + dwind
+    dvel = dvn0[:, :, None] + _cumtrapz(dan, t)
+    dh = dh0[:, None] - _cumtrapz(dvel[:, 2], t)
+    dub = np.einsum("jim,pjm->pim", c, dvel - dwind[:, :, None] - _cx(psi, va_n))
+    u, v, wz, vt = (nb[k][0] for k in ("u", "v", "wz", "vt"))
+    du, dv, dwz = dub[:, 0], dub[:, 1], dub[:, 2]
+    dp, dq, dr = dw[:, 0], dw[:, 1], dw[:, 2]
+    p_, q_, r_ = w
+
+    def flow(pos: tuple[float, float, float]) -> tuple[np.ndarray, ...]:
+        """Local air velocity at pos and its derivative: (uv, vv, wv, duv, dvv, dwv)."""
+        x, yy, z = pos
+        return (
+            u + q_ * z - r_ * yy, v + r_ * x - p_ * z, wz + p_ * yy - q_ * x,
+            du + dq * z - dr * yy, dv + dr * x - dp * z, dwz + dp * yy - dq * x,
+        )  # fmt: skip
+
+    def d_alpha(uu, ww, duu, dww):
+        return (uu * dww - ww * duu) / (uu**2 + ww**2)
+
+    def d_beta(uu, vv, ww, duu, dvv, dww):
+        vv2 = uu**2 + vv**2 + ww**2
+        dvt2 = uu * duu + vv * dvv + ww * dww  # vt dvt
+        return (vv2 * dvv - vv * dvt2) / (vv2 * np.sqrt(uu**2 + ww**2))
+
+    sens: dict[str, np.ndarray] = {}
+    names_out = seg.outputs.keys()
+    if "alpha" in names_out:
+        if seg.alpha_at_vane:
+            uv, _, wv, duv, _, dwv = flow(geometry.alpha_vane)
+            da = d_alpha(uv, wv, duv, dwv)
+        else:
+            da = d_alpha(u, wz, du, dwz)
+        sens["alpha"] = float(params["alpha_scale"]) * da
+    if "beta" in names_out:
+        if seg.beta_at_vane:
+            sens["beta"] = d_beta(*flow(geometry.beta_vane))
+        else:
+            sens["beta"] = d_beta(u, v, wz, du, dv, dwz)
+        sens["beta"] = float(params["beta_scale"]) * sens["beta"]
+    if any(geometry.pitot):
+        uv, vv, wv, duv, dvv, dwv = flow(geometry.pitot)
+        dvt = (uv * duv + vv * dvv + wv * dwv) / np.sqrt(uv**2 + vv**2 + wv**2)
+    else:
+        dvt = (u * du + v * dv + wz * dwz) / vt
+    sens["vtas"] = float(params["vtas_scale"]) * dvt
+    # Euler angles of C' = (I + [psi x]) C: dC[:, j] = psi x C[:, j].
+    c00, c10, c20 = c[0, 0], c[1, 0], c[2, 0]
+    c01, c11, c21 = c[0, 1], c[1, 1], c[2, 1]
+    c02, c12, c22 = c[0, 2], c[1, 2], c[2, 2]
+    s0, s1, s2 = psi[:, 0], psi[:, 1], psi[:, 2]
+    dc00, dc10, dc20 = s1 * c20 - s2 * c10, s2 * c00 - s0 * c20, s0 * c10 - s1 * c00
+    dc21, dc22 = s0 * c11 - s1 * c01, s0 * c12 - s1 * c02
+    sens["theta"] = -dc20 / np.sqrt(np.clip(1.0 - c20**2, 1e-300, None))
+    sens["phi"] = (c22 * dc21 - c21 * dc22) / (c21**2 + c22**2)
+    sens["psi"] = (c00 * dc10 - c10 * dc00) / (c00**2 + c10**2)
+    sens["h"] = dh
+    if "vn" in names_out:
+        if any(geometry.gps_antenna):
+            r_g = np.asarray(geometry.gps_antenna, float)[:, None]
+            lever_n = np.einsum("ijm,jm->im", c, _cx(w, r_g))
+            dvel = dvel + _cx(psi, lever_n) + np.einsum("ijm,pjm->pim", c, _cx(dw, r_g))
+        sens["vn"], sens["ve"], sens["vd"] = dvel[:, 0], dvel[:, 1], dvel[:, 2]
+    return nominal, {k: sens[k] for k in names_out}
