@@ -12,7 +12,7 @@ import pytest
 
 from ftdb import atmosphere as isa
 from ftdb.sim import get_aircraft
-from ftdb.sim.demo import COLUMNS, TIME_COLUMN, generate
+from ftdb.sim.demo import COLUMNS, TIME_COLUMN, generate, sensor_positions
 from ftdb.vocab import CHANNELS_BY_NAME, INPUT_TYPES, MANEUVER_TYPES
 
 
@@ -97,6 +97,8 @@ def test_aircraft_toml_matches_definition(demo):
                 continue
             assert pred[k] == pytest.approx(getattr(true, k) * (1 + err), abs=2e-6), k
         assert pred["polar"]["cd0"] == pytest.approx(true.CD0 * (1 + ac.predicted_errors["CD0"]))
+        positions = data.pop("sensor_positions")  # the demo instrumentation, job-readable
+        assert positions == {k: list(v) for k, v in sensor_positions(name).items()}
         assert data == json.loads(json.dumps(ac.to_definition()))
 
 

@@ -35,7 +35,7 @@ THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")  # fmt: skip
 JOB_OPTIONS = ("model", "method", "bias_free", "absent", "fixed", "use_compatibility",
                "category", "outputs", "store_series", "f_in", "f_out",
-               "moment_biases")  # fmt: skip
+               "moment_biases", "accel_position")  # fmt: skip
 
 
 @dataclass(frozen=True)

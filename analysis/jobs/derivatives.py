@@ -38,6 +38,7 @@ from ftdb.catalog import Catalog, CatalogError
 __all__ = [
     "BUILTIN_MODELS",
     "DerivativesJobResult",
+    "accelerations_at_cg",
     "METHODS",
     "MODELS",
     "demo_runs",
@@ -136,11 +137,60 @@ def _aircraft(catalog: Catalog, aircraft_id: int | None, configuration_id: int |
             "tilt": float((ac.thrust or {}).get("tilt", 0.0)),
             "configuration": None if cfg is None else cfg.name,
             "predicted": dict(ac.predicted or {}),
+            "accel_position": _definition_position(ac.definition),
         }
         for k in ("mass", "ix", "iy", "iz", "ixz"):
             v = None if cfg is None else getattr(cfg, k)
             info[k] = None if v is None else float(v)
     return info
+
+
+def _definition_position(definition: Mapping[str, Any] | None) -> tuple[float, ...] | None:
+    """``[sensor_positions] accelerometer = [x, y, z]`` [m, body axes from the CG] of an
+    aircraft definition, or None."""
+    pos = ((definition or {}).get("sensor_positions") or {}).get("accelerometer")
+    if pos is None:
+        return None
+    try:
+        xyz = tuple(float(v) for v in pos)
+    except (TypeError, ValueError):
+        xyz = ()
+    if len(xyz) != 3 or not all(np.isfinite(xyz)):
+        raise CatalogError(f"sensor_positions.accelerometer must be [x, y, z] in m, not {pos!r}")
+    return xyz
+
+
+def accelerations_at_cg(
+    man: Maneuver, position: Sequence[float] | None, *, window_s: float = 0.2
+) -> Maneuver:
+    """``man`` with its accelerometer channels (ax, ay, az [m/s^2]) moved from the sensor at
+    ``position`` [m, body axes from the CG] to the CG.
+
+    The specific force at r is ``a_cg + omegadot x r + omega x (omega x r)`` (Klein & Morelli
+    2006, sec. 10.2); the angular accelerations come from smoothed numerical differentiation
+    of p, q, r (local cubic over ``window_s``, ``analysis.estimation.differentiate``).
+    Unchanged when ``position`` is None or zero, or when p, q or r is not recorded.
+    """
+    from analysis.estimation.differentiate import smooth_derivative
+
+    if position is None or not any(position) or not all(man.has(c) for c in ("p", "q", "r")):
+        return man
+    accels = [c for c in ("ax", "ay", "az") if man.has(c)]
+    if not accels:
+        return man
+    x, y, z = (float(v) for v in position)
+    p, q, r = man["p"], man["q"], man["r"]
+    pd, qd, rd = (smooth_derivative(v, man.dt, window_s=window_s) for v in (p, q, r))
+    c1, c2, c3 = q * z - r * y, r * x - p * z, p * y - q * x  # omega x r
+    offset = {
+        "ax": (qd * z - rd * y) + (q * c3 - r * c2),
+        "ay": (rd * x - pd * z) + (r * c1 - p * c3),
+        "az": (pd * y - qd * x) + (p * c2 - q * c1),
+    }
+    sig = dict(man.signals)
+    for c in accels:
+        sig[c] = sig[c] - offset[c]
+    return replace(man, signals=sig)
 
 
 def _load(
@@ -613,6 +663,7 @@ def run_derivatives(
     f_in: float = 4.0,
     f_out: float = 4.0,
     moment_biases: Sequence[str] | None = None,
+    accel_position: Sequence[float] | None = None,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
     ``analysis.jobs.polar.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
@@ -627,7 +678,10 @@ def run_derivatives(
     initial states and output biases (``with_maneuver_constants``); they absorb
     control-position sensor biases and trim differences between maneuvers; ``()`` turns
     them off (then those terms are shared, unless ``absent``). Their values are in
-    ``maneuver_constants``. With ``store_series`` the measured and
+    ``maneuver_constants``. The accelerometers are moved to the CG
+    (``accelerations_at_cg``) from ``accel_position`` [m, body axes from the CG], by
+    default the aircraft definition's ``[sensor_positions] accelerometer``; ``(0, 0, 0)``
+    uses them as recorded. With ``store_series`` the measured and
     model time histories and residuals are written to one store file (``store_path``).
     A bad request (unknown method or model, missing channels or inertias) raises before a run
     starts; the run is stored as failed, with the error, when the estimator raises.
@@ -676,7 +730,14 @@ def run_derivatives(
     if len({i["name"] for i in infos}) > 1:
         raise EstimationError("maneuvers of different aircraft cannot share one estimate")
     info = infos[0]
-    mans = [x[0] for x in loaded]
+    if accel_position is not None:
+        acc_pos = tuple(float(v) for v in accel_position)
+        if len(acc_pos) != 3:
+            raise EstimationError(f"accel_position must be (x, y, z) in m, not {accel_position}")
+    else:
+        acc_pos = info["accel_position"]
+    mans = [accelerations_at_cg(x[0], acc_pos) for x in loaded]
+    val = [(accelerations_at_cg(x[0], acc_pos), *x[1:]) for x in val]
     mass = np.concatenate([m["mass"] for m in mans]) if all(m.has("mass") for m in mans) else None
     required = INERTIAL if model in BUILTIN_MODELS else tuple(mdl.constants)
     consts = _constants(info, mass, required)
@@ -688,6 +749,7 @@ def run_derivatives(
         "absent": list(ab),
         "fixed": dict(fixed or {}),
         "moment_biases": list(mb),
+        "accel_position": None if acc_pos is None else list(acc_pos),
         "configurations": sorted({str(i["configuration"]) for i in infos}),
         "corrected": bool(use_compatibility),
         "corrections": loaded[0][2],

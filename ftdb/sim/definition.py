@@ -62,11 +62,18 @@ def dumps_toml(data: dict[str, Any], *, header: str = "") -> str:
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
-def aircraft_toml(aircraft: AircraftModel) -> str:
-    """The aircraft definition file text of a demo aircraft."""
+def aircraft_toml(
+    aircraft: AircraftModel, sensor_positions: dict[str, tuple[float, float, float]] | None = None
+) -> str:
+    """The aircraft definition file text of a demo aircraft; ``sensor_positions`` (sensor ->
+    [x, y, z] m, body axes from the CG; names as in a channel profile's ``[positions]``)
+    become its ``[sensor_positions]`` table."""
     header = (
         f"ftdb aircraft definition: {aircraft.name} (written by ftdb.sim; docs/aircraft.md)\n"
         f"Sources: {aircraft.sources}\n"
         "[predicted] = the 'wind-tunnel' database: simulation truth perturbed a few percent"
     )
-    return dumps_toml(aircraft.to_definition(), header=header)
+    definition = aircraft.to_definition()
+    if sensor_positions:
+        definition["sensor_positions"] = {k: list(v) for k, v in sensor_positions.items()}
+    return dumps_toml(definition, header=header)

@@ -26,7 +26,7 @@ import numpy as np
 
 from ftdb.sim.definition import aircraft_toml
 from ftdb.sim.fleet import AIRCRAFT, get_aircraft
-from ftdb.sim.sensors import demo_sensors
+from ftdb.sim.sensors import SENSOR_POSITIONS, demo_sensors
 from ftdb.sim.sortie import Leg, SortiePlan, SortieResult, fly_sortie
 
 FT = 0.3048
@@ -181,6 +181,17 @@ def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
     ]  # fmt: skip
 
 
+def sensor_positions(aircraft: str) -> dict[str, tuple[float, float, float]]:
+    """The demo instrumentation's sensor positions [m, body axes from the CG] under the names
+    of a channel profile's ``[positions]`` (alpha_vane, beta_vane, accelerometer)."""
+    pos = SENSOR_POSITIONS[aircraft]
+    return {
+        "alpha_vane": pos["alpha_vane_position"],
+        "beta_vane": pos["beta_vane_position"],
+        "accelerometer": pos["accel_position"],
+    }
+
+
 def _csv_table(res: SortieResult, aircraft: str):
     import pyarrow as pa
 
@@ -282,7 +293,7 @@ def generate(
         (out / sub).mkdir(parents=True, exist_ok=True)
     ac_files = []
     for name, ac in AIRCRAFT.items():
-        (out / "aircraft" / f"{name}.toml").write_text(aircraft_toml(ac))
+        (out / "aircraft" / f"{name}.toml").write_text(aircraft_toml(ac, sensor_positions(name)))
         ac_files.append(f"aircraft/{name}.toml")
     jobs = [(out, i, name, plan, turb, seed) for i, (name, plan, turb) in enumerate(plans(quick))]
     n_workers = (1 if quick else min(2, os.cpu_count() or 1)) if workers is None else workers
