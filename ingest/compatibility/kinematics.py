@@ -475,29 +475,43 @@ def simulate_tangent(
             else:
                 raise ValueError(f"{name} does not act on the states")
 
+    # Most directions touch few terms: only rate perturbations (rows ``rot``) move psi over
+    # time, only those and accelerometer ones (``acc``) change the specific force.
+    rot = np.flatnonzero(np.any(dw != 0.0, axis=(1, 2)))
+    acc = np.flatnonzero(np.any(df != 0.0, axis=(1, 2)))
+    turned = np.flatnonzero(np.any(psi0 != 0.0, axis=1))
     # Attitude: psi (P, 3, N).
     psi = np.broadcast_to(psi0[:, :, None], (size, 3, n)).copy()
-    if has_dw:
+    if has_dw and len(rot):
         rv = _rotation_vectors(t, w.T[None])[0].T  # (3, N-1)
         dt = np.diff(t)
-        drv = _interval_integrals(dw, t) + (dt**2 / 12.0) * (
-            _cx(dw[..., :-1], w[:, 1:]) + _cx(w[:, :-1], dw[..., 1:])
+        dwr = dw[rot]
+        drv = _interval_integrals(dwr, t) + (dt**2 / 12.0) * (
+            _cx(dwr[..., :-1], w[:, 1:]) + _cx(w[:, :-1], dwr[..., 1:])
         )
         amat = np.einsum("ijm,jlm->ilm", c[:, :, 1:], _right_jacobian(rv))
-        psi[..., 1:] += np.cumsum(np.einsum("ijm,pjm->pim", amat, drv), axis=-1)
+        psi[rot, :, 1:] += np.cumsum(np.einsum("ijm,pjm->pim", amat, drv), axis=-1)
 
-    # Specific force at the CG and its NED rate of change of velocity.
+    # Specific force at the CG and its NED rate of change of velocity (rows that have one).
     r_acc = np.asarray(geometry.accelerometer, float)[:, None]
-    if np.any(r_acc != 0.0):
-        df = df - _cx(dw, _cx(w, r_acc)) - _cx(w, _cx(dw, r_acc))
-        if dwdot is not None:
-            df = df - _cx(dwdot, r_acc)
+    lever_acc = bool(np.any(r_acc != 0.0))
+    moved = np.union1d(np.union1d(rot, turned), acc)
+    forced = np.union1d(acc, rot) if lever_acc else acc
     sf_n = nb["an"][:, 0, :].copy()
     sf_n[2] -= gravity
-    dan = _cx(psi, sf_n) + np.einsum("ijm,pjm->pim", c, df)
+    dan = _cx(psi[moved], sf_n)
+    if len(forced):
+        dfm = df[forced]
+        if lever_acc:
+            dwm = dw[forced]
+            dfm = dfm - _cx(dwm, _cx(w, r_acc)) - _cx(w, _cx(dwm, r_acc))
+            if dwdot is not None:
+                dfm = dfm - _cx(dwdot[forced], r_acc)
+        dan[np.searchsorted(moved, forced)] += np.einsum("ijm,pjm->pim", c, dfm)
     va_n = nb["va_n"][:, 0, :]  # (3, N)
     dvn0 = _cx(psi0[:, :, None], va_n[:, :1])[..., 0] + dvel0 + dwind
-    dvel = dvn0[:, :, None] + _cumtrapz(dan, t)
+    dvel = np.broadcast_to(dvn0[:, :, None], (size, 3, n)).copy()
+    dvel[moved] += _cumtrapz(dan, t)
     dh = dh0[:, None] - _cumtrapz(dvel[:, 2], t)
     dub = np.einsum("jim,pjm->pim", c, dvel - dwind[:, :, None] - _cx(psi, va_n))
     u, v, wz, vt = (nb[k][0] for k in ("u", "v", "wz", "vt"))
