@@ -12,9 +12,14 @@ tactical-grade noise on accelerometers and gyros, standard errors with the input
 Figures: per parameter, Monte-Carlo scatter / mean reported standard error (efficiency and
 calibration, target 0.7..1.5; Klein & Morelli 2006 ch. 6: an efficient estimator's scatter
 matches its Cramér-Rao bound), |mean - truth| / standard error of the mean (bias, target < 3),
-and the median time of one 60-s reconstruction (target < 1 s on one idle core).
+and the median CPU time of one 60-s reconstruction (target < 1 s): the 50-Hz Monte-Carlo
+maneuver, and the ingest benchmark's maneuver (benchmarks/ingest.py: 100 Hz, inertial
+velocities and wind, 22 parameters, noise-free altitude as derived there from simulated
+pressures), the latter in this process's BLAS threading (no OPENBLAS_NUM_THREADS needed: the
+fit keeps its matrix products below OpenBLAS' threading threshold).
 
-Run: ``OPENBLAS_NUM_THREADS=1 python benchmarks/compat.py [--runs N] [--sim-runs N]``.
+Run: ``python benchmarks/compat.py [--quick] [--runs N] [--sim-runs N]`` (``--quick``: 12
+synthetic and 3 6-DOF runs, results/compat_quick.json).
 """
 
 from __future__ import annotations
@@ -156,11 +161,31 @@ def _figures(label: str, acc: dict[str, list[float]], truth: dict[str, float]) -
     return figs
 
 
+# CPU time of the same maneuver with the code before the speed-up (commit 06e5f29: finite-
+# difference sensitivities, no floor on R, threaded BLAS products): median of 3 (4.5 5.4
+# 9.1 s), process_time, shared 2-core machine, default OpenBLAS threads; 11 iterations, not
+# converged, verdict warn. (The ingest benchmark's own maneuvers took 4.7-8.5 s each.)
+INGEST_MANEUVER_BEFORE_S = 5.4
+
+
+def _cpu(fn, repeat: int = 7) -> float:
+    fn()
+    cpu = []
+    for _ in range(repeat):
+        c0 = time.process_time()
+        fn()
+        cpu.append(time.process_time() - c0)
+    return float(np.median(cpu))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=100, help="synthetic Monte-Carlo runs")
-    ap.add_argument("--sim-runs", type=int, default=30, help="6-DOF runs (0 to skip)")
+    ap.add_argument("--quick", action="store_true", help="12 synthetic, 3 6-DOF runs")
+    ap.add_argument("--runs", type=int, default=None, help="synthetic Monte-Carlo runs (100)")
+    ap.add_argument("--sim-runs", type=int, default=None, help="6-DOF runs (30; 0 to skip)")
     args = ap.parse_args(argv)
+    runs = args.runs if args.runs is not None else (12 if args.quick else 100)
+    sim_runs = args.sim_runs if args.sim_runs is not None else (3 if args.quick else 30)
     t_start = time.perf_counter()
     flight = kinematic_flight(geometry=GEO, errors=ERRORS, seed=1, noise=INPUT_NOISE)
     ch = {k: v for k, v in flight.measured.items() if k not in ("vn", "ve", "vd")}
@@ -169,26 +194,33 @@ def main(argv: list[str] | None = None) -> int:
         reconstruct(flight.t, ch, config=CompatibilityConfig(geometry=GEO))
 
     wall = median_time(one, repeat=7)
-    cpu = []
-    for _ in range(7):
-        c0 = time.process_time()
-        one()
-        cpu.append(time.process_time() - c0)
-    cpu_s = float(np.median(cpu))
-    # CPU time is the idle-core wall time when BLAS runs single-threaded
-    # (OPENBLAS_NUM_THREADS=1); wall time on the shared machine is informational.
+    cpu_s = _cpu(one)
+    # Wall time on the shared machine is informational.
+    ing = kinematic_flight(duration=60.0, rate=100.0, seed=7, errors={"az_bias": 0.1},
+                           noise={"h": 0.0})  # fmt: skip
+    ing_ch = {k: v[:6000] for k, v in ing.measured.items()}
+
+    def ingest_one() -> None:
+        res = reconstruct(ing.t[:6000], ing_ch, config=CompatibilityConfig())
+        assert res.converged and res.verdict == "pass", (res.verdict, res.iterations)
+
+    ing_s = _cpu(ingest_one)
     figs = [
         figure("reconstruct 60 s at 50 Hz, 19 parameters, CPU time", cpu_s, "s", None, "< 1 s",
                cpu_s < 1.0, wall_s=wall),
+        figure("reconstruct the ingest benchmark's maneuver (60 s at 100 Hz, 22 parameters), "
+               "CPU time", ing_s, "s", INGEST_MANEUVER_BEFORE_S, "< 1 s", ing_s < 1.0,
+               baseline_is="the same maneuver before the speed-up (commit 06e5f29), "
+               "measured then"),
     ]  # fmt: skip
     for input_noise in (False, True):
-        for label, acc in _synthetic_runs(args.runs, input_noise).items():
+        for label, acc in _synthetic_runs(runs, input_noise).items():
             figs += _figures(label, acc, ERRORS)
-    if args.sim_runs > 0:
-        acc, truth = _sim_runs(args.sim_runs)
+    if sim_runs > 0:
+        acc, truth = _sim_runs(sim_runs)
         figs += _figures("sim6dof", acc["sim6dof"], truth)
-    write_results("compat", figs, runs=args.runs, sim_runs=args.sim_runs,
-                  elapsed_s=time.perf_counter() - t_start)  # fmt: skip
+    write_results("compat_quick" if args.quick else "compat", figs, runs=runs,
+                  sim_runs=sim_runs, elapsed_s=time.perf_counter() - t_start)  # fmt: skip
     return 0
 
 
