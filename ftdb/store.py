@@ -18,6 +18,7 @@ import hashlib
 import os
 import uuid
 from collections.abc import Iterable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -136,19 +137,57 @@ def seconds_to_ns(t: np.ndarray) -> np.ndarray:
 
 
 class _HashingFile:
-    """A write-only file that hashes (SHA-256) and counts the bytes as they go through."""
+    """A write-only file that hashes (SHA-256) and counts the bytes as they go through.
+
+    The hash runs in a thread of its own (hashlib releases the GIL), so that it does not
+    lengthen the Parquet writer's thread: the pieces written are kept (pyarrow hands over
+    immutable bytes objects) and :meth:`hash_pending` (after each batch) hashes them, in write
+    order, in the background; :meth:`hexdigest` waits for it. At most two batches' pieces
+    are held at a time.
+    """
 
     def __init__(self, fh) -> None:  # noqa: ANN001 - any binary file object
         self._fh = fh
-        self.digest = hashlib.sha256()
+        self._digest = hashlib.sha256()
+        self._hasher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-hash")
+        self._pieces: list[bytes] = []
+        self._pending: Future | None = None
         self.size = 0
         self.closed = False
 
     def write(self, data) -> int:  # noqa: ANN001 - bytes-like
-        view = memoryview(data)
-        self.digest.update(view)
-        self.size += view.nbytes
-        return self._fh.write(view)
+        # anything but bytes may be a buffer reused after this call: copied first
+        piece = data if isinstance(data, bytes) else bytes(data)
+        self.size += len(piece)
+        self._pieces.append(piece)
+        return self._fh.write(piece)
+
+    def _update(self, pieces: list[bytes]) -> None:
+        for piece in pieces:
+            self._digest.update(piece)
+
+    def hash_pending(self) -> None:
+        """Hash the pieces written so far in the background (after the previous ones)."""
+        if not self._pieces:
+            return
+        if self._pending is not None:
+            self._pending.result()
+        self._pending = self._hasher.submit(self._update, self._pieces)
+        self._pieces = []
+
+    def hexdigest(self) -> str:
+        """SHA-256 of everything written (waits for the hash thread)."""
+        self.hash_pending()
+        if self._pending is not None:
+            self._pending.result()
+            self._pending = None
+        self._hasher.shutdown(wait=True)
+        return self._digest.hexdigest()
+
+    def discard(self) -> None:
+        """Stop the hash thread (the file is being dropped)."""
+        self._pieces = []
+        self._hasher.shutdown(wait=True, cancel_futures=True)
 
     def tell(self) -> int:
         return self.size
@@ -206,6 +245,7 @@ class StoreWriter:
         if isinstance(table, pa.RecordBatch):
             table = pa.Table.from_batches([table])
         self._writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
+        self._hashing.hash_pending()
         self._rows += table.num_rows
 
     def close(self) -> StoredFile:
@@ -216,7 +256,7 @@ class StoreWriter:
             with contextlib.suppress(OSError, ValueError, NotImplementedError):
                 os.fsync(self._fh.fileno())
         self._fh.close()
-        sha, size = self._hashing.digest.hexdigest(), self._hashing.size
+        sha, size = self._hashing.hexdigest(), self._hashing.size
         key = f"{sha[:2]}/{sha}.parquet"
         full = self._store._full(key)
         if self._store.fs.exists(full):
@@ -233,6 +273,7 @@ class StoreWriter:
             self._writer.close()
             self._fh.close()
         finally:
+            self._hashing.discard()
             if self._store.fs.exists(self._store._full(self._tmp)):
                 self._store.fs.rm(self._store._full(self._tmp))
 

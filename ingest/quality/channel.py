@@ -101,18 +101,22 @@ class ChannelChecks:
             return
         offset = self.n
         self.n += n
-        fin = np.isfinite(x)
-        n_fin = int(np.count_nonzero(fin))
-        if n_fin < n:
-            n_nan = int(np.count_nonzero(np.isnan(x)))
-            self.n_nan += n_nan
-            self.n_inf += n - n_fin - n_nan
-            idx = np.flatnonzero(fin)
-            v = x[idx]
-            gidx = idx + offset
-        else:
-            v = x
-            gidx = None
+        total = float(x.sum())
+        if math.isfinite(total):  # no NaN and no Inf: one pass instead of two
+            v, gidx, n_fin = x, None, n
+        else:  # (or a sum that overflowed: counted the long way, same results)
+            fin = np.isfinite(x)
+            n_fin = int(np.count_nonzero(fin))
+            if n_fin < n:
+                n_nan = int(np.count_nonzero(np.isnan(x)))
+                self.n_nan += n_nan
+                self.n_inf += n - n_fin - n_nan
+                idx = np.flatnonzero(fin)
+                v = x[idx]
+                gidx = idx + offset
+                total = float(v.sum())
+            else:
+                v, gidx = x, None
         if n_fin == 0:
             return
         # sampling stride of the valid samples (1 for a dense channel)
@@ -131,7 +135,7 @@ class ChannelChecks:
             self.first_idx = first
         self.last_idx = last
         # moments (Chan et al. merge)
-        m = float(v.sum()) / n_fin
+        m = total / n_fin
         # einsum, not np.dot: BLAS threads spin badly on a loaded machine
         m2 = max(float(np.einsum("i,i->", v, v)) - n_fin * m * m, 0.0)
         na = self.n_valid
