@@ -334,7 +334,7 @@ def _check_identifiable(m: np.ndarray, labels: Sequence[str], max_correlation: f
     w, vecs = np.linalg.eigh(corr_info)
     if w[0] < (1.0 - max_correlation) * 1e-2 * max(w[-1], 1.0):
         v = np.abs(vecs[:, 0])
-        involved = [labels[i] for i in np.argsort(-v) if v[i] > 0.1 * v.max()]
+        involved = [labels[i] for i in range(len(labels)) if v[i] > 0.1 * v.max()]  # in order
         raise CompatibilityError(
             "these parameters cannot be told apart from the data (linearly dependent "
             "sensitivities); fix some of them or use a maneuver that excites them",
