@@ -231,6 +231,17 @@ class StoreWriter:
         self._t_first: int | None = None
         self._t_last: int | None = None
         self.result: StoredFile | None = None
+        # local files: data written so far goes to disk in the background (fdatasync in a
+        # thread, one at a time), so that the fsync in close() has little left to wait for
+        self._fd: int | None = None
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            self._fd = int(self._fh.fileno())
+        self._syncer = (
+            ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-sync")
+            if self._fd is not None and hasattr(os, "fdatasync")
+            else None
+        )
+        self._sync: Future | None = None
 
     def write(self, table: pa.Table | pa.RecordBatch) -> None:
         """Append rows (times must continue to increase)."""
@@ -247,11 +258,31 @@ class StoreWriter:
         self._writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
         self._hashing.hash_pending()
         self._rows += table.num_rows
+        self._start_writeback()
+
+    def _start_writeback(self) -> None:
+        """Start writing the data so far to disk, unless the previous start is still busy."""
+        if self._syncer is None or not (self._sync is None or self._sync.done()):
+            return
+        self._fh.flush()
+        self._sync = self._syncer.submit(os.fdatasync, self._fd)
+
+    def _stop_writeback(self) -> None:
+        """Wait for a background fdatasync (before the file is closed) and end the thread."""
+        if self._syncer is None:
+            return
+        if self._sync is not None:
+            with contextlib.suppress(OSError):  # the fsync in close() reports real trouble
+                self._sync.result()
+            self._sync = None
+        self._syncer.shutdown(wait=True)
+        self._syncer = None
 
     def close(self) -> StoredFile:
         """Finish the file, hash it and move it to its content address."""
         self._writer.close()
         self._fh.flush()
+        self._stop_writeback()
         if hasattr(self._fh, "fileno"):
             with contextlib.suppress(OSError, ValueError, NotImplementedError):
                 os.fsync(self._fh.fileno())
@@ -271,8 +302,10 @@ class StoreWriter:
         """Drop the partial file."""
         try:
             self._writer.close()
+            self._stop_writeback()
             self._fh.close()
         finally:
+            self._stop_writeback()  # (when the writer's close failed)
             self._hashing.discard()
             if self._store.fs.exists(self._store._full(self._tmp)):
                 self._store.fs.rm(self._store._full(self._tmp))
