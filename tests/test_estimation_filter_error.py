@@ -48,3 +48,42 @@ def test_stabilized_output_error_on_unstable_aircraft():
         assert res.estimates[k] == pytest.approx(v, rel=1e-3), k
     with pytest.raises(EstimationError, match="gains"):
         stabilized_output_error(model, man, AIRCRAFT, gain=[1.0, 2.0, 3.0])
+
+
+@pytest.mark.slow
+def test_filter_error_lateral_in_turbulence_converges_monotonically():
+    """6-DOF jet (ftdb.sim, 6000 m, 190 m/s) in Dryden turbulence of 1 m/s, aileron then rudder
+    doublet, demo sensor noise. The process-noise step of coupled states (p, r) used to
+    alternate between two points for ever (no convergence on the demo's turbulent sortie);
+    with the joint step halved until L does not rise, L falls at every iteration, the
+    estimate converges and the primary derivatives are within 6 % of truth."""
+    sim = pytest.importorskip("ftdb.sim")
+    from analysis.estimation import AircraftConstants, lateral
+    from ftdb.sim.sensors import ChannelError, SensorModel, demo_errors
+
+    ac = sim.get_aircraft("ftdb-jet")
+    tp = sim.trim(ac, altitude=6000.0, vtas=190.0)
+    dbl = sim.inputs.doublet
+    cmd = {"da": lambda t: dbl(t, t0=1.0, dt=1.5, amplitude=np.radians(1.0)),
+           "dr": lambda t: dbl(t, t0=8.0, dt=1.0, amplitude=np.radians(2.0))}  # fmt: skip
+    errors = {k: ChannelError(noise=e.noise) for k, e in demo_errors().items()}
+    res = sim.simulate(ac, tp, duration=16.0, inputs=cmd, dt=0.005, rate=50.0, seed=5,
+                       turbulence=1.0, sensors=SensorModel(errors=errors))  # fmt: skip
+    _, m = res.measured["fast"]
+    sig = {k: np.asarray(m[k], float) for k in ("p", "r", "phi", "theta", "ay", "da", "dr",
+                                                  "vtas", "q")}  # fmt: skip
+    sig["beta"], sig["alpha"] = np.asarray(m["beta_vane"]), np.asarray(m["alpha_vane"])
+    sig["qbar"] = np.asarray(res.true["qbar"], float)
+    from analysis.estimation import Maneuver
+
+    g, i = res.truth["geometry"], res.truth["inertia"]
+    consts = AircraftConstants(s=g["s"], b=g["b"], cbar=g["cbar"], mass=tp.mass, ix=i["ix"],
+                               iy=i["iy"], iz=i["iz"], ixz=i["ixz"])  # fmt: skip
+    aero = ac.aero_for("clean")
+    model = lateral(absent=("CYp", "CYda", "CY0")).with_parameters(fixed={"CYp": aero.CYp})
+    fe = filter_error(model, Maneuver(res.t, sig, "turb"), consts, bias_free=("beta", "ay"))
+    assert fe.converged
+    costs = [h[0] for h in fe.history]
+    assert all(b <= a + 1e-6 * abs(a) for a, b in zip(costs, costs[1:], strict=False)), costs
+    for k in ("Clb", "Clp", "Clda", "Cnb", "Cnr", "Cndr"):
+        assert fe.estimates[k] == pytest.approx(getattr(aero, k), rel=0.06), k

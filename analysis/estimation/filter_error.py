@@ -372,7 +372,7 @@ def filter_error(
                 trials.append(sg)
         costs = grid_nll(th, trials, [rm] * len(trials)).reshape(nx, expo.size)
         lr = np.log(ratio)
-        moved = False
+        steps = np.zeros(nx)
         for i in range(nx):
             ci = costs[i]
             if not np.all(np.isfinite(ci)):
@@ -384,9 +384,21 @@ def filter_error(
                 step = float(expo[int(np.argmin(ci))] * lr)
             if sig_w[i] <= sig_floor[i] and step < 0:
                 continue
-            new = max(sig_w[i] * np.exp(step), sig_floor[i])
-            moved |= abs(np.log(new / sig_w[i])) > 0.1 * lr
-            sig_w[i] = new
+            steps[i] = step
+        # the per-state steps come from separate parabolas; taken together they can overshoot
+        # where states are coupled (p and r: the step alternated between two points for ever),
+        # so the joint step is halved until L does not rise
+        l_now = float(costs[0, 2])
+        moved = False
+        for _ in range(4):
+            new = np.maximum(sig_w * np.exp(steps), sig_floor)
+            if not np.any(np.abs(np.log(new / sig_w)) > 0.1 * lr):
+                break
+            if grid_nll(th, [new], [rm])[0] <= l_now:
+                moved = True
+                sig_w = new
+                break
+            steps = 0.5 * steps
         if not moved:
             ratio = max(np.sqrt(ratio), 1.02)
         ev = evaluate(th, True, sig_w, rm)
