@@ -128,3 +128,14 @@ def test_demo_definition_positions_match_the_demo_profile(aircraft):
     table = tomllib.loads(text)["sensor_positions"]
     for sensor, xyz in pos.items():
         assert tuple(table[sensor]) == tuple(xyz) == prof.position(sensor), sensor
+
+
+def test_demo_method_from_turbulence_flags():
+    """The demo uses filter error where segmentation flagged turbulence, with the reason."""
+    from analysis.jobs.derivatives import _demo_method
+
+    assert _demo_method([1, 2], [[], ["trim_not_steady"]], False)[0] == "oe"
+    method, why = _demo_method([1, 2], [[], ["trim_not_steady", "turbulence"]], False)
+    assert method == "fem" and "maneuver(s) 2" in why
+    method, why = _demo_method([1, 2], [["turbulence"], None], True)
+    assert method == "oe" and "quick" in why and "maneuver(s) 1" in why

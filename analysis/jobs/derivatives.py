@@ -816,10 +816,26 @@ DEMO_TYPES = {"short_period": ("short_period",),
               "lateral": ("dutch_roll", "aileron_roll", "rudder_input")}  # fmt: skip
 
 
+def _demo_method(ids: Sequence[int], flags: Sequence[Any], quick: bool) -> tuple[str, str]:
+    """Method and reason for a demo run: filter error when segmentation flagged turbulence on
+    any of its maneuvers (output error is biased by the turbulence response), else output
+    error; ``quick`` keeps output error (filter error costs tens of seconds per run)."""
+    rough = [i for i, f in zip(ids, flags, strict=True) if "turbulence" in list(f or ())]
+    if not rough:
+        return "oe", "no turbulence flag on the maneuvers: output error"
+    which = ", ".join(map(str, rough))
+    if quick:
+        return "oe", (f"turbulence flagged on maneuver(s) {which}; quick demo: output error "
+                      f"(biased by turbulence; the full demo uses filter error)")  # fmt: skip
+    return "fem", f"turbulence flagged on maneuver(s) {which}: filter error"
+
+
 def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
-    """Derivatives of the demo catalog: per aircraft and configuration, one output-error run
-    per model over its short-period (and lateral) maneuvers (at most 2 maneuvers when
-    ``quick``). A failed run is stored as failed; its error is in the returned summary."""
+    """Derivatives of the demo catalog: per aircraft and configuration, one run per model over
+    its short-period (and lateral) maneuvers (at most 2 maneuvers when ``quick``), by output
+    error, or by filter error where segmentation flagged turbulence (not when ``quick``);
+    the summary says which and why (``method_reason``). A failed run is stored as failed; its
+    error is in the returned summary."""
     from ftdb.query import ManeuverFilter, query_maneuvers
 
     out: list[dict[str, Any]] = []
@@ -828,13 +844,15 @@ def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
         if df.empty:
             continue
         for (aircraft, config), group in df.groupby(["aircraft", "configuration"], dropna=False):
-            ids = [int(i) for i in group["id"]][: 2 if quick else 6]
+            group = group.iloc[: 2 if quick else 6]
+            ids = [int(i) for i in group["id"]]
+            method, reason = _demo_method(ids, list(group["quality_flags"]), quick)
             summary: dict[str, Any] = {
-                "kind": "derivatives", "method": "oe", "model": model, "aircraft": aircraft,
-                "configuration": config, "maneuvers": ids,
+                "kind": "derivatives", "method": method, "method_reason": reason,
+                "model": model, "aircraft": aircraft, "configuration": config, "maneuvers": ids,
             }  # fmt: skip
             try:
-                res = run_derivatives(catalog, ids, model=model)
+                res = run_derivatives(catalog, ids, model=model, method=method)
             except (EstimationError, CatalogError) as exc:
                 summary.update(status="failed", error=str(exc))
             else:
