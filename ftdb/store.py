@@ -21,11 +21,13 @@ from collections.abc import Iterable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any
 
 import fsspec
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+from fsspec.implementations.local import LocalFileSystem
 
 TIME = "time"
 ROW_GROUP_ROWS = 65_536
@@ -137,7 +139,8 @@ def seconds_to_ns(t: np.ndarray) -> np.ndarray:
 
 
 class _HashingFile:
-    """A write-only file that hashes (SHA-256) and counts the bytes as they go through.
+    """A write-only file that hashes (SHA-256) and counts the bytes as they go through
+    (stores that are not local folders: the Parquet writer writes through Python).
 
     The hash runs in a thread of its own (hashlib releases the GIL), so that it does not
     lengthen the Parquet writer's thread: the pieces written are kept (pyarrow hands over
@@ -209,6 +212,105 @@ class _HashingFile:
         self.closed = True
 
 
+class _FsspecSink:
+    """Any fsspec store: Parquet written through a Python file object that hashes the bytes."""
+
+    def __init__(self, store: TimeHistoryStore, tmp: str) -> None:
+        self._fh = store.fs.open(store._full(tmp), "wb")
+        self._hashing = _HashingFile(self._fh)
+        self.where: Any = self._hashing
+
+    def after_batch(self) -> None:
+        self._hashing.hash_pending()
+
+    def finish(self) -> tuple[str, int]:
+        """(SHA-256, size) once the Parquet writer is closed; the data is fsynced (local)."""
+        self._fh.flush()
+        if hasattr(self._fh, "fileno"):
+            with contextlib.suppress(OSError, ValueError, NotImplementedError):
+                os.fsync(self._fh.fileno())
+        self._fh.close()
+        return self._hashing.hexdigest(), self._hashing.size
+
+    def discard(self) -> None:
+        try:
+            self._fh.close()
+        finally:
+            self._hashing.discard()
+
+
+class _LocalSink:
+    """A local folder: Arrow writes the file itself (no Python, no GIL, per write), and the
+    bytes are hashed behind it by reading them back from the page cache in a thread of its
+    own, batch by batch. The data written so far is also sent to disk in the background
+    (fdatasync, one at a time), so that the fsync before the rename has little left."""
+
+    def __init__(self, store: TimeHistoryStore, tmp: str) -> None:
+        self.where: Any = store._full(tmp)
+        self._fd: int | None = None
+        self._digest = hashlib.sha256()
+        self._hashed = 0
+        self._buf = bytearray(1 << 22)
+        self._hasher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-hash")
+        self._syncer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-sync")
+        self._hash: Future | None = None
+        self._sync: Future | None = None
+
+    def opened(self) -> None:
+        """The Parquet writer has created the file: open it for reading back and syncing."""
+        self._fd = os.open(self.where, os.O_RDWR)
+
+    def _hash_to(self, end: int) -> None:
+        assert self._fd is not None
+        view = memoryview(self._buf)
+        while self._hashed < end:
+            n = os.preadv(self._fd, [view[: min(len(view), end - self._hashed)]], self._hashed)
+            if n <= 0:
+                raise OSError(f"store file {self.where} shorter than written ({self._hashed})")
+            self._digest.update(view[:n])
+            self._hashed += n
+
+    def after_batch(self) -> None:
+        assert self._fd is not None
+        end = os.fstat(self._fd).st_size  # bytes before it are final: Parquet only appends
+        if self._hash is not None:
+            self._hash.result()
+        self._hash = self._hasher.submit(self._hash_to, end)
+        if hasattr(os, "fdatasync") and (self._sync is None or self._sync.done()):
+            self._sync = self._syncer.submit(os.fdatasync, self._fd)
+
+    def _stop(self) -> None:
+        for fut in (self._hash, self._sync):
+            if fut is not None:
+                with contextlib.suppress(OSError):  # the final fsync reports real trouble
+                    fut.result()
+        self._hash = self._sync = None
+        self._hasher.shutdown(wait=True)
+        self._syncer.shutdown(wait=True)
+
+    def finish(self) -> tuple[str, int]:
+        assert self._fd is not None
+        try:
+            if self._hash is not None:
+                self._hash.result()  # a failed read-back is an error, not a wrong hash
+            self._stop()
+            size = os.fstat(self._fd).st_size
+            self._hash_to(size)
+            os.fsync(self._fd)
+        finally:
+            os.close(self._fd)
+            self._fd = None
+        return self._digest.hexdigest(), size
+
+    def discard(self) -> None:
+        try:
+            self._stop()
+        finally:
+            if self._fd is not None:
+                os.close(self._fd)
+                self._fd = None
+
+
 class StoreWriter:
     """Write one store file batch by batch; the key is known only at :meth:`close`."""
 
@@ -216,32 +318,28 @@ class StoreWriter:
         self._store = store
         self._schema = schema
         self._tmp = f"{_TMP_DIR}/{uuid.uuid4().hex}.parquet.partial"
-        self._fh = store.fs.open(store._full(self._tmp), "wb")
-        self._hashing = _HashingFile(self._fh)
-        float_cols = [f.name for f in schema if pa.types.is_floating(f.type)]
-        self._writer = pq.ParquetWriter(
-            self._hashing,
-            schema,
-            compression="zstd",
-            use_dictionary=False,
-            column_encoding=dict.fromkeys(float_cols, "BYTE_STREAM_SPLIT") | {TIME: "PLAIN"},
-            write_statistics=True,
+        self._sink: _LocalSink | _FsspecSink = (
+            _LocalSink(store, self._tmp) if store.is_local else _FsspecSink(store, self._tmp)
         )
+        float_cols = [f.name for f in schema if pa.types.is_floating(f.type)]
+        try:
+            self._writer = pq.ParquetWriter(
+                self._sink.where,
+                schema,
+                compression="zstd",
+                use_dictionary=False,
+                column_encoding=dict.fromkeys(float_cols, "BYTE_STREAM_SPLIT") | {TIME: "PLAIN"},
+                write_statistics=True,
+            )
+            if isinstance(self._sink, _LocalSink):
+                self._sink.opened()
+        except BaseException:
+            self._sink.discard()
+            raise
         self._rows = 0
         self._t_first: int | None = None
         self._t_last: int | None = None
         self.result: StoredFile | None = None
-        # local files: data written so far goes to disk in the background (fdatasync in a
-        # thread, one at a time), so that the fsync in close() has little left to wait for
-        self._fd: int | None = None
-        with contextlib.suppress(AttributeError, OSError, ValueError):
-            self._fd = int(self._fh.fileno())
-        self._syncer = (
-            ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-sync")
-            if self._fd is not None and hasattr(os, "fdatasync")
-            else None
-        )
-        self._sync: Future | None = None
 
     def write(self, table: pa.Table | pa.RecordBatch) -> None:
         """Append rows (times must continue to increase)."""
@@ -256,38 +354,13 @@ class StoreWriter:
         if isinstance(table, pa.RecordBatch):
             table = pa.Table.from_batches([table])
         self._writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
-        self._hashing.hash_pending()
+        self._sink.after_batch()
         self._rows += table.num_rows
-        self._start_writeback()
-
-    def _start_writeback(self) -> None:
-        """Start writing the data so far to disk, unless the previous start is still busy."""
-        if self._syncer is None or not (self._sync is None or self._sync.done()):
-            return
-        self._fh.flush()
-        self._sync = self._syncer.submit(os.fdatasync, self._fd)
-
-    def _stop_writeback(self) -> None:
-        """Wait for a background fdatasync (before the file is closed) and end the thread."""
-        if self._syncer is None:
-            return
-        if self._sync is not None:
-            with contextlib.suppress(OSError):  # the fsync in close() reports real trouble
-                self._sync.result()
-            self._sync = None
-        self._syncer.shutdown(wait=True)
-        self._syncer = None
 
     def close(self) -> StoredFile:
-        """Finish the file, hash it and move it to its content address."""
+        """Finish the file, hash it, fsync it and move it to its content address."""
         self._writer.close()
-        self._fh.flush()
-        self._stop_writeback()
-        if hasattr(self._fh, "fileno"):
-            with contextlib.suppress(OSError, ValueError, NotImplementedError):
-                os.fsync(self._fh.fileno())
-        self._fh.close()
-        sha, size = self._hashing.hexdigest(), self._hashing.size
+        sha, size = self._sink.finish()
         key = f"{sha[:2]}/{sha}.parquet"
         full = self._store._full(key)
         if self._store.fs.exists(full):
@@ -302,11 +375,8 @@ class StoreWriter:
         """Drop the partial file."""
         try:
             self._writer.close()
-            self._stop_writeback()
-            self._fh.close()
         finally:
-            self._stop_writeback()  # (when the writer's close failed)
-            self._hashing.discard()
+            self._sink.discard()
             if self._store.fs.exists(self._store._full(self._tmp)):
                 self._store.fs.rm(self._store._full(self._tmp))
 
@@ -332,6 +402,8 @@ class TimeHistoryStore:
         self.url = url
         self.fs, root = fsspec.core.url_to_fs(url)
         self.root = root.rstrip("/")
+        # a local folder: Arrow writes the files itself (see StoreWriter)
+        self.is_local = isinstance(self.fs, LocalFileSystem)
         self.fs.makedirs(self.root, exist_ok=True)
         self.fs.makedirs(self._full(_TMP_DIR), exist_ok=True)
 

@@ -155,3 +155,30 @@ def test_content_address_is_the_sha256_of_the_file_bytes(tmp_path: Path) -> None
     assert w.result.size_bytes == len(data) and w.result.n_rows == t.size
     table = store.read(w.result.path)
     assert table.column("c2").to_numpy().tobytes() == cols["c2"].tobytes()
+
+
+@pytest.mark.parametrize("url", ["local", "memory://ftdb-store-test"])
+def test_writer_hash_and_abort_on_local_and_fsspec_stores(tmp_path: Path, url: str) -> None:
+    # a local folder is written by Arrow and hashed by reading back; other fsspec stores are
+    # written through Python: both give the SHA-256 of the bytes, and abort leaves nothing
+    import hashlib
+
+    store = TimeHistoryStore(tmp_path.as_posix() if url == "local" else url)
+    assert store.is_local == (url == "local")
+    t, cols = _data(n=150_000)
+    schema = make_table(t[:1], {k: v[:1] for k, v in cols.items()}).schema
+    with store.open_writer(schema) as w:
+        for lo in range(0, t.size, 40_000):
+            w.write(
+                make_table(t[lo : lo + 40_000], {k: v[lo : lo + 40_000] for k, v in cols.items()})
+            )
+    data = store.fs.cat_file(store._full(w.result.path))
+    assert w.result.sha256 == hashlib.sha256(data).hexdigest() and w.result.size_bytes == len(data)
+    before = store.keys()
+    w2 = store.open_writer(schema)
+    w2.write(make_table(t[:1000], {k: v[:1000] for k, v in cols.items()}))
+    assert len(store.partials()) == 1
+    w2.abort()
+    assert store.partials() == [] and store.keys() == before
+    if url != "local":
+        store.fs.rm(store.root, recursive=True)
