@@ -309,6 +309,11 @@ def figure(name, value, unit, baseline=None, target=None, met=None, ratio=None, 
     }
 
 
+def _load() -> float:
+    """1-minute load average (NaN where unknown): the machine is shared, wall times vary."""
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="3-minute flight, one run each")
@@ -333,6 +338,7 @@ def main() -> None:
     pq1 = DATA / f"flight_{tag}_1x.parquet"
     csv4 = DATA / f"flight_{tag}_4x.csv"
     t0 = time.perf_counter()
+    load0 = _load()
     if not (args.keep and csv1.exists() and pq1.exists()):
         generate(hours, csv1, pq1)
     if not (args.keep and csv4.exists()):
@@ -464,7 +470,11 @@ def main() -> None:
         "elapsed_s": round(time.perf_counter() - t0, 1),
         "walls_s": {k: [round(x, 3) for x in v[2]] for k, v in res.items()},
         "cpu_s_median": {k: round(v[3], 3) for k, v in res.items()},
-        "machine": {"cpus": os.cpu_count(), "python": platform.python_version()},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "python": platform.python_version(),
+            "load_avg_1min_start_end": [round(load0, 2), round(_load(), 2)],
+        },
         "figures": figures,
     }
     out_path.parent.mkdir(parents=True, exist_ok=True)
