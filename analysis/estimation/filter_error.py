@@ -38,7 +38,13 @@ from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
 from analysis.estimation.models.base import Model
 from analysis.estimation.output_error import singular_check, start_values
-from analysis.estimation.simulation import Prepared, constants_dict, prepare
+from analysis.estimation.simulation import (
+    Prepared,
+    Stacked,
+    constants_dict,
+    prepare,
+    stack_prepared,
+)
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,7 @@ def measurement_noise(preps: Sequence[Prepared], window_s: float = 0.2) -> np.nd
 class _Filter:
     def __init__(self, model: Model, preps: list[Prepared], c: Mapping[str, float]):
         self.model, self.preps, self.c = model, preps, c
+        self._stacks: dict[tuple, tuple[Stacked, np.ndarray, np.ndarray]] = {}
 
     def _p_rows(self, base: Mapping[str, float], free: Sequence[str], th_rows: np.ndarray):
         p: dict[str, object] = {k: float(v) for k, v in base.items()}
@@ -130,48 +137,64 @@ class _Filter:
             cpcs.append(cpc)
         return np.array(ks), bs, cpcs
 
-    def gains_cached(self, prep, p_rows: list[dict], sig_w: np.ndarray, rm: np.ndarray):
-        """``gains`` computing each distinct parameter row once."""
-        uniq: dict[int, int] = {}
-        todo = []
-        for r in p_rows:
-            if id(r) not in uniq:
-                uniq[id(r)] = len(todo)
-                todo.append(r)
-        k, bs, cpcs = self.gains(prep, todo, sig_w, rm)
-        idx = [uniq[id(r)] for r in p_rows]
-        return k[idx], [bs[i] for i in idx], [cpcs[i] for i in idx]
-
-    def run(self, prep: Prepared, p: Mapping[str, object], k: np.ndarray, bias: np.ndarray):
-        """Innovations (nb, N, ny) of the steady-state filter for a batch of rows; bias (nb, ny)."""
+    def run(
+        self,
+        group: Sequence[int],
+        rows: Sequence[int],
+        p: Mapping[str, object],
+        k: np.ndarray,
+        bias: np.ndarray,
+    ) -> list[np.ndarray]:
+        """Innovations of the steady-state filter for maneuvers ``group`` (same sample
+        interval) integrated as one batch with ``rows[j]`` rows for maneuver ``group[j]``:
+        per-row parameters ``p``, gains ``k`` (nb, nx, ny) and biases (nb, ny); one array
+        (rows[j], n_j, ny) per maneuver."""
         m, c = self.model, self.c
         if m.param_transform is not None:
             p = m.param_transform(p)
         f, h = m.state_fn, m.output_fn
-        nb = k.shape[0]
-        n, dt = prep.n, prep.dt
+        preps = [self.preps[i] for i in group]
+        key = (tuple(group), tuple(rows))
+        if key not in self._stacks:
+            st = stack_prepared(preps, rows)
+            n, ny = st.n, preps[0].z.shape[1]
+            z = np.empty((n, sum(rows), ny))
+            x0 = np.empty((sum(rows), preps[0].x0.size))
+            for pr, sl in zip(preps, st.rows, strict=True):
+                zz = np.concatenate([pr.z, np.repeat(pr.z[-1:], n - pr.n, axis=0)])
+                z[:, sl] = zz[:, None, :]
+                x0[sl] = pr.x0
+            if len(self._stacks) > 8:
+                self._stacks.clear()
+            self._stacks[key] = (st, z, x0)
+        st, z, x0 = self._stacks[key]
+        n, dt = st.n, st.dt
         h2, h6 = 0.5 * dt, dt / 6.0
-        x = np.repeat(prep.x0[None, :], nb, axis=0)
-        z = prep.z
-        v_all = np.empty((nb, n, z.shape[1]))
+        x = x0.copy()
+        v_all = np.empty((n, x.shape[0], z.shape[2]))
         kt = np.transpose(k, (0, 2, 1))  # (nb, ny, nx)
-        steps, mids = prep.step_inputs, prep.mid_inputs
+        steps, mids = st.step_inputs, st.mid_inputs
         with np.errstate(all="ignore"):
             for i in range(n):
                 u = steps[i]
-                xd = f(x, u, p, c)
-                v = z[i] - h(x, xd, u, p, c) - bias
-                v_all[:, i] = v
-                x = x + np.einsum("by,byx->bx", v, kt)
+                v = np.subtract(z[i], h(x, f(x, u, p, c), u, p, c), out=v_all[i])
+                v -= bias
+                x = x + (v[:, None, :] @ kt)[:, 0, :]
                 if i == n - 1:
                     break
-                um, u1 = mids[i], steps[i + 1]
+                um = mids[i]
                 k1 = f(x, u, p, c)
                 k2 = f(x + h2 * k1, um, p, c)
                 k3 = f(x + h2 * k2, um, p, c)
-                k4 = f(x + dt * k3, u1, p, c)
-                x = x + h6 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return v_all
+                k4 = f(x + dt * k3, steps[i + 1], p, c)
+                acc = k2 + k3
+                acc *= 2.0
+                acc += k1
+                acc += k4
+                acc *= h6
+                x += acc
+        vt = v_all.transpose(1, 0, 2)
+        return [vt[sl, : pr.n] for pr, sl in zip(preps, st.rows, strict=True)]
 
 
 def filter_error(
@@ -253,128 +276,123 @@ def filter_error(
             b[j] = theta[ng + i * len(bidx) + jj]
         return b
 
-    def evaluate(theta: np.ndarray, sens: bool, sig: np.ndarray, rmat: np.ndarray):
-        """Innovations, sensitivities dy/dtheta, B and CPC' of the nominal row, per maneuver.
-        Model parameters and this maneuver's biases are perturbed (central differences) in one
-        batch; each parameter row has its own gain K."""
-        out = []
-        nbi = len(bidx)
-        for i, prep in enumerate(preps):
-            cols = list(range(ng)) + list(range(ng + i * nbi, ng + (i + 1) * nbi))
-            npert = len(cols) if sens else 0
-            nb = 1 + 2 * npert
-            rows = np.repeat(theta[None, :], nb, axis=0)
+    nbi = len(bidx)
+    npert = ng + nbi  # perturbed columns per maneuver: model parameters, its own biases
+    expo = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+    groups: dict[float, list[int]] = {}
+    for i, prep in enumerate(preps):
+        groups.setdefault(prep.dt, []).append(i)
+
+    def evaluate(theta: np.ndarray, sig: np.ndarray, sens: bool, ratio: float = 0.0,
+                 extra: Sequence[tuple[np.ndarray, np.ndarray]] = ()) -> dict:  # fmt: skip
+        """One batched filter pass over all maneuvers at (theta, sig): per maneuver the nominal
+        innovations, B, and with ``sens`` the sensitivities dy/dtheta (central differences,
+        every parameter row with its own gain K); with ``ratio`` L at the process-noise
+        factors ratio^(-1 .. 1) per state; L at the ``extra`` (theta, sig) settings."""
+        deltas = np.zeros(0)
+        if sens:
             deltas = np.empty(npert)
-            for j, col in enumerate(cols[:npert]):
-                d = fd_step * max(abs(theta[col]), scale[col])
-                deltas[j] = d
-                rows[1 + 2 * j, col] += d
-                rows[2 + 2 * j, col] -= d
-            base = {k: float(v) for k, v in vals.items()}
-            p_rows = []
-            for r in range(nb):
-                if r > 2 * ng:  # bias rows share the nominal gain
-                    p_rows.append(p_rows[0])
-                    continue
-                pr = dict(base)
-                pr.update({n: float(rows[r, j]) for j, n in enumerate(free)})
-                p_rows.append(pr)
-            k, bs, cpcs = flt.gains_cached(prep, p_rows, sig, rmat)
-            p = flt._p_rows(base, free, rows[:, :ng])
-            bias_rows = np.stack([biases(rows[r], i) for r in range(nb)])
-            v = flt.run(prep, p, k, bias_rows)
-            s = None
-            if sens:
-                s = np.zeros((prep.n, ny, n_unk))
-                central = -(v[1::2] - v[2::2]) / (2 * deltas[:, None, None])  # dy = -dv
-                s[:, :, cols] = np.moveaxis(central, 0, -1)
-            out.append((v[0], s, bs[0], cpcs[0]))
+        grid = []
+        if ratio:
+            for j in range(nx):
+                for e in expo:
+                    sg = sig.copy()
+                    sg[j] *= ratio**e
+                    grid.append(sg)
+        nrow = 1 + 2 * deltas.size + len(grid) + len(extra)
+        out: dict = {"v": [None] * nm, "s": [None] * nm, "b": [None] * nm,
+                     "l": np.zeros(nrow)}  # fmt: skip
+        for group in groups.values():
+            th_rows, sg_rows = [], []
+            for i in group:
+                cols = list(range(ng)) + list(range(ng + i * nbi, ng + (i + 1) * nbi))
+                rows_i = [theta]
+                for j, col in enumerate(cols if sens else ()):
+                    d = fd_step * max(abs(theta[col]), scale[col])
+                    deltas[j] = d
+                    for sgn in (1.0, -1.0):
+                        r = theta.copy()
+                        r[col] += sgn * d
+                        rows_i.append(r)
+                sgs = [sig] * len(rows_i) + grid
+                rows_i += [theta] * len(grid)
+                rows_i += [t for t, _ in extra]
+                sgs += [sg for _, sg in extra]
+                th_rows.append(np.array(rows_i))
+                sg_rows.append(sgs)
+            ks, bs = [], []
+            for i, thr, sgs in zip(group, th_rows, sg_rows, strict=True):
+                cache: dict[bytes, int] = {}
+                uniq, uniq_sg, idx = [], [], []
+                for r in range(nrow):
+                    key = thr[r, :ng].tobytes() + sgs[r].tobytes()
+                    if key not in cache:
+                        cache[key] = len(uniq)
+                        pr = {k: float(v) for k, v in vals.items()}
+                        pr.update({n: float(thr[r, j]) for j, n in enumerate(free)})
+                        uniq.append(pr)
+                        uniq_sg.append(sgs[r])
+                    idx.append(cache[key])
+                kb = [
+                    flt.gains(preps[i], [pr], sg, rm) for pr, sg in zip(uniq, uniq_sg, strict=True)
+                ]
+                ks.append(np.concatenate([kb[j][0] for j in idx]))
+                bs.append([kb[j][1][0] for j in idx])
+            allth = np.concatenate(th_rows)
+            p = flt._p_rows(vals, free, allth[:, :ng])
+            bias_rows = np.concatenate(
+                [
+                    np.stack([biases(r, i) for r in thr])
+                    for i, thr in zip(group, th_rows, strict=True)
+                ]
+            )
+            vs = flt.run(group, [nrow] * len(group), p, np.concatenate(ks), bias_rows)
+            for i, v, b in zip(group, vs, bs, strict=True):
+                out["v"][i], out["b"][i] = v[0], b[0]
+                for r in range(nrow):
+                    if r > 2 * ng and r <= 2 * deltas.size:  # bias rows: nominal B
+                        bi, ld = out.setdefault(
+                            ("bi", i), (np.linalg.inv(b[0]), np.linalg.slogdet(b[0])[1])
+                        )
+                    else:
+                        bi, ld = np.linalg.inv(b[r]), np.linalg.slogdet(b[r])[1]
+                    vr = v[r]
+                    if not np.all(np.isfinite(vr)):
+                        out["l"][r] = np.inf
+                        continue
+                    out["l"][r] += 0.5 * float(np.einsum("ky,yz,kz->", vr, bi, vr))
+                    out["l"][r] += 0.5 * vr.shape[0] * float(ld)
+                if sens:
+                    s = np.zeros((preps[i].n, ny, n_unk))
+                    cols = list(range(ng)) + list(range(ng + i * nbi, ng + (i + 1) * nbi))
+                    central = -(v[1 : 1 + 2 * npert : 2] - v[2 : 2 + 2 * npert : 2]) / (
+                        2 * deltas[:, None, None]
+                    )  # dy = -dv
+                    s[:, :, cols] = np.moveaxis(central, 0, -1)
+                    out["s"][i] = s
+        k0 = 1 + 2 * deltas.size
+        out["cost"] = float(out["l"][0])
+        out["grid"] = out["l"][k0 : k0 + len(grid)].reshape(nx, expo.size) if grid else None
+        out["extra"] = out["l"][k0 + len(grid) :]
+        out["theta"], out["sig"] = theta, sig
         return out
 
-    def grid_nll(theta: np.ndarray, sigs: list[np.ndarray], rmats: list[np.ndarray]) -> np.ndarray:
-        """Negative log-likelihood for several noise settings (sigma_w, Rm) in one pass."""
-        base = {k: float(v) for k, v in vals.items()}
-        base.update({n: float(theta[j]) for j, n in enumerate(free)})
-        total = np.zeros(len(sigs))
-        for i, prep in enumerate(preps):
-            parts = [
-                flt.gains(prep, [base], sg, rmat) for sg, rmat in zip(sigs, rmats, strict=True)
-            ]
-            k = np.concatenate([p[0] for p in parts])
-            v = flt.run(prep, base, k, np.repeat(biases(theta, i)[None], len(sigs), axis=0))
-            for r, (_, bs, _) in enumerate(parts):
-                b = bs[0]
-                if not np.all(np.isfinite(v[r])):
-                    total[r] = np.inf
-                    continue
-                bi = np.linalg.inv(b)
-                total[r] += 0.5 * float(np.einsum("ky,yz,kz->", v[r], bi, v[r]))
-                total[r] += 0.5 * v.shape[1] * float(np.linalg.slogdet(b)[1])
-        return total
-
-    def nll(ev) -> float:
-        total = 0.0
-        for v, _, b, _ in ev:
-            if not np.all(np.isfinite(v)):
-                return np.inf
-            bi = np.linalg.inv(b)
-            total += 0.5 * float(np.einsum("ky,yz,kz->", v, bi, v))
-            total += 0.5 * v.shape[0] * float(np.linalg.slogdet(b)[1])
-        return total
-
-    sig_w = np.asarray(sig_w, dtype=float)
-    ev = evaluate(th, True, sig_w, rm)
-    if not np.isfinite(nll(ev)):
-        raise EstimationError("filter error: the filter diverged with the start values")
-    # start biases at the mean innovation
-    for i, (v, _, _, _) in enumerate(ev):
-        for jj, j in enumerate(bidx):
-            th[ng + i * len(bidx) + jj] = float(np.mean(v[:, j]))
-    ev = evaluate(th, True, sig_w, rm)
-    cost = nll(ev)
-    converged = False
-    it = 0
-    m_info = np.eye(n_unk)
-    ratio = 4.0  # process-noise search factors 1/r, 1/sqrt(r), 1, sqrt(r), r; r shrinks
-    history: list[tuple] = []
-    for it in range(1, max_iter + 1):
-        # (1) Gauss-Newton on model parameters and biases, B held
+    def information(ev: dict) -> tuple[np.ndarray, np.ndarray]:
         m_info = np.zeros((n_unk, n_unk))
         g = np.zeros(n_unk)
-        for v, s, b, _ in ev:
+        for v, s, b in zip(ev["v"], ev["s"], ev["b"], strict=True):
             w = np.linalg.inv(b)
             sw = np.einsum("kyp,yz->kzp", s, w)
             m_info += np.einsum("kzp,kzq->pq", sw, s)
             g += np.einsum("kzp,kz->p", sw, v)
-        singular_check(m_info, labels)
-        lam = 0.0
-        accepted = False
-        for _ in range(12):
-            delta = np.linalg.solve(m_info + lam * np.diag(np.diag(m_info)), g)
-            ev_new = evaluate(th + delta, False, sig_w, rm)
-            c_new = nll(ev_new)
-            if c_new <= cost:
-                accepted = True
-                break
-            lam = 1e-3 if lam == 0.0 else lam * 10.0
-        sd = np.sqrt(np.abs(np.diag(np.linalg.inv(m_info))))
-        step_sd = float(np.max(np.abs(delta) / sd)) if accepted else 0.0
-        if accepted:
-            th = th + delta
-        # (2) process-noise intensities sigma_w: per state five factors r^(-1 .. 1) in one
-        # batched filter pass; a parabola in log(factor) through L gives a Newton step
-        expo = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
-        trials = []
-        for i in range(nx):
-            for e in expo:
-                sg = sig_w.copy()
-                sg[i] *= ratio**e
-                trials.append(sg)
-        costs = grid_nll(th, trials, [rm] * len(trials)).reshape(nx, expo.size)
+        return m_info, g
+
+    def sigma_steps(ev: dict, sig: np.ndarray, ratio: float) -> np.ndarray:
+        """Per-state Newton steps in log sigma_w from parabolas through L at the factors."""
         lr = np.log(ratio)
         steps = np.zeros(nx)
         for i in range(nx):
-            ci = costs[i]
+            ci = ev["grid"][i]
             if not np.all(np.isfinite(ci)):
                 continue
             cf = np.polyfit(expo * lr, ci - ci[2], 2)
@@ -382,27 +400,70 @@ def filter_error(
                 step = float(np.clip(-cf[1] / (2 * cf[0]), -2 * lr, 2 * lr))
             else:
                 step = float(expo[int(np.argmin(ci))] * lr)
-            if sig_w[i] <= sig_floor[i] and step < 0:
+            if sig[i] <= sig_floor[i] and step < 0:
                 continue
             steps[i] = step
-        # the per-state steps come from separate parabolas; taken together they can overshoot
-        # where states are coupled (p and r: the step alternated between two points for ever),
-        # so the joint step is halved until L does not rise
-        l_now = float(costs[0, 2])
-        moved = False
-        for _ in range(4):
-            new = np.maximum(sig_w * np.exp(steps), sig_floor)
-            if not np.any(np.abs(np.log(new / sig_w)) > 0.1 * lr):
-                break
-            if grid_nll(th, [new], [rm])[0] <= l_now:
-                moved = True
-                sig_w = new
-                break
-            steps = 0.5 * steps
-        if not moved:
-            ratio = max(np.sqrt(ratio), 1.02)
-        ev = evaluate(th, True, sig_w, rm)
-        new_cost = nll(ev)
+        return steps
+
+    sig_w = np.asarray(sig_w, dtype=float)
+    ev = evaluate(th, sig_w, False)
+    if not np.isfinite(ev["cost"]):
+        raise EstimationError("filter error: the filter diverged with the start values")
+    # start biases at the mean innovation
+    for i, v in enumerate(ev["v"]):
+        for jj, j in enumerate(bidx):
+            th[ng + i * len(bidx) + jj] = float(np.mean(v[:, j]))
+    ratio = 4.0  # process-noise search factors 1/r, 1/sqrt(r), 1, sqrt(r), r; r shrinks
+    ev = evaluate(th, sig_w, True, ratio)
+    cost = ev["cost"]
+    converged = False
+    it = 0
+    history: list[tuple] = []
+    for it in range(1, max_iter + 1):
+        # (1) Gauss-Newton step for model parameters and biases, B held; (2) per-state Newton
+        # steps for log sigma_w from the batched L at the factors; the per-state steps come from
+        # separate parabolas and can overshoot together where states are coupled (p and r), so
+        # the joint step is halved (and the sigma step dropped) until L does not rise. The trial
+        # point is evaluated with its sensitivities and factors: accepted, it needs no new pass.
+        m_info, g = information(ev)
+        singular_check(m_info, labels)
+        delta = np.linalg.solve(m_info, g)
+        sd = np.sqrt(np.abs(np.diag(np.linalg.inv(m_info))))
+        steps = sigma_steps(ev, sig_w, ratio)
+        lr = np.log(ratio)
+
+        sig_at = [np.maximum(sig_w * np.exp(fr * steps), sig_floor) for fr in (1.0, 0.5, 0.25)]
+        cands = [(th + delta, sig_at[1]), (th + delta, sig_at[2]), (th + delta, sig_w),
+                 (th, sig_at[1])]  # fmt: skip
+        trial = evaluate(th + delta, sig_at[0], True, ratio, extra=cands)
+        accepted, new = True, trial
+        if not trial["cost"] <= cost:
+            ok = [j for j, c_j in enumerate(trial["extra"]) if c_j <= cost]
+            if ok:
+                j = min(ok, key=lambda j: trial["extra"][j])
+                new = evaluate(*cands[j], True, ratio)
+            else:  # Levenberg-Marquardt on the model parameters, sigma_w held
+                accepted, lam = False, 1e-3
+                for _ in range(11):
+                    d2 = np.linalg.solve(m_info + lam * np.diag(np.diag(m_info)), g)
+                    if evaluate(th + d2, sig_w, False)["cost"] <= cost:
+                        new, accepted = evaluate(th + d2, sig_w, True, ratio), True
+                        break
+                    lam *= 10.0
+        if accepted:
+            d_th = new["theta"] - th
+            moved = np.abs(np.log(new["sig"] / sig_w))
+            step_sd = float(np.max(np.abs(d_th) / sd))
+            th, sig_w, ev = new["theta"], new["sig"], new
+        else:
+            moved, step_sd = np.zeros(nx), 0.0
+        # the factors shrink to the size of the last sigma step (at most sqrt per iteration)
+        r_new = float(np.exp(2.0 * np.max(moved))) if np.any(moved > 0.1 * lr) else 1.0
+        r_new = min(max(r_new, 1.02), np.sqrt(ratio)) if r_new < ratio else ratio
+        if r_new != ratio:
+            ratio = r_new
+            ev = evaluate(th, sig_w, True, ratio)
+        new_cost = ev["cost"]
         rel = abs(new_cost - cost) / max(abs(cost), 1e-300)
         cost = new_cost
         history.append((cost, step_sd, tuple(sig_w), tuple(np.sqrt(np.diag(rm)))))
@@ -413,11 +474,7 @@ def filter_error(
             raise EstimationError(f"filter error diverged at iteration {it}")
     if not converged and raise_on_max_iter:
         raise EstimationError(f"filter error did not converge in {max_iter} iterations")
-    m_info = np.zeros((n_unk, n_unk))
-    for _, s, b, _ in ev:
-        w = np.linalg.inv(b)
-        sw = np.einsum("kyp,yz->kzp", s, w)
-        m_info += np.einsum("kzp,kzq->pq", sw, s)
+    m_info, _ = information(ev)
     singular_check(m_info, labels)
     cov = np.linalg.inv(m_info)
     d = np.sqrt(np.diag(cov))
@@ -426,7 +483,7 @@ def filter_error(
     est.update({n: float(th[j]) for j, n in enumerate(free)})
     base = {k: float(v) for k, v in est.items()}
     k_gain, bs, _ = flt.gains(preps[0], [base], sig_w, rm)
-    quality = tuple(fit_quality(p.z, p.z - e[0]) for p, e in zip(preps, ev, strict=True))
+    quality = tuple(fit_quality(p.z, p.z - v) for p, v in zip(preps, ev["v"], strict=True))
     return FilterErrorResult(
         model_name=model.name,
         names=tuple(free),
