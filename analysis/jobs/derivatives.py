@@ -66,6 +66,14 @@ DEFAULT_ABSENT_REGRESSION = {"lateral": ("CYp", "CYda")}
 MOMENT_BIASES = {"lateral": ("Cl0", "Cn0")}
 FLIGHT_PHASE = {"short_period": "A", "lateral": "A", "longitudinal": "B"}
 INERTIAL = ("mass", "ix", "iy", "iz")
+# Terms fixed at the aircraft's predicted value ([predicted] of its definition) unless the
+# caller frees, fixes or removes them. Cmadot: alpha' = q + Z_alpha alpha + ..., so a short
+# period identifies Cmq + Cmadot and Cma + Cmadot Z_alpha cbar/(2V), not Cmadot itself
+# (free, it scattered by 20-180 % on the demo). Left out, Cma is that effective value: the
+# demo's short-period Cma was 7-37 % too small in magnitude (light clean-aft -0.19 for
+# -0.30), the more so the lower the speed and the smaller Cma (Klein & Morelli 2006, sec.
+# 6.x and 8.x: alpha-dot derivatives are fixed at predicted values).
+PREDICTED_FIXED = {"short_period": ("Cmadot",), "longitudinal": ("Cmadot",)}
 
 
 @dataclass(frozen=True)
@@ -293,6 +301,25 @@ def _constants(
         s=info["s"], b=info["b"], cbar=info["cbar"], mass=vals["mass"], ix=vals["ix"],
         iy=vals["iy"], iz=vals["iz"], ixz=info["ixz"] or 0.0, thrust_tilt=info["tilt"],
     )  # fmt: skip
+
+
+def _predicted_fixes(
+    model: Model,
+    names: Sequence[str],
+    predicted: Mapping[str, Any],
+    chosen: Sequence[str],
+) -> dict[str, float]:
+    """Values of ``names`` from the aircraft's ``predicted`` database for the terms of
+    ``model`` that are not free and that the caller did not choose (``chosen``: the names
+    given as absent or fixed)."""
+    out: dict[str, float] = {}
+    for n in names:
+        if n not in model.parameter_names or n in chosen or model.parameter(n).status == "free":
+            continue
+        v = predicted.get(n)
+        if isinstance(v, int | float) and np.isfinite(v):
+            out[n] = float(v)
+    return out
 
 
 def with_maneuver_constants(model: Model, names: Sequence[str]) -> Model:
@@ -664,6 +691,7 @@ def run_derivatives(
     f_out: float = 4.0,
     moment_biases: Sequence[str] | None = None,
     accel_position: Sequence[float] | None = None,
+    predicted_fixed: Sequence[str] | None = None,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
     ``analysis.jobs.polar.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
@@ -681,7 +709,11 @@ def run_derivatives(
     ``maneuver_constants``. The accelerometers are moved to the CG
     (``accelerations_at_cg``) from ``accel_position`` [m, body axes from the CG], by
     default the aircraft definition's ``[sensor_positions] accelerometer``; ``(0, 0, 0)``
-    uses them as recorded. With ``store_series`` the measured and
+    uses them as recorded. ``predicted_fixed`` names terms fixed at the aircraft's predicted
+    value (``[predicted]``) when the caller neither frees, fixes nor removes them (default
+    ``PREDICTED_FIXED``: Cmadot of the short-period and longitudinal models, which the data
+    cannot separate from Cmq and which, left out, shifts Cma; ``()``: none); the values used
+    are in the run parameters (``predicted_fixed``). With ``store_series`` the measured and
     model time histories and residuals are written to one store file (``store_path``).
     A bad request (unknown method or model, missing channels or inertias) raises before a run
     starts; the run is stored as failed, with the error, when the estimator raises.
@@ -730,6 +762,12 @@ def run_derivatives(
     if len({i["name"] for i in infos}) > 1:
         raise EstimationError("maneuvers of different aircraft cannot share one estimate")
     info = infos[0]
+    pf_names = PREDICTED_FIXED.get(model, ()) if predicted_fixed is None else predicted_fixed
+    chosen = [*(absent or ()), *(fixed or {})]
+    pf = _predicted_fixes(base_mdl, pf_names, info["predicted"], chosen)
+    if pf:
+        base_mdl = base_mdl.with_parameters(fixed=pf)
+        mdl = with_maneuver_constants(base_mdl, mb)
     if accel_position is not None:
         acc_pos = tuple(float(v) for v in accel_position)
         if len(acc_pos) != 3:
@@ -748,6 +786,7 @@ def run_derivatives(
         "bias_free": list(biases),
         "absent": list(ab),
         "fixed": dict(fixed or {}),
+        "predicted_fixed": pf,
         "moment_biases": list(mb),
         "accel_position": None if acc_pos is None else list(acc_pos),
         "configurations": sorted({str(i["configuration"]) for i in infos}),
