@@ -23,6 +23,7 @@ and folders (recursive; goes on past a bad file and reports it). Per file:
 from __future__ import annotations
 
 import contextlib
+import gc
 import hashlib
 import math
 import os
@@ -803,6 +804,10 @@ def ingest_path(
             notes=(f"already ingested as record {prior.id} (use --force for a new version)",),
         )
 
+    # the objects that exist now (modules, classes: ~90,000 after the imports) are left out of
+    # the cyclic garbage collections during this ingest; a full collection otherwise walks
+    # them all (about 0.1 s per hour of data in segmentation); put back at the end
+    gc.freeze()
     try:
         return _ingest(
             catalog, p, identity, aircraft, flight, profile, options, fmt, report, t_start
@@ -815,6 +820,7 @@ def ingest_path(
             return skipped()
         raise
     finally:
+        gc.unfreeze()
         hash_pool.shutdown(wait=True)
 
 
