@@ -2,7 +2,8 @@
 
 ``run_demo`` is what ``ftdb demo`` runs; every step calls a public Python API:
 ``ftdb.sim.demo.generate`` (files + truth), ``Catalog.init`` and ``add_aircraft_file``,
-``ingest.pipeline.ingest_paths`` (readers, profile, derived channels, checks, segmentation),
+``ingest.pipeline.ingest_paths`` (readers, profile, derived channels, checks, segmentation,
+compatibility per maneuver),
 the demo test matrix (``ftdb.testpoints``), and the analysis jobs when they are present.
 """
 
@@ -66,7 +67,8 @@ def run_demo(
         catalog.add_aircraft_file(f, replace=True)
         summary.aircraft.append(f.stem)
     say(f"catalog ready: {len(summary.aircraft)} aircraft")
-    results = ingest_paths(catalog, [data_dir / "flights"])
+    # compatibility per maneuver at ingest: the analyses then use the corrected channels
+    results = ingest_paths(catalog, [data_dir / "flights"], config={"compat": "on"})
     summary.ingested = [r.as_dict() for r in results]
     failed = [r for r in results if r.status == "failed"]
     if failed:
