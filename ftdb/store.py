@@ -402,8 +402,9 @@ class TimeHistoryStore:
         self.url = url
         self.fs, root = fsspec.core.url_to_fs(url)
         self.root = root.rstrip("/")
-        # a local folder: Arrow writes the files itself (see StoreWriter)
-        self.is_local = isinstance(self.fs, LocalFileSystem)
+        # a local folder: Arrow writes the files itself (see StoreWriter; needs os.preadv to
+        # hash them behind the writer, which POSIX systems have)
+        self.is_local = isinstance(self.fs, LocalFileSystem) and hasattr(os, "preadv")
         self.fs.makedirs(self.root, exist_ok=True)
         self.fs.makedirs(self._full(_TMP_DIR), exist_ok=True)
 
