@@ -383,9 +383,30 @@ def list_runs(
 CORRECTABLE = ("ax", "ay", "az", "p", "q", "r", "alpha", "beta", "vtas", "phi", "theta", "h")
 
 
+def _is_correction(p: dict[str, Any]) -> bool:
+    name = str(p.get("name", ""))
+    return (
+        p.get("value") is not None
+        and p.get("window") is None
+        and name.endswith(("_bias", "_scale"))
+    )
+
+
 def sensor_corrections(catalog: Catalog, record_id: int, maneuver_id: int) -> dict[str, float]:
-    """Sensor biases and scale factors (``<channel>_bias``, ``<channel>_scale``) of the newest
-    passed or warned compatibility check of the maneuver, else of its record; {} if none."""
+    """Sensor biases and scale factors (``<channel>_bias``, ``<channel>_scale``) of the record,
+    the same for every maneuver of it (the sensors' errors do not change between maneuvers);
+    ``maneuver_id`` only names the maneuver asked for. {} if the record has no passed or
+    warned compatibility check.
+
+    The newest passed or warned whole-record check gives them when there is one. Else they are
+    pooled over the newest passed or warned check of each maneuver of the record: per
+    parameter the inverse-variance weighted mean of the estimates the checks identified
+    (free, finite standard error); a parameter a check fixed as unidentifiable (``reason``)
+    adds nothing, and one no check identified is left out (nominal), unless a check held it
+    at a requested value (fixed without a reason), which is then used. Per-maneuver values
+    applied as they are made the channels disagree between maneuvers (demo jet, clean: the
+    alpha level moved by +-0.0027 rad from maneuver to maneuver, Clr and Cnr +16 %).
+    """
     from ftdb.models import CheckResult
 
     with catalog.session() as s:
@@ -395,16 +416,32 @@ def sensor_corrections(catalog: Catalog, record_id: int, maneuver_id: int) -> di
             CheckResult.verdict.in_(("pass", "warn")),
         )
         newest = CheckResult.id.desc()
-        row = (
-            s.scalars(base.where(CheckResult.maneuver_id == maneuver_id).order_by(newest)).first()
-            or s.scalars(base.where(CheckResult.maneuver_id.is_(None)).order_by(newest)).first()
-        )
-        params = [] if row is None else (row.figures or {}).get("parameters", [])
-    return {
-        str(p["name"]): float(p["value"])
-        for p in params
-        if p.get("value") is not None and str(p.get("name", "")).endswith(("_bias", "_scale"))
-    }
+        whole = s.scalars(base.where(CheckResult.maneuver_id.is_(None)).order_by(newest)).first()
+        if whole is not None:
+            rows = [whole]
+        else:
+            per: dict[int, CheckResult] = {}
+            for row in s.scalars(base.where(CheckResult.maneuver_id.is_not(None)).order_by(newest)):
+                per.setdefault(int(row.maneuver_id), row)
+            rows = list(per.values())
+        checks = [[p for p in (r.figures or {}).get("parameters", []) if _is_correction(p)]
+                  for r in rows]  # fmt: skip
+    if whole is not None:
+        return {str(p["name"]): float(p["value"]) for p in checks[0]}
+    weighted: dict[str, list[tuple[float, float]]] = {}
+    requested: dict[str, float] = {}
+    for params in checks:  # newest check first
+        for p in params:
+            name, value, se = str(p["name"]), float(p["value"]), p.get("std_error")
+            if p.get("free") and se is not None and np.isfinite(se) and se > 0:
+                weighted.setdefault(name, []).append((value, 1.0 / float(se) ** 2))
+            elif not p.get("free") and not p.get("reason"):
+                requested.setdefault(name, value)
+    out = {n: v for n, v in requested.items() if n not in weighted}
+    for name, pairs in weighted.items():
+        vals, wts = np.array(pairs).T
+        out[name] = float(np.sum(vals * wts) / np.sum(wts))
+    return out
 
 
 def apply_sensor_corrections(

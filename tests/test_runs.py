@@ -7,7 +7,7 @@ import pytest
 
 from ftdb.catalog import Catalog, CatalogError
 from ftdb.maneuvers import ManeuverSpec, add_maneuvers
-from ftdb.models import Record
+from ftdb.models import Maneuver, Record
 from ftdb.runs import RunRecorder, code_version, maneuver_data, run_summary
 from tests.catalog_fill import AIRCRAFT, add_record_with_data
 
@@ -78,3 +78,46 @@ def test_review_is_audited_and_listed(catalog: Catalog, capsys) -> None:
             "bob",
             "tester",
         ]
+
+
+def _compat(catalog: Catalog, rec_id: int, mid: int | None, verdict: str, params) -> None:
+    from ftdb.models import CheckResult
+
+    figures = {"parameters": [
+        {"name": n, "value": v, "std_error": se, "free": se is not None, "channel": "alpha",
+         "window": None, "reason": why}
+        for n, v, se, why in params
+    ]}  # fmt: skip
+    with catalog.session() as s:
+        s.add(CheckResult(record_id=rec_id, maneuver_id=mid, name="compatibility",
+                          verdict=verdict, figures=figures))  # fmt: skip
+
+
+def test_sensor_corrections_are_one_record_level_set(catalog: Catalog) -> None:
+    """Per-maneuver checks are pooled (inverse-variance mean of identified estimates, newest
+    passed/warned check per maneuver, unidentified ones left out), so every maneuver of the
+    record gets the same corrections; a whole-record check takes precedence."""
+    from ftdb.runs import sensor_corrections
+
+    mid0 = _setup(catalog)
+    with catalog.session() as s:
+        rec = s.get(Record, s.get(Maneuver, mid0).record_id)
+        specs = [ManeuverSpec(a, a + 10.0, k) for a, k in
+                 ((10.0, "dutch_roll"), (25.0, "dutch_roll"), (40.0, "aileron_roll"))]  # fmt: skip
+        rec_id, (mid1, mid2, mid3) = rec.id, [m.id for m in add_maneuvers(s, rec, specs)]
+    unid = "fixed at 1: not identifiable from this maneuver"
+    _compat(catalog, rec_id, mid1, "pass", [("alpha_bias", 0.3, 0.001, None)])  # superseded
+    _compat(catalog, rec_id, mid1, "pass",
+            [("alpha_bias", 0.010, 0.001, None), ("alpha_scale", 1.0, None, unid)])  # fmt: skip
+    _compat(catalog, rec_id, mid2, "warn",
+            [("alpha_bias", 0.020, 0.002, None), ("alpha_scale", 1.05, 0.01, None)])  # fmt: skip
+    _compat(catalog, rec_id, mid3, "fail", [("alpha_bias", 0.5, 0.0001, None)])
+    expected_bias = (0.010 / 0.001**2 + 0.020 / 0.002**2) / (1 / 0.001**2 + 1 / 0.002**2)
+    for mid in (mid1, mid2, mid3):
+        corr = sensor_corrections(catalog, rec_id, mid)
+        assert corr == pytest.approx({"alpha_bias": expected_bias, "alpha_scale": 1.05}, rel=1e-12)
+    _compat(catalog, rec_id, None, "pass",
+            [("alpha_bias", 0.015, 0.0005, None), ("alpha_scale", 1.06, 0.005, None)])  # fmt: skip
+    for mid in (mid1, mid2, mid3):
+        corr = sensor_corrections(catalog, rec_id, mid)
+        assert corr == pytest.approx({"alpha_bias": 0.015, "alpha_scale": 1.06}, rel=1e-12)
