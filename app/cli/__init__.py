@@ -7,13 +7,29 @@ must import heavy libraries inside its commands, not at module level.
 
 from __future__ import annotations
 
+import atexit
+import gc
 import importlib
 import importlib.util
 import sys
 
 import typer
 
-from app.cli.common import CliError, emit_mapping, open_catalog
+from app.cli.common import CliError, close_catalogs, emit_mapping, open_catalog
+
+
+def _freeze_at_exit() -> None:
+    """Move every object still alive to the GC's permanent generation when the interpreter
+    exits. Finalization runs several full collections while it clears the modules; over the
+    ~90,000 tracked objects of SQLAlchemy, numpy, pydantic and Typer they took 0.25-0.3 s of
+    every `ftdb` command (1-hour Parquet ingest: exit 0.3 -> 0.05 s). Nothing is lost: the
+    command's resources are closed before (``close_catalogs``), and the process frees its
+    memory as it ends. Registered with atexit, so in-process callers (tests) are untouched.
+    """
+    gc.freeze()
+
+
+atexit.register(_freeze_at_exit)
 
 app = typer.Typer(
     name="ftdb",
@@ -101,6 +117,13 @@ def main(argv: list[str] | None = None) -> None:
     """Entry point: one-line errors on stderr, tracebacks only with --debug."""
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
+    try:
+        _run(args, debug)
+    finally:
+        close_catalogs()
+
+
+def _run(args: list[str], debug: bool) -> None:
     try:
         rc = app(args=args, prog_name="ftdb", standalone_mode=False)
         if isinstance(rc, int) and rc:  # typer.Exit(code) comes back as a return value here

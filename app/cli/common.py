@@ -19,12 +19,26 @@ class CliError(Exception):
     """An error the CLI shows as one line on stderr with a non-zero exit."""
 
 
+_OPENED: list[Catalog] = []
+
+
 def open_catalog(*, require_current: bool = True) -> Catalog:
-    """The catalog of the current settings; by default it must be at the schema head."""
+    """The catalog of the current settings; by default it must be at the schema head.
+
+    It is closed when the command ends (``close_catalogs``, called by ``app.cli.main``).
+    """
     cat = Catalog.open()
+    _OPENED.append(cat)
     if require_current:
         cat.require_current()
     return cat
+
+
+def close_catalogs() -> None:
+    """Close (dispose the engines of) the catalogs the command opened: the database
+    connections close here, not when the interpreter tears the objects down at exit."""
+    while _OPENED:
+        _OPENED.pop().close()
 
 
 def _default(obj: Any) -> Any:
