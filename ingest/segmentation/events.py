@@ -178,6 +178,16 @@ def find_events(
     all_edges = sorted((e for tr in tracks.values() for e in tr.edges), key=lambda e: e.i_on)
     all_starts = [e.i_on for e in all_edges]
     edge_span = max((e.i_off - e.i_on for e in all_edges), default=0)
+    names = list(tracks)
+    code = {c: q for q, c in enumerate(names)}
+    on_a = np.array(all_starts, dtype=np.int64)
+    off_a = np.array([e.i_off for e in all_edges], dtype=np.int64)
+    ch_a = np.array([code[e.channel] for e in all_edges], dtype=np.int64)
+    thr_a = np.array([tracks[c].edge_threshold for c in names], dtype=np.float64)
+    abs_a = np.abs(np.array([e.change for e in all_edges], dtype=np.float64))
+    rel_a = abs_a / thr_a[ch_a]  # edge size in edge thresholds
+    small_a = abs_a < LARGE_EDGE * thr_a[ch_a]
+    special = min(gap, long_gap)  # a gap past this needs the per-edge checks
     events: list[InputEvent] = []
     pos = 0
     i = 0
@@ -192,22 +202,39 @@ def find_events(
             i, e0 = stop, all_edges[stop]
             start = i
         onset = _onset(tracks[e0.channel], e0, dt)
-        cl = [e0]
         in_cl = {e0.channel}
         last = e0.i_off
         j = i + 1
-        while (
-            j < len(all_edges)
-            and all_edges[j].i_on - onset < longest  # no maneuver is longer than max_duration
-            and (
-                all_edges[j].i_on - last <= gap
-                or (
-                    all_edges[j].i_on - last <= held_gap
-                    and _deflected(tracks, cl, onset, last, all_edges[j].i_on, dt)
-                )
+        j_max = bisect_left(all_starts, onset + longest)  # no maneuver is longer than max_duration
+        while j < j_max:
+            # edges chained without any check: gap to the cluster end <= ``special`` and a
+            # channel already in the cluster (or one joining within check_time of the onset)
+            g = on_a[j:j_max] - np.maximum.accumulate(
+                np.concatenate(([last], off_a[j : j_max - 1]))
             )
-        ):
+            big = np.flatnonzero(g > special)
+            q = int(big[0]) if len(big) else j_max - j
+            for c in names:
+                if c in in_cl:
+                    continue
+                hit = np.flatnonzero(ch_a[j : j + q] == code[c])
+                if len(hit) and on_a[j + hit[0]] - onset > chk:
+                    q = int(hit[0])
+            if q:
+                last = max(last, int(off_a[j : j + q].max()))
+                in_cl.update(names[x] for x in np.unique(ch_a[j : j + q]).tolist())
+                j += q
+                if j >= j_max:
+                    break
             e = all_edges[j]
+            if not (
+                e.i_on - last <= gap
+                or (
+                    e.i_on - last <= held_gap
+                    and _deflected(tracks, all_edges[i:j], onset, last, e.i_on, dt)
+                )
+            ):
+                break
             if e.i_on - last > long_gap and _joint_start(tracks, e, dt):
                 break  # several controls start together after a pause: the recovery
             if e.channel not in in_cl and e.i_on - onset > chk:
@@ -215,13 +242,13 @@ def find_events(
                 f = _first(active[e.channel], onset, e.i_off)
                 if f is not None and f - onset > chk:
                     break
-            cl.append(e)
             in_cl.add(e.channel)
             last = max(last, e.i_off)
             j += 1
+        keep = i + np.flatnonzero(_keep_leading(on_a, ch_a, rel_a, small_a, i, j, dt))
+        cl = all_edges[i:j] if len(keep) == j - i else [all_edges[x] for x in keep.tolist()]
         i = j
         last = min(last, n - 1)
-        cl = _drop_leading(tracks, cl, dt)
         if cl[0] is not e0:
             e0 = cl[0]
             onset = _onset(tracks[e0.channel], e0, dt)
@@ -481,22 +508,26 @@ def _frozen(tr: ControlTrack, lo: int, hi: int) -> bool:
     return float(np.std(seg)) <= FROZEN * tr.change_sigma
 
 
-def _drop_leading(tracks: Mapping[str, ControlTrack], cl: list[Edge], dt: float) -> list[Edge]:
-    """Leave out small edges (under LARGE_EDGE thresholds) that come more than 0.5 s before
-    the first edge of the main input channel on channels with no later edge: transients of
-    the pilot or autopilot setting up, not the input."""
-    main = max(cl, key=lambda e: abs(e.change) / tracks[e.channel].edge_threshold).channel
-    first = next(e for e in cl if e.channel == main)
+def _keep_leading(
+    on: np.ndarray,
+    ch: np.ndarray,
+    rel: np.ndarray,
+    small: np.ndarray,
+    i: int,
+    j: int,
+    dt: float,
+) -> np.ndarray:
+    """Mask of the cluster edges i..j-1 (arrays over the record's edges: i_on, channel code,
+    size in edge thresholds, under LARGE_EDGE thresholds) to keep: small edges more than
+    0.5 s before the first edge of the main input channel on channels with no later edge
+    are left out (transients of the pilot or autopilot setting up, not the input)."""
+    c_on, c_ch = on[i:j], ch[i:j]
+    main = c_ch[int(np.argmax(rel[i:j]))]
+    first_on = c_on[int(np.argmax(c_ch == main))]
     h = int(round(0.5 / dt))
-    later_on = {x.channel for x in cl if x.i_on >= first.i_on}
-    keep = []
-    for e in cl:
-        lead = e.i_on < first.i_on - h and e.channel != main
-        small = abs(e.change) < LARGE_EDGE * tracks[e.channel].edge_threshold
-        later = e.channel in later_on
-        if not (lead and small and not later):
-            keep.append(e)
-    return keep
+    later = np.zeros(int(c_ch.max()) + 1, dtype=bool)
+    later[c_ch[c_on >= first_on]] = True
+    return ~((c_on < first_on - h) & (c_ch != main) & small[i:j] & ~later[c_ch])
 
 
 def _run_start(active: np.ndarray, i: int, limit: int) -> int:
