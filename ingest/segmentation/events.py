@@ -145,6 +145,18 @@ def prepare(t: np.ndarray, controls: Mapping[str, np.ndarray], cfg: EventConfig)
     return out
 
 
+def _median(x: np.ndarray) -> float:
+    """np.median of a finite 1-D array (the same value, without its generic overhead)."""
+    m = len(x)
+    if m == 0:
+        return float(np.median(x))
+    h = m // 2
+    if m % 2:
+        return float(np.partition(x, h)[h])
+    p = np.partition(x, (h - 1, h))
+    return (float(p[h - 1]) + float(p[h])) / 2.0
+
+
 def _first(mask: np.ndarray, lo: int, hi: int) -> int | None:
     lo, hi = max(lo, 0), min(hi, len(mask))
     if hi <= lo:
@@ -252,14 +264,16 @@ def find_events(
         if cl[0] is not e0:
             e0 = cl[0]
             onset = _onset(tracks[e0.channel], e0, dt)
-        inputs = tuple(dict.fromkeys(e.channel for e in cl))
+        k_ch, k_off = ch_a[keep], off_a[keep]
+        codes, first_at = np.unique(k_ch, return_index=True)
+        inputs = tuple(names[codes[x]] for x in np.argsort(first_at).tolist())
         lo_b = max(0, onset - int(round(2.0 / dt)))
         hi_b = max(lo_b + 1, onset - int(round(0.2 / dt)))
-        baseline = {c: float(np.median(tr.raw[lo_b:hi_b])) for c, tr in tracks.items()}
+        baseline = {c: _median(tr.raw[lo_b:hi_b]) for c, tr in tracks.items()}
         held = []
         for c in tracks:
             if c in inputs:
-                lo = max(e.i_off for e in cl if e.channel == c) + margin
+                lo = int(k_off[k_ch == code[c]].max()) + margin
                 lo = _settled(tracks[c], cl, lo, lag, dt)
                 hi = lo + chk
             else:
