@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import typer
 
-from app.cli.common import JSON_OPTION, CliError, emit, open_catalog, print_json
+from app.cli.common import (
+    JSON_OPTION,
+    CliError,
+    emit,
+    open_catalog,
+    parse_fixed_values,
+    print_json,
+    split_names,
+)
 
 app = typer.Typer(
     help="Estimate from catalog maneuvers (drag polars, derivatives); each run is recorded."
@@ -85,21 +93,8 @@ def polar(
         typer.echo(f"skipped: {msg}")
 
 
-def _names(text: str | None) -> list[str] | None:
-    return None if text is None else [t for t in text.replace(",", " ").split() if t]
-
-
 def _fixed(text: str | None) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for term in _names(text) or []:
-        key, sep, value = term.partition("=")
-        try:
-            out[key] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep:
-            raise CliError(f"--fix {term!r}: use NAME=VALUE (e.g. Cmadot=-7.3)")
-    return out
+    return parse_fixed_values(text, "Cmadot=-7.3")
 
 
 MANEUVERS_OPTION = typer.Option(
@@ -150,7 +145,7 @@ def _moment_biases(text: str | None) -> list[str] | None:
     """'Cl0,Cn0' -> names, 'none' -> [] (shared terms), None -> the job's default."""
     if text is not None and text.strip().lower() == "none":
         return []
-    return _names(text)
+    return split_names(text)
 
 
 def _job_options(
@@ -161,8 +156,8 @@ def _job_options(
     if model not in available_models():
         raise CliError(f"--model must be one of {', '.join(available_models())} (or --plugin)")
     return {
-        "bias_free": _names(biases), "absent": _names(absent), "fixed": _fixed(fix),
-        "outputs": _names(outputs), "use_compatibility": corrected and not no_compat,
+        "bias_free": split_names(biases), "absent": split_names(absent), "fixed": _fixed(fix),
+        "outputs": split_names(outputs), "use_compatibility": corrected and not no_compat,
         "moment_biases": _moment_biases(moment_biases),
     }  # fmt: skip
 

@@ -119,6 +119,26 @@ def parse_key_values(items: Sequence[str] | None, what: str = "--config") -> dic
     return out
 
 
+def split_names(text: str | None) -> list[str] | None:
+    """'a,b c' -> ['a', 'b', 'c']; None stays None (the option was not given)."""
+    return None if text is None else [t for t in text.replace(",", " ").split() if t]
+
+
+def parse_fixed_values(text: str | None, example: str) -> dict[str, float]:
+    """'NAME=VALUE,...' of a ``--fix`` option -> {name: value}; a malformed term is a CliError
+    showing ``example``."""
+    out: dict[str, float] = {}
+    for term in split_names(text) or []:
+        key, sep, value = term.partition("=")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not key:
+            raise CliError(f"--fix {term!r}: use NAME=VALUE (e.g. {example})")
+    return out
+
+
 def iter_commands(cmd: Any, path: list[str] | None = None):
     """Yield (path, command) for a Click/Typer command and all its subcommands, depth first."""
     path = path or []

@@ -10,8 +10,10 @@ from app.cli.common import (
     emit,
     emit_mapping,
     open_catalog,
+    parse_fixed_values,
     parse_key_values,
     print_json,
+    split_names,
 )
 
 app = typer.Typer(help="List and show ingested records (one per file); check them (compat).")
@@ -92,7 +94,7 @@ def compat(
     try:
         res = run_on_record(
             open_catalog(), record_id, maneuver_ids=_ids(maneuvers), whole_record=whole,
-            window_s=window, free=_names(free), fixed=_fixed(fix),
+            window_s=window, free=split_names(free), fixed=_fixed(fix),
             settings=parse_key_values(settings, "--set"), profile=profile,
         )  # fmt: skip
     except CompatibilityError as exc:
@@ -131,21 +133,8 @@ def compat(
         typer.echo(f"note: {note}")
 
 
-def _names(text: str | None) -> list[str] | None:
-    return None if text is None else [t for t in text.replace(",", " ").split() if t]
-
-
 def _fixed(text: str | None) -> dict[str, float]:
-    out: dict[str, float] = {}
-    for term in _names(text) or []:
-        key, sep, value = term.partition("=")
-        try:
-            out[key] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not key:
-            raise CliError(f"--fix {term!r}: use NAME=VALUE (e.g. alpha_scale=1.06)")
-    return out
+    return parse_fixed_values(text, "alpha_scale=1.06")
 
 
 def _ids(text: str | None) -> list[int] | None:
@@ -153,7 +142,7 @@ def _ids(text: str | None) -> list[int] | None:
     if text is None:
         return None
     out: list[int] = []
-    for term in _names(text) or []:
+    for term in split_names(text) or []:
         lo, sep, hi = term.partition("-")
         try:
             out.extend(range(int(lo), int(hi) + 1) if sep else [int(lo)])
