@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
 
 sim = pytest.importorskip("ftdb.sim")
@@ -16,7 +15,7 @@ from analysis.jobs.derivatives import run_derivatives  # noqa: E402
 from ftdb.models import AnalysisRun  # noqa: E402
 from tests import estimation_user_model as user_model  # noqa: E402
 from tests.catalog_fill import add_maneuver_record  # noqa: E402
-from tests.test_estimation_job import NOISE, UNITS, _cli, _definition  # noqa: E402
+from tests.test_estimation_job import UNITS, _cli, _definition, noisy_short_period  # noqa: E402
 
 N_GOOD = 4
 
@@ -28,16 +27,11 @@ def batch_catalog(catalog):
     ac = sim.get_aircraft("ftdb-light")
     tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
     for i in range(N_GOOD + 1):
-        de = {"de": lambda t, i=i: sim.inputs.multistep(t, t0=1.0, dt=0.4 + 0.05 * i,
-                                                          amplitude=0.03)}  # fmt: skip
-        res = sim.simulate(ac, tp, duration=10.0, inputs=de, dt=0.005, rate=50.0, seed=i)
-        rng = np.random.default_rng(20 + i)
-        ch = {k: np.asarray(res.true[k], float) for k in UNITS}
-        for k, s in NOISE.items():
-            ch[k] = ch[k] + s * rng.standard_normal(ch[k].size)
+        t, ch = noisy_short_period(ac, tp, t0=1.0, dt=0.4 + 0.05 * i, duration=10.0, seed=i,
+                                   noise_seed=20 + i)  # fmt: skip
         if i == 2:
             ch.pop("de")  # the bad maneuver: no elevator channel
-        add_maneuver_record(catalog, "ftdb-light", f"B{i}", res.t, ch, UNITS, "short_period")
+        add_maneuver_record(catalog, "ftdb-light", f"B{i}", t, ch, UNITS, "short_period")
     return catalog, ac.aero_for("clean")
 
 

@@ -37,20 +37,29 @@ def _definition(with_inertia: bool = True) -> dict:
     }
 
 
+def noisy_short_period(
+    ac, tp, *, t0: float, dt: float, duration: float, seed: int, noise_seed: int
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A 3211 elevator maneuver of ``ac`` from trim ``tp`` (step ``dt`` [s] from ``t0``),
+    50 Hz, with the sensor noise ``NOISE`` added: time [s] and channels (SI)."""
+    de = {"de": lambda t: sim.inputs.multistep(t, t0=t0, dt=dt, amplitude=0.03)}
+    res = sim.simulate(ac, tp, duration=duration, inputs=de, dt=0.005, rate=50.0, seed=seed)
+    rng = np.random.default_rng(noise_seed)
+    ch = {k: np.asarray(res.true[k], float) for k in UNITS}
+    for k, s in NOISE.items():
+        ch[k] = ch[k] + s * rng.standard_normal(ch[k].size)
+    return res.t, ch
+
+
 @pytest.fixture
 def filled(catalog):
     catalog.add_aircraft(_definition())
     ac = sim.get_aircraft("ftdb-light")
     tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
     for i in range(2):
-        de = {"de": lambda t, i=i: sim.inputs.multistep(t, t0=2.0, dt=0.45 + 0.1 * i,
-                                                          amplitude=0.03)}  # fmt: skip
-        res = sim.simulate(ac, tp, duration=15.0, inputs=de, dt=0.005, rate=50.0, seed=i)
-        rng = np.random.default_rng(10 + i)
-        ch = {k: np.asarray(res.true[k], float) for k in UNITS}
-        for k, s in NOISE.items():
-            ch[k] = ch[k] + s * rng.standard_normal(ch[k].size)
-        add_maneuver_record(catalog, "ftdb-light", f"S{i}", res.t, ch, UNITS, "short_period")
+        t, ch = noisy_short_period(ac, tp, t0=2.0, dt=0.45 + 0.1 * i, duration=15.0, seed=i,
+                                   noise_seed=10 + i)  # fmt: skip
+        add_maneuver_record(catalog, "ftdb-light", f"S{i}", t, ch, UNITS, "short_period")
     return catalog, ac.aero_for("clean")
 
 

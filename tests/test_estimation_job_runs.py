@@ -20,7 +20,12 @@ from ftdb.models import AnalysisRun  # noqa: E402
 from ftdb.runs import run_summary  # noqa: E402
 from tests import estimation_user_model as user_model  # noqa: E402
 from tests.catalog_fill import add_maneuver_record  # noqa: E402
-from tests.test_estimation_job import NOISE, UNITS, _cli, _definition  # noqa: E402
+from tests.test_estimation_job import (  # noqa: E402
+    UNITS,
+    _cli,
+    _definition,
+    noisy_short_period,
+)
 
 
 @pytest.fixture
@@ -31,14 +36,9 @@ def three(catalog):
     ac = sim.get_aircraft("ftdb-light")
     tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
     for i in range(3):
-        de = {"de": lambda t, i=i: sim.inputs.multistep(t, t0=2.0, dt=0.45 + 0.1 * i,
-                                                          amplitude=0.03)}  # fmt: skip
-        res = sim.simulate(ac, tp, duration=15.0, inputs=de, dt=0.005, rate=50.0, seed=i)
-        rng = np.random.default_rng(10 + i)
-        ch = {k: np.asarray(res.true[k], float) for k in UNITS}
-        for k, s in NOISE.items():
-            ch[k] = ch[k] + s * rng.standard_normal(ch[k].size)
-        add_maneuver_record(catalog, "ftdb-light", f"S{i}", res.t, ch, UNITS, "short_period")
+        t, ch = noisy_short_period(ac, tp, t0=2.0, dt=0.45 + 0.1 * i, duration=15.0, seed=i,
+                                   noise_seed=10 + i)  # fmt: skip
+        add_maneuver_record(catalog, "ftdb-light", f"S{i}", t, ch, UNITS, "short_period")
     return catalog, ac, tp
 
 
