@@ -7,10 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
-from app.cli import app, main
+from app.cli import app
 from ftdb.catalog import Catalog
+from tests.cli_run import run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -38,14 +37,7 @@ ixz = 0.0
 """
 
 
-def run(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
-    code = 0
-    try:
-        main(list(args))
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
+run = run_cli
 
 
 def test_init_check_and_aircraft(settings_env: str, tmp_path: Path, capsys) -> None:

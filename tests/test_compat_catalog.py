@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 from sqlalchemy import select
 
-from app.cli import main
 from ftdb.catalog import Catalog
 from ftdb.models import CheckResult, Maneuver, Record
 from ftdb.runs import sensor_corrections
@@ -26,6 +25,7 @@ from ingest.compatibility import CompatibilityError, reconstruct, run_on_record
 from ingest.compatibility.step import COMPAT_CHANNELS, config_from_profile
 from ingest.pipeline import ingest_path, register_post_ingest_step
 from ingest.profiles import load_profile
+from tests.cli_run import run_cli
 from tests.ingest_fixtures import snapshot, write_flight
 
 # Model parameter -> (demo sensor channel, error attribute) in the truth file.
@@ -40,13 +40,7 @@ PARAM_SOURCE = {
 
 
 def _run(args: list[str], capsys) -> tuple[int, str, str]:
-    code = 0
-    try:
-        main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_cli(capsys, *args)
 
 
 def _ingested(catalog: Catalog, tmp_path: Path, *, compat: bool) -> tuple[int, Path]:

@@ -17,6 +17,7 @@ from ftdb.maneuvers import ManeuverSpec, add_maneuvers  # noqa: E402
 from ftdb.models import AnalysisRun, Record  # noqa: E402
 from ftdb.runs import run_summary  # noqa: E402
 from tests.catalog_fill import add_maneuver_record, add_record_with_data  # noqa: E402
+from tests.cli_run import run_cli  # noqa: E402
 
 UNITS = {"alpha": "rad", "q": "rad/s", "az": "m/s^2", "de": "rad", "qbar": "Pa",
          "vtas": "m/s", "theta": "rad", "phi": "rad", "thrust": "N"}  # fmt: skip
@@ -101,16 +102,7 @@ def test_job_failure_is_recorded(catalog):
     assert runs == []  # failed before the run started: inertia missing is a bad request
 
 
-def _cli(capsys, *args: str) -> tuple[int, str, str]:
-    from app.cli import main
-
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
+_cli = run_cli
 
 
 def test_cli_analyze_derivatives(filled, capsys):

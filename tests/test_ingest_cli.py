@@ -7,18 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from app.cli import main
+from tests.cli_run import run_cli
 from tests.ingest_fixtures import write_flight
 
 
 def _run(args: list[str], capsys) -> tuple[int, str, str]:
-    code = 0
-    try:
-        main(args)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+    return run_cli(capsys, *args)
 
 
 def test_ingest_json_then_skip_then_force(catalog, tmp_path: Path, capsys) -> None:

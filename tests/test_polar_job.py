@@ -17,6 +17,7 @@ from ftdb.models import AnalysisRun, DragPolar
 from ftdb.query import ManeuverFilter
 from ftdb.runs import run_summary
 from tests.catalog_fill import add_maneuver_record
+from tests.cli_run import run_cli
 
 UNITS = {"ax": "m/s^2", "ay": "m/s^2", "az": "m/s^2", "alpha": "rad", "beta": "rad",
          "qbar": "Pa", "mach": "1", "p": "rad/s", "q": "rad/s", "r": "rad/s", "phi": "rad",
@@ -130,16 +131,7 @@ def test_parse_maneuver_spec() -> None:
         parse_maneuver_spec("colour=red")
 
 
-def _cli(capsys, *args: str) -> tuple[int, str, str]:
-    from app.cli import main
-
-    try:
-        main(list(args))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
+_cli = run_cli
 
 
 def test_cli_analyze_polar(filled, capsys) -> None:
