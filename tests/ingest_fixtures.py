@@ -77,6 +77,18 @@ UNITS = {
 }
 
 
+# Compatibility parameter -> (sensor channel, error attribute) of the simulations' sensor errors
+# (the demo truth file and ftdb.sim's SensorModel).
+COMPAT_PARAM_SOURCE = {
+    "ax_bias": ("ax", "bias"), "ay_bias": ("ay", "bias"), "az_bias": ("az", "bias"),
+    "p_bias": ("p", "bias"), "q_bias": ("q", "bias"), "r_bias": ("r", "bias"),
+    "alpha_bias": ("alpha_vane", "bias"), "alpha_scale": ("alpha_vane", "scale"),
+    "beta_bias": ("beta_vane", "bias"), "beta_scale": ("beta_vane", "scale"),
+    "vtas_bias": ("vtas", "bias"), "vtas_scale": ("vtas", "scale"),
+    "phi_bias": ("phi", "bias"), "theta_bias": ("theta", "bias"), "psi_bias": ("psi", "bias"),
+}  # fmt: skip
+
+
 def simulate(duration: float = 60.0, rate: float = 100.0, seed: int = 0, errors=None, noise=None):
     """Truth (SI, canonical names) and the measured table in source units."""
     geom = SensorGeometry(alpha_vane=ALPHA_VANE_POS, beta_vane=BETA_VANE_POS)

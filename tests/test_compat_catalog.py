@@ -26,17 +26,7 @@ from ingest.compatibility.step import COMPAT_CHANNELS, config_from_profile
 from ingest.pipeline import ingest_path, register_post_ingest_step
 from ingest.profiles import load_profile
 from tests.cli_run import run_cli
-from tests.ingest_fixtures import snapshot, write_flight
-
-# Model parameter -> (demo sensor channel, error attribute) in the truth file.
-PARAM_SOURCE = {
-    "ax_bias": ("ax", "bias"), "ay_bias": ("ay", "bias"), "az_bias": ("az", "bias"),
-    "p_bias": ("p", "bias"), "q_bias": ("q", "bias"), "r_bias": ("r", "bias"),
-    "alpha_bias": ("alpha_vane", "bias"), "alpha_scale": ("alpha_vane", "scale"),
-    "beta_bias": ("beta_vane", "bias"), "beta_scale": ("beta_vane", "scale"),
-    "vtas_bias": ("vtas", "bias"), "vtas_scale": ("vtas", "scale"),
-    "phi_bias": ("phi", "bias"), "theta_bias": ("theta", "bias"), "psi_bias": ("psi", "bias"),
-}  # fmt: skip
+from tests.ingest_fixtures import COMPAT_PARAM_SOURCE, snapshot, write_flight
 
 
 def _run(args: list[str], capsys) -> tuple[int, str, str]:
@@ -135,7 +125,7 @@ def test_cli_whole_record_recovers_the_injected_sensor_errors(demo, capsys) -> N
     assert check["maneuver_id"] is None and check["verdict"] in ("pass", "warn")
     assert len(check["figures"]["windows"]) == 3  # 180 s in 60-s windows
     params = {p["name"]: p for p in check["figures"]["parameters"] if p["window"] is None}
-    for name, (channel, attr) in PARAM_SOURCE.items():
+    for name, (channel, attr) in COMPAT_PARAM_SOURCE.items():
         p, true = params[name], float(errors[channel][attr])
         assert p["free"], name
         assert abs(p["value"] - true) < 3.0 * p["std_error"], (name, p["value"], true)

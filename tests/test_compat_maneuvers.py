@@ -36,15 +36,12 @@ from ingest.compatibility import reconstruct
 from ingest.compatibility.config import default_max_bias, default_max_scale_error
 from ingest.compatibility.step import COMPAT_CHANNELS, config_from_profile
 from ingest.profiles import builtin_profiles, load_profile
+from tests.ingest_fixtures import COMPAT_PARAM_SOURCE
 
 G = 9.80665
-SENSOR = {
-    "ax_bias": ("ax", "bias"), "ay_bias": ("ay", "bias"), "az_bias": ("az", "bias"),
-    "p_bias": ("p", "bias"), "q_bias": ("q", "bias"), "r_bias": ("r", "bias"),
-    "alpha_bias": ("alpha_vane", "bias"), "alpha_scale": ("alpha_vane", "scale"),
-    "beta_bias": ("beta_vane", "bias"), "beta_scale": ("beta_vane", "scale"),
-    "vtas_bias": ("vtas", "bias"), "vtas_scale": ("vtas", "scale"),
-}  # fmt: skip
+# the sensor parameters (attitude biases are not free by default)
+SENSOR = {k: v for k, v in COMPAT_PARAM_SOURCE.items() if k not in ("phi_bias", "theta_bias",
+                                                                       "psi_bias")}  # fmt: skip
 
 
 @pytest.fixture(scope="module")

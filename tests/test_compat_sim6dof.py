@@ -16,20 +16,12 @@ import pytest
 
 from ingest.compatibility import CompatibilityConfig, SensorGeometry, reconstruct
 from ingest.compatibility.config import default_max_bias, default_max_scale_error
+from tests.ingest_fixtures import COMPAT_PARAM_SOURCE
 
 sim = pytest.importorskip("ftdb.sim")
 
 DEG = math.pi / 180.0
 WIND = (4.0, -3.0, 0.0)
-# Model parameter -> (sensor channel, error attribute) in the SensorModel.
-PARAM_SOURCE = {
-    "ax_bias": ("ax", "bias"), "ay_bias": ("ay", "bias"), "az_bias": ("az", "bias"),
-    "p_bias": ("p", "bias"), "q_bias": ("q", "bias"), "r_bias": ("r", "bias"),
-    "alpha_bias": ("alpha_vane", "bias"), "alpha_scale": ("alpha_vane", "scale"),
-    "beta_bias": ("beta_vane", "bias"), "beta_scale": ("beta_vane", "scale"),
-    "vtas_bias": ("vtas", "bias"), "vtas_scale": ("vtas", "scale"),
-    "phi_bias": ("phi", "bias"), "theta_bias": ("theta", "bias"), "psi_bias": ("psi", "bias"),
-}  # fmt: skip
 
 
 def _sensor_model():
@@ -86,7 +78,7 @@ def flight():
 
 
 def _truth(sensors, name: str) -> float:
-    channel, attr = PARAM_SOURCE[name]
+    channel, attr = COMPAT_PARAM_SOURCE[name]
     return float(getattr(sensors.error(channel), attr))
 
 
@@ -98,7 +90,7 @@ def test_full_model_recovers_every_injected_error(flight):
     assert result.converged
     limits = {"bias": default_max_bias(), "scale": default_max_scale_error()}
     large = []
-    for name in PARAM_SOURCE:
+    for name in COMPAT_PARAM_SOURCE:
         true = _truth(sensors, name)
         est = result.parameter(name)
         assert abs(est.value - true) < 3.0 * est.std_error, (name, est.value, true, est.std_error)
