@@ -102,6 +102,39 @@ def test_job_failure_is_recorded(catalog):
     assert runs == []  # failed before the run started: inertia missing is a bad request
 
 
+def test_maneuver_without_configuration_gets_none_of_several(catalog):
+    """No silent fallback: a maneuver without a configuration takes the aircraft's only one,
+    but of two it takes neither, and the estimate that needs the inertias says why."""
+    from analysis.jobs.lookup import maneuver_aircraft
+
+    two = _definition()
+    clean = two["configurations"][0]
+    two["configurations"] = [clean, {**clean, "name": "gear_down", "gear": "down",
+                                     "mass": clean["mass"] + 50.0}]  # fmt: skip
+    catalog.add_aircraft(two)
+    ac = sim.get_aircraft("ftdb-light")
+    tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
+    t, ch = noisy_short_period(ac, tp, t0=1.0, dt=0.5, duration=8.0, seed=0, noise_seed=1)
+    rec_id = add_record_with_data(catalog, "ftdb-light", "S9", t, ch, UNITS)
+    with catalog.session() as s:
+        add_maneuvers(s, s.get(Record, rec_id),
+                      [ManeuverSpec(t_start=0.0, t_end=8.0, type="short_period")])  # fmt: skip
+        aircraft_id = catalog.aircraft(s, "ftdb-light").id
+    info = maneuver_aircraft(catalog, 1, aircraft_id, None)
+    assert info.configuration is None and info.mass is None and info.iy is None
+    with pytest.raises(EstimationError, match=r"maneuver 1 .*no configuration.*'clean', "
+                       r"'gear_down'.*lacks mass, ix, iy, iz"):  # fmt: skip
+        run_derivatives(catalog, [1])
+    with catalog.session() as s:
+        assert s.query(AnalysisRun).count() == 0
+    one = {**two, "name": "one-config", "configurations": [clean]}
+    catalog.add_aircraft(one)
+    with catalog.session() as s:
+        only = maneuver_aircraft(catalog, 1, catalog.aircraft(s, "one-config").id, None)
+    assert only.configuration == "clean" and only.iy == clean["iy"]
+    assert "only configuration" in only.describe()
+
+
 _cli = run_cli
 
 

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.jobs.polar import parse_maneuver_spec, run_polar
+from analysis.jobs.lookup import parse_maneuver_spec
+from analysis.jobs.polar import run_polar
 from analysis.polar import PolarError
 from analysis.polar.simulate import simulate_6dof_maneuver
 from ftdb.models import AnalysisRun, DragPolar

@@ -213,7 +213,7 @@ def run_batch(
     """
     from analysis.estimation import EstimationError
     from analysis.jobs.derivatives import METHODS, import_plugins
-    from analysis.jobs.polar import resolve_maneuvers
+    from analysis.jobs.lookup import resolve_maneuvers
 
     bad = sorted(set(job) - set(JOB_OPTIONS))
     if bad:

@@ -33,6 +33,7 @@ from analysis.estimation import (
     available_models,
     get_model,
 )
+from analysis.jobs.lookup import AircraftInfo, maneuver_aircraft, resolve_maneuvers
 from ftdb.catalog import Catalog, CatalogError
 
 __all__ = [
@@ -122,35 +123,6 @@ def import_plugins(modules: Sequence[str] | None) -> None:
             importlib.import_module(name)
         except ImportError as exc:
             raise EstimationError(f"cannot import model module {name!r}: {exc}") from exc
-
-
-def _aircraft(catalog: Catalog, aircraft_id: int | None, configuration_id: int | None):
-    from ftdb.models import Aircraft, Configuration
-
-    if aircraft_id is None:
-        raise CatalogError("maneuver has no aircraft; the estimator needs its geometry")
-    with catalog.session() as s:
-        ac = s.get(Aircraft, aircraft_id)
-        if ac is None:
-            raise CatalogError(f"no aircraft {aircraft_id}")
-        cfg = s.get(Configuration, configuration_id) if configuration_id else None
-        if cfg is None and ac.configurations:
-            cfg = ac.configurations[0]
-        info = {
-            "name": ac.name,
-            "hq_class": ac.hq_class or "I",
-            "s": float(ac.s_ref),
-            "b": float(ac.b_ref),
-            "cbar": float(ac.c_ref),
-            "tilt": float((ac.thrust or {}).get("tilt", 0.0)),
-            "configuration": None if cfg is None else cfg.name,
-            "predicted": dict(ac.predicted or {}),
-            "accel_position": _definition_position(ac.definition),
-        }
-        for k in ("mass", "ix", "iy", "iz", "ixz"):
-            v = None if cfg is None else getattr(cfg, k)
-            info[k] = None if v is None else float(v)
-    return info
 
 
 def _definition_position(definition: Mapping[str, Any] | None) -> tuple[float, ...] | None:
@@ -285,21 +257,28 @@ def _build_model(
 
 
 def _constants(
-    info: Mapping[str, Any], mass_channel: np.ndarray | None, required: Sequence[str] = INERTIAL
+    infos: Sequence[AircraftInfo],
+    mass_channel: np.ndarray | None,
+    required: Sequence[str] = INERTIAL,
 ) -> AircraftConstants:
-    mass = float(np.mean(mass_channel)) if mass_channel is not None else info["mass"]
-    have = {"mass": mass, "ix": info["ix"], "iy": info["iy"], "iz": info["iz"]}
-    missing = [k for k in INERTIAL if have[k] is None and k in required]
-    if missing:
-        raise EstimationError(
-            f"aircraft {info['name']!r} configuration {info['configuration']!r} lacks "
-            f"{', '.join(missing)} (needed for the derivative estimate)"
-        )
+    """The constants of the estimate, from the first maneuver's aircraft and configuration
+    (mass: the mean of the ``mass`` channel when every maneuver has one); raises when a
+    maneuver's configuration lacks a ``required`` value."""
+    need = [k for k in INERTIAL if k in required and not (k == "mass" and mass_channel is not None)]
+    for i in infos:
+        missing = i.lacking(need)
+        if missing:
+            raise EstimationError(
+                f"{i.describe()} lacks {', '.join(missing)} (needed for the derivative estimate)"
+            )
+    info = infos[0]
+    mass = float(np.mean(mass_channel)) if mass_channel is not None else info.mass
+    have = {"mass": mass, "ix": info.ix, "iy": info.iy, "iz": info.iz}
     # constants the model does not use may be unknown: NaN, so any use of them shows
     vals = {k: (np.nan if v is None else float(v)) for k, v in have.items()}
     return AircraftConstants(
-        s=info["s"], b=info["b"], cbar=info["cbar"], mass=vals["mass"], ix=vals["ix"],
-        iy=vals["iy"], iz=vals["iz"], ixz=info["ixz"] or 0.0, thrust_tilt=info["tilt"],
+        s=info.s, b=info.b, cbar=info.cbar, mass=vals["mass"], ix=vals["ix"], iy=vals["iy"],
+        iz=vals["iz"], ixz=info.ixz or 0.0, thrust_tilt=float(info.thrust.get("tilt", 0.0)),
     )  # fmt: skip
 
 
@@ -694,7 +673,7 @@ def run_derivatives(
     predicted_fixed: Sequence[str] | None = None,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
-    ``analysis.jobs.polar.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
+    ``analysis.jobs.lookup.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
     record the run.
 
     ``model`` is any registered model; ``outputs`` chooses a built-in model's outputs.
@@ -718,7 +697,6 @@ def run_derivatives(
     A bad request (unknown method or model, missing channels or inertias) raises before a run
     starts; the run is stored as failed, with the error, when the estimator raises.
     """
-    from analysis.jobs.polar import resolve_maneuvers
     from ftdb.runs import RunRecorder
 
     if method not in METHODS:
@@ -757,14 +735,15 @@ def run_derivatives(
     loaded = [_load(catalog, i, needed, use_compatibility, optional) for i in ids]
     val = [_load(catalog, i, needed, use_compatibility, optional) for i in val_ids]
     raws = [x[1] for x in loaded]
-    infos = [_aircraft(catalog, r.info.get("aircraft_id"), r.info.get("configuration_id"))
+    infos = [maneuver_aircraft(catalog, r.maneuver_id, r.info.get("aircraft_id"),
+                               r.info.get("configuration_id"), job="estimator")
              for r in raws + [x[1] for x in val]]  # fmt: skip
-    if len({i["name"] for i in infos}) > 1:
+    if len({i.name for i in infos}) > 1:
         raise EstimationError("maneuvers of different aircraft cannot share one estimate")
     info = infos[0]
     pf_names = PREDICTED_FIXED.get(model, ()) if predicted_fixed is None else predicted_fixed
     chosen = [*(absent or ()), *(fixed or {})]
-    pf = _predicted_fixes(base_mdl, pf_names, info["predicted"], chosen)
+    pf = _predicted_fixes(base_mdl, pf_names, info.predicted, chosen)
     if pf:
         base_mdl = base_mdl.with_parameters(fixed=pf)
         mdl = with_maneuver_constants(base_mdl, mb)
@@ -773,12 +752,12 @@ def run_derivatives(
         if len(acc_pos) != 3:
             raise EstimationError(f"accel_position must be (x, y, z) in m, not {accel_position}")
     else:
-        acc_pos = info["accel_position"]
+        acc_pos = _definition_position(info.definition)
     mans = [accelerations_at_cg(x[0], acc_pos) for x in loaded]
     val = [(accelerations_at_cg(x[0], acc_pos), *x[1:]) for x in val]
     mass = np.concatenate([m["mass"] for m in mans]) if all(m.has("mass") for m in mans) else None
     required = INERTIAL if model in BUILTIN_MODELS else tuple(mdl.constants)
-    consts = _constants(info, mass, required)
+    consts = _constants(infos, mass, required)
     params = {
         "maneuvers": ids,
         "model": model,
@@ -789,7 +768,7 @@ def run_derivatives(
         "predicted_fixed": pf,
         "moment_biases": list(mb),
         "accel_position": None if acc_pos is None else list(acc_pos),
-        "configurations": sorted({str(i["configuration"]) for i in infos}),
+        "configurations": sorted({str(i.configuration) for i in infos}),
         "corrected": bool(use_compatibility),
         "corrections": loaded[0][2],
         "corrections_by_maneuver": {str(i): x[2] for i, x in zip(ids, loaded, strict=True)},
@@ -821,7 +800,7 @@ def run_derivatives(
                     [(i, x[0]) for i, x in zip(val_ids, val, strict=True)],
                     biases,
                 )
-            modes = _modes(mdl_modes, full, consts, mans[0], info["hq_class"],
+            modes = _modes(mdl_modes, full, consts, mans[0], info.hq_class,
                            category or FLIGHT_PHASE.get(model, "A"))  # fmt: skip
             for k, v in e.est.items():
                 run.add_estimate(k, v, e.sd.get(k), mdl.parameter(k).unit)

@@ -19,23 +19,23 @@ CG) are not applied here.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from analysis.jobs.lookup import AircraftInfo, maneuver_aircraft, resolve_maneuvers
 from analysis.polar import FilterCriteria, PolarError, PolarManeuver, direct_polar, polar_points
 from analysis.polar.direct import PolarPoints
 from analysis.polar.model_based import model_polar
 from analysis.polar.result import PolarFit
 from analysis.thrust import ThrustTable, ThrustTableError
 from ftdb.catalog import Catalog, CatalogError
-from ftdb.query import CONDITION_KEYS, ManeuverFilter, parse_range, query_maneuvers
+from ftdb.query import ManeuverFilter, query_maneuvers
 from ftdb.runs import apply_sensor_corrections, sensor_corrections
 
-__all__ = ["PolarJobResult", "parse_maneuver_spec", "resolve_maneuvers", "run_polar"]
+__all__ = ["PolarJobResult", "run_polar"]
 
 REQUIRED = ("ax", "az", "alpha", "qbar", "mach")
 OPTIONAL = ("ay", "beta", "p", "q", "r", "phi", "theta", "vtas", "h", "mass", "thrust")
@@ -67,91 +67,23 @@ class PolarJobResult:
         }
 
 
-_IDS = re.compile(r"^\s*\d+(\s*-\s*\d+)?(\s*,\s*\d+(\s*-\s*\d+)?)*\s*$")
-
-
-def parse_maneuver_spec(spec: str) -> list[int] | ManeuverFilter:
-    """``"3,5,7-9"`` -> maneuver ids; otherwise space-separated ``key=value`` filter terms:
-    ``type=roller_coaster,windup_turn``, ``aircraft=NAME``, ``flight=ID|SORTIE``,
-    ``record=ID``, ``quality=LO:HI``, condition ranges (``mach=0.5:0.6``, ``altitude=LO:HI``,
-    ...) and configuration keys as ``config.KEY=VALUE`` (e.g. ``config.name=clean``)."""
-    if _IDS.match(spec):
-        ids: list[int] = []
-        for part in spec.split(","):
-            lo, _, hi = part.strip().partition("-")
-            ids.extend(range(int(lo), int(hi) + 1) if hi else [int(lo)])
-        return ids
-    kw: dict[str, Any] = {}
-    conditions: dict[str, Any] = {}
-    config: dict[str, str] = {}
-    for term in spec.split():
-        key, sep, value = term.partition("=")
-        if not sep or not value:
-            raise CatalogError(f"maneuver query term {term!r} must be KEY=VALUE")
-        if key == "type":
-            kw["type"] = value.split(",")
-        elif key in ("aircraft", "flight", "source"):
-            kw[key] = value
-        elif key in ("record", "limit", "test_point"):
-            kw[key] = int(value)
-        elif key == "quality":
-            kw["quality"] = parse_range(value)
-        elif key in CONDITION_KEYS:
-            conditions[key] = parse_range(value)
-        elif key.startswith("config."):
-            config[key.removeprefix("config.")] = value
-        else:
-            raise CatalogError(
-                f"unknown maneuver query key {key!r}; use type, aircraft, flight, record, "
-                f"quality, {', '.join(CONDITION_KEYS)} or config.KEY"
-            )
-    return ManeuverFilter(conditions=conditions or None, config=config or None, **kw)
-
-
-def resolve_maneuvers(catalog: Catalog, spec: str | Sequence[int]) -> list[int]:
-    """Maneuver ids from ids or a query string (see ``parse_maneuver_spec``)."""
-    parsed = list(spec) if not isinstance(spec, str) else parse_maneuver_spec(spec)
-    if isinstance(parsed, ManeuverFilter):
-        ids = [int(i) for i in query_maneuvers(catalog, parsed, with_runs=False)["id"]]
-        if not ids:
-            raise CatalogError(f"no maneuvers match {spec!r}")
-        return ids
-    if not parsed:
-        raise CatalogError("no maneuvers given")
-    return [int(i) for i in parsed]
-
-
-def _aircraft_info(catalog: Catalog, aircraft_id: int | None, configuration_id: int | None):
-    from ftdb.models import Aircraft, Configuration
-
-    if aircraft_id is None:
-        raise CatalogError("maneuver has no aircraft; the polar needs its geometry")
-    with catalog.session() as s:
-        ac = s.get(Aircraft, aircraft_id)
-        if ac is None:
-            raise CatalogError(f"no aircraft {aircraft_id}")
-        cfg = s.get(Configuration, configuration_id) if configuration_id else None
-        return {
-            "name": ac.name,
-            "s": float(ac.s_ref),
-            "b": float(ac.b_ref),
-            "thrust": dict(ac.thrust or {}),
-            "mass": None if cfg is None or cfg.mass is None else float(cfg.mass),
-            "configuration": None if cfg is None else cfg.name,
-        }
-
-
 def _load(
     catalog: Catalog,
     maneuver_id: int,
     *,
     corrections: Mapping[str, float] | None,
     use_compatibility: bool,
-) -> tuple[PolarManeuver, Any, dict[str, Any]]:
+) -> tuple[PolarManeuver, Any, AircraftInfo, dict[str, float]]:
     from ftdb.runs import maneuver_data
 
     raw = maneuver_data(catalog, maneuver_id)
-    info = _aircraft_info(catalog, raw.info.get("aircraft_id"), raw.info.get("configuration_id"))
+    info = maneuver_aircraft(
+        catalog,
+        maneuver_id,
+        raw.info.get("aircraft_id"),
+        raw.info.get("configuration_id"),
+        job="polar",
+    )
     absent = [c for c in REQUIRED if c not in raw.units]
     if absent:
         raise PolarError(f"maneuver {maneuver_id} lacks channel(s) {', '.join(absent)}")
@@ -164,28 +96,28 @@ def _load(
     ch = apply_sensor_corrections(ch, corr)
     if "thrust" not in ch:
         setting = next((s for s in SETTINGS if s in ch), None)
-        if info["thrust"] and setting and "h" in ch:
+        if info.thrust and setting and "h" in ch:
             try:
-                table = ThrustTable.from_mapping(info["thrust"])
+                table = ThrustTable.from_mapping(info.thrust)
             except ThrustTableError as exc:
-                raise PolarError(f"aircraft {info['name']!r}: {exc}") from exc
+                raise PolarError(f"aircraft {info.name!r}: {exc}") from exc
             if table.setting_name == setting:
                 ch["thrust"] = table(ch["mach"], ch["h"], ch[setting])
     mass = ch.pop("mass", None)
     if mass is None:
-        if info["mass"] is None:
-            raise PolarError(f"maneuver {maneuver_id}: no 'mass' channel and no configuration mass")
-        mass = info["mass"]
+        if info.mass is None:
+            raise PolarError(f"{info.describe()}: no 'mass' channel and no configuration mass")
+        mass = info.mass
     for s in SETTINGS:
         ch.pop(s, None)
     data = PolarManeuver.from_arrays(
         f"maneuver {maneuver_id}", time=frame.index.to_numpy(dtype=float), mass=mass, **ch
     )
-    return data, raw, {**info, "corrections": corr}
+    return data, raw, info, corr
 
 
-def _tilt_and_uncertainty(info: Mapping[str, Any]) -> tuple[float, float]:
-    t = info.get("thrust") or {}
+def _tilt_and_uncertainty(info: AircraftInfo) -> tuple[float, float]:
+    t = info.thrust
     return float(t.get("tilt", 0.0)), float(t.get("uncertainty", 0.0))
 
 
@@ -244,19 +176,19 @@ def run_polar(
         _load(catalog, i, corrections=corrections, use_compatibility=use_compatibility) for i in ids
     ]
     infos = [x[2] for x in loaded]
-    if len({i["name"] for i in infos}) > 1:
+    if len({i.name for i in infos}) > 1:
         raise PolarError("maneuvers of different aircraft cannot share one polar")
     info = infos[0]
     tilt, unc_table = _tilt_and_uncertainty(info)
     unc = unc_table if thrust_uncertainty is None else float(thrust_uncertainty)
-    geo = {"s": info["s"], "aspect_ratio": info["b"] ** 2 / info["s"], "tilt": tilt}
+    geo = {"s": info.s, "aspect_ratio": info.b**2 / info.s, "tilt": tilt}
     params = {
         "maneuvers": ids,
         "bands": bands,
         "thrust_uncertainty": unc,
         "criteria": (criteria or FilterCriteria()).__dict__,
-        "configurations": sorted({str(i["configuration"]) for i in infos}),
-        "corrections": {str(k): v for k, v in infos[0]["corrections"].items()},
+        "configurations": sorted({str(i.configuration) for i in infos}),
+        "corrections": {str(k): v for k, v in loaded[0][3].items()},
     }
     data = [x[0] for x in loaded]
     with RunRecorder(
