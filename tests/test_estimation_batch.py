@@ -10,9 +10,11 @@ import pytest
 
 sim = pytest.importorskip("ftdb.sim")
 
+from analysis.jobs import derivatives  # noqa: E402
 from analysis.jobs.batch import run_batch  # noqa: E402
 from analysis.jobs.derivatives import run_derivatives  # noqa: E402
 from ftdb.models import AnalysisRun  # noqa: E402
+from tests import batch_killer  # noqa: E402
 from tests import estimation_user_model as user_model  # noqa: E402
 from tests.catalog_fill import add_maneuver_record  # noqa: E402
 from tests.test_estimation_job import UNITS, _cli, _definition, noisy_short_period  # noqa: E402
@@ -87,3 +89,42 @@ def test_batch_user_model_in_workers_and_cli(batch_catalog, capsys):
     code, out, err = _cli(capsys, "analyze", "batch", "-m", "3", "--method", "ee")
     assert code == 0, err
     assert "failed maneuvers" in out and "lacks channel(s) de" in out
+
+
+@pytest.mark.parametrize(("how", "start_method", "cause"),
+                         [("signal", "fork", "signal 9, SIGKILL"),
+                          ("exit", "spawn", "exit code 3")])  # fmt: skip
+def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch, capsys, how,
+                                                     start_method, cause):  # fmt: skip
+    """A worker killed inside maneuver 1's run (estimate made, run not yet written): maneuver
+    1 failed with the cause, its run marked failed (not left 'running'), maneuver 2 of the
+    same chunk and the rest run by the other workers, no run left half-written."""
+    catalog, aero = batch_catalog
+    monkeypatch.setattr(derivatives, "write_series", derivatives.write_series)  # restored after
+    batch_killer.install()
+    monkeypatch.setenv(batch_killer.KILL_ENV, "1")
+    monkeypatch.setenv(batch_killer.HOW_ENV, how)
+    res = run_batch(catalog, "type=short_period", workers=2, chunksize=2, fixed={"CLq": aero.CLq},
+                    plugins=["tests.batch_killer"], start_method=start_method)  # fmt: skip
+    assert [i.maneuver_id for i in res.items] == [1, 2, 3, 4, 5]
+    assert [i.status for i in res.items] == ["failed", "done", "failed", "done", "done"]
+    dead = res.items[0]
+    assert f"died ({cause}) while running maneuver 1" in dead.error
+    assert "lacks channel(s) de" in res.items[2].error
+    runs = _runs(catalog)
+    assert len(runs) == N_GOOD + 1  # one run per maneuver
+    assert not [r for r in runs.values() if r[0] not in ("done", "failed")]
+    status, error, path, n_est, inputs = runs[dead.run_id]
+    assert (status, inputs, n_est, path) == ("failed", [1], 0, None)
+    assert f"WorkerDiedError: worker process {dead.worker} died ({cause})" in error
+    for item in res.items:
+        if item.status == "done":
+            status, _, path, n_est, inputs = runs[item.run_id]
+            assert status == "done" and path and n_est == len(item.estimates) > 0
+            assert item.estimates["Cmde"] == pytest.approx(aero.Cmde, rel=0.05)
+    if how == "signal":  # the CLI's summary names the maneuver and the cause
+        code, out, err = _cli(capsys, "analyze", "batch", "-m", "1,2", "--workers", "2",
+                              "--plugin", "tests.batch_killer", "--json")  # fmt: skip
+        data = json.loads(out)
+        assert (data["done"], data["failed"]) == (1, 1), err
+        assert "died (signal 9, SIGKILL) while running maneuver 1" in data["items"][0]["error"]

@@ -2,34 +2,44 @@
 
 ``run_batch(catalog, "type=short_period aircraft=NAME", model="short_period", method="oe",
 workers=2)`` resolves the maneuvers once in the calling process and hands them out in chunks
-to ``workers`` processes (``concurrent.futures.ProcessPoolExecutor``; ``fork`` where the
-platform has it, as it starts a worker without re-importing numpy, scipy and the package,
-else ``spawn``). Each worker opens its own catalog connection from the catalog's settings
-(a forked worker never touches the parent's connections), limits BLAS and OpenMP to one
-thread (in the environment, read when a spawned worker imports numpy) and runs
+to ``workers`` processes (``multiprocessing``, one pipe each; ``fork`` where the platform has
+it, as it starts a worker without re-importing numpy, scipy and the package, else ``spawn``).
+Each worker opens its own catalog connection from the catalog's settings (a forked worker
+never touches the parent's connections), limits BLAS and OpenMP to one thread (in the
+environment, read when a spawned worker imports numpy) and runs
 ``analysis.jobs.derivatives.run_derivatives`` on one maneuver at a time: every run is written
 back by the worker as soon as it finishes (SQLite in WAL mode with a busy timeout,
 ``ftdb.db.make_engine``; PostgreSQL as it is). A maneuver that fails is recorded as a failed
 run with its error (also when it fails before estimation starts, e.g. a missing channel) and
-the batch goes on. The parent only receives a small summary per maneuver (no arrays), so it is
-not a serialisation bottleneck. ``workers=1`` runs in the calling process (no pool).
+the batch goes on. A worker tells the parent as each maneuver starts and ends; one that dies
+(killed, crashed) fails the maneuver it was running (its run marked failed with the cause,
+e.g. ``worker process 123 died (signal 9, SIGKILL) while running maneuver 7``), and the
+maneuvers it had not started go to the other workers and to a new worker in its place; the
+runs that finished are kept, none is left 'running'. Every run carries the batch's id in its
+parameters (``batch``). The parent only receives a small summary per maneuver (no arrays), so
+it is not a serialisation bottleneck. ``workers=1`` runs in the calling process (no pool).
 """
 
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
+import signal
 import statistics
 import time
+import uuid
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
-from dataclasses import asdict, dataclass
+from contextlib import contextmanager, suppress
+from dataclasses import asdict, dataclass, field
+from multiprocessing import connection as mp_connection
+from multiprocessing.connection import Connection
 from typing import Any
 
 from ftdb.catalog import Catalog
 
-__all__ = ["BatchItem", "BatchResult", "run_batch"]
+__all__ = ["BatchItem", "BatchResult", "WorkerDiedError", "run_batch"]
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")  # fmt: skip
@@ -106,6 +116,10 @@ class BatchResult:
         }
 
 
+class WorkerDiedError(RuntimeError):
+    """A batch worker process ended while it ran a maneuver (killed, crashed, exited)."""
+
+
 def _record_failure(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], exc: Exception):
     """Store a failed run for a maneuver that failed before its run started."""
     from ftdb.catalog import CatalogError
@@ -115,8 +129,9 @@ def _record_failure(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], e
         inputs = [maneuver_data(catalog, maneuver_id)]
     except (CatalogError, OSError, ValueError):
         inputs = []  # e.g. no such maneuver, or its store file is unreadable
-    params = {"maneuvers": [maneuver_id], "batch": True, "corrected": kw["use_compatibility"]}
+    params = {"maneuvers": [maneuver_id], "corrected": kw["use_compatibility"]}
     params.update({k: kw[k] for k in ("bias_free", "absent", "fixed", "outputs") if kw.get(k)})
+    params.update(kw.get("tags") or {})
     run = RunRecorder(
         catalog, kind="derivatives", method=kw["method"], model=kw["model"], parameters=params,
         inputs=inputs,
@@ -151,21 +166,183 @@ def _one(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], worker: int)
     )  # fmt: skip
 
 
-# -- worker process -----------------------------------------------------------------------
-_WORKER: dict[str, Any] = {}
+def _lost(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], message: str, worker: int):
+    """The outcome of a maneuver whose worker ended while running it, from the catalog: the
+    batch's run of it as the worker left it (done or failed: kept; still 'running': marked
+    failed with ``message``), or a new failed run when the worker had not started one."""
+    from sqlalchemy import select
+
+    from ftdb.models import AnalysisRun, RunInput
+    from ftdb.models.base import utcnow
+
+    error = f"{WorkerDiedError.__name__}: {message}"
+    batch_id = kw["tags"]["batch"]
+    with catalog.session() as s:
+        q = (select(AnalysisRun).join(RunInput).where(RunInput.maneuver_id == maneuver_id)
+             .where(AnalysisRun.kind == "derivatives").order_by(AnalysisRun.id.desc()))  # fmt: skip
+        run = next((r for r in s.scalars(q) if (r.parameters or {}).get("batch") == batch_id),
+                   None)  # fmt: skip
+        if run is not None and run.status == "done":
+            est = {e.parameter: e.value for e in run.estimates}
+            sd = {e.parameter: e.std_error for e in run.estimates if e.std_error is not None}
+            return BatchItem(maneuver_id, "done", run.id, None, est, sd, worker=worker)
+        if run is not None and run.status == "failed":
+            return BatchItem(maneuver_id, "failed", run.id, run.error, worker=worker)
+        if run is not None:  # 'running': the worker ended inside the run
+            run.status, run.error, run.finished_at = "failed", error, utcnow()
+            run_id = run.id
+    if run is None:
+        run_id = _record_failure(catalog, maneuver_id, kw, WorkerDiedError(message))
+    return BatchItem(maneuver_id, "failed", run_id, error, worker=worker)
 
 
-def _init_worker(settings: Any, plugins: Sequence[str], kw: dict[str, Any]) -> None:
-    """Worker start: its own catalog connection, user-model modules imported."""
+def _exit_cause(code: int | None) -> str:
+    """``exit code 3`` or ``signal 9, SIGKILL`` from a process's exit code."""
+    if code is None:
+        return "still running"
+    if code >= 0:
+        return f"exit code {code}"
+    try:
+        return f"signal {-code}, {signal.Signals(-code).name}"
+    except ValueError:
+        return f"signal {-code}"
+
+
+# -- worker processes ---------------------------------------------------------------------
+def _worker(
+    conn: Connection,
+    settings: Any,
+    plugins: Sequence[str],
+    kw: dict[str, Any],
+    inherited: Sequence[int] = (),
+) -> None:
+    """Worker process: its own catalog connection, user-model modules imported; runs the
+    chunks the parent sends, telling it as each maneuver starts and ends. ``Connection.send``
+    writes through to the pipe, so what was sent survives the process being killed.
+    ``inherited``: the parent's pipe ends a forked worker holds copies of (closed, so that
+    it sees the pipe end when the parent goes)."""
     from analysis.jobs.derivatives import import_plugins
 
-    import_plugins(plugins)
-    _WORKER.update(catalog=Catalog(settings), kw=kw, pid=os.getpid())
+    for fd in inherited:
+        with suppress(OSError):
+            os.close(fd)
+    try:
+        import_plugins(plugins)
+        catalog = Catalog(settings)
+    except Exception as exc:  # noqa: BLE001 - told to the parent, which fails the maneuvers
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+        return
+    pid = os.getpid()
+    conn.send(("ready", None))
+    while (chunk := conn.recv()) is not None:
+        for mid in chunk:
+            conn.send(("start", mid))
+            conn.send(("item", _one(catalog, mid, kw, pid)))
+        conn.send(("ready", None))
+    catalog.close()
 
 
-def _run_chunk(ids: Sequence[int]) -> list[BatchItem]:
-    cat, kw, pid = _WORKER["catalog"], _WORKER["kw"], _WORKER["pid"]
-    return [_one(cat, i, kw, pid) for i in ids]
+@dataclass
+class _Worker:
+    """The parent's view of one worker: its process, pipe, the maneuvers sent to it and not
+    yet reported, the one it is running, and whether it was told to stop."""
+
+    process: Any
+    conn: Connection
+    pending: list[int] = field(default_factory=list)
+    current: int | None = None
+    stopping: bool = False
+    error: str | None = None
+
+
+def _run_workers(
+    catalog: Catalog,
+    ids: Sequence[int],
+    kw: dict[str, Any],
+    *,
+    workers: int,
+    size: int,
+    plugins: Sequence[str],
+    start_method: str,
+    arrived: Callable[[BatchItem], None],
+) -> None:
+    """Hand the chunks of ``ids`` to ``workers`` processes and pass every maneuver's outcome
+    to ``arrived``. A worker that ends while running a maneuver fails that maneuver (its run
+    marked failed with the cause, e.g. ``signal 9``); the maneuvers it had not started go to
+    the other workers and a new worker takes its place. Workers that end before running any
+    maneuver (e.g. at start) ``workers`` times over fail the maneuvers still waiting."""
+    ctx = multiprocessing.get_context(start_method)
+    queue = deque(_chunks(ids, size))
+    live: dict[Connection, _Worker] = {}
+    n_workers = min(workers, len(queue))
+    idle_deaths = 0
+
+    def start() -> None:
+        parent, child = ctx.Pipe()
+        forked = (*[c.fileno() for c in live], parent.fileno()) if start_method == "fork" else ()
+        p = ctx.Process(target=_worker, args=(child, catalog.settings, tuple(plugins), kw, forked),
+                        daemon=True)  # fmt: skip
+        with _one_thread_env():
+            p.start()
+        child.close()  # the parent's copy: EOF on ``parent`` once the worker has gone
+        live[parent] = _Worker(p, parent)
+
+    def ended(w: _Worker) -> None:
+        nonlocal idle_deaths
+        w.process.join(timeout=30)
+        if w.stopping and not w.pending and w.process.exitcode == 0:
+            return
+        pid, cause = w.process.pid, _exit_cause(w.process.exitcode)
+        if w.current is not None:
+            mid = w.current
+            w.pending.remove(mid)
+            msg = f"worker process {pid} died ({cause}) while running maneuver {mid}"
+            arrived(_lost(catalog, mid, kw, msg, pid))
+        else:
+            idle_deaths += 1
+        if w.pending:
+            queue.appendleft(list(w.pending))
+        if idle_deaths >= n_workers:
+            why = w.error or f"worker process {pid} ended ({cause})"
+            for mid in [m for chunk in queue for m in chunk]:
+                msg = f"maneuver {mid} not run: worker processes keep ending: {why}"
+                arrived(_lost(catalog, mid, kw, msg, pid))
+            queue.clear()
+        elif queue and len(live) < n_workers:
+            start()
+
+    for _ in range(n_workers):
+        start()
+    try:
+        while live:
+            for conn in mp_connection.wait(list(live)):
+                w = live[conn]
+                try:
+                    kind, value = conn.recv()
+                except (EOFError, OSError):
+                    del live[conn]
+                    conn.close()
+                    ended(w)
+                    continue
+                if kind == "start":
+                    w.current = value
+                elif kind == "item":
+                    w.current = None
+                    w.pending.remove(value.maneuver_id)
+                    arrived(value)
+                elif kind == "ready":
+                    w.pending = queue.popleft() if queue else []
+                    w.stopping = not w.pending
+                    conn.send(w.pending or None)
+                else:  # "error": the worker could not start; it ends next
+                    w.error = value
+    finally:
+        for w in live.values():  # only when this process is interrupted
+            w.process.terminate()
+            w.process.join(timeout=30)
+            if w.current is not None:
+                msg = f"batch stopped while worker process {w.process.pid} ran maneuver {w.current}"
+                arrived(_lost(catalog, w.current, kw, msg, w.process.pid))
 
 
 @contextmanager
@@ -209,7 +386,10 @@ def run_batch(
     workers import first (e.g. ones registering user models); ``job`` keywords go to
     ``run_derivatives`` (``bias_free``, ``absent``, ``fixed``, ``use_compatibility``,
     ``outputs``, ...). ``progress(done, total, item)`` is called in this process as each
-    maneuver's result arrives. Returns the outcomes in query order.
+    maneuver's result arrives. Returns the outcomes in query order: every maneuver done or
+    failed, also when a worker process dies (that maneuver failed with the cause, the
+    others run by the remaining workers). Every run carries the batch's id in its
+    parameters (``batch``).
     """
     from analysis.estimation import EstimationError
     from analysis.jobs.derivatives import METHODS, import_plugins
@@ -229,7 +409,8 @@ def run_batch(
         raise EstimationError(
             f"model must be one of {', '.join(available_models())}, not {model!r}"
         )
-    kw: dict[str, Any] = {"model": model, "method": method, "use_compatibility": True, **job}
+    kw: dict[str, Any] = {"model": model, "method": method, "use_compatibility": True, **job,
+                          "tags": {"batch": uuid.uuid4().hex}}  # fmt: skip
     ids = list(dict.fromkeys(resolve_maneuvers(catalog, maneuvers)))
     t0 = time.perf_counter()
     results: dict[int, BatchItem] = {}
@@ -243,23 +424,12 @@ def run_batch(
         for mid in ids:
             arrived(_one(catalog, mid, kw, os.getpid()))
     else:
-        import multiprocessing
-
         size = chunksize or max(1, min(4, len(ids) // (8 * workers)))
         if start_method is None:
             methods = multiprocessing.get_all_start_methods()
             start_method = "fork" if "fork" in methods else "spawn"
-        ctx = multiprocessing.get_context(start_method)
-        with _one_thread_env(), ProcessPoolExecutor(
-            max_workers=min(workers, len(ids)), mp_context=ctx, initializer=_init_worker,
-            initargs=(catalog.settings, tuple(plugins), kw),
-        ) as pool:  # fmt: skip
-            pending = {pool.submit(_run_chunk, chunk) for chunk in _chunks(ids, size)}
-            while pending:
-                finished, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in finished:
-                    for item in fut.result():
-                        arrived(item)
+        _run_workers(catalog, ids, kw, workers=workers, size=size, plugins=plugins,
+                     start_method=start_method, arrived=arrived)  # fmt: skip
     return BatchResult(
         items=tuple(results[i] for i in ids), model=model, method=method, workers=workers,
         wall_s=time.perf_counter() - t0,

@@ -671,6 +671,7 @@ def run_derivatives(
     moment_biases: Sequence[str] | None = None,
     accel_position: Sequence[float] | None = None,
     predicted_fixed: Sequence[str] | None = None,
+    tags: Mapping[str, Any] | None = None,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
     ``analysis.jobs.lookup.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
@@ -694,6 +695,7 @@ def run_derivatives(
     cannot separate from Cmq and which, left out, shifts Cma; ``()``: none); the values used
     are in the run parameters (``predicted_fixed``). With ``store_series`` the measured and
     model time histories and residuals are written to one store file (``store_path``).
+    ``tags`` are extra entries for the run's parameters (the batch job writes its id there).
     A bad request (unknown method or model, missing channels or inertias) raises before a run
     starts; the run is stored as failed, with the error, when the estimator raises.
     """
@@ -779,6 +781,7 @@ def run_derivatives(
     }
     if method == "swr":
         params.update(f_in=f_in, f_out=f_out)
+    params.update(tags or {})
     run = RunRecorder(
         catalog, kind="derivatives", method=method, model=model, parameters=params, inputs=raws
     )
