@@ -392,23 +392,17 @@ def run_batch(
     parameters (``batch``).
     """
     from analysis.estimation import EstimationError
-    from analysis.jobs.derivatives import METHODS, import_plugins
+    from analysis.jobs.derivatives import check_request, import_plugins
     from analysis.jobs.lookup import resolve_maneuvers
 
     bad = sorted(set(job) - set(JOB_OPTIONS))
     if bad:
         raise EstimationError(f"run_batch: unknown option(s) {', '.join(bad)}")
-    if method not in METHODS:
-        raise EstimationError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+    check_request(method=method)
     if workers < 1:
         raise EstimationError("run_batch: workers must be at least 1")
     import_plugins(plugins)
-    from analysis.estimation import available_models
-
-    if model not in available_models():
-        raise EstimationError(
-            f"model must be one of {', '.join(available_models())}, not {model!r}"
-        )
+    check_request(model=model)
     kw: dict[str, Any] = {"model": model, "method": method, "use_compatibility": True, **job,
                           "tags": {"batch": uuid.uuid4().hex}}  # fmt: skip
     ids = list(dict.fromkeys(resolve_maneuvers(catalog, maneuvers)))

@@ -40,6 +40,7 @@ __all__ = [
     "BUILTIN_MODELS",
     "DerivativesJobResult",
     "accelerations_at_cg",
+    "check_request",
     "METHODS",
     "MODELS",
     "demo_runs",
@@ -229,16 +230,24 @@ def _outputs(catalog: Catalog, maneuver_id: int, model: str) -> tuple[str, ...]:
     return outs[:core] + tuple(o for o in outs[core:] if o in have)
 
 
+def check_request(*, method: str | None = None, model: str | None = None) -> None:
+    """Raise EstimationError unless ``method`` (when given) is one of ``METHODS`` and
+    ``model`` (when given) a registered model."""
+    if method is not None and method not in METHODS:
+        raise EstimationError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+    if model is not None and model not in available_models():
+        raise EstimationError(
+            f"model must be one of {', '.join(available_models())} (or register one with "
+            f"analysis.estimation.register_model), not {model!r}"
+        )
+
+
 def _build_model(
     catalog: Catalog, first_id: int, model: str, outputs: Sequence[str] | None
 ) -> Model:
     """The registered model ``model``; built-in ones with ``outputs`` (default: states plus
     the recorded accelerations), user models with their own outputs unless given."""
-    if model not in available_models():
-        raise EstimationError(
-            f"model must be one of {', '.join(available_models())} (or register one with "
-            f"analysis.estimation.register_model), not {model!r}"
-        )
+    check_request(model=model)
     if model in OUTPUTS:
         outs = tuple(outputs) if outputs else _outputs(catalog, first_id, model)
         return get_model(model, outputs=outs)
@@ -701,8 +710,7 @@ def run_derivatives(
     """
     from ftdb.runs import RunRecorder
 
-    if method not in METHODS:
-        raise EstimationError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+    check_request(method=method)
     ids = resolve_maneuvers(catalog, maneuvers)
     val_ids = [] if validate is None else resolve_maneuvers(catalog, validate)
     both = sorted(set(ids) & set(val_ids))
