@@ -6,6 +6,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 __all__ = [
+    "METHODS",
     "CompatibilityConfig",
     "CompatibilityLimits",
     "SensorGeometry",
@@ -15,6 +16,7 @@ __all__ = [
 ]
 
 Vector3 = tuple[float, float, float]
+METHODS: tuple[str, ...] = ("output_error", "filter_error", "auto")
 
 
 @dataclass(frozen=True)
@@ -137,6 +139,16 @@ class CompatibilityConfig:
     vertical wind is fixed (at its ``values`` entry or 0) when it cannot be told from the
     alpha bias, the horizontal wind when a prior is given in ``values`` (see
     docs/compatibility.md, "Identifiability rule").
+
+    ``method``: ``output_error`` (constant wind per window), ``filter_error`` (Kalman filter
+    with the gust as Gauss-Markov states and the inertial-sensor noise as process noise; for
+    turbulent air; single maneuvers only) or ``auto`` (filter error where segmentation
+    flagged turbulence on the maneuver, else output error; the catalog step decides, a
+    direct ``reconstruct`` call with ``auto`` uses output error). Filter-error settings:
+    ``turbulence_sigma`` start value of the gust intensity [m/s], ``turbulence_length`` the
+    scale length [m] giving the start time constant L / V, ``filter_block_s`` the filter's
+    update interval [s], ``filter_iterations`` and ``filter_tolerance`` (relative change of
+    the noise parameters) for the iterations.
     """
 
     geometry: SensorGeometry = field(default_factory=SensorGeometry)
@@ -158,3 +170,14 @@ class CompatibilityConfig:
     input_noise_draws: int = 24
     identify: bool = True
     identified_correlation: float = 0.95
+    method: str = "output_error"
+    turbulence_sigma: float = 0.5
+    turbulence_length: float = 533.4
+    filter_block_s: float = 0.05
+    filter_iterations: int = 60
+    filter_tolerance: float = 0.01
+    filter_relinearise: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ValueError(f"method {self.method!r}: expected one of {', '.join(METHODS)}")
