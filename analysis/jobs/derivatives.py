@@ -42,7 +42,6 @@ __all__ = [
     "accelerations_at_cg",
     "check_request",
     "METHODS",
-    "MODELS",
     "demo_runs",
     "import_plugins",
     "run_derivatives",
@@ -52,7 +51,6 @@ __all__ = [
 
 METHODS = ("oe", "ee", "swr", "fem", "soe")
 BUILTIN_MODELS = ("short_period", "lateral", "longitudinal")
-MODELS = BUILTIN_MODELS  # the built-in ones; any registered model name is accepted
 OPTIONAL = ("thrust", "phi", "theta", "q", "p", "r", "ax", "ay", "az", "mass", "alpha", "beta")
 DEFAULT_BIASES = {"short_period": ("q", "az"), "lateral": ("beta", "ay"), "longitudinal": ()}
 # Constant terms. A control-position sensor bias or a trim that differs between maneuvers is
