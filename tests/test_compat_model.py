@@ -16,8 +16,11 @@ from ingest.compatibility.corrections import smoothed_derivative
 from ingest.compatibility.kinematics import (
     SegmentData,
     _attitude,
+    _interval_integrals,
+    _interval_integrals_adjoint,
     _prefix_product,
     _qmul,
+    input_noise_gradients,
     simulate,
     simulate_tangent,
     wrap_angle,
@@ -223,3 +226,34 @@ def test_tangent_model_matches_central_differences(geometry):
     for o in seg.outputs:
         d = wrap_angle(y[o] - nominal[o])
         assert np.max(np.abs(dy[o] - d)) < 5e-3 * np.max(np.abs(d)), o
+
+
+@pytest.mark.parametrize("geometry", [GEO, SensorGeometry()], ids=["lever-arms", "at-cg"])
+def test_input_noise_adjoint_is_the_transpose_of_the_tangent_model(geometry):
+    """input_noise_gradients is the exact transpose of simulate_tangent's input-noise
+    directions: for random weights lambda_o and random input perturbations,
+    sum_o lambda_o . dy_o equals g_accel . d_accel + g_rates . d_rates to rounding (1e-12
+    relative), for every output channel alone and all together (vane, pitot and antenna lever
+    arms; a non-level attitude, wind, scale factors)."""
+    wind = (5.0, -3.0, 0.5)
+    flight = kinematic_flight(geometry=geometry, seed=1, amplitude=2.0, wind=wind)
+    seg = _segment(flight)
+    par = {k: float(v[0]) for k, v in _true_params(flight, wind).items()}
+    par.update(q_bias=0.003, p_scale=1.02, az_scale=0.98, alpha_scale=1.1, beta_scale=0.95,
+               vtas_scale=1.02, theta0=par["theta0"] + 0.01)  # fmt: skip
+    rng = np.random.default_rng(5)
+    n = len(seg.t)
+    noise = (rng.standard_normal((3, n, 3)), rng.standard_normal((3, n, 3)))
+    _, dy = simulate_tangent(seg, par, (), geometry=geometry, gravity=G, input_noise=noise)
+    lam = {o: rng.standard_normal((4, n)) for o in seg.outputs}
+    for subset in [[o] for o in seg.outputs] + [list(seg.outputs)]:
+        w = {o: lam[o] for o in subset}
+        g_acc, g_rates = input_noise_gradients(seg, par, w, geometry=geometry, gravity=G)
+        lhs = sum(np.einsum("pk,dk->dp", w[o], dy[o]) for o in subset)
+        rhs = np.einsum("pik,dki->dp", g_acc, noise[0])
+        rhs += np.einsum("pik,dki->dp", g_rates, noise[1])
+        assert np.max(np.abs(lhs - rhs)) < 1e-12 * np.max(np.abs(lhs)), subset
+    for t in (np.linspace(0.0, 1.0, 9), np.cumsum(rng.uniform(0.5, 1.5, 9))):  # uniform, not
+        y, a = rng.standard_normal((2, 9)), rng.standard_normal((2, 8))
+        lhs = np.sum(a * _interval_integrals(y, t))
+        assert abs(lhs - np.sum(y * _interval_integrals_adjoint(a, t))) < 1e-12

@@ -1,10 +1,11 @@
 """Output-error (maximum-likelihood) estimation of the compatibility parameters.
 
-Gauss-Newton with Levenberg-Marquardt damping, output sensitivities by batched forward
-differences, the diagonal measurement-noise covariance R re-estimated from the residuals
-after every accepted step (Klein & Morelli 2006, chs. 6 and 10; Jategaonkar 2015, chs. 4
-and 10). Parameters are sensor errors common to all windows and per-window
-initial states and wind. Cramér-Rao bounds: cov = M^-1, M = sum S' R^-1 S.
+Gauss-Newton with Levenberg-Marquardt damping, output sensitivities from the tangent-linear
+model, the diagonal measurement-noise covariance R re-estimated from the residuals after every
+accepted step (Klein & Morelli 2006, chs. 6 and 10; Jategaonkar 2015, chs. 4 and 10).
+Parameters are sensor errors common to all windows and per-window initial states and wind.
+Cramér-Rao bounds: cov = M^-1, M = sum S' R^-1 S, plus (on request) the exact linearised
+share of the input noise.
 """
 
 from __future__ import annotations
@@ -16,7 +17,13 @@ import numpy as np
 
 from .config import SensorGeometry
 from .errors import CompatibilityError
-from .kinematics import SegmentData, simulate, simulate_tangent, wrap_angle
+from .kinematics import (
+    SegmentData,
+    input_noise_gradients,
+    simulate,
+    simulate_tangent,
+    wrap_angle,
+)
 from .parameters import PARAMETERS
 
 __all__ = ["OutputErrorFit", "fit_output_error"]
@@ -288,36 +295,30 @@ def _input_noise_covariance(
     x: np.ndarray,
     rvar: Mapping[str, float],
     minv: np.ndarray,
-    draws: int,
     evaluations: list,
 ) -> np.ndarray:
     """Parameter covariance caused by white noise on the measured inputs (ax..r), which output
-    error treats as exact: linearised Monte Carlo, d(theta) = -M^-1 sum S' R^-1 dy for input
-    histories perturbed by noise of the level estimated from the data (seeded, repeatable)."""
-    rng = np.random.default_rng(12345)
-    grads = np.zeros((draws, prob.size))
+    error treats as exact: d(theta) = -M^-1 sum S' R^-1 dy with dy the tangent-linear output
+    change, so cov = M^-1 (sum_i sigma_i^2 G_i G_i') M^-1, G_i = (S' R^-1 dy/d input_i), by
+    the adjoint of the tangent model (``kinematics.input_noise_gradients``), the noise level
+    sigma_i estimated from each input's second differences. Exact for the linearised model:
+    no Monte-Carlo sampling error."""
+    info = np.zeros((prob.size, prob.size))
     for k, seg in enumerate(prob.segments):
         vals = prob.segment_values(x, k)
         _, sens = evaluations[k]
-        sa = input_noise_sigma(seg.accel)
-        sw = input_noise_sigma(seg.rates)
-        n = len(seg.t)
-        noise_acc = sa * rng.standard_normal((draws, n, 3))
-        noise_rates = sw * rng.standard_normal((draws, n, 3))
-        _, dy = simulate_tangent(
-            seg,
-            vals,
-            (),
-            geometry=prob.geometry,
-            gravity=prob.gravity,
-            input_noise=(noise_acc, noise_rates),
+        weights = {
+            o: np.where(prob.masks[k][o], sens[o].T, 0.0) / rvar[o] for o in seg.outputs
+        }  # (P_k, N): lambda_o = R^-1 S_o
+        g_acc, g_rates = input_noise_gradients(
+            seg, vals, weights, geometry=prob.geometry, gravity=prob.gravity
         )
+        sigma = np.concatenate((input_noise_sigma(seg.accel), input_noise_sigma(seg.rates)))
+        g = np.concatenate((g_acc, g_rates), axis=1) * sigma[None, :, None]  # (P_k, 6, N)
+        g = g.reshape(g.shape[0], -1)
         idx = prob.index(k)
-        for o in seg.outputs:
-            mask = prob.masks[k][o]
-            grads[:, idx] += np.einsum("dk,kj->dj", dy[o][:, mask], sens[o][mask]) / rvar[o]
-    dtheta = grads @ minv.T
-    return dtheta.T @ dtheta / draws
+        info[np.ix_(idx, idx)] += _gram(g.T)
+    return minv @ info @ minv.T
 
 
 def _check_identifiable(m: np.ndarray, labels: Sequence[str], max_correlation: float) -> list[str]:
@@ -372,12 +373,13 @@ def fit_output_error(
     max_correlation: float = 0.99999,
     colored_residuals: bool = False,
     max_lag_fraction: float = 0.25,
-    input_noise_draws: int = 0,
+    input_noise: bool = False,
 ) -> OutputErrorFit:
     """Estimate the free parameters over the windows ``segments``.
 
     ``start[k]`` holds every parameter's start (or fixed) value for window k; global
-    parameters take their start value from window 0.
+    parameters take their start value from window 0. ``input_noise``: add the share of the
+    white noise on the measured inputs to the covariance (``_input_noise_covariance``).
     """
     prob = _Problem(segments, start, global_free, local_free, geometry, gravity)
     labels = prob.labels()
@@ -433,10 +435,8 @@ def fit_output_error(
     if colored_residuals:
         c = _residual_correlation_information(prob, x, rvar, max_lag_fraction)
         cov = cov @ c @ cov
-    if input_noise_draws > 0:
-        cov = cov + _input_noise_covariance(
-            prob, x, rvar, np.linalg.inv(m), input_noise_draws, evaluations
-        )
+    if input_noise:
+        cov = cov + _input_noise_covariance(prob, x, rvar, np.linalg.inv(m), evaluations)
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return OutputErrorFit(
         names=labels,

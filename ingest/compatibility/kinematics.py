@@ -30,6 +30,7 @@ __all__ = [
     "SegmentData",
     "probe_speed",
     "euler_to_quaternion",
+    "input_noise_gradients",
     "simulate",
     "simulate_tangent",
     "vane_angles",
@@ -574,3 +575,158 @@ def simulate_tangent(
             dvel = dvel + _cx(psi, lever_n) + np.einsum("ijm,pjm->pim", c, _cx(dw, r_g))
         sens["vn"], sens["ve"], sens["vd"] = dvel[:, 0], dvel[:, 1], dvel[:, 2]
     return nominal, {k: sens[k] for k in names_out}
+
+
+def _interval_integrals_adjoint(a: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Transpose of ``_interval_integrals`` along the last axis: (..., N-1) -> (..., N), so
+    that sum(a * integrals(y)) == sum(y * adjoint(a)) for every y."""
+    d = np.diff(t)
+    n = len(t)
+    y = np.zeros((*a.shape[:-1], n))
+    if n < 4 or np.max(np.abs(d - d.mean())) > 1e-6 * d.mean():
+        ad = 0.5 * a * d
+        y[..., :-1] += ad
+        y[..., 1:] += ad
+        return y
+    h = d.mean() / 24.0
+    am = h * a[..., 1 : n - 2]  # the interior intervals 1 .. n-3
+    y[..., 1 : n - 2] += 13.0 * am
+    y[..., 2 : n - 1] += 13.0 * am
+    y[..., 0 : n - 3] -= am
+    y[..., 3:n] -= am
+    a0, a1 = h * a[..., 0], h * a[..., -1]
+    for j, c in enumerate((9.0, 19.0, -5.0, 1.0)):
+        y[..., j] += c * a0
+        y[..., n - 1 - j] += c * a1
+    return y
+
+
+def _reverse_cumsum(a: np.ndarray) -> np.ndarray:
+    """out[..., i] = sum_{k >= i} a[..., k]."""
+    return np.cumsum(a[..., ::-1], axis=-1)[..., ::-1]
+
+
+def _cumtrapz_adjoint(a: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Transpose of ``_cumtrapz`` along the last axis."""
+    return _interval_integrals_adjoint(_reverse_cumsum(a)[..., 1:], t)
+
+
+def input_noise_gradients(
+    seg: SegmentData,
+    params: Mapping[str, float],
+    weights: Mapping[str, np.ndarray],
+    *,
+    geometry: SensorGeometry,
+    gravity: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Gradients of the weighted output changes with respect to the measured inputs.
+
+    For weights ``lambda_o`` (P, N) per output channel (outputs without weights count zero),
+    returns ``(g_accel, g_rates)``, each (P, 3, N), such that for input perturbations
+    ``(d_accel, d_rates)`` (N, 3) the first-order output changes ``dy_o`` of
+    ``simulate_tangent(..., input_noise=...)`` satisfy
+    ``sum_o sum_k lambda_o[:, k] dy_o[k] = sum (g_accel * d_accel.T) + sum (g_rates * d_rates.T)``.
+    The adjoint (transpose) of the tangent-linear input-noise model, run backwards once for
+    P directions: the exact covariance of ``sum_o lambda_o dy_o`` under white input noise is
+    then ``sum_i sigma_i^2 g_i g_i'`` (no Monte-Carlo sampling error).
+    """
+    t = seg.t
+    n = len(t)
+    batch = {k: np.array([float(v)]) for k, v in params.items()}
+    nb: dict[str, np.ndarray] = {}
+    simulate(seg, batch, geometry=geometry, gravity=gravity, keep=nb)
+    c = nb["c"][:, :, 0, :]  # (3, 3, N)
+    w = nb["w"][0].T  # (3, N)
+    gk, ak = nb["gk"][0], nb["ak"][0]
+    u, v, wz, vt = (nb[k][0] for k in ("u", "v", "wz", "vt"))
+    p_, q_, r_ = w
+    size = next(iter(weights.values())).shape[0] if weights else 0
+    zero = np.zeros((size, n))
+    body = np.zeros((size, 3, n))  # adjoint of the air-relative body velocity (du, dv, dw)
+    rate = np.zeros((size, 3, n))  # adjoint of the rate perturbation dw (dp, dq, dr)
+    att = np.zeros((size, 3, n))  # adjoint of the attitude error psi (NED)
+    vel = np.zeros((size, 3, n))  # adjoint of the NED inertial velocity error
+    alt = zero.copy()  # adjoint of the altitude error
+
+    def at_sensor(pos: tuple[float, float, float], coef: tuple[np.ndarray, ...]) -> None:
+        """Adjoint of (duv, dvv, dwv) = (du, dv, dw) + d_omega x pos, weighted by coef."""
+        a = np.stack(coef, axis=1)  # (P, 3, N)
+        body[:] += a
+        if any(pos):
+            rate[:] += _cx(np.asarray(pos, float)[:, None], a)
+
+    def local(pos: tuple[float, float, float] | None) -> tuple[np.ndarray, ...]:
+        if pos is None:
+            return u, v, wz
+        x, yy, z = pos
+        return u + q_ * z - r_ * yy, v + r_ * x - p_ * z, wz + p_ * yy - q_ * x
+
+    if "alpha" in weights:
+        pos = geometry.alpha_vane if seg.alpha_at_vane else None
+        uu, _, ww = local(pos)
+        lam = weights["alpha"] * float(params["alpha_scale"]) / (uu**2 + ww**2)
+        at_sensor(pos or (0.0, 0.0, 0.0), (-lam * ww, zero, lam * uu))
+    if "beta" in weights:
+        pos = geometry.beta_vane if seg.beta_at_vane else None
+        uu, vv, ww = local(pos)
+        vv2 = uu**2 + vv**2 + ww**2
+        lam = weights["beta"] * float(params["beta_scale"]) / (vv2 * np.sqrt(uu**2 + ww**2))
+        at_sensor(pos or (0.0, 0.0, 0.0), (-lam * vv * uu, lam * (vv2 - vv**2), -lam * vv * ww))
+    if "vtas" in weights:
+        pos = geometry.pitot if any(geometry.pitot) else None
+        uu, vv, ww = local(pos)
+        lam = weights["vtas"] * float(params["vtas_scale"]) / np.sqrt(uu**2 + vv**2 + ww**2)
+        at_sensor(pos or (0.0, 0.0, 0.0), (lam * uu, lam * vv, lam * ww))
+    c00, c10, c20 = c[0, 0], c[1, 0], c[2, 0]
+    c01, c11, c21 = c[0, 1], c[1, 1], c[2, 1]
+    c02, c12, c22 = c[0, 2], c[1, 2], c[2, 2]
+    if "theta" in weights:
+        lam = weights["theta"] / np.sqrt(np.clip(1.0 - c20**2, 1e-300, None))
+        att[:, 0] -= lam * c10
+        att[:, 1] += lam * c00
+    if "phi" in weights:
+        lam = weights["phi"] / (c21**2 + c22**2)
+        att[:, 0] += lam * (c22 * c11 - c21 * c12)
+        att[:, 1] += lam * (c21 * c02 - c22 * c01)
+    if "psi" in weights:
+        lam = weights["psi"] / (c00**2 + c10**2)
+        att[:, 0] -= lam * c00 * c20
+        att[:, 1] -= lam * c10 * c20
+        att[:, 2] += lam * (c00**2 + c10**2)
+    if "h" in weights:
+        alt += weights["h"]
+    if any(k in weights for k in ("vn", "ve", "vd")):
+        a = np.stack([weights.get(k, zero) for k in ("vn", "ve", "vd")], axis=1)  # (P, 3, N)
+        vel += a
+        if any(geometry.gps_antenna):
+            r_g = np.asarray(geometry.gps_antenna, float)[:, None]
+            lever_n = np.einsum("ijm,jm->im", c, _cx(w, r_g))
+            att += _cx(lever_n, a)
+            rate += _cx(r_g, np.einsum("jim,pjm->pim", c, a))
+    # Body velocity (du, dv, dw) = C' (dvel - psi x va_n).
+    va_n = nb["va_n"][:, 0, :]
+    a_x = np.einsum("ijm,pjm->pim", c, body)
+    vel += a_x
+    att += _cx(a_x, va_n)
+    # Altitude dh = -cumtrapz(dvel_d); velocity dvel = cumtrapz(dan).
+    vel[:, 2] -= _cumtrapz_adjoint(alt, t)
+    a_an = _cumtrapz_adjoint(vel, t)
+    # dan = psi x sf_n + C dfm, dfm = df - dw x (w x r_a) - w x (dw x r_a).
+    sf_n = nb["an"][:, 0, :].copy()
+    sf_n[2] -= gravity
+    att += _cx(sf_n, a_an)
+    a_f = np.einsum("jim,pjm->pim", c, a_an)
+    r_acc = np.asarray(geometry.accelerometer, float)[:, None]
+    if np.any(r_acc != 0.0):
+        rate += _cx(a_f, _cx(w, r_acc)) - _cx(r_acc, _cx(a_f, w))
+    # psi_k = sum_{m < k} A_m drv_m, A = C_k+1 J(rv_k); drv = integrals(dw) + coning terms.
+    if n > 1:
+        rv = _rotation_vectors(t, w.T[None])[0].T  # (3, N-1)
+        amat = np.einsum("ijm,jlm->ilm", c[:, :, 1:], _right_jacobian(rv))
+        e = _reverse_cumsum(att)[..., 1:]  # (P, 3, N-1)
+        a_rv = np.einsum("ijm,pim->pjm", amat, e)
+        rate += _interval_integrals_adjoint(a_rv, t)
+        k = (np.diff(t) ** 2 / 12.0)[None, None, :] * a_rv
+        rate[..., :-1] += _cx(w[:, 1:], k)
+        rate[..., 1:] += _cx(k, w[:, :-1])
+    return a_f / ak[None, :, None], rate / gk[None, :, None]

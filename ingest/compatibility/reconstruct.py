@@ -393,7 +393,7 @@ def _run(
                         max_correlation=config.max_correlation,
                         colored_residuals=config.colored_residuals,
                         max_lag_fraction=config.max_lag_fraction,
-                        input_noise_draws=config.input_noise_draws,
+                        input_noise=config.input_noise_draws > 0,
                     )
                 return out, gfree
             except CompatibilityError as exc:
