@@ -33,6 +33,7 @@ from analysis.estimation import (
     available_models,
     get_model,
 )
+from analysis.jobs.jsonable import finite
 from analysis.jobs.lookup import AircraftInfo, maneuver_aircraft, resolve_maneuvers
 from ftdb.catalog import Catalog, CatalogError
 
@@ -396,17 +397,7 @@ def _modes(model, estimates, consts, man: Maneuver, hq_class: str, category: str
             out["phugoid"] = mode(m.phugoid)
     else:
         out.update(dutch_roll=mode(m.dutch_roll), roll=mode(m.roll), spiral=mode(m.spiral))
-    return {k: _finite(v) for k, v in out.items()}
-
-
-def _finite(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
-    if isinstance(v, list):
-        return [_finite(x) for x in v]
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
-    return v
+    return {k: finite(v) for k, v in out.items()}
 
 
 # -- time histories in the store ----------------------------------------------------------
@@ -820,7 +811,7 @@ def run_derivatives(
             series = e.series + val_series
             if store_series and series:
                 run.store_path = write_series(catalog, series, _output_units(mdl))
-            run.result = _finite({**e.result, "fit": e.fit, "modes": modes,
+            run.result = finite({**e.result, "fit": e.fit, "modes": modes,
                                   "validation": validation})  # fmt: skip
     except Exception as exc:
         # the run is stored as failed; let callers (the batch) know which run holds the error
@@ -831,11 +822,11 @@ def run_derivatives(
     assert run.run_id is not None
     return DerivativesJobResult(
         run_id=run.run_id, method=method, model=model, estimates=dict(e.est),
-        std_errors=dict(e.sd), fit=_finite(e.fit), modes=modes, maneuver_ids=tuple(ids),
+        std_errors=dict(e.sd), fit=finite(e.fit), modes=modes, maneuver_ids=tuple(ids),
         poorly_identified=tuple(e.result["poorly_identified"]),
-        validation=_finite(validation), stepwise=_finite(e.result.get("stepwise", {})),
+        validation=finite(validation), stepwise=finite(e.result.get("stepwise", {})),
         store_path=run.store_path,
-        maneuver_constants=_finite(e.result.get("maneuver_constants", {})),
+        maneuver_constants=finite(e.result.get("maneuver_constants", {})),
     )  # fmt: skip
 
 

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from analysis.jobs.jsonable import finite
 from analysis.jobs.lookup import AircraftInfo, maneuver_aircraft, resolve_maneuvers
 from analysis.polar import FilterCriteria, PolarError, PolarManeuver, direct_polar, polar_points
 from analysis.polar.direct import PolarPoints
@@ -145,8 +146,7 @@ def _points_table(points: PolarPoints, maneuver_ids: Sequence[int]) -> Any:
 
 
 def _band_dict(f: PolarFit) -> dict[str, Any]:
-    d = f.to_dict()
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()}
+    return finite(f.to_dict())
 
 
 def run_polar(
