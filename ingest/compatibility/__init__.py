@@ -1,9 +1,11 @@
-"""Data compatibility: flight-path reconstruction by output error (docs/compatibility.md).
+"""Data compatibility: flight-path reconstruction (docs/compatibility.md).
 
-Pure: arrays in, frozen dataclasses out. ``reconstruct`` checks one maneuver,
-``reconstruct_record`` a whole record, ``apply_corrections`` removes the estimated sensor
-errors from measured channels. The catalog side (``step.py``: the post-ingest step and
-``run_on_record``, which checks a record already in the catalog) is loaded on first use.
+Pure: arrays in, frozen dataclasses out. ``reconstruct`` checks one maneuver by output error,
+``reconstruct_filter_error`` by the filter-error method (turbulent air), ``reconstruct_record``
+a whole record, ``apply_corrections`` removes the estimated sensor errors from measured
+channels; ``choose_method`` picks output or filter error for a maneuver. The catalog side
+(``step.py``: the post-ingest step and ``run_on_record``, which checks a record already in
+the catalog) is loaded on first use.
 """
 
 from typing import Any
@@ -11,6 +13,8 @@ from typing import Any
 from .config import CompatibilityConfig, CompatibilityLimits, SensorGeometry
 from .corrections import apply_corrections
 from .errors import CompatibilityError
+from .filter_error import reconstruct_filter_error
+from .method import choose_method, reconstruct_maneuver
 from .parameters import PARAMETERS, ParameterSpec
 from .reconstruct import reconstruct, reconstruct_record
 from .result import ChannelFit, CompatibilityResult, LimitCheck, ParameterEstimate
@@ -27,7 +31,10 @@ __all__ = [
     "ParameterSpec",
     "SensorGeometry",
     "apply_corrections",
+    "choose_method",
     "reconstruct",
+    "reconstruct_filter_error",
+    "reconstruct_maneuver",
     "reconstruct_record",
     "run_on_record",
 ]

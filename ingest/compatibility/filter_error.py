@@ -50,7 +50,7 @@ from .reconstruct import _first_to_fix, _free_sets, _prepare, _start_locals, _un
 from .result import ChannelFit, CompatibilityResult, ParameterEstimate
 from .verdict import judge
 
-__all__ = ["FilterErrorFit", "fit_filter_error", "reconstruct_filter_error"]
+__all__ = ["FilterErrorFit", "fit_filter_error", "reconstruct_filter_error", "run_filter_error"]
 
 NX = 10  # s (3), dv (3), dh, g (3)
 _S, _V, _H, _G = slice(0, 3), slice(3, 6), 6, slice(7, 10)
@@ -556,9 +556,20 @@ def reconstruct_filter_error(
     Inputs as ``reconstruct``; the same free sets, identifiability rule and verdict. The
     result's ``predicted`` outputs include the smoothed gust and error states,
     ``reconstructed`` adds the wind time history ``wind_n wind_e wind_d``, ``fits`` hold the
-    innovation RMS per output, and the warnings name the method, the estimated turbulence
-    intensity and time constant.
+    innovation RMS per output, and the first warning names the method with the estimated
+    turbulence intensity and time constant.
     """
+    return run_filter_error(t, channels, config=config)[0]
+
+
+def run_filter_error(
+    t: np.ndarray,
+    channels: Mapping[str, np.ndarray],
+    *,
+    config: CompatibilityConfig | None = None,
+) -> tuple[CompatibilityResult, dict[str, float]]:
+    """``reconstruct_filter_error`` and its figures: ``turbulence_sigma`` [m/s],
+    ``turbulence_tau`` [s], ``filter_iterations``."""
     config = config or CompatibilityConfig()
     t, inputs, outputs, sources, kept = _prepare(t, channels)
     unknown = tuple(n for n in config.values if n not in PARAMETERS)
@@ -663,7 +674,7 @@ def reconstruct_filter_error(
         f"filter error: turbulence sigma {fit.sigma:.3g} m/s, time constant {fit.tau:.3g} s"
         f" ({fit.iterations} iterations)"
     )
-    return CompatibilityResult(
+    result = CompatibilityResult(
         t=t,
         parameters=tuple(params),
         fits=tuple(fits),
@@ -688,3 +699,9 @@ def reconstruct_filter_error(
         ),  # fmt: skip
         measured=outputs,
     )
+    figures = {
+        "turbulence_sigma": float(fit.sigma),
+        "turbulence_tau": float(fit.tau),
+        "filter_iterations": int(fit.iterations),
+    }
+    return result, figures

@@ -23,10 +23,10 @@ import numpy as np
 
 from ingest.quality import CheckResult
 
-from .config import CompatibilityConfig, CompatibilityLimits, SensorGeometry
+from .config import METHODS, CompatibilityConfig, CompatibilityLimits, SensorGeometry
 from .errors import CompatibilityError
+from .method import choose_method, reconstruct_maneuver
 from .parameters import PARAMETERS
-from .reconstruct import reconstruct, reconstruct_record
 from .result import CompatibilityResult
 
 __all__ = [
@@ -65,11 +65,18 @@ ReadWindow = Callable[[Sequence[str], float, float], tuple[np.ndarray, dict[str,
 
 @dataclass(frozen=True)
 class _Target:
-    """One time range to check: a maneuver (``maneuver_id``) or the whole record (None)."""
+    """One time range to check: a maneuver (``maneuver_id``) or the whole record (None);
+    ``flags`` are the maneuver's segmentation quality flags (``auto`` method)."""
 
     maneuver_id: int | None
     t_start: float
     t_end: float
+    flags: tuple[str, ...] = ()
+
+
+def _target(m: Any) -> _Target:
+    """The target of a Maneuver row."""
+    return _Target(m.id, m.t_start, m.t_end, tuple(getattr(m, "quality_flags", None) or ()))
 
 
 @dataclass(frozen=True)
@@ -123,7 +130,7 @@ def config_from_profile(
         cfg_kw["fixed"] = tuple(dict.fromkeys((*cfg_kw.get("fixed", ()), *fixed)))
     try:
         return CompatibilityConfig(geometry=geometry, limits=limits, **cfg_kw)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         notes.append(f"compatibility: bad [compatibility] in profile: {exc}")
         return CompatibilityConfig(geometry=geometry, limits=limits)
 
@@ -135,11 +142,16 @@ def signals_table(result: CompatibilityResult) -> Any:
     from ftdb.vocab import CHANNELS_BY_NAME
 
     sig = result.signals()
+    for axis in "ned":  # the filter-error method's wind time history
+        wind = result.reconstructed.get(f"wind_{axis}")
+        if wind is not None:
+            sig[f"wind_{axis}_reconstructed"] = np.asarray(wind, float)
     meta = {}
     for name in sig:
         base = name.removesuffix("_reconstructed")
         ch = CHANNELS_BY_NAME.get(base) or CHANNELS_BY_NAME.get(base.removesuffix("_vane"))
-        meta[name] = ChannelMeta(unit=ch.unit if ch else "", source_name=base, derived=name != base)
+        unit = ch.unit if ch else ("m/s" if base.startswith("wind_") else "")
+        meta[name] = ChannelMeta(unit=unit, source_name=base, derived=name != base)
     return make_table(seconds_to_ns(result.t), sig, meta, {"ftdb_content": "compatibility"})
 
 
@@ -185,12 +197,13 @@ def _run_checks(
     """
     for tg in targets:
         where = f"maneuver {tg.maneuver_id}" if tg.maneuver_id is not None else "the record"
+        method, reason = choose_method(config.method, tg.flags, whole_record=window_s is not None)
+        how = {"method": method, "method_reason": reason}
         t, chans = read_window(COMPAT_CHANNELS, tg.t_start, tg.t_end)
         try:
-            if window_s is None:
-                res = reconstruct(t, chans, config=config)
-            else:
-                res = reconstruct_record(t, chans, config=config, window_s=window_s)
+            res, fe_figures = reconstruct_maneuver(
+                t, chans, config=config, method=method, window_s=window_s
+            )
         except Exception as exc:  # noqa: BLE001 - one maneuver must not sink the record
             if strict and isinstance(exc, CompatibilityError) and exc.parameters:
                 err = CompatibilityError(f"{where}: {exc}")
@@ -201,7 +214,7 @@ def _run_checks(
                 CheckResult(
                     "compatibility",
                     "fail",
-                    {"error": str(problem)[:500], **(extra or {})},
+                    {"error": str(problem)[:500], **how, **(extra or {})},
                     f"compatibility could not run on {where}: {str(exc)[:300]}",
                 ),
                 tg.maneuver_id,
@@ -211,6 +224,8 @@ def _run_checks(
         written.append(stored.path)
         figures = {
             **res.summary(),
+            **how,
+            **fe_figures,
             "t_start": float(tg.t_start),
             "t_end": float(tg.t_end),
             **(extra or {}),
@@ -240,7 +255,7 @@ def post_ingest_step(ctx: Any) -> None:
         add_check=lambda c, mid: ctx.add_check(c, maneuver_id=mid),
         written=_track_written(ctx.catalog, ctx.session),
         config=config,
-        targets=[_Target(m.id, m.t_start, m.t_end) for m in ctx.maneuvers],
+        targets=[_target(m) for m in ctx.maneuvers],
         extra={"run": "ingest"},
     )
 
@@ -310,6 +325,13 @@ def _coerce_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
             )
         ref = getattr(default, key)
         text = str(value).strip().lower()
+        if key == "method":
+            if text not in METHODS:
+                raise CompatibilityError(
+                    f"setting method={value!r}: expected one of {', '.join(METHODS)}"
+                )
+            out[key] = text
+            continue
         try:
             if isinstance(ref, bool) or ref is None:
                 if isinstance(value, bool):
@@ -400,7 +422,7 @@ def run_on_record(
                 raise CompatibilityError(
                     f"record {rec.id} has no maneuvers: check the whole record instead"
                 )
-            targets = [_Target(m.id, m.t_start, m.t_end) for m in rows.values()]
+            targets = [_target(m) for m in rows.values()]
         prof = _resolve_profile(rec, profile, notes)
         config = config_from_profile(prof, free=free, fixed=fixed, settings=settings, notes=notes)
         files = {
