@@ -51,7 +51,8 @@ JOB_OPTIONS = ("model", "method", "bias_free", "absent", "fixed", "use_compatibi
 @dataclass(frozen=True)
 class BatchItem:
     """The outcome of one maneuver: status done or failed, its run (failed runs too), the
-    error text, the estimates and standard errors, and the job's wall and CPU time [s]."""
+    error text, the estimates and standard errors, the job's wall and CPU time [s] and the
+    process id (``worker``) that ran it (times 0 when that worker died inside it)."""
 
     maneuver_id: int
     status: str
