@@ -452,7 +452,8 @@ def fit_filter_error(
         new = _em_noise(model, order, r_new, mask, out["heff"], xs, ps, lag, noise)
         change = max(
             [abs(np.sqrt(new.rvar[o] / noise.rvar[o]) - 1.0) for o in order]
-            + [abs(new.sigma / noise.sigma - 1.0), abs(new.tau / noise.tau - 1.0) * 0.2]
+            + [abs(new.sigma - noise.sigma) / max(noise.sigma, 0.1)]
+            + [abs(new.tau / noise.tau - 1.0) * 0.2 * min(1.0, noise.sigma / 0.1)]
         )
         calm = new.sigma <= SIGMA_FLOOR and noise.sigma <= 1.5 * SIGMA_FLOOR
         noise = new
