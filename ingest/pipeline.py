@@ -884,18 +884,26 @@ def _ingest(
 
     derivations = _plan_derived(plan, prof) if options.derive else []
     derived_names = {n for d in derivations for n in d.outputs}
-    order = sorted(
-        record.groups,
-        key=lambda g: (
-            2
-            if any(d.host == g.name and d.kind == "flow_angles" for d in derivations)
-            else 1
-            if any(d.host == g.name for d in derivations)
-            else 0
-        ),
-    )
-    position = {g.name: i for i, g in enumerate(order)}
     produced_in = _source_groups(plan, derivations)
+    # groups supplying another group's derivation inputs first, then the hosts (flow angles
+    # last: they may take derived air data), then the rest in the reader's order (a reader
+    # may parse once for all groups when its base group comes first)
+    suppliers = {
+        produced_in[name]
+        for d in derivations
+        for where, name in d.inputs.values()
+        if where == "aux" and produced_in[name] != d.host
+    }
+
+    def rank(g: RateGroup) -> int:
+        if any(d.host == g.name and d.kind == "flow_angles" for d in derivations):
+            return 2
+        if any(d.host == g.name for d in derivations):
+            return 1
+        return 0 if g.name in suppliers else 3
+
+    order = sorted(record.groups, key=rank)
+    position = {g.name: i for i, g in enumerate(order)}
     capture: dict[str, set[str]] = {g.name: set() for g in order}
     prepass: dict[str, set[str]] = {}
     for d in derivations:
@@ -910,7 +918,7 @@ def _ingest(
             else:
                 prepass.setdefault(src, set()).add(name)
 
-    total_rows = sum(g.n_rows or 0 for g in order) or 1
+    total_rows = sum(g.n_rows or g.metadata.get("rows_estimate", 0) for g in order) or 1
     done = [0]
 
     def on_rows(n: int) -> None:

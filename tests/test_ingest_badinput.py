@@ -99,6 +99,10 @@ def test_bad_input_one_line_and_nothing_written(
     # a good record first, so "unchanged" means more than "still empty"
     csv, prof, _ = write_flight(tmp_path / "ok", duration=1.0)
     assert ingest_path(catalog, csv, profile=prof).status == "ingested"
+    _fails_in_one_line_writing_nothing(catalog, tmp_path, name, writer, profile, fragments)
+
+
+def _fails_in_one_line_writing_nothing(catalog, tmp_path: Path, name, writer, profile, fragments):
     bad = tmp_path / name
     writer(bad)
     prof_path = None
@@ -114,6 +118,28 @@ def test_bad_input_one_line_and_nothing_written(
     for frag in fragments:
         assert frag in msg, msg
     assert snapshot(catalog) == before
+
+
+STREAMED = [c for c in CORPUS if c[0].endswith(".csv") and c[0] != "empty.csv"]
+
+
+@pytest.mark.parametrize(
+    ("name", "writer", "profile", "fragments"), STREAMED, ids=[c[0] for c in STREAMED]
+)
+def test_bad_input_in_a_streamed_text_file(
+    catalog, tmp_path: Path, monkeypatch, name, writer, profile, fragments
+) -> None:
+    """The text corpus again with the large-file path (groups planned from the first row, the
+    file parsed while its base group streams): same messages, nothing written."""
+    from ingest.readers import text
+
+    csv, prof, _ = write_flight(tmp_path / "ok", duration=1.0)
+    assert ingest_path(catalog, csv, profile=prof).status == "ingested"
+    monkeypatch.setattr(text, "LOAD_LIMIT_BYTES", 0)
+    monkeypatch.setattr(text, "HEAD_ROWS", 1)
+    monkeypatch.setattr(text, "BLOCK_BYTES", 32)  # a parse slice per line or two
+    monkeypatch.setattr(text, "SLICE_BLOCKS", 1)
+    _fails_in_one_line_writing_nothing(catalog, tmp_path, name, writer, profile, fragments)
 
 
 def test_cli_bad_input_exit_code_and_one_line(catalog, tmp_path: Path, capsys) -> None:

@@ -105,10 +105,30 @@ def test_csv_slow_channel_is_its_own_rate_group(samples):
     assert "h" not in main.channels
 
 
-@pytest.mark.parametrize("stash_limit", [10**9, 0])
-def test_csv_lazy_streaming_path_equals_loaded(samples, monkeypatch, stash_limit):
-    """Large-file path: the base group streams; sparse groups are kept from the scan pass
-    (or, over the stash limit, stream too); either way the samples equal the loaded read."""
+def _counting_parses(monkeypatch) -> list[int]:
+    """Count the parses of the text reader (calls of its parser generator)."""
+    from ingest.readers import text
+
+    calls: list[int] = []
+    real = text._iter_raw
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(text, "_iter_raw", counted)
+    return calls
+
+
+@pytest.mark.parametrize(
+    ("stash_limit", "base_first", "parses"), [(10**9, True, 1), (0, True, 2), (10**9, False, 2)]
+)
+def test_csv_lazy_streaming_path_equals_loaded(
+    samples, monkeypatch, stash_limit, base_first, parses
+):
+    """Large-file path: the base group streams and the sparse groups' samples are kept on the
+    way, so read base group first the file is parsed once; over the stash limit, or a sparse
+    group first, it takes a second parse. Either way the samples equal the loaded read."""
     from ingest.readers import text
 
     path = samples["csv_units_row.csv"][0]
@@ -116,17 +136,73 @@ def test_csv_lazy_streaming_path_equals_loaded(samples, monkeypatch, stash_limit
     monkeypatch.setattr(text, "LOAD_LIMIT_BYTES", 0)
     monkeypatch.setattr(text, "BLOCK_BYTES", 2048)  # many pyarrow blocks
     monkeypatch.setattr(text, "SLICE_BLOCKS", 2)  # many parse slices, cut at line ends
+    monkeypatch.setattr(text, "HEAD_ROWS", 100)  # planned from half the file
     monkeypatch.setattr(text, "STASH_LIMIT_VALUES", stash_limit)
+    calls = _counting_parses(monkeypatch)
     lazy = read(path)
-    assert len(lazy.groups) == len(loaded.groups) == 2
-    for g in lazy.groups:
-        assert g.n_rows == loaded.group(g.name).n_rows
-        assert g.is_loaded == (g.name != "main" and stash_limit > 0)
+    assert [g.name for g in lazy.groups] == [g.name for g in loaded.groups] == ["main", "10Hz"]
+    assert not any(g.is_loaded for g in lazy.groups)
+    order = lazy.groups if base_first else lazy.groups[::-1]
+    for g in order:
         full = g.load()
         ref = loaded.group(g.name)
+        assert list(full.channels) == list(ref.channels)
         np.testing.assert_array_equal(full.time, ref.time)
         for c in ref.channels:
             np.testing.assert_array_equal(full.channels[c].values, ref.channels[c].values)
+    assert len(calls) == parses
+
+
+def test_csv_large_file_error_past_the_head_is_raised_while_streaming(tmp_path, monkeypatch):
+    """Large-file path: read() plans from the head; a time error further on is raised, with
+    its row, when the base group is iterated."""
+    from ingest.readers import text
+    from ingest.record import ReaderError
+
+    p = tmp_path / "late_error.csv"
+    rows = [f"{k * 0.01:.2f},{k}" for k in range(300)]
+    rows[250] = "2.40,250"  # time goes back at data row 251 (line 252)
+    p.write_text("time,alpha\n" + "\n".join(rows) + "\n")
+    monkeypatch.setattr(text, "LOAD_LIMIT_BYTES", 0)
+    monkeypatch.setattr(text, "BLOCK_BYTES", 512)
+    monkeypatch.setattr(text, "HEAD_ROWS", 20)
+    rec = read(p)
+    with pytest.raises(ReaderError) as info:
+        rec.group("main").load()
+    assert info.value.row == 252 and "non-monotonic" in info.value.message
+
+
+def test_csv_large_file_sparse_group_keeps_a_dropout_as_nan(tmp_path, monkeypatch):
+    """Large-file path: two 10 Hz channels sampled together in the head stay one group when one
+    of them drops out later (NaN there); the loaded read splits them by exact pattern."""
+    from ingest.readers import text
+
+    n = 400
+    p = tmp_path / "dropout.csv"
+    with open(p, "w") as f:
+        f.write("time,alpha,h,fuel\n")
+        for k in range(n):
+            h = fuel = ""
+            if k % 10 == 0:
+                h = f"{1000 + k}"
+                fuel = "" if 200 <= k < 300 else f"{500 - k * 0.1:.1f}"
+            f.write(f"{k * 0.01:.2f},{k * 0.1:.1f},{h},{fuel}\n")
+    exact = read(p)
+    assert [g.name for g in exact.groups] == ["main", "10Hz", "10Hz_2"]
+    monkeypatch.setattr(text, "LOAD_LIMIT_BYTES", 0)
+    monkeypatch.setattr(text, "BLOCK_BYTES", 512)
+    monkeypatch.setattr(text, "HEAD_ROWS", 100)
+    rec = read(p)
+    assert [g.name for g in rec.groups] == ["main", "10Hz"]
+    rec.group("main").load()
+    g = rec.group("10Hz").load()
+    k = np.arange(0, n, 10)
+    np.testing.assert_array_equal(g.time, k * 10_000_000)
+    np.testing.assert_array_equal(g.channels["h"].values, 1000 + k)
+    fuel = g.channels["fuel"].values
+    gap = (k >= 200) & (k < 300)
+    assert np.isnan(fuel[gap]).all()
+    np.testing.assert_allclose(fuel[~gap], 500 - k[~gap] * 0.1)
 
 
 def test_csv_iso_and_irig_time(tmp_path):
@@ -360,7 +436,7 @@ def test_csv_two_slow_rates_and_dropout_in_fast_channel(tmp_path):
 
 def test_csv_large_file_base_channels_from_the_head(tmp_path, monkeypatch):
     """Large-file path: a channel dense in the first HEAD_ROWS rows stays a base channel after
-    a long dropout; one absent at first and dense later is base too; a 10 Hz one is a group."""
+    a long dropout; one absent from them (dense later) is base too; a 10 Hz one is a group."""
     from ingest.readers import text
 
     n = 200
@@ -387,7 +463,7 @@ def test_csv_large_file_base_channels_from_the_head(tmp_path, monkeypatch):
     assert np.isnan(late[:30]).all()
     np.testing.assert_array_equal(late[30:], np.arange(30, n) * 2.0)
     np.testing.assert_array_equal(main.channels["alpha"].values, np.round(np.arange(n) * 0.1, 1))
-    h = rec.group("10Hz")
+    h = rec.group("10Hz").load()
     np.testing.assert_array_equal(h.channels["h"].values, 1000 + np.arange(0, n, 5))
     np.testing.assert_array_equal(h.time, np.arange(0, n, 5) * 20_000_000)
 

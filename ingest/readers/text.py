@@ -13,26 +13,30 @@ Layout understood:
 * blank cells mean "no sample". Channels present in more than half of the rows go to the
   base group (``"main"``, every row; their blanks become NaN); sparser channels are grouped by
   their exact presence pattern, one rate group each named by its rate (``"10Hz"`` for a 10 Hz
-  channel in a 100 Hz file). In files above ``LOAD_LIMIT_BYTES`` a channel present in more
-  than half of the first ``HEAD_ROWS`` rows is a base channel whatever follows (a later
-  dropout stays NaN in the base group).
+  channel in a 100 Hz file).
 
-Parsing uses ``pyarrow.csv`` for delimited files, slice by slice (``SLICE_BYTES`` of text cut at
-a line end, each parsed on all cores), and pandas' C parser for blank-separated files. Files up
-to ``LOAD_LIMIT_BYTES`` are parsed once and kept. Larger files are parsed twice with bounded
-memory: a scan pass (checks, presence patterns; it also keeps the samples of the sparse
-channels, up to ``STASH_LIMIT_VALUES``) and, when the base group is iterated, a data pass that
-converts only the base group's columns. A sparse group not kept (over the limit) is streamed
-by a pass of its own.
+Parsing uses ``pyarrow.csv`` for delimited files, slice by slice (``SLICE_BLOCKS`` blocks of
+text cut at a line end, each parsed on all cores), and pandas' C parser for blank-separated
+files. Files up to ``LOAD_LIMIT_BYTES`` are parsed once and kept. Larger files stream with
+bounded memory and are parsed once: the groups are planned from the first ``HEAD_ROWS`` rows
+(a base channel is one present in more than half of the rows from its first sample on; a
+channel absent from them is a base channel too; a later dropout stays NaN in its group, and a
+sparse group holds the rows where any of its channels has a sample); iterating the base group
+parses the file and keeps the sparse groups' samples on the way (up to
+``STASH_LIMIT_VALUES``). A sparse group read before that, or not kept, gets a parse of its own.
+In a large file a bad cell or a time error past the first rows is raised while the base group
+is iterated, not by :func:`read`.
 """
 
 from __future__ import annotations
 
 import csv as _csv
+import functools
 import hashlib
+import itertools
 import math
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from os import PathLike
@@ -61,7 +65,7 @@ LOAD_LIMIT_BYTES = 64 * 1024 * 1024  # above this, groups are lazy (streamed on 
 BLOCK_BYTES = 4 * 1024 * 1024  # pyarrow block (one batch of rows)
 SLICE_BLOCKS = 8  # a parse slice is this many blocks of text, parsed in parallel
 STASH_LIMIT_VALUES = 8_000_000  # sparse samples kept from the scan pass (16 B each with time)
-HEAD_ROWS = 1000  # large files: channels present in most of the first rows are base channels
+HEAD_ROWS = 20_000  # large files: the rate groups are planned from the first rows
 COMMENT_PREFIXES = ("#", "%", "//", ";")
 DELIMITERS = (",", "\t", ";", "|", " ")
 BASE_FRACTION = 0.5
@@ -412,12 +416,11 @@ def _iter_raw(
     path: Path,
     spec: _Spec,
     block_bytes: int,
-    columns: list[str] | Callable[[], list[str] | None] | None = None,
+    columns: list[str] | None = None,
 ) -> Iterator[tuple[int, dict[str, Any]]]:
     """Yield (start_row, {column: array}) blocks; time column raw (float64 or str).
 
-    ``columns``: convert only these (and the time column); every column when None. A callable
-    is asked again before each parse slice (the scan pass narrows the columns after the head).
+    ``columns``: convert only these (and the time column); every column when None.
     """
     import pyarrow as pa
 
@@ -466,14 +469,10 @@ def _iter_raw(
         return include, opts
 
     parse_opts = pcsv.ParseOptions(delimiter=spec.layout.delimiter)
-    current = columns() if callable(columns) else columns
-    include, conv_opts = convert_options(current)
+    include, conv_opts = convert_options(columns)
     skip = spec.layout.skip_lines
     try:
         for view in _slices(path, block_bytes * SLICE_BLOCKS, skip):
-            if callable(columns) and (cols := columns()) != current:
-                current = cols
-                include, conv_opts = convert_options(current)
             read_opts = pcsv.ReadOptions(
                 skip_rows=skip,
                 column_names=names,
@@ -570,18 +569,15 @@ def _text_time_to_ns(path: Path, spec: _Spec, raw: np.ndarray, row0: int) -> tup
 
 @dataclass
 class _Scan:
+    """Running state of one parse: rows so far, time origin, last stamp, absolute start."""
+
     n_rows: int = 0
-    present: dict[str, int] = field(default_factory=dict)
-    hashes: dict[str, Any] = field(default_factory=dict)
-    first_times: dict[str, list[int]] = field(default_factory=dict)  # first 2 present stamps
     origin: int | None = None  # first time value (ns, in the column's own reference)
     start_time: datetime | None = None
     last_t: int | None = None
-    blocks: list[tuple[np.ndarray, dict[str, np.ndarray]]] | None = None
-    # samples of the channels sparse so far: name -> (times, values) at their present rows
-    stash: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] | None = None
-    stash_values: int = 0
-    head_base: set[str] = field(default_factory=set)  # base channels found in the head
+
+
+Block = tuple[np.ndarray, dict[str, np.ndarray]]
 
 
 def _time_block(path: Path, spec: _Spec, raw: np.ndarray, row0: int, scan: _Scan) -> np.ndarray:
@@ -610,121 +606,75 @@ def _time_block(path: Path, spec: _Spec, raw: np.ndarray, row0: int, scan: _Scan
     return t
 
 
-def _scan(path: Path, spec: _Spec, keep: bool) -> _Scan:
-    """The scan pass: time checks, presence counts and patterns.
-
-    ``keep``: every block is kept (the file is parsed once). Otherwise the channels present in
-    more than half of the first ``HEAD_ROWS`` rows are base channels (``_Scan.head_base``) and
-    are not converted after the head (the data pass converts them), and the samples of the
-    channels sparse so far are kept (``_Scan.stash``).
-    """
-    scan = _Scan(blocks=[] if keep else None, stash=None if keep else {})
+def _timed_blocks(path: Path, spec: _Spec, columns: list[str], scan: _Scan) -> Iterator[Block]:
+    """One parse: (time [int64 ns, checked], {column: float64 values}) blocks of ``columns``."""
     tname = spec.names[spec.time_index]
-    chans = [n for n in spec.names if n != tname and n not in spec.ignore]
-    for n in chans:
-        scan.present[n] = 0
-        scan.hashes[n] = hashlib.blake2b(digest_size=16)
-        if scan.stash is not None:
-            scan.stash[n] = ([], [])
-    active = chans  # channels still scanned
-    narrow: list[list[str] | None] = [None]  # columns the parser converts (None: all)
-    for row0, block in _iter_raw(path, spec, BLOCK_BYTES, None if keep else lambda: narrow[0]):
-        t = _time_block(path, spec, block[tname], row0, scan)
-        n_block = int(t.shape[0])
-        n_rows = scan.n_rows + n_block
-        tail = n_block.to_bytes(8, "little")
-        vals = {}
-        t_at: dict[bytes, np.ndarray] = {}  # t at a presence pattern, shared by its channels
-        stash = scan.stash
-        for n in active:
-            v = block[n]
-            mask = ~np.isnan(v)
-            count = int(np.count_nonzero(mask))
-            scan.present[n] += count
-            # a full block hashes as b"" (a packed mask of a non-empty block is never empty)
-            key = b"" if count == n_block else np.packbits(mask).tobytes()
-            ft = scan.first_times.setdefault(n, [])
-            if count and len(ft) < 2:
-                ft.extend(int(x) for x in t[mask][: 2 - len(ft)])
-            scan.hashes[n].update(key + tail)
-            vals[n] = v
-            if stash is not None and n in stash:
-                if scan.present[n] > BASE_FRACTION * n_rows:
-                    del stash[n]  # dense so far: read again in a pass of its own if sparse
-                elif count:
-                    tk = t_at.get(key)
-                    if tk is None:
-                        tk = t_at[key] = t[mask]
-                    stash[n][0].append(tk)
-                    stash[n][1].append(v[mask])
-                    scan.stash_values += count
-        if stash is not None and scan.stash_values > STASH_LIMIT_VALUES:
-            scan.stash = None  # too many sparse samples to keep: their groups stream
-        scan.n_rows = n_rows
-        if scan.blocks is not None:
-            scan.blocks.append((t, vals))
-        elif narrow[0] is None and n_rows >= HEAD_ROWS:
-            scan.head_base = {n for n in active if scan.present[n] > BASE_FRACTION * n_rows}
-            active = [n for n in active if n not in scan.head_base]
-            narrow[0] = active
-    if scan.n_rows == 0:
-        raise ReaderError(path, "no data rows", row=spec.layout.skip_lines + 1)
-    return scan
+    for row0, raw in _iter_raw(path, spec, BLOCK_BYTES, columns=columns):
+        t = _time_block(path, spec, raw[tname], row0, scan)
+        scan.n_rows += int(t.shape[0])
+        yield t, {c: raw[c] for c in columns}
 
 
-def _group_plan(scan: _Scan, chans: list[str]) -> list[tuple[str, list[str], bool]]:
-    """[(group name, channels, is_base)] from the presence statistics."""
-    base = [
-        n for n in chans if n in scan.head_base or scan.present[n] > BASE_FRACTION * scan.n_rows
-    ]
+def _present(values: dict[str, np.ndarray], cols: list[str]) -> np.ndarray:
+    """Rows where any of ``cols`` has a sample."""
+    mask = ~np.isnan(values[cols[0]])
+    for c in cols[1:]:
+        mask |= ~np.isnan(values[c])
+    return mask
+
+
+def _plan(
+    t: np.ndarray, values: dict[str, np.ndarray], chans: list[str], *, head: bool
+) -> list[tuple[str, list[str], bool]]:
+    """[(group name, channels, is_base)] from presence patterns.
+
+    Base channels are present in more than half of the rows (``head``: of the rows from their
+    first sample on; a channel absent from the head, or first seen too late in it to judge, is
+    a base channel too); the others are grouped by their exact presence pattern, one group each.
+    """
+    n = int(t.shape[0])
+    min_span = max(1, n // 20)
+    base: list[str] = []
+    unknown: list[str] = []
     sparse: dict[bytes, list[str]] = {}
-    for n in chans:
-        if n in base or scan.present[n] == 0:
+    count: dict[str, int] = {}
+    first: dict[str, np.ndarray] = {}
+    for c in chans:
+        mask = ~np.isnan(values[c])
+        k = int(np.count_nonzero(mask))
+        start = int(np.argmax(mask)) if head and k else 0
+        if k == 0 or (head and n - start < min_span):
+            unknown.append(c)
             continue
-        sparse.setdefault(scan.hashes[n].digest(), []).append(n)
-    plan: list[tuple[str, list[str], bool]] = [("main", base, True)]
-    # name sparse groups by their rate ("10Hz"), fastest first; "10Hz_2" for a second group
+        if k > BASE_FRACTION * (n - start):
+            base.append(c)
+            continue
+        key = hashlib.blake2b(np.packbits(mask).tobytes(), digest_size=16).digest()
+        sparse.setdefault(key, []).append(c)
+        count[c] = k
+        first[c] = t[mask][:2]
+    plan: list[tuple[str, list[str], bool]] = [("main", base + unknown, True)]
+    # sparse groups named by their rate ("10Hz"), fastest first; "10Hz_2" for a second group
     # at the same rate (another phase)
     used: set[str] = {"main"}
-    for k, cols in enumerate(sorted(sparse.values(), key=lambda c: -scan.present[c[0]])):
-        first = scan.first_times.get(cols[0], [])
+    for k, cols in enumerate(sorted(sparse.values(), key=lambda cs: -count[cs[0]])):
+        ft = first[cols[0]]
         name = f"sparse{k + 1}"
-        if len(first) == 2 and first[1] > first[0]:
-            name = f"{float(f'{1e9 / (first[1] - first[0]):.4g}'):g}Hz"
-        base, j = name, 2
+        if ft.shape[0] == 2 and ft[1] > ft[0]:
+            name = f"{float(f'{1e9 / (ft[1] - ft[0]):.4g}'):g}Hz"
+        stem, j = name, 2
         while name in used:
-            name, j = f"{base}_{j}", j + 1
+            name, j = f"{stem}_{j}", j + 1
         used.add(name)
         plan.append((name, cols, False))
-    empty = [n for n in chans if scan.present[n] == 0]
-    if empty:
-        plan[0] = ("main", base + empty, True)
     return plan
 
 
-def _kept_group(scan: _Scan, cols: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
-    """(time, values) of a sparse group from the samples kept by the scan pass, or None when
-    the scan did not keep all of them."""
-    if scan.stash is None or any(c not in scan.stash for c in cols):
-        return None
-    ts, _ = scan.stash[cols[0]]
-    t = np.concatenate(ts) if ts else np.empty(0, np.int64)
-    values = {}
-    for c in cols:
-        vs = scan.stash[c][1]
-        v = np.concatenate(vs) if vs else np.empty(0)
-        if v.shape != t.shape:  # same presence hash, other pattern: cannot happen in practice
-            return None
-        values[c] = v
-    return t, values
-
-
 def _group_chunks(
-    blocks: Iterator[tuple[np.ndarray, dict[str, np.ndarray]]],
-    cols: list[str],
-    is_base: bool,
-    max_rows: int,
+    blocks: Iterator[Block], cols: list[str], is_base: bool, max_rows: int
 ) -> Iterator[Chunk]:
+    """Chunks of at most ``max_rows`` rows of one group (a sparse group: the rows where any of
+    its channels has a sample) from parse blocks."""
     pending_t: list[np.ndarray] = []
     pending_v: dict[str, list[np.ndarray]] = {c: [] for c in cols}
     n_pending = 0
@@ -740,7 +690,7 @@ def _group_chunks(
         return ch
 
     for t, vals in blocks:
-        sel = slice(None) if is_base or not cols else ~np.isnan(vals[cols[0]])
+        sel = slice(None) if is_base or not cols else _present(vals, cols)
         tt = t[sel]
         pending_t.append(tt)
         for c in cols:
@@ -765,6 +715,87 @@ def _group_chunks(
                 yield ch
     if n_pending:
         yield flush()
+
+
+def _concat(blocks: list[Block], cols: list[str]) -> Block:
+    t = np.concatenate([b[0] for b in blocks])
+    return t, {c: np.concatenate([b[1][c] for b in blocks]) for c in cols}
+
+
+class _OnePass:
+    """The parse of a large file, shared by its groups.
+
+    The groups are planned from the first ``HEAD_ROWS`` rows. Iterating the base group parses
+    the file once and keeps the sparse groups' samples on the way (up to
+    ``STASH_LIMIT_VALUES``), so that a file read base group first (the pipeline's order) is
+    parsed once. A group iterated again, or a sparse group before the base group has been read
+    to the end, gets a parse of its own.
+    """
+
+    def __init__(self, path: Path, spec: _Spec, chans: list[str]) -> None:
+        self.path, self.spec, self.chans = path, spec, chans
+        self.scan = _Scan()
+        self._live: Iterator[Block] | None = _timed_blocks(path, spec, chans, self.scan)
+        self._head: list[Block] = []
+        for blk in self._live:
+            self._head.append(blk)
+            if self.scan.n_rows >= HEAD_ROWS:
+                break
+        if self.scan.n_rows == 0:
+            raise ReaderError(path, "no data rows", row=spec.layout.skip_lines + 1)
+        t, values = _concat(self._head, chans)
+        cut = min(HEAD_ROWS, t.shape[0])
+        self.plan = _plan(t[:cut], {c: v[:cut] for c, v in values.items()}, chans, head=True)
+        self.base = self.plan[0][1]
+        self.sparse = [(g, cols) for g, cols, is_base in self.plan if not is_base]
+        self.kept: dict[str, Block] | None = None  # sparse groups, once the file was read
+
+    def base_chunks(self, max_rows: int) -> Iterator[Chunk]:
+        if self._live is not None:
+            blocks: Iterator[Block] = itertools.chain(self._head, self._live)
+            self._live, self._head = None, []
+        else:
+            cols = self.base if self.kept is not None else self.chans
+            blocks = _timed_blocks(self.path, self.spec, cols, _Scan())
+        if self.kept is None and self.sparse:
+            blocks = self._keeping_sparse(blocks)
+        yield from _group_chunks(blocks, self.base, True, max_rows)
+
+    def _keeping_sparse(self, blocks: Iterator[Block]) -> Iterator[Block]:
+        kept: dict[str, list[Block]] | None = {g: [] for g, _ in self.sparse}
+        n_values = 0
+        for t, vals in blocks:
+            if kept is not None:
+                for g, cols in self.sparse:
+                    m = _present(vals, cols)
+                    k = int(np.count_nonzero(m))
+                    if k:
+                        kept[g].append((t[m], {c: vals[c][m] for c in cols}))
+                        n_values += k * (len(cols) + 2)
+                if n_values > STASH_LIMIT_VALUES:
+                    kept = None  # too many: the sparse groups get a parse of their own
+            yield t, vals
+        if kept is not None:  # read to the end
+            self.kept = {
+                g: _concat(kept[g], cols) if kept[g] else (np.empty(0, np.int64), {})
+                for g, cols in self.sparse
+            }
+
+    def sparse_chunks(self, group: str, cols: list[str], max_rows: int) -> Iterator[Chunk]:
+        if self.kept is None:
+            blocks = _timed_blocks(self.path, self.spec, cols, _Scan())
+            yield from _group_chunks(blocks, cols, False, max_rows)
+            return
+        t, vals = self.kept[group]
+        for start in range(0, int(t.shape[0]), max_rows):
+            stop = start + max_rows
+            yield Chunk(start, t[start:stop], {c: vals[c][start:stop] for c in cols})
+
+
+def _rows_estimate(raw: bytes, size: int) -> int:
+    """Rows of a file of ``size`` bytes from its first bytes (for progress only)."""
+    lines = max(raw.count(b"\n"), raw.count(b"\r"), 1)
+    return int(size * lines / max(len(raw), 1))
 
 
 def read(
@@ -803,54 +834,43 @@ def read(
         "header_lines": layout.skip_lines,
     }
     version = package_version("pyarrow")
+    groups: list[RateGroup] = []
+    size = p.stat().st_size
     if header_only:
         channels = {n: SourceChannel(n, None, units[n]) for n in chans}
-        return RecordData(
-            groups=[RateGroup("main", channels, metadata={"time_channel": tname})],
-            metadata=metadata,
-            start_time=None,
-            format=NAME,
-            reader=__name__,
-            reader_version=version,
-            path=p,
-        )
-    keep = p.stat().st_size <= LOAD_LIMIT_BYTES
-    scan = _scan(p, spec, keep)
-    plan = _group_plan(scan, chans)
-    groups: list[RateGroup] = []
-    for gname, cols, is_base in plan:
-        if not cols:  # e.g. no channel fills more than half of the rows: no base group
-            continue
-        meta = {"time_channel": tname, "rows_in_file": scan.n_rows}
-        if keep:
-            assert scan.blocks is not None
-            chunks = list(_group_chunks(iter(scan.blocks), cols, is_base, max(scan.n_rows, 1)))
-            t = chunks[0].time if chunks else np.empty(0, np.int64)
-            channels = {
-                c: SourceChannel(c, chunks[0].values[c] if chunks else np.empty(0), units[c])
-                for c in cols
-            }
-            groups.append(RateGroup(gname, channels, time=t, metadata=meta))
-        elif not is_base and (kept := _kept_group(scan, cols)) is not None:
-            t, values = kept  # sparse samples kept from the scan pass: no second parse
-            channels = {c: SourceChannel(c, values[c], units[c]) for c in cols}
-            groups.append(RateGroup(gname, channels, time=t, metadata=meta))
-        else:
-
-            def loader(max_rows: int, _cols=cols, _base=is_base) -> Iterator[Chunk]:
-                s = _Scan()
-                blocks = (
-                    (_time_block(p, spec, b[tname], r0, s), {c: b[c] for c in _cols})
-                    for r0, b in _iter_raw(p, spec, BLOCK_BYTES, columns=_cols)
-                )
-                yield from _group_chunks(blocks, _cols, _base, max_rows)
-
-            n = scan.n_rows if is_base else scan.present[cols[0]]
+        groups.append(RateGroup("main", channels, metadata={"time_channel": tname}))
+        scan = _Scan()
+    elif size <= LOAD_LIMIT_BYTES:
+        scan = _Scan()
+        blocks = list(_timed_blocks(p, spec, chans, scan))
+        if scan.n_rows == 0:
+            raise ReaderError(p, "no data rows", row=spec.layout.skip_lines + 1)
+        t, values = _concat(blocks, chans)
+        del blocks
+        for gname, cols, is_base in _plan(t, values, chans, head=False):
+            if not cols:  # e.g. no channel fills more than half of the rows: no base group
+                continue
+            sel = slice(None) if is_base else _present(values, cols)
+            channels = {c: SourceChannel(c, values[c][sel], units[c]) for c in cols}
+            meta = {"time_channel": tname, "rows_in_file": scan.n_rows}
+            groups.append(RateGroup(gname, channels, time=t[sel], metadata=meta))
+    else:
+        one = _OnePass(p, spec, chans)
+        scan = one.scan
+        for gname, cols, is_base in one.plan:
+            if not cols:
+                continue
             channels = {c: SourceChannel(c, None, units[c]) for c in cols}
-            groups.append(RateGroup(gname, channels, n_rows=n, metadata=meta, loader=loader))
+            if is_base:
+                meta = {"time_channel": tname, "rows_estimate": _rows_estimate(raw, size)}
+                groups.append(RateGroup(gname, channels, metadata=meta, loader=one.base_chunks))
+            else:
+                loader = functools.partial(one.sparse_chunks, gname, cols)
+                meta = {"time_channel": tname}
+                groups.append(RateGroup(gname, channels, metadata=meta, loader=loader))
     if scan.start_time is not None:
         metadata["time_origin"] = "absolute (ISO 8601)"
-    elif spec.time_kind != "num":
+    elif spec.time_kind != "num" and scan.origin is not None:
         metadata["time_origin"] = f"first time stamp {scan.origin} ns ({spec.time_kind})"
     return RecordData(
         groups=groups,
