@@ -16,9 +16,11 @@ vertical wind fixed at 0 the inertial velocities put the pitch bias into alpha t
 theta - gamma), b_alpha - K_alpha b_theta. A bias whose scale factor is fixed at 1 takes
 (K - 1) mean(true signal).
 
-Known deviation: on the short-period maneuver the az bias comes out 0.0564 +- 0.0018 m/s^2
-against 0.05 injected (3.6 standard errors; 0.0496 +- 0.0011 on the roller coaster and
-0.0506 on the Dutch roll); it is held to 4 standard errors there.
+The 10-Hz GNSS velocities are read onto the 50-Hz time base by linear interpolation, as the
+ingest pipeline does; ``reconstruct`` fits them at their own samples. (Counted at 50 Hz they
+made the accelerometer-bias standard errors 1.4-1.5 times too small: the short period's az
+bias came out 0.0564 +- 0.0018 m/s^2 for 0.05, 3.6 standard errors; now 0.0554 +- 0.0018,
+2.95.)
 """
 
 from __future__ import annotations
@@ -106,8 +108,7 @@ def test_good_maneuvers_pass_and_identified_errors_match_the_truth(sortie, kind)
     assert len(free) >= 8  # six inertial biases and at least two air-data parameters
     for p in free:
         z = abs(p.value - truth[p.name]) / p.std_error
-        bound = 4.0 if (kind, p.name) == ("short_period", "az_bias") else 3.0
-        assert z < bound, (p.name, p.value, truth[p.name], p.std_error)
+        assert z < 3.0, (p.name, p.value, truth[p.name], p.std_error)
         if _is_large(p.name, truth[p.name]):
             nominal = 1.0 if p.name.endswith("_scale") else 0.0
             assert abs(p.value - truth[p.name]) < 0.1 * abs(truth[p.name] - nominal), p.name

@@ -10,6 +10,7 @@ from .config import CompatibilityConfig
 from .corrections import apply_corrections, smoothed_derivative
 from .errors import CompatibilityError
 from .estimator import OutputErrorFit, fit_output_error
+from .interpolated import keep_own_samples
 from .kinematics import SegmentData, euler_to_quaternion, simulate, wrap_angle
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
 from .result import ChannelFit, CompatibilityResult, ParameterEstimate
@@ -323,6 +324,8 @@ def _run(
     window_s: float | None,
 ) -> CompatibilityResult:
     t, inputs, outputs, sources, kept = _prepare(t, channels)
+    # A slower channel interpolated onto the time base counts at its own samples only.
+    fit_outputs, sample_notes = keep_own_samples(t, outputs, sources)
     unknown = tuple(n for n in config.values if n not in PARAMETERS)
     if unknown:
         raise CompatibilityError("unknown parameter names in config.values", parameters=unknown)
@@ -353,7 +356,7 @@ def _run(
     for i0, i1 in bounds:
         sl = slice(i0, i1)
         tt = t[sl]
-        outs = {k: v[sl] for k, v in outputs.items()}
+        outs = {k: v[sl] for k, v in fit_outputs.items()}
         for k, v in outs.items():
             if int(np.sum(np.isfinite(v))) < 3:
                 raise CompatibilityError(
@@ -470,7 +473,7 @@ def _run(
     reconstructed = {k[5:]: v for k, v in allpred.items() if k.startswith("true_")}
 
     fits = []
-    for name, z in outputs.items():
+    for name, z in fit_outputs.items():
         mask = np.isfinite(z)
         y = predicted[name]
         d = z[mask] - y[mask]
@@ -514,7 +517,8 @@ def _run(
         gravity=config.gravity,
         channel_sources=sources,
         windows=tuple((float(t[i0]), float(t[i1 - 1])) for i0, i1 in bounds),
-        warnings=tuple(fixed_notes)
+        warnings=tuple(sample_notes)
+        + tuple(fixed_notes)
         + tuple(f"{n} {why}" for n, why in reasons.items())
         + fit.warnings,
         measured=outputs,
