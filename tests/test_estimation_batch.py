@@ -82,12 +82,12 @@ def test_batch_user_model_in_workers_and_cli(batch_catalog, capsys):
     assert res.n_done == 2 and all("Mde" in i.estimates for i in res.items)
     code, out, err = _cli(capsys, "analyze", "batch", "-m", "4,5,3", "--workers", "1",
                           "--method", "ee", "--json")  # fmt: skip
-    assert code == 0, err
+    assert code == 1, err  # a failed maneuver: non-zero exit, the summary still printed
     data = json.loads(out)
     assert (data["done"], data["failed"]) == (2, 1)
     assert [i["maneuver_id"] for i in data["items"]] == [4, 5, 3]
     code, out, err = _cli(capsys, "analyze", "batch", "-m", "3", "--method", "ee")
-    assert code == 0, err
+    assert code == 1, err
     assert "failed maneuvers" in out and "lacks channel(s) de" in out
 
 
@@ -126,5 +126,5 @@ def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch,
         code, out, err = _cli(capsys, "analyze", "batch", "-m", "1,2", "--workers", "2",
                               "--plugin", "tests.batch_killer", "--json")  # fmt: skip
         data = json.loads(out)
-        assert (data["done"], data["failed"]) == (1, 1), err
+        assert code == 1 and (data["done"], data["failed"]) == (1, 1), err
         assert "died (signal 9, SIGKILL) while running maneuver 1" in data["items"][0]["error"]

@@ -304,6 +304,8 @@ def batch(
         raise CliError(str(exc)) from exc
     if as_json:
         print_json(res.to_dict())
+        if res.n_failed:
+            raise typer.Exit(1)
         return
     emit(
         [{"maneuvers": len(res.items), "done": res.n_done, "failed": res.n_failed,
@@ -316,3 +318,4 @@ def batch(
               for i in res.items if i.status == "failed"]  # fmt: skip
     if failed:
         emit(failed, False, title="failed maneuvers (stored as failed runs)")
+        raise typer.Exit(1)
