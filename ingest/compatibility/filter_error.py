@@ -44,6 +44,7 @@ from .estimator import (
     _residual,
     input_noise_sigma,
 )
+from .interpolated import keep_own_samples
 from .kinematics import SegmentData, simulate
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
 from .reconstruct import _first_to_fix, _free_sets, _prepare, _start_locals, _unidentified
@@ -573,6 +574,8 @@ def run_filter_error(
     ``turbulence_tau`` [s], ``filter_iterations``."""
     config = config or CompatibilityConfig()
     t, inputs, outputs, sources, kept = _prepare(t, channels)
+    # A slower channel interpolated onto the time base counts at its own samples only.
+    fit_outputs, sample_notes = keep_own_samples(t, outputs, sources)
     unknown = tuple(n for n in config.values if n not in PARAMETERS)
     if unknown:
         raise CompatibilityError("unknown parameter names in config.values", parameters=unknown)
@@ -588,7 +591,7 @@ def run_filter_error(
         accel=accel,
         rates=rates,
         rates_dot=smoothed_derivative(t, rates, config.omegadot_window_s),
-        outputs=outputs,
+        outputs=fit_outputs,
         alpha_at_vane=sources.get("alpha") == "alpha_vane",
         beta_at_vane=sources.get("beta") == "beta_vane",
     )
@@ -694,6 +697,7 @@ def run_filter_error(
         windows=((float(t[0]), float(t[-1])),),
         warnings=(
             note,
+            *sample_notes,
             *fixed_notes,
             *(f"{n} {why}" for n, why in reasons.items()),
             *fit.warnings,
