@@ -2,10 +2,12 @@
 naive peer (pandas read_csv + DataFrame.to_sql into SQLite), same data, same machine, same run.
 
 Data (generated under benchmarks/data/, git-ignored): a flight of 200 channels at 100 Hz plus 20
-at 10 Hz (blank between their samples), 1 hour (``--quick``: 3 minutes), as CSV (header row,
-units row) and Parquet; plus a 4-hour CSV (``--quick``: 12 minutes) for memory scaling. The
+at 10 Hz (blank between their samples), 1 hour (``--quick``: 9 minutes, 76 MB: still above the
+reader's 64-MB load limit, so both files stream as the full-size ones do), as CSV (header row,
+units row) and Parquet; plus a 4-hour CSV (``--quick``: 36 minutes) for memory scaling. The
 kinematic channels come from a known-truth synthetic maneuver (ingest.compatibility.synthetic),
-tiled, so that compatibility can run on 10 maneuvers (``--quick``: 3).
+tiled, so that compatibility can run on 10 maneuvers (``--quick``: 9; ingest's chunks scaled down to
+8,192 rows).
 
 Every measurement runs in its own subprocess; wall time from a monotonic clock, CPU time
 (user + system, all threads) and peak RSS from ``os.wait4`` (the child's rusage). ``ftdb
@@ -46,6 +48,7 @@ N_FAST = 200
 N_SLOW = 20
 TILE_S = 60.0  # one synthetic maneuver, repeated
 N_MANEUVERS = 10
+QUICK_CHUNK_ROWS = 8192  # ingest's 65,536-row chunk scaled by the quick data's 0.15
 
 KIN = {  # canonical -> (source name, unit, factor from SI to the source unit)
     "alpha_vane": ("AOA", "deg", 180 / math.pi),
@@ -316,7 +319,7 @@ def _load() -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="3-minute flight, one run each")
+    ap.add_argument("--quick", action="store_true", help="9-minute flight, one run each")
     ap.add_argument("--runs", type=int, default=None, help="runs per measurement (median)")
     ap.add_argument("--keep", action="store_true", help="keep generated data between runs")
     ap.add_argument(
@@ -327,7 +330,7 @@ def main() -> None:
     )
     args = ap.parse_args()
     out_path = args.out or (RESULTS.with_name("ingest_quick.json") if args.quick else RESULTS)
-    hours = 0.05 if args.quick else 1.0
+    hours = 0.15 if args.quick else 1.0
     runs = args.runs or (1 if args.quick else 3)
     naive_runs = runs if args.quick else 1
     n_man = min(N_MANEUVERS, int(hours * 3600 / TILE_S))
@@ -363,8 +366,12 @@ def main() -> None:
 
         return run
 
+    # quick: chunks scaled down with the data, so that the short file also streams in many
+    # chunks and the 4x/1x memory ratio compares steady states as the full-size run does
+    scaled = ("--config", f"chunk_rows={QUICK_CHUNK_ROWS}") if args.quick else ()
+
     def ingest(src: Path, *extra: str):
-        return lambda: measure(ftdb_cmd(src, *extra), env)
+        return lambda: measure(ftdb_cmd(src, *scaled, *extra), env)
 
     res = {}
     res |= alternating(runs, {"floor_csv": floor(csv1), "ingest_csv": ingest(csv1)})
