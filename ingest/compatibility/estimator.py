@@ -321,6 +321,13 @@ def _input_noise_covariance(
     return minv @ info @ minv.T
 
 
+def normalised_inverse(mn: np.ndarray, ridge: float = 1e-10) -> np.ndarray:
+    """Inverse of an information matrix normalised to unit diagonal, with a tiny ridge: a
+    direction the data do not see gets a huge variance (a pseudo-inverse would give it 0, and
+    its parameters would look perfectly identified)."""
+    return np.linalg.inv(mn + ridge * np.eye(mn.shape[0]))
+
+
 def _check_identifiable(m: np.ndarray, labels: Sequence[str], max_correlation: float) -> list[str]:
     """Raise CompatibilityError for parameters without influence or linearly dependent ones;
     return warnings for strongly correlated pairs."""

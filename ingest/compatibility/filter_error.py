@@ -43,6 +43,7 @@ from .estimator import (
     _Problem,
     _residual,
     input_noise_sigma,
+    normalised_inverse,
 )
 from .interpolated import keep_own_samples
 from .kinematics import SegmentData, simulate
@@ -442,7 +443,7 @@ def fit_filter_error(
         d = np.sqrt(np.diag(minfo))
         mn = minfo / np.outer(d, d)
         step = np.linalg.solve(mn + damping * np.eye(len(d)), gram[1:, 0] / d) / d
-        se = np.sqrt(np.clip(np.diag(np.linalg.pinv(mn)), 0.0, None)) / d
+        se = np.sqrt(np.diag(normalised_inverse(mn))) / d
         x = x + step
         # States of the residual at the new x (the filter is linear in the data).
         cols = np.r_[1.0, -step]
@@ -471,8 +472,8 @@ def fit_filter_error(
     out = _forward(model, order, res, mask, noise, q_rates, q_accel)
     minfo = out["gram"][1:, 1:]
     d = np.sqrt(np.diag(minfo))
-    cov = np.linalg.pinv(minfo / np.outer(d, d)) / np.outer(d, d)
-    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    cov = normalised_inverse(minfo / np.outer(d, d)) / np.outer(d, d)
+    se = np.sqrt(np.diag(cov))
     x0 = out["x_post"][:, :, 0]
     xs, _, _ = _smooth(x0, out["x_prior"][:, :, 0], out["p_post"], out["p_prior"], out["phi_b"])
     smoothed = np.matmul(out["phi_in"], xs[model.blk][:, :, None])[:, :, 0]

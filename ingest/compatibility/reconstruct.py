@@ -9,7 +9,7 @@ import numpy as np
 from .config import CompatibilityConfig
 from .corrections import apply_corrections, smoothed_derivative
 from .errors import CompatibilityError
-from .estimator import OutputErrorFit, fit_output_error
+from .estimator import OutputErrorFit, fit_output_error, normalised_inverse
 from .interpolated import keep_own_samples
 from .kinematics import SegmentData, euler_to_quaternion, simulate, wrap_angle
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
@@ -208,7 +208,7 @@ def _unidentified(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str,
     limits = {n: limit_of(n, config.limits) for n in names}
     judged = {n for n in names if PARAMETERS[n].channel is not None and limits[n] is not None}
     d = np.sqrt(np.diag(m))
-    plain = np.sqrt(np.diag(np.linalg.pinv(m / np.outer(d, d)))) / d
+    plain = np.sqrt(np.diag(normalised_inverse(m / np.outer(d, d)))) / d
     inflate = dict(zip(names, np.maximum(fit.std_errors / plain, 1.0), strict=True))
     keep = list(names)
     out: dict[str, str] = {}
@@ -217,8 +217,8 @@ def _unidentified(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str,
         idx = [names.index(n) for n in keep]
         sub = m[np.ix_(idx, idx)]
         ds = np.sqrt(np.diag(sub))
-        cov = np.linalg.pinv(sub / np.outer(ds, ds))
-        sd = np.sqrt(np.clip(np.diag(cov), 1e-300, None))
+        cov = normalised_inverse(sub / np.outer(ds, ds))
+        sd = np.sqrt(np.diag(cov))
         return cov / np.outer(sd, sd), sd / ds
 
     def vague(n: str, se: np.ndarray) -> bool:
