@@ -202,3 +202,41 @@ def test_unknown_record_and_profile_not_built_in(catalog, tmp_path, capsys) -> N
     assert snapshot(catalog) == before
     run = run_on_record(catalog, record_id, profile=prof)
     assert len(run.checks) == 1 and run.checks[0]["store_path"]
+
+
+def test_auto_falls_back_to_output_error_when_the_filter_cannot_run(demo, monkeypatch) -> None:
+    """``method=auto`` on a maneuver flagged turbulent: when the filter-error fit cannot run
+    (here: made to raise), the maneuver is still checked by output error and the stored
+    reason says why; ``method=filter_error`` asked for explicitly stores the failure."""
+    from ingest.compatibility import method as method_mod
+
+    cat, record_id, _ = demo
+    with cat.session() as s:
+        m = s.scalars(select(Maneuver).where(Maneuver.record_id == record_id)).first()
+        m.quality_flags = [*(m.quality_flags or []), "turbulence"]
+        mid = m.id
+
+    def cannot(*_args, **_kwargs):
+        raise CompatibilityError("parameters u0, wind_n cannot be told apart")
+
+    monkeypatch.setattr(method_mod, "run_filter_error", cannot)
+
+    def stored() -> CheckResult:
+        with cat.session() as s:
+            rows = s.scalars(
+                select(CheckResult)
+                .where(CheckResult.maneuver_id == mid, CheckResult.name == "compatibility")
+                .order_by(CheckResult.id)
+            ).all()
+            s.expunge_all()
+            return rows[-1]
+
+    run_on_record(cat, record_id, maneuver_ids=[mid], settings={"method": "auto"})
+    row = stored()
+    assert row.figures["method"] == "output_error" and "parameters" in row.figures
+    assert "filter error could not run" in row.figures["method_reason"]
+    assert "cannot be told apart" in row.figures["method_reason"]
+    run_on_record(cat, record_id, maneuver_ids=[mid], settings={"method": "filter_error"})
+    row = stored()
+    assert row.verdict == "fail" and row.figures["method"] == "filter_error"
+    assert "cannot be told apart" in row.figures["error"]

@@ -128,8 +128,9 @@ class CompatibilityConfig:
     set lists them (for example a known vane upwash factor ``alpha_scale``).
     ``colored_residuals``: correct the Cramér-Rao standard errors for residual
     autocorrelation (lags up to ``max_lag_fraction`` of the window; Klein & Morelli ch. 6);
-    ``input_noise_draws``: Monte-Carlo draws for the standard-error share of the noise on the
-    measured accelerations and rates (estimated from the data; 0 = ignore input noise);
+    ``input_noise_draws``: > 0 adds the standard-error share of the noise on the measured
+    accelerations and rates (level estimated from the data), computed exactly by the adjoint
+    of the tangent model (the count itself is no longer used); 0 ignores input noise;
     ``max_correlation``: pairwise estimate correlation above which the problem is called
     unidentifiable. ``identify``: with the default free set, fit a single maneuver only with
     the parameters it identifies: a sensor parameter whose standard error times
@@ -170,7 +171,7 @@ class CompatibilityConfig:
     input_noise_draws: int = 24
     identify: bool = True
     identified_correlation: float = 0.95
-    method: str = "output_error"
+    method: str = "auto"
     turbulence_sigma: float = 0.5
     turbulence_length: float = 533.4
     filter_block_s: float = 0.05

@@ -201,9 +201,23 @@ def _run_checks(
         how = {"method": method, "method_reason": reason}
         t, chans = read_window(COMPAT_CHANNELS, tg.t_start, tg.t_end)
         try:
-            res, fe_figures = reconstruct_maneuver(
-                t, chans, config=config, method=method, window_s=window_s
-            )
+            try:
+                res, fe_figures = reconstruct_maneuver(
+                    t, chans, config=config, method=method, window_s=window_s
+                )
+            except CompatibilityError as exc:
+                if not (config.method == "auto" and method == "filter_error"):
+                    raise
+                # auto: the filter cannot run here (e.g. parameters it cannot separate);
+                # output error still checks the maneuver, and the reason says so
+                how = {
+                    "method": "output_error",
+                    "method_reason": f"{reason}; filter error could not run ({exc}); "
+                    "output error instead",
+                }
+                res, fe_figures = reconstruct_maneuver(
+                    t, chans, config=config, method="output_error", window_s=window_s
+                )
         except Exception as exc:  # noqa: BLE001 - one maneuver must not sink the record
             if strict and isinstance(exc, CompatibilityError) and exc.parameters:
                 err = CompatibilityError(f"{where}: {exc}")
