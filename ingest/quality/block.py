@@ -1,0 +1,233 @@
+"""Channel checks of all the channels of a chunk in one call, with fewer passes per channel.
+
+:class:`BlockChecks` updates a list of :class:`ChannelChecks` accumulators from one chunk's
+columns and leaves each accumulator in exactly the state its own ``update`` would (same
+``results()`` and ``stats()``; tests/test_quality_block.py). What it saves per channel:
+
+* the steps and the zero-step mask go into scratch buffers shared by all channels (no new
+  arrays of the chunk's size);
+* flat samples at the extremes (saturation) come from the zero steps already found for the
+  frozen check (a flat sample at ``ext`` is a zero step from ``ext``), not from two more passes;
+* spike candidates: a spike inside the chunk has a rising step above the threshold, so only a
+  chunk whose ``d.max()`` exceeds it gets ``abs`` and the candidate search; at the chunk border
+  the same holds for the border step.
+
+The columns stay separate arrays: stacking them into one 2-D array costs a copy of the chunk
+(about 30 ms for 220 channels of 65,536 rows) that column-wise reductions do not win back.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from ingest.quality.channel import _DECIMATE, ChannelChecks, _flat_count, _median, _wrap
+
+__all__ = ["BlockChecks"]
+
+_MAX = np.maximum.reduce  # = ndarray.max, without its Python wrapper
+_MIN = np.minimum.reduce
+
+
+class BlockChecks:
+    """Updates several channels' accumulators from the columns of one chunk at a time."""
+
+    def __init__(self, channels: Sequence[ChannelChecks]) -> None:
+        self.channels = list(channels)
+        self._d = np.empty(0)  # steps
+        self._eq = np.empty(0, dtype=bool)  # zero steps
+
+    def update(self, columns: Sequence[np.ndarray]) -> None:
+        """Add one chunk: ``columns[i]`` (1-D float, NaN = no sample) for ``channels[i]``."""
+        if len(columns) != len(self.channels):
+            raise ValueError(f"{len(columns)} columns for {len(self.channels)} channels")
+        for acc, x in zip(self.channels, columns, strict=True):
+            self._update(acc, np.asarray(x, dtype=np.float64))
+
+    def _scratch(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        if self._d.size < m:
+            self._d = np.empty(m)
+            self._eq = np.empty(m, dtype=bool)
+        return self._d[:m], self._eq[:m]
+
+    def _update(self, acc: ChannelChecks, x: np.ndarray) -> None:  # noqa: C901 (mirrors update)
+        n = int(x.size)
+        if n == 0:
+            return
+        offset = acc.n
+        acc.n += n
+        total = float(x.sum())
+        if math.isfinite(total):  # no NaN and no Inf
+            v, gidx, n_fin = x, None, n
+        else:
+            idx = np.flatnonzero(np.isfinite(x))
+            n_fin = int(idx.size)
+            if n_fin < n:
+                n_nan = int(np.count_nonzero(np.isnan(x)))
+                acc.n_nan += n_nan
+                acc.n_inf += n - n_fin - n_nan
+                v = x[idx]
+                gidx = idx + offset
+                total = float(v.sum())
+            else:
+                v, gidx = x, None
+        if n_fin == 0:
+            return
+        if gidx is None:
+            first, last, stride = offset, offset + n - 1, 1 if n > 1 else None
+        else:
+            first, last = int(gidx[0]), int(gidx[-1])
+            steps = np.diff(gidx)
+            stride = int(steps.min()) if steps.size else None
+        if acc.last_idx is not None:
+            s0 = first - acc.last_idx
+            stride = s0 if stride is None else min(stride, s0)
+        if stride is not None:
+            acc.min_stride = stride if acc.min_stride is None else min(acc.min_stride, stride)
+        if acc.first_idx is None:
+            acc.first_idx = first
+        acc.last_idx = last
+        # moments (Chan et al. merge), as ChannelChecks.update
+        m = total / n_fin
+        m2 = max(float(np.einsum("i,i->", v, v)) - n_fin * m * m, 0.0)
+        na = acc.n_valid
+        nb = n_fin
+        delta = m - acc.mean
+        tot = na + nb
+        acc.mean += delta * nb / tot
+        acc.m2 += m2 + delta * delta * na * nb / tot
+        acc.n_valid = tot
+        cmax = float(_MAX(v))
+        cmin = float(_MIN(v))
+        # steps and zero steps, in the scratch buffers
+        d, eq = self._scratch(v.size - 1)
+        np.subtract(v[1:], v[:-1], out=d)
+        np.equal(d, 0.0, out=eq)
+        z = np.flatnonzero(eq)  # v[i + 1] == v[i] (finite values)
+        # extremes and flat samples at the extremes (saturation)
+        if cmax >= acc.vmax:
+            flat = _flat_at(v, z, cmax)
+            acc.flat_max = flat if cmax > acc.vmax else acc.flat_max + flat
+            acc.vmax = cmax
+        if cmin <= acc.vmin:
+            flat = _flat_at(v, z, cmin)
+            acc.flat_min = flat if cmin < acc.vmin else acc.flat_min + flat
+            acc.vmin = cmin
+        # physical range
+        if acc.range is not None and (cmin < acc.range[0] or cmax > acc.range[1]):
+            out = (v < acc.range[0]) | (v > acc.range[1])
+            acc.n_out += int(np.count_nonzero(out))
+            if acc.first_out is None:
+                i = int(np.argmax(out))
+                acc.first_out = int(gidx[i]) if gidx is not None else offset + i
+        # robust extremes (unit plausibility: reported for channels with a range only)
+        if acc.range is not None:
+            sample = v[::_DECIMATE] if v.size >= 16 * _DECIMATE else v
+            k1, k2 = int(0.01 * (sample.size - 1)), int(0.99 * (sample.size - 1))
+            part = np.partition(sample, [k1, k2])
+            acc.p_lo = min(acc.p_lo, float(part[k1]))
+            acc.p_hi = max(acc.p_hi, float(part[k2]))
+        _runs(acc, v, z, d.size)
+        if acc.wrap:
+            d = _wrap_fast(d)
+        _spikes(acc, v, d, gidx, offset)
+        acc.prev = float(v[-1])
+
+
+def _flat_at(v: np.ndarray, z: np.ndarray, ext: float) -> int:
+    """Samples equal to ``ext`` whose predecessor is ``ext`` (``z``: the zero steps of ``v``)."""
+    if z.size == 0:
+        return 0
+    if 4 * z.size > v.size:  # mostly flat: the gather would cost more than two passes
+        return _flat_count(v, ext)
+    return int(np.count_nonzero(v[z] == ext))
+
+
+def _wrap_fast(d: np.ndarray) -> np.ndarray:
+    """``channel._wrap(d)`` bit for bit; ``remainder`` only where ``d + pi`` is not in [0, 2 pi)."""
+    y = d + math.pi
+    out = (y < 0.0) | (y >= 2 * math.pi)
+    if out.any():
+        y[out] = np.remainder(y[out], 2 * math.pi)
+    y -= math.pi
+    return y
+
+
+def _runs(acc: ChannelChecks, v: np.ndarray, z: np.ndarray, n_steps: int) -> None:
+    """Longest and trailing run of zero steps, as ChannelChecks._runs (``z``: zero steps)."""
+    eq_first = acc.prev is not None and v[0] == acc.prev
+    if z.size == 0:
+        lead = 0
+        longest_inside = 0
+        trail = 0
+    else:
+        breaks = np.flatnonzero(np.diff(z) != 1)
+        starts = np.concatenate(([0], breaks + 1))
+        ends = np.concatenate((breaks, [z.size - 1]))
+        lengths = ends - starts + 1
+        longest_inside = int(lengths.max())
+        lead = int(lengths[0]) if z[0] == 0 else 0
+        trail = int(lengths[-1]) if z[-1] == n_steps - 1 else 0
+    if eq_first:
+        carried = acc.run + 1
+        if lead == n_steps:  # the whole chunk continues the run
+            acc.run = carried + lead
+            acc.longest_run = max(acc.longest_run, acc.run)
+            return
+        acc.longest_run = max(acc.longest_run, carried + lead)
+    acc.longest_run = max(acc.longest_run, longest_inside)
+    acc.run = trail if trail else 0
+    if n_steps == 0 and not eq_first:
+        acc.run = 0
+
+
+def _spikes(
+    acc: ChannelChecks, v: np.ndarray, d: np.ndarray, gidx: np.ndarray | None, offset: int
+) -> None:
+    """Spikes as ChannelChecks._spikes; ``abs`` and the search only when a step rises above the
+    threshold (one of a spike's two steps does)."""
+    if d.size >= 64:  # robust step scale from this chunk, else the last one
+        sample = np.abs(d[::_DECIMATE] if d.size >= 16 * _DECIMATE else d)
+        scale = 1.4826 * _median(sample)
+        if scale == 0.0:
+            nz = sample[sample > 0]
+            scale = _median(nz) if nz.size else 0.0
+        acc.scale = scale
+    thr = acc.th.spike_k * acc.scale if acc.scale else None
+    hits: list[int] = []
+    # across the chunk border: every candidate there has the border step on one side
+    if (
+        thr is not None
+        and acc.tail.size
+        and (acc.wrap or abs(float(v[0]) - float(acc.tail[-1])) > thr)
+    ):
+        w = np.concatenate((acc.tail, v[:2]))
+        wd = _wrap(np.diff(w)) if acc.wrap else np.diff(w)
+        for j in range(1, w.size - 1):
+            if j < acc.tail.size - 1:
+                continue  # already judged in the previous chunk
+            a, b = wd[j - 1], wd[j]
+            if abs(a) > thr and abs(b) > thr and np.sign(a) != np.sign(b):
+                hits.append(j - acc.tail.size)
+    if thr is not None and d.size >= 2 and float(_MAX(d)) > thr:
+        big = np.flatnonzero(np.abs(d) > thr)
+        if big.size >= 2:
+            pair = big[:-1][np.diff(big) == 1]
+            if pair.size:
+                opposite = np.sign(d[pair]) != np.sign(d[pair + 1])
+                hits.extend((pair[opposite] + 1).tolist())
+    for k in sorted(hits):
+        acc.n_spikes += 1
+        if acc.first_spike is None:
+            if k < 0:
+                acc.first_spike = acc.tail_idx[k]
+            else:
+                acc.first_spike = int(gidx[k]) if gidx is not None else offset + k
+    acc.tail = np.concatenate((acc.tail, v[-2:]))[-2:]
+    if gidx is not None:
+        idx_new = gidx[-2:].tolist()
+    else:
+        idx_new = list(range(max(offset, offset + v.size - 2), offset + v.size))
+    acc.tail_idx = (acc.tail_idx + idx_new)[-2:]
