@@ -39,7 +39,7 @@ import numpy as np
 from ingest.derived import air_data_channels, flow_angles_at_cg
 from ingest.profiles import MappingPlan, Profile, ProfileError, load_profile, plan_mapping
 from ingest.profiles.mapping import ChannelPlan
-from ingest.quality import ChannelChecks, CheckResult, Thresholds, TimeChecks, worst
+from ingest.quality import BlockChecks, ChannelChecks, CheckResult, Thresholds, TimeChecks, worst
 from ingest.record import RateGroup, ReaderError
 from ingest.sidecar import Sidecar, SidecarError, find_sidecar, read_sidecar
 
@@ -682,6 +682,7 @@ def _stream_group(
                 n, canonical=n, unit=metas[n].unit, group=group.name, thresholds=thresholds
             ),
         )
+    block = BlockChecks([acc for _cp, acc in checks.values()])
     writer = store.open_writer(schema)
     hold = _Hold()
     pending: Future | None = None
@@ -706,8 +707,7 @@ def _stream_group(
                     aux.capture(n, t, cols[n])
             tchk.update(t)
             if options.checks:
-                for n, (_cp, acc) in checks.items():
-                    acc.update(cols[n])
+                block.update([cols[n] for n in checks])
             on_rows(int(t.shape[0]))
             identity.poll()
         if pending is not None:

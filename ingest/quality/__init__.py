@@ -2,9 +2,11 @@
 
 ``check_time(t_ns)`` and ``check_channel(name, x, dt_s=...)`` run on whole arrays;
 :class:`TimeChecks` and :class:`ChannelChecks` accumulate chunk by chunk (``update``) and give
-the same results at ``results()``. Verdicts are ``pass``/``warn``/``fail`` (ftdb.vocab.VERDICTS).
+the same results at ``results()``; :class:`BlockChecks` updates all the channels of a chunk at
+once (fewer passes, same results). Verdicts are ``pass``/``warn``/``fail`` (ftdb.vocab.VERDICTS).
 """
 
+from ingest.quality.block import BlockChecks
 from ingest.quality.channel import ChannelChecks, check_channel
 from ingest.quality.limits import DISCRETE, RANGES, UNIT_MIXUPS
 from ingest.quality.result import CheckResult, Thresholds, worst
@@ -25,6 +27,7 @@ CHECK_NAMES: tuple[str, ...] = (
 
 __all__ = [
     "CHECK_NAMES",
+    "BlockChecks",
     "DISCRETE",
     "RANGES",
     "UNIT_MIXUPS",
