@@ -5,7 +5,8 @@ model, the diagonal measurement-noise covariance R re-estimated from the residua
 accepted step (Klein & Morelli 2006, chs. 6 and 10; Jategaonkar 2015, chs. 4 and 10).
 Parameters are sensor errors common to all windows and per-window initial states and wind.
 Cramér-Rao bounds: cov = M^-1, M = sum S' R^-1 S, plus (on request) the exact linearised
-share of the input noise.
+share of the input noise and the consider part of fixed parameters with an a-priori
+uncertainty (Klein & Morelli ch. 6; Jategaonkar ch. 4, "consider parameters").
 """
 
 from __future__ import annotations
@@ -53,6 +54,9 @@ class OutputErrorFit:
     standard errors, ``covariance`` M^-1, ``noise_variance`` R per output channel,
     ``values_by_segment`` every parameter's value (free and fixed) per window,
     ``information`` the Fisher information M at the estimate (before the input-noise share).
+    With consider parameters, ``std_errors``/``covariance`` include their share and
+    ``std_errors_plain``/``covariance_plain`` are without it (else both are ``None``);
+    ``considered`` maps each consider parameter to its prior standard deviation.
     """
 
     names: tuple[str, ...]
@@ -66,6 +70,9 @@ class OutputErrorFit:
     cost: float
     warnings: tuple[str, ...]
     information: np.ndarray | None = None
+    std_errors_plain: np.ndarray | None = None
+    covariance_plain: np.ndarray | None = None
+    considered: Mapping[str, float] | None = None
 
 
 def _residual(name: str, z: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -321,6 +328,51 @@ def _input_noise_covariance(
     return minv @ info @ minv.T
 
 
+def _extended_problem(
+    prob: _Problem, x: np.ndarray, consider: Mapping[str, float]
+) -> tuple[_Problem, np.ndarray, np.ndarray, list[int], np.ndarray]:
+    """The problem with the consider parameters appended (globals after the free globals,
+    locals after the free locals), its vector at x, the positions of the free parameters in
+    it, the columns of window k's free parameters in its sensitivities (the same for every
+    window), and the prior variance of each consider position."""
+    cg = tuple(n for n in consider if not PARAMETERS[n].local)
+    cl = tuple(n for n in consider if PARAMETERS[n].local)
+    start = [prob.segment_values(x, k) for k in range(prob.nseg)]
+    ext = _Problem(prob.segments, start, prob.gf + cg, prob.lf + cl, prob.geometry, prob.gravity)
+    ng, nl, ngx, nlx = len(prob.gf), len(prob.lf), len(ext.gf), len(ext.lf)
+    local = [ngx + k * nlx + np.arange(nl) for k in range(prob.nseg)]
+    free = np.concatenate([np.arange(ng), *local]).astype(int)
+    columns = list(range(ng)) + list(range(ngx, ngx + nl))
+    names = [*cg, *(n for _ in range(prob.nseg) for n in cl)]
+    prior = np.array([consider[n] ** 2 for n in names])
+    return ext, ext.initial_vector(), free, columns, prior
+
+
+def _consider_share(
+    ext: _Problem, m_ext: np.ndarray, free: np.ndarray, prior: np.ndarray
+) -> np.ndarray:
+    """(M_ff^-1 M_fc) P_c (M_ff^-1 M_fc)': the free estimates' covariance caused by the
+    consider parameters' prior variances P_c (diagonal), M_fc the free-consider block of the
+    information matrix. A considered ``<ch>_scale`` whose ``<ch>_bias`` is free acts through
+    its sensitivity less the mean (``s - mean(s)`` for y = K s + b): the bias estimate then
+    stands for the effective bias at the maneuver's mean signal, b + (K - 1) mean(s), as the
+    identified estimates are read (docs/compatibility.md, "Identifiability rule")."""
+    ext_labels = ext.labels()
+    cons = np.setdiff1d(np.arange(ext.size), free)
+    m_fc = m_ext[np.ix_(free, cons)].copy()
+    for j, c in enumerate(cons):
+        name = ext_labels[c]
+        if name.endswith("_scale") and name.replace("_scale", "_bias") in ext_labels:
+            b = ext_labels.index(name.replace("_scale", "_bias"))
+            if b in free:
+                mean = m_ext[b, c] / m_ext[b, b]  # sum s/R over sum 1/R: the signal's mean
+                m_fc[:, j] -= mean * m_ext[free, b]
+    m_ff = m_ext[np.ix_(free, free)]
+    d = np.sqrt(np.diag(m_ff))
+    a = np.linalg.solve(m_ff / np.outer(d, d), m_fc / d[:, None]) / d[:, None]
+    return (a * prior[None, :]) @ a.T
+
+
 def normalised_inverse(mn: np.ndarray, ridge: float = 1e-10) -> np.ndarray:
     """Inverse of an information matrix normalised to unit diagonal, with a tiny ridge: a
     direction the data do not see gets a huge variance (a pseudo-inverse would give it 0, and
@@ -381,12 +433,16 @@ def fit_output_error(
     colored_residuals: bool = False,
     max_lag_fraction: float = 0.25,
     input_noise: bool = False,
+    consider: Mapping[str, float] | None = None,
 ) -> OutputErrorFit:
     """Estimate the free parameters over the windows ``segments``.
 
     ``start[k]`` holds every parameter's start (or fixed) value for window k; global
     parameters take their start value from window 0. ``input_noise``: add the share of the
     white noise on the measured inputs to the covariance (``_input_noise_covariance``).
+    ``consider``: fixed parameters (name -> prior standard deviation) whose uncertainty is
+    added to the free estimates' covariance (``_consider_share``); their sensitivities come
+    from the same final tangent-model evaluation as the free ones'.
     """
     prob = _Problem(segments, start, global_free, local_free, geometry, gravity)
     labels = prob.labels()
@@ -437,7 +493,15 @@ def fit_output_error(
             break
         ml_cost = ml_new
     evaluations: list = []
-    m, _, res = _information(prob, x, rvar, evaluations)
+    consider = {n: float(v) for n, v in (consider or {}).items() if n not in prob.gf + prob.lf}
+    if consider:
+        ext, x_ext, free, columns, prior = _extended_problem(prob, x, consider)
+        ext_eval: list = []
+        m_ext, _, res = _information(ext, x_ext, rvar, ext_eval)
+        m = m_ext[np.ix_(free, free)]
+        evaluations = [(y, {o: s[:, columns] for o, s in sens.items()}) for y, sens in ext_eval]
+    else:
+        m, _, res = _information(prob, x, rvar, evaluations)
     cov = np.linalg.inv(m)
     if colored_residuals:
         c = _residual_correlation_information(prob, x, rvar, max_lag_fraction)
@@ -445,6 +509,11 @@ def fit_output_error(
     if input_noise:
         cov = cov + _input_noise_covariance(prob, x, rvar, np.linalg.inv(m), evaluations)
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    cov_plain = se_plain = None
+    if consider:
+        cov_plain, se_plain = cov, se
+        cov = cov + _consider_share(ext, m_ext, free, prior)
+        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return OutputErrorFit(
         names=labels,
         values=x,
@@ -457,4 +526,7 @@ def fit_output_error(
         cost=float(0.5 * sum(prob.nobs[n] * np.log(rvar[n]) for n in prob.outputs)),
         warnings=tuple(warnings),
         information=m,
+        std_errors_plain=se_plain,
+        covariance_plain=cov_plain,
+        considered=consider or None,
     )

@@ -199,7 +199,8 @@ def _unidentified(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str,
     above ``warn_fraction`` of its limit: the data cannot tell pass from warn); initial
     states, and the horizontal wind without a prior, are never fixed. (2) Then, largest
     ratio first, a judged parameter whose ``sigma_factor`` standard errors exceed its limit.
-    Standard errors carry the fit's input-noise share as a per-parameter inflation factor.
+    Standard errors carry the fit's input-noise share as a per-parameter inflation factor
+    (not the consider part of parameters fixed in an earlier round).
     """
     m = fit.information
     if m is None:
@@ -209,7 +210,9 @@ def _unidentified(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str,
     judged = {n for n in names if PARAMETERS[n].channel is not None and limits[n] is not None}
     d = np.sqrt(np.diag(m))
     plain = np.sqrt(np.diag(normalised_inverse(m / np.outer(d, d)))) / d
-    inflate = dict(zip(names, np.maximum(fit.std_errors / plain, 1.0), strict=True))
+    # the data's own uncertainty: without the consider part of parameters already fixed
+    se_fit = fit.std_errors if fit.std_errors_plain is None else fit.std_errors_plain
+    inflate = dict(zip(names, np.maximum(se_fit / plain, 1.0), strict=True))
     keep = list(names)
     out: dict[str, str] = {}
 
@@ -262,6 +265,23 @@ def _unidentified(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str,
         )
         keep.remove(worst)
     return out
+
+
+# A fixed parameter's prior uncertainty when none is given: its verdict limit read as a uniform
+# distribution over +-limit (a sensor within its specification), sigma = limit / sqrt(3).
+UNIFORM_SIGMA = 1.0 / float(np.sqrt(3.0))
+
+
+def _prior_sigma(
+    name: str, config: CompatibilityConfig, given: Mapping[str, float] | None
+) -> float | None:
+    """Prior standard deviation of a fixed parameter for the consider covariance: ``given``
+    (the prior's own standard error), else limit / sqrt(3); None (taken as exact) for a
+    parameter without either (states, wind)."""
+    if given and name in given:
+        return float(given[name])
+    limit = limit_of(name, config.limits)
+    return None if limit is None else limit * UNIFORM_SIGMA
 
 
 def _first(a: np.ndarray, k: int = 5) -> float:
@@ -322,6 +342,7 @@ def _run(
     channels: Mapping[str, np.ndarray],
     config: CompatibilityConfig,
     window_s: float | None,
+    prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
     t, inputs, outputs, sources, kept = _prepare(t, channels)
     # A slower channel interpolated onto the time base counts at its own samples only.
@@ -378,6 +399,17 @@ def _run(
     # without excitation, a bias confounded with a state) are fixed one by one and named in
     # the warnings; an explicit free set is taken as given and raises instead.
     fixed_notes: list[str] = []
+    # Consider parameters: those fixed here for want of identifiability (a-priori sigma from
+    # their limit or prior_std_errors) and fixed ones given a prior standard error.
+    bad = tuple(n for n in (prior_std_errors or {}) if n not in PARAMETERS)
+    if bad:
+        raise CompatibilityError("unknown parameter names in prior_std_errors", parameters=bad)
+    considered = {n: float(v) for n, v in (prior_std_errors or {}).items() if v > 0.0}
+
+    def consider(name: str) -> None:
+        sigma = _prior_sigma(name, config, prior_std_errors)
+        if sigma is not None and sigma > 0.0:
+            considered[name] = sigma
 
     def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]) -> tuple[OutputErrorFit, ...]:
         nonlocal fixed_notes
@@ -397,6 +429,7 @@ def _run(
                         colored_residuals=config.colored_residuals,
                         max_lag_fraction=config.max_lag_fraction,
                         input_noise=config.input_noise_draws > 0,
+                        consider={n: v for n, v in considered.items() if n not in gfree + lfree},
                     )
                 return out, gfree
             except CompatibilityError as exc:
@@ -404,6 +437,7 @@ def _run(
                 if drop is None:
                     raise
                 gfree = tuple(n for n in gfree if n != drop)
+                consider(drop)
                 fixed_notes.append(
                     f"{drop} fixed at {sensor[drop]:g}: not identifiable from this maneuver "
                     f"(with {', '.join(n for n in exc.parameters if n != drop)})"
@@ -423,11 +457,16 @@ def _run(
                 value = float(config.values.get(name, PARAMETERS[name].nominal))
                 starts[0][name] = value
                 reasons[name] = f"fixed at {value:.4g}: {why}"
+                consider(name)
             global_free = tuple(n for n in global_free if n not in drops)
             local_free = tuple(n for n in local_free if n not in drops)
             fit, global_free = fit_with(global_free, local_free)
     multi = len(segments) > 1
     se_by_label = dict(zip(fit.names, fit.std_errors, strict=True))
+    plain_by_label = dict(
+        zip(fit.names, fit.std_errors if fit.std_errors_plain is None else fit.std_errors_plain,
+            strict=True)
+    )  # fmt: skip
 
     params: list[ParameterEstimate] = []
     given = set(config.values) | set(config.fixed) | set(reasons)
@@ -439,6 +478,7 @@ def _run(
                     name=name,
                     value=fit.values_by_segment[0][name],
                     std_error=float(se_by_label.get(name, np.nan)),
+                    std_error_plain=float(plain_by_label.get(name, np.nan)),
                     unit=spec.unit,
                     free=name in global_free,
                     channel=spec.channel,
@@ -454,6 +494,7 @@ def _run(
                         name=name,
                         value=fit.values_by_segment[k][name],
                         std_error=float(se_by_label.get(label, np.nan)),
+                        std_error_plain=float(plain_by_label.get(label, np.nan)),
                         unit=PARAMETERS[name].unit,
                         free=name in local_free,
                         window=k if multi else None,
@@ -510,6 +551,8 @@ def _run(
         reconstructed=reconstructed,
         corrected=corrected,
         covariance=fit.covariance,
+        covariance_plain=fit.covariance if fit.covariance_plain is None else fit.covariance_plain,
+        considered=dict(fit.considered or {}),
         covariance_names=fit.names,
         converged=fit.converged,
         iterations=fit.iterations,
@@ -530,6 +573,7 @@ def reconstruct(
     channels: Mapping[str, np.ndarray],
     *,
     config: CompatibilityConfig | None = None,
+    prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
     """Flight-path reconstruction over one maneuver.
 
@@ -537,8 +581,11 @@ def reconstruct(
     the length of ``t``: required ``ax ay az p q r vtas phi theta``; optional ``alpha_vane`` (or
     ``alpha``), ``beta_vane`` (or ``beta``), ``psi``, ``h``, ``vn ve vd``. Raises
     ``CompatibilityError`` for missing or bad channels and for unidentifiable parameters.
+    ``prior_std_errors``: 1-sigma uncertainty of fixed parameters' values (``config.values``),
+    added to the free estimates' standard errors as a consider covariance; parameters fixed
+    for want of identifiability without an entry here get limit / sqrt(3).
     """
-    return _run(t, channels, config or CompatibilityConfig(), None)
+    return _run(t, channels, config or CompatibilityConfig(), None, prior_std_errors)
 
 
 def reconstruct_record(
@@ -547,9 +594,11 @@ def reconstruct_record(
     *,
     config: CompatibilityConfig | None = None,
     window_s: float = 60.0,
+    prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
     """Flight-path reconstruction over a whole record cut into windows of about ``window_s``
-    seconds: sensor errors common to all windows, initial states and wind per window."""
+    seconds: sensor errors common to all windows, initial states and wind per window;
+    ``prior_std_errors`` as in ``reconstruct``."""
     if window_s <= 0:
         raise CompatibilityError("window_s must be positive")
-    return _run(t, channels, config or CompatibilityConfig(), float(window_s))
+    return _run(t, channels, config or CompatibilityConfig(), float(window_s), prior_std_errors)

@@ -15,7 +15,11 @@ __all__ = ["ChannelFit", "CompatibilityResult", "LimitCheck", "ParameterEstimate
 
 @dataclass(frozen=True)
 class ParameterEstimate:
-    """One parameter: value, Cramér-Rao standard error (NaN when fixed), unit.
+    """One parameter: value, standard error (NaN when fixed), unit.
+
+    ``std_error`` is the Cramér-Rao bound with the input-noise share and the consider part
+    of the fixed parameters' prior uncertainty (``CompatibilityResult.considered``);
+    ``std_error_plain`` the same without the consider part (``None`` when not computed).
 
     ``channel`` is the sensor channel the parameter belongs to (``None`` for states and
     wind); ``window`` the time-window index of a per-window parameter in a whole-record fit
@@ -31,6 +35,7 @@ class ParameterEstimate:
     channel: str | None = None
     window: int | None = None
     reason: str | None = None
+    std_error_plain: float | None = None
 
 
 @dataclass(frozen=True)
@@ -71,7 +76,9 @@ class CompatibilityResult:
     the estimated sensor errors removed (see ``apply_corrections``); ``measured``: the output
     channels used, by model output name (``alpha`` for ``alpha_vane``). All arrays have the
     length of ``t``. ``covariance`` is over ``covariance_names`` (the free parameters;
-    per-window ones suffixed ``@k`` in whole-record fits).
+    per-window ones suffixed ``@k`` in whole-record fits), with the consider part of the fixed
+    parameters in ``considered`` (name -> prior standard deviation); ``covariance_plain``
+    without it (``None`` when not computed).
     """
 
     t: np.ndarray
@@ -92,6 +99,8 @@ class CompatibilityResult:
     windows: tuple[tuple[float, float], ...] = ()
     warnings: tuple[str, ...] = ()
     measured: Mapping[str, np.ndarray] = field(default_factory=dict)
+    covariance_plain: np.ndarray | None = None
+    considered: Mapping[str, float] = field(default_factory=dict)
 
     def parameter(self, name: str, window: int | None = None) -> ParameterEstimate:
         """The estimate named ``name`` (of window ``window`` for per-window parameters)."""
@@ -105,8 +114,14 @@ class CompatibilityResult:
         return self.parameter(name, window).value
 
     def std_error(self, name: str, window: int | None = None) -> float:
-        """Cramér-Rao standard error of parameter ``name`` (NaN when it was fixed)."""
+        """Standard error of parameter ``name``, consider part included (NaN when fixed)."""
         return self.parameter(name, window).std_error
+
+    def std_error_plain(self, name: str, window: int | None = None) -> float:
+        """Standard error of parameter ``name`` without the consider part (the Cramér-Rao
+        bound with the input-noise share); ``std_error`` when not computed."""
+        p = self.parameter(name, window)
+        return p.std_error if p.std_error_plain is None else p.std_error_plain
 
     def sensor_values(self) -> dict[str, float]:
         """Sensor-error parameters (biases, scale factors) by name, free and fixed."""
@@ -152,6 +167,9 @@ class CompatibilityResult:
                     "name": p.name,
                     "value": num(p.value),
                     "std_error": num(p.std_error),
+                    "std_error_plain": num(
+                        p.std_error if p.std_error_plain is None else p.std_error_plain
+                    ),
                     "unit": p.unit,
                     "free": p.free,
                     "channel": p.channel,
@@ -183,5 +201,6 @@ class CompatibilityResult:
                 }
                 for c in self.checks
             ],
+            "considered": {k: num(v) for k, v in self.considered.items()},
             "warnings": list(self.warnings),
         }
