@@ -29,6 +29,7 @@ __all__ = ["BlockChecks"]
 
 _MAX = np.maximum.reduce  # = ndarray.max, without its Python wrapper
 _MIN = np.minimum.reduce
+_SUM = np.add.reduce  # = ndarray.sum
 
 
 class BlockChecks:
@@ -58,7 +59,7 @@ class BlockChecks:
             return
         offset = acc.n
         acc.n += n
-        total = float(x.sum())
+        total = float(_SUM(x))
         if math.isfinite(total):  # no NaN and no Inf
             v, gidx, n_fin = x, None, n
         else:
@@ -68,7 +69,7 @@ class BlockChecks:
                 n_nan = int(np.count_nonzero(np.isnan(x)))
                 acc.n_nan += n_nan
                 acc.n_inf += n - n_fin - n_nan
-                v = x[idx]
+                v = x.take(idx)  # (= x[idx], faster)
                 gidx = idx + offset
                 total = float(v.sum())
             else:
@@ -105,7 +106,7 @@ class BlockChecks:
         d, eq = self._scratch(v.size - 1)
         np.subtract(v[1:], v[:-1], out=d)
         np.equal(d, 0.0, out=eq)
-        z = np.flatnonzero(eq)  # v[i + 1] == v[i] (finite values)
+        z = eq.nonzero()[0]  # v[i + 1] == v[i] (finite values)
         # extremes and flat samples at the extremes (saturation)
         if cmax >= acc.vmax:
             flat = _flat_at(v, z, cmax)
@@ -190,7 +191,8 @@ def _spikes(
     threshold (one of a spike's two steps does)."""
     if d.size >= 64:  # robust step scale from this chunk, else the last one
         sample = np.abs(d[::_DECIMATE] if d.size >= 16 * _DECIMATE else d)
-        scale = 1.4826 * _median(sample)
+        sample.partition(sample.size // 2)  # median as _median, in place (a new array)
+        scale = 1.4826 * float(sample[sample.size // 2])
         if scale == 0.0:
             nz = sample[sample > 0]
             scale = _median(nz) if nz.size else 0.0
@@ -225,7 +227,7 @@ def _spikes(
                 acc.first_spike = acc.tail_idx[k]
             else:
                 acc.first_spike = int(gidx[k]) if gidx is not None else offset + k
-    acc.tail = np.concatenate((acc.tail, v[-2:]))[-2:]
+    acc.tail = v[-2:].copy() if v.size >= 2 else np.concatenate((acc.tail, v))[-2:]
     if gidx is not None:
         idx_new = gidx[-2:].tolist()
     else:
