@@ -6,7 +6,7 @@ from __future__ import annotations
 import pandas as pd
 import streamlit as st
 
-from app.dashboard import data, plots, queries, ui
+from app.dashboard import compat, data, plots, queries, ui
 from ftdb.catalog import CatalogError
 from ftdb.vocab import VERDICTS
 
@@ -46,16 +46,30 @@ def _compatibility() -> None:
     if comp.empty:
         ui.empty("compatibility results", "The compatibility check runs at ingest.")
         return
-    labels = {
-        int(r.id): f"{r.id}: record {r.record_id} {r.record}"
-        + (f", maneuver {int(r.maneuver_id)}" if pd.notna(r.maneuver_id) else ", whole record")
-        + f" — {r.verdict}"
-        for r in comp.itertuples()
-    }
+    records = list(dict.fromkeys(int(r) for r in comp["record_id"]))
+    names = dict(zip(comp["record_id"].astype(int), comp["record"], strict=False))
+    rid = st.selectbox(
+        "Record", records, format_func=lambda r: f"{r}: {names.get(r, '')}", key="ck_comp_record"
+    )
+    mine = comp[comp["record_id"] == rid].sort_values("id").reset_index(drop=True)
+    figures = {int(i): data.check_figures(int(i))["figures"] for i in mine["id"]}
+    table = compat.record_table(mine, figures, data.record_maneuvers(int(rid)))
+    st.subheader("Record summary")
+    st.caption(
+        compat.record_counts(table) + ". Worst parameter: the sensor bias or scale factor "
+        "nearest its limit (most severe verdict first), value ± 1σ, angles in deg."
+    )
+    st.dataframe(table, hide_index=True, width="stretch", key="ck_comp_table")
+    labels = {int(r["check"]): compat.check_label(r) for r in table.to_dict("records")}
     cid = st.selectbox("Compatibility result", list(labels), format_func=labels.get, key="ck_comp")
     res = data.check_figures(int(cid))
     fig = res["figures"]
+    st.subheader(f"Check {cid}")
     st.markdown(f"**Verdict: {res['verdict']}** — {res['message']}")
+    if fig.get("error"):
+        st.warning(f"The check could not run: {fig['error']}")
+    frame = _stored_frame(res)
+    _method(fig, frame)
     _provenance(fig)
     params = [
         p for p in fig.get("parameters", []) if p.get("channel") and p.get("value") is not None
@@ -70,7 +84,39 @@ def _compatibility() -> None:
     if fig.get("checks"):
         st.subheader("Limit checks")
         st.dataframe(pd.DataFrame(fig["checks"]), hide_index=True, width="stretch")
-    _signals(res)
+    _signals(res, frame)
+    _wind(frame)
+
+
+def _stored_frame(res: dict) -> pd.DataFrame | CatalogError | None:
+    """The check's stored signals, None when none were stored, the error when missing."""
+    path = res["figures"].get("store_path") or res["figures"].get("signals_path")
+    try:
+        return data.run_series(path) if path else None
+    except CatalogError as exc:
+        return exc
+
+
+def _method(fig: dict, frame: pd.DataFrame | CatalogError | None) -> None:
+    """How the check was made: method, why, and for filter error the turbulence estimates."""
+    st.markdown(f"**Method: {compat.method_name(fig)}**")
+    if fig.get("method_reason"):
+        st.caption(f"Why: {fig['method_reason']}")
+    v_mean = None
+    if isinstance(frame, pd.DataFrame) and "vtas" in frame.columns:
+        v_mean = float(frame["vtas"].mean())
+    turb = compat.turbulence(fig, v_mean)
+    if not turb:
+        return
+    cols = st.columns(4)
+    if "sigma" in turb:
+        cols[0].metric("Turbulence intensity σ", f"{turb['sigma']:.3g} m/s")
+    if "tau" in turb:
+        cols[1].metric("Gust time constant τ", f"{turb['tau']:.3g} s")
+    if "length" in turb:
+        cols[2].metric("Scale length V̄·τ", f"{turb['length']:.0f} m")
+    if "iterations" in turb:
+        cols[3].metric("Filter iterations", f"{turb['iterations']:.0f}")
 
 
 def _provenance(fig: dict) -> None:
@@ -102,13 +148,10 @@ def _provenance(fig: dict) -> None:
 SHOWN = ("alpha_vane", "alpha", "beta_vane", "beta", "vtas", "phi", "theta")
 
 
-def _signals(res: dict) -> None:
+def _signals(res: dict, frame: pd.DataFrame | CatalogError | None) -> None:
     st.subheader("Measured and reconstructed signals")
-    path = res["figures"].get("store_path") or res["figures"].get("signals_path")
-    try:
-        frame = data.run_series(path) if path else None
-    except CatalogError as exc:
-        st.warning(f"{exc}; the measured signals are shown alone.")
+    if isinstance(frame, CatalogError):
+        st.warning(f"{frame}; the measured signals are shown alone.")
         _measured_only(res)
         return
     if frame is None:
@@ -119,6 +162,7 @@ def _signals(res: dict) -> None:
         _measured_only(res)
         return
     t, pairs = queries.series_pairs(frame)
+    pairs = compat.without_wind(pairs)
     if not pairs:
         st.info("No measured/reconstructed column pairs in the stored signals.")
         return
@@ -134,6 +178,21 @@ def _signals(res: dict) -> None:
     st.plotly_chart(plots.measured_vs_model(t, pairs, units), width="stretch", key="ck_sig")
     span = f"; {len(t):,} samples, {t[0]:.1f}–{t[-1]:.1f} s of the record" if len(t) else ""
     st.caption(f"Model = reconstructed (sensor errors applied); residual = measured − model{span}.")
+
+
+def _wind(frame: pd.DataFrame | CatalogError | None) -> None:
+    """The filter error's reconstructed wind (constant wind plus smoothed gust), when stored."""
+    wind = compat.wind_history(frame if isinstance(frame, pd.DataFrame) else None)
+    if wind is None:
+        return
+    t, series = wind
+    st.subheader("Reconstructed wind (north, east, down)")
+    st.plotly_chart(compat.wind_figure(t, series), width="stretch", key="ck_wind")
+    st.dataframe(compat.wind_stats(series), hide_index=True, width="content")
+    st.caption(
+        "Constant wind plus the smoothed Gauss–Markov gust of the filter; the standard "
+        "deviation per axis is the smoothed gust, at most about the estimated σ."
+    )
 
 
 def _unit(name: str) -> str:
