@@ -11,9 +11,9 @@ Named checks (each a :class:`CheckResult` with figures):
     whole record is constant) for channels that are not discrete.
 ``spikes``
     Isolated outliers (steps of wrapping angles such as psi taken modulo 2 pi): a sample
-    whose steps to both neighbours exceed ``spike_k`` robust step
-    scales (1.4826 MAD of every 32nd step, per chunk of at least 64 samples; smaller chunks reuse
-    the last scale) with opposite signs. Spikes across chunk borders are found too.
+    whose steps to both neighbours exceed ``spike_k`` robust step scales (1.4826 MAD of every
+    32nd step, per chunk of at least 64 steps, i.e. 65 valid samples; smaller chunks reuse the
+    last scale) with opposite signs. Spikes across chunk borders are found too.
 ``range``
     Samples outside the physical range of the canonical channel (``limits.RANGES``, or the
     profile's ``range``).
@@ -25,6 +25,8 @@ Named checks (each a :class:`CheckResult` with figures):
     recorder limit. Warn above ``saturation_fraction`` of the samples.
 
 Work per chunk is a few vectorised passes over the channel; percentiles use every 32nd sample.
+:class:`ingest.quality.block.BlockChecks` gives these accumulators the same state with fewer
+passes (ingest uses it); this class stays the reference.
 """
 
 from __future__ import annotations
