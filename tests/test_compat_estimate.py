@@ -178,3 +178,43 @@ def test_slow_channels_with_gaps_and_whole_record_windows():
     _check_recovery(result, errors)
     assert {p.window for p in result.parameters if p.name == "u0"} == {0, 1, 2}
     assert len(result.predicted["alpha"]) == len(flight.t)
+
+
+def test_consider_covariance_predicts_what_a_wrong_fixed_value_moves():
+    """The consider part (M^-1 M_fc) P_c (M^-1 M_fc)' is the free estimates' response to the
+    fixed parameter times its prior: moving the fixed value by delta moves each free estimate
+    by delta / sigma * sqrt(diag) (refit, not linearised), with the sign pattern of the
+    off-diagonal terms. vtas_scale is fixed with vtas_bias free, so the bias row stands for
+    the effective bias b + (K - 1) mean(V): the raw bias moves by -delta mean(V) on top."""
+    flight = kinematic_flight(geometry=GEO, errors=ERRORS, wind=(8.0, -5.0, 0.4), seed=21)
+    sigma, delta = 0.01, 0.01
+    fits = []
+    for k in (1.03, 1.03 + delta):
+        config = CompatibilityConfig(geometry=GEO, fixed=("vtas_scale",), values={"vtas_scale": k})
+        fits.append(
+            reconstruct(flight.t, _channels(flight), config=config,
+                        prior_std_errors={"vtas_scale": sigma})
+        )  # fmt: skip
+    a, b = fits
+    assert a.considered == {"vtas_scale": sigma}
+    names = list(a.covariance_names)
+    share = (a.covariance - a.covariance_plain) * (delta / sigma) ** 2  # predicted shift products
+    shift = np.array([b.value(n) - a.value(n) for n in names])
+    i_b = names.index("vtas_bias")
+    mean_v = float(np.mean(a.reconstructed["vtas"]))
+    shift[i_b] += delta * mean_v  # effective bias
+    predicted = np.sqrt(np.clip(np.diag(share), 0.0, None))
+    big = [i for i in range(len(names)) if predicted[i] > 0.1 * a.std_error_plain(names[i])]
+    assert {"ax_bias", "beta_bias", "vtas_bias", "wind_e"} <= {names[i] for i in big}
+    for i in big:
+        assert abs(abs(shift[i]) / predicted[i] - 1.0) < 0.1, (names[i], shift[i], predicted[i])
+    top = sorted(big, key=lambda i: -predicted[i] / a.std_error_plain(names[i]))[:4]
+    for i in top:
+        for j in top:
+            assert np.sign(shift[i] * shift[j]) == np.sign(share[i, j]), (names[i], names[j])
+    # the plain bound is M^-1 with the input-noise share, unchanged by the consider part
+    plain = reconstruct(flight.t, _channels(flight), config=CompatibilityConfig(
+        geometry=GEO, fixed=("vtas_scale",), values={"vtas_scale": 1.03}))  # fmt: skip
+    np.testing.assert_allclose(a.covariance_plain, plain.covariance, rtol=1e-9, atol=0.0)
+    assert plain.considered == {}
+    assert plain.std_error("az_bias") == plain.std_error_plain("az_bias")

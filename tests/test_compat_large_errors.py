@@ -15,6 +15,15 @@ roll gives the alpha scale factor a standard error of about 0.01, so 10 % of 0.1
 standard error there and the criterion is statistical, not a test of the estimator); a
 3-deg alpha-vane bias added to one maneuver only makes that maneuver, and only that one,
 fail, on alpha_bias; the others warn on their large errors.
+
+Large airspeed error (vtas bias 2 m/s, scale 1.04, on top of the above; limits 3 m/s and
+0.05): the Dutch roll cannot identify the airspeed errors, fixes them at nominal, and the
+constant wind soaks them up imperfectly: alpha_scale comes out about +0.08 off, 6 plain
+(Cramér-Rao) standard errors. The consider covariance (the fixed parameters' prior, limit /
+sqrt(3), docs/compatibility.md "Standard errors") covers it: every identified error within
+3 standard errors, and the verdict on that alpha_scale (0.18 over its 0.15 limit by less
+than 2 consider standard deviations) is warn, not fail. The short period, whose effective
+airspeed bias is 2 + 0.04 V = 4.4 m/s, fails on it, as it should.
 """
 
 from __future__ import annotations
@@ -101,3 +110,46 @@ def test_the_maneuver_with_the_largest_error_is_the_one_that_fails(large) -> Non
         res = reconstruct(t, bad, config=config)
         assert res.verdict == "fail", carrier
         assert {c.name for c in res.checks if c.verdict == "fail"} == {"alpha_bias"}, carrier
+
+
+AIRSPEED = {"vtas": ChannelError(bias=2.0, scale=1.04, noise=0.15)}  # demo noise
+
+
+@pytest.fixture(scope="module")
+def large_airspeed():
+    errors, maneuvers, name = _fly({**LARGE, **AIRSPEED})
+    config = config_from_profile(load_profile(builtin_profiles()[name]))
+    return config, errors, maneuvers
+
+
+@pytest.mark.parametrize("kind", ["short_period", "dutch_roll", "roller_coaster"])
+def test_a_large_airspeed_error_is_within_the_consider_standard_errors(
+    large_airspeed, kind
+) -> None:
+    config, errors, maneuvers = large_airspeed
+    t, chans = maneuvers[kind]
+    res = reconstruct(t, chans, config=config)
+    assert res.converged
+    truth = _effective_truth(res, errors, chans)
+    free = [p for p in res.parameters if p.free and p.name in SENSOR]
+    plain_z = {}
+    for p in free:
+        z = abs(p.value - truth[p.name]) / p.std_error
+        assert z < 3.0, (p.name, p.value, truth[p.name], p.std_error)
+        assert p.std_error >= p.std_error_plain
+        plain_z[p.name] = abs(p.value - truth[p.name]) / p.std_error_plain
+    for name in res.unidentified:  # every fixed sensor parameter (wind_d: no limit, exact)
+        assert (name in res.considered) == (name in SENSOR), name
+    verdicts = {c.name: c.verdict for c in res.checks}
+    if kind == "dutch_roll":
+        # the airspeed errors are fixed, and without the consider part alpha_scale is off
+        assert {"vtas_bias", "vtas_scale"} <= set(res.unidentified)
+        assert plain_z["alpha_scale"] > 3.0, plain_z
+        assert res.std_error("alpha_scale") > 3.0 * res.std_error_plain("alpha_scale")
+        assert verdicts["alpha_scale"] == "warn" and res.verdict == "warn"
+    elif kind == "short_period":
+        assert res.verdict == "fail"
+        assert {n for n, v in verdicts.items() if v == "fail"} == {"vtas_bias"}
+    else:  # the roller coaster identifies the airspeed errors
+        assert {"vtas_bias", "vtas_scale"} <= {p.name for p in free}
+        assert res.verdict == "warn"

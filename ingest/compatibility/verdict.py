@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 
 from .config import CompatibilityLimits
@@ -34,9 +35,12 @@ def limit_of(name: str, limits: CompatibilityLimits) -> float | None:
     return None
 
 
-def _grade(value: float, sigma: float, limit: float, limits: CompatibilityLimits) -> str:
+def _grade(
+    value: float, sigma: float, limit: float, limits: CompatibilityLimits, consider: float = 0.0
+) -> str:
     if abs(value) > limit:
-        return "fail"
+        # over the limit by less than the fixed parameters' uncertainty can move it: unproven
+        return "warn" if abs(value) - limit < limits.sigma_factor * consider else "fail"
     if abs(value) > limits.warn_fraction * limit:
         return "warn"
     if sigma == sigma and limits.sigma_factor * sigma > limit:  # sigma is not NaN
@@ -54,7 +58,11 @@ def judge(
     """Checks of every free sensor parameter and every fitted channel, and the overall verdict.
 
     A check fails when |value| > limit, warns when |value| > warn_fraction * limit or when
-    sigma_factor standard errors exceed the limit (the estimate cannot show compliance).
+    sigma_factor standard errors exceed the limit (the estimate cannot show compliance). The
+    standard errors include the consider part of the fixed parameters (``std_error`` vs
+    ``std_error_plain``); an excess over the limit smaller than sigma_factor times that part
+    alone (sqrt(se^2 - se_plain^2)) warns instead of failing: a fixed parameter's error can
+    produce it.
     """
     checks: list[LimitCheck] = []
     for p in parameters:
@@ -68,8 +76,11 @@ def judge(
             continue
         if limit is None:
             continue
-        verdict = _grade(value, p.std_error, limit, limits)
+        plain = p.std_error if p.std_error_plain is None else p.std_error_plain
+        consider = math.sqrt(max(p.std_error**2 - plain**2, 0.0)) if plain == plain else 0.0
+        verdict = _grade(value, p.std_error, limit, limits, consider)
         what = "|K - 1|" if kind == "scale" else "|bias|"
+        note = f", {plain:.2g} without the fixed parameters" if consider > 0.1 * plain else ""
         checks.append(
             LimitCheck(
                 name=p.name,
@@ -80,7 +91,7 @@ def judge(
                 limit=limit,
                 verdict=verdict,
                 message=f"{p.name}: {what} = {abs(value):.4g} {p.unit if kind == 'bias' else ''}"
-                f" (+/- {p.std_error:.2g}), limit {limit:.4g}".replace("  ", " "),
+                f" (+/- {p.std_error:.2g}{note}), limit {limit:.4g}".replace("  ", " "),
             )
         )
     for f in fits:
