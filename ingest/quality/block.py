@@ -1,8 +1,9 @@
 """Channel checks of all the channels of a chunk in one call, with fewer passes per channel.
 
 :class:`BlockChecks` updates a list of :class:`ChannelChecks` accumulators from one chunk's
-columns and leaves each accumulator in exactly the state its own ``update`` would (same
-``results()`` and ``stats()``; tests/test_quality_block.py). What it saves per channel:
+columns and leaves each accumulator in the state its own ``update`` would (the same
+``results()`` and ``stats()``, tests/test_quality_block.py; the 1-99 % sample extremes are kept
+only for channels with a range, the only ones that report them). What it saves per channel:
 
 * the steps and the zero-step mask go into scratch buffers shared by all channels (no new
   arrays of the chunk's size);
@@ -53,7 +54,8 @@ class BlockChecks:
             self._eq = np.empty(m, dtype=bool)
         return self._d[:m], self._eq[:m]
 
-    def _update(self, acc: ChannelChecks, x: np.ndarray) -> None:  # noqa: C901 (mirrors update)
+    def _update(self, acc: ChannelChecks, x: np.ndarray) -> None:
+        """ChannelChecks.update, step for step, with the savings above."""
         n = int(x.size)
         if n == 0:
             return
