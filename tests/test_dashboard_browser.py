@@ -259,3 +259,40 @@ def test_estimate_trend_across_runs(server, browser_page) -> None:
     assert "Mach number [-]" in plot.inner_text() and "±2σ" in plot.inner_text()
     _no_errors(page)
     _shot(page, "estimates-across-runs")
+
+
+def test_a_filter_error_check_with_its_wind(server, browser_page) -> None:
+    """The compatibility tab on the demo's filter-error check (a turbulent maneuver under the
+    default method auto): record summary with the method column, the turbulence estimates and
+    the reconstructed wind plot, no Streamlit exception."""
+    from ftdb.models import CheckResult, Record
+
+    base, cat = server
+    page = browser_page
+    with cat.session() as s:
+        rows = s.scalars(select(CheckResult).where(CheckResult.name == "compatibility")).all()
+        check = next(r for r in rows if (r.figures or {}).get("method") == "filter_error")
+        cid, rid = check.id, check.record_id
+        source = s.get(Record, rid).source_name
+    _open(page, base, "checks")
+    page.get_by_role("tab", name="Compatibility").click()
+    _settle(page)
+    _pick(page, "Record", f"{rid}: {source}")
+    box = page.locator('[data-testid="stSelectbox"]').filter(
+        has=page.get_by_text("Compatibility result", exact=True)
+    )
+    box.first.locator("input").first.click()
+    page.get_by_role("option", name=re.compile(rf"^{cid}: ")).first.click()
+    page.keyboard.press("Escape")
+    _settle(page)
+    _no_errors(page)
+    page.get_by_text("Method: filter error", exact=True).first.wait_for()
+    page.get_by_text("Turbulence intensity σ", exact=True).first.wait_for()
+    wind = page.locator(".js-plotly-plot").filter(has_text="wind_n [m/s]").first
+    wind.scroll_into_view_if_needed()
+    wind.wait_for()
+    assert {"wind_e [m/s]", "wind_d [m/s]", "time [s]"} <= set(
+        re.findall(r"wind_[ned] \[m/s\]|time \[s\]", wind.inner_text())
+    )
+    _no_errors(page)
+    _shot(page, "checks-filter-error")

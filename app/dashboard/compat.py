@@ -134,8 +134,8 @@ def record_table(
     maneuvers: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """One row per compatibility check of a record: check id, maneuver (id and type), time
-    range [s], verdict, method and why, worst parameter against its limit, |value|/limit [%],
-    and the error text of a check that could not run.
+    range [s], verdict, method, worst parameter against its limit, |value|/limit [%], the
+    error text of a check that could not run, and why the method was chosen.
 
     ``checks``: rows of ``queries.compatibility_checks`` (``id``, ``maneuver_id``,
     ``verdict``); ``figures``: check id -> stored figures; ``maneuvers``: the record's
@@ -165,8 +165,8 @@ def record_table(
                 "error": str(fig.get("error") or ""),
             }
         )
-    cols = ["check", "maneuver", "time [s]", "verdict", "method", "why", "worst parameter"]
-    return pd.DataFrame(rows, columns=[*cols, "of limit [%]", "error"])
+    cols = ["check", "maneuver", "time [s]", "verdict", "method", "worst parameter"]
+    return pd.DataFrame(rows, columns=[*cols, "of limit [%]", "error", "why"])
 
 
 def record_counts(table: pd.DataFrame) -> str:
