@@ -139,3 +139,152 @@ def test_every_command_has_help() -> None:
             if is_option(p) and p.name != "help":
                 assert p.help, f"`ftdb {' '.join(path)}` option {p.opts} has no help"
     assert seen > 20  # the walk reaches the subcommands
+
+
+def _command_summary(cmd) -> tuple:
+    """What a Click command shows and parses: class, help, options, their help and types."""
+    params = tuple(
+        (
+            type(p).__name__,
+            p.name,
+            tuple(p.opts),
+            getattr(p, "help", None),
+            repr(p.default),
+            p.required,
+            p.multiple,
+            p.nargs,
+            str(getattr(p, "type_descriptor", None) and p.type_descriptor.annotation),
+        )
+        for p in cmd.params
+    )
+    subs = tuple(getattr(cmd, "commands", {}))
+    settings = tuple(
+        repr(getattr(cmd, a, None))
+        for a in (
+            "rich_markup_mode",
+            "suggest_commands",
+            "context_settings",
+            "no_args_is_help",
+            "invoke_without_command",
+            "epilog",
+        )
+    )
+    return (type(cmd).__name__, cmd.name, cmd.help, cmd.short_help, cmd.hidden, params, subs,
+            settings)  # fmt: skip
+
+
+def test_command_table_says_which_modules_are_groups() -> None:
+    import importlib
+
+    from app.cli import SUBCOMMANDS
+
+    listed = {module for module, _, _ in SUBCOMMANDS}
+    for module, _name, is_group in SUBCOMMANDS:
+        mod = importlib.import_module(f"app.cli.{module}")
+        assert hasattr(mod, "app") == is_group, module
+        assert hasattr(mod, "app") or hasattr(mod, "command"), module
+    helpers = {"__init__", "common", "lazy", "coercion"}
+    on_disk = {p.stem for p in (REPO / "app" / "cli").glob("*.py")} - helpers
+    assert on_disk == listed, on_disk ^ listed
+
+
+def test_lazy_root_builds_the_commands_add_typer_builds() -> None:
+    """The lazily built tree equals the one of a root that imports every module and
+    registers it with add_typer/command (the CLI before lazy loading)."""
+    import importlib
+
+    import typer
+    import typer.main
+
+    from app.cli import SUBCOMMANDS, config_app, init
+    from app.cli.common import iter_commands
+
+    eager = typer.Typer(
+        name="ftdb",
+        help=app.info.help,
+        no_args_is_help=True,
+        pretty_exceptions_enable=False,
+        add_completion=False,
+        rich_markup_mode=None,
+    )
+    eager.callback()(app.registered_callback.callback)
+    eager.command()(init)
+    eager.add_typer(config_app, name="config")
+    for module, name, _ in SUBCOMMANDS:
+        mod = importlib.import_module(f"app.cli.{module}")
+        if hasattr(mod, "app"):
+            eager.add_typer(mod.app, name=name)
+        else:
+            eager.command(name)(mod.command)
+    want = [(p, _command_summary(c)) for p, c in iter_commands(typer.main.get_command(eager))]
+    got = [(p, _command_summary(c)) for p, c in iter_commands(typer.main.get_command(app))]
+    assert [p for p, _ in got] == [p for p, _ in want]
+    for (path, g), (_, w) in zip(got, want, strict=True):
+        if not path:  # the root: a LazyGroup instead of a TyperGroup, all else equal
+            g, w = g[1:], w[1:]
+        assert g == w, path
+
+
+def test_root_group_builds_a_command_only_when_asked() -> None:
+    import typer.main
+
+    root = typer.main.get_command(app)
+    names = list(root.commands)
+    assert names[:4] == ["init", "demo", "app", "config"] and "ingest" in names
+    assert not any(root.commands.is_loaded(n) for n in names if n not in ("init", "config"))
+    assert root.get_command(None, "ingest").name == "ingest"
+    assert [n for n in names if root.commands.is_loaded(n)] == ["init", "config", "ingest"]
+    assert root.get_command(None, "no-such") is None
+
+
+def _coerced(runtime, value):
+    """(result, type) or ('error', message) of converting one value."""
+    from typer import BadParameter
+
+    try:
+        out = runtime._coerce_value(value, param=None, ctx=None)
+    except BadParameter as exc:
+        return ("error", exc.message)
+    return (out, type(out).__name__)
+
+
+def test_fast_str_bool_path_conversion_equals_typers(tmp_path: Path) -> None:
+    from typer._coercion import resolve_type_descriptor
+    from typer.models import ArgumentInfo, OptionInfo
+
+    from app.cli import coercion
+
+    there = tmp_path / "f.csv"
+    there.write_text("x")
+    missing = str(tmp_path / "sub" / "." / "no.csv")
+    cases = [
+        (str, OptionInfo(), ["abc", "", " a b ", "ä", b"bytes"]),
+        (bool, OptionInfo(), [True, False]),
+        (Path, OptionInfo(), ["a/./b/", "", "-", str(there), missing, b"x"]),
+        (Path, OptionInfo(exists=True), [str(there), missing]),
+        (Path, OptionInfo(exists=True, dir_okay=False), [str(tmp_path)]),
+        (Path, OptionInfo(exists=True, file_okay=False), [str(there)]),
+        (list[Path], ArgumentInfo(), [("a", "b/./c"), [str(there)], ()]),
+        (list[Path], ArgumentInfo(exists=True), [(str(there), missing)]),
+        (list[str], OptionInfo(), [("k=v", ""), [], ("a", b"b")]),
+    ]
+    for annotation, info, values in cases:
+        desc = resolve_type_descriptor(annotation, info)
+        fast = coercion.fast_param(desc)
+        assert fast is not None, annotation
+        typer_own = fast.adapter_param()
+        for value in values:
+            assert _coerced(fast, value) == _coerced(typer_own, value), (annotation, value)
+    for annotation in (int, float, list[int]):  # not on the fast path: Typer's adapter
+        assert coercion.fast_param(resolve_type_descriptor(annotation, OptionInfo())) is None
+
+
+def test_cli_values_reach_the_command_unchanged(settings_env: str, tmp_path: Path, capsys):
+    """`--config`, `--profile` and the paths of `ftdb ingest` arrive as Typer would pass
+    them: a missing path is reported by the command, a bad --config pair too."""
+    code, _, err = run(capsys, "ingest", str(tmp_path / "nothing.csv"))
+    assert code == 1 and "nothing.csv: no such file or folder" in err
+    f = tmp_path / "a.csv"
+    f.write_text("t\n1\n")
+    code, _, err = run(capsys, "ingest", str(f), "-c", "novalue")
+    assert code == 1 and "--config expects KEY=VALUE, got 'novalue'" in err

@@ -1,21 +1,25 @@
 """The `ftdb` command: a thin Typer layer over the Python APIs.
 
 Command groups live one per module in this package. A module exposes either ``app`` (a Typer
-group) or ``command`` (a single command). Modules are imported when the CLI starts, so each
-must import heavy libraries inside its commands, not at module level.
+group) or ``command`` (a single command) and is listed in ``SUBCOMMANDS``. A module is
+imported only when its command runs or help lists it (``app.cli.lazy``): `ftdb ingest` loads
+``app.cli.ingest`` and no other command module. Each must still import heavy libraries inside
+its commands, not at module level (`ftdb --help` imports them all).
 """
 
 from __future__ import annotations
 
 import atexit
 import gc
-import importlib
-import importlib.util
 import sys
 
 import typer
 
+from app.cli import coercion
 from app.cli.common import CliError, close_catalogs, emit_mapping, open_catalog
+from app.cli.lazy import lazy_group
+
+coercion.install()  # str and Path values without pydantic (same results as Typer's)
 
 
 def _freeze_at_exit() -> None:
@@ -31,6 +35,26 @@ def _freeze_at_exit() -> None:
 
 atexit.register(_freeze_at_exit)
 
+# (module, command name, is a group): imported when the command is looked up. `ftdb --help`
+# lists the single commands (init, then these in this order) before the groups (config, then
+# these); is_group must say whether the module has ``app`` (tests/test_cli_core.py checks).
+SUBCOMMANDS: tuple[tuple[str, str, bool], ...] = (
+    ("db", "db", True),
+    ("aircraft", "aircraft", True),
+    ("flights", "flights", True),
+    ("records", "records", True),
+    ("ingest", "ingest", True),
+    ("profiles", "profiles", True),
+    ("maneuvers", "maneuvers", True),
+    ("testpoints", "testpoints", True),
+    ("analyze", "analyze", True),
+    ("runs", "runs", True),
+    ("design", "design", True),
+    ("store", "store", True),
+    ("demo", "demo", False),
+    ("dashboard", "app", False),
+)
+
 app = typer.Typer(
     name="ftdb",
     help="ftdb: flight-test database and maneuver management.",
@@ -38,24 +62,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     add_completion=False,
     rich_markup_mode=None,
-)
-
-# (module, command name): groups and commands in the order `ftdb --help` lists them.
-SUBCOMMANDS: tuple[tuple[str, str], ...] = (
-    ("db", "db"),
-    ("aircraft", "aircraft"),
-    ("flights", "flights"),
-    ("records", "records"),
-    ("ingest", "ingest"),
-    ("profiles", "profiles"),
-    ("maneuvers", "maneuvers"),
-    ("testpoints", "testpoints"),
-    ("analyze", "analyze"),
-    ("runs", "runs"),
-    ("design", "design"),
-    ("store", "store"),
-    ("demo", "demo"),
-    ("dashboard", "app"),
+    cls=lazy_group("app.cli", SUBCOMMANDS, lambda: app),
 )
 
 
@@ -72,18 +79,6 @@ def init() -> None:
     cat = open_catalog(require_current=False)
     cat.init()
     typer.echo(f"catalog ready: {cat.settings.url}\nstore: {cat.settings.data}")
-
-
-def _register() -> None:
-    for module, name in SUBCOMMANDS:
-        modname = f"app.cli.{module}"
-        if importlib.util.find_spec(modname) is None:
-            continue
-        mod = importlib.import_module(modname)
-        if hasattr(mod, "app"):
-            app.add_typer(mod.app, name=name)
-        else:
-            app.command(name)(mod.command)
 
 
 config_app = typer.Typer(help="Show the settings in force.")
@@ -106,7 +101,6 @@ def config_show(as_json: bool = typer.Option(False, "--json", help="Print JSON."
 
 
 app.add_typer(config_app, name="config")
-_register()
 
 
 # Typer vendors Click; its exception base is found through a public Typer exception.
