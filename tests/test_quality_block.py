@@ -182,3 +182,15 @@ def test_wrapped_steps_bit_for_bit() -> None:
         a, b = _wrap(d), _wrap_fast(d.copy())
     assert np.array_equal(a, b, equal_nan=True)
     assert np.array_equal(np.signbit(a), np.signbit(b))
+
+
+@pytest.mark.parametrize("chunk", [1000, 1001, 999])
+def test_block_zigzag_spikes_at_a_chunk_border(chunk: int) -> None:
+    """Two neighbouring spikes on both sides of a border, the first ones of the record."""
+    x = _noise(np.random.default_rng(2), 3000, 0.05, 0.002)
+    x[999] += 0.5
+    x[1000] -= 0.5
+    ref, blk = _run([({"name": "q", "canonical": "q"}, x)], [chunk])
+    _assert_equal(ref, blk)
+    spikes = _figures(blk, "q", "spikes")
+    assert spikes["n_spikes"] == 2 and spikes["first_row"] == 999

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ingest.quality.channel import _DECIMATE, ChannelChecks, _flat_count, _median, _wrap
+from ingest.quality.channel import _DECIMATE, ChannelChecks, _median, _wrap
 
 __all__ = ["BlockChecks"]
 
@@ -111,11 +111,11 @@ class BlockChecks:
         z = eq.nonzero()[0]  # v[i + 1] == v[i] (finite values)
         # extremes and flat samples at the extremes (saturation)
         if cmax >= acc.vmax:
-            flat = _flat_at(v, z, cmax)
+            flat = _flat_at(v, z, eq, cmax)
             acc.flat_max = flat if cmax > acc.vmax else acc.flat_max + flat
             acc.vmax = cmax
         if cmin <= acc.vmin:
-            flat = _flat_at(v, z, cmin)
+            flat = _flat_at(v, z, eq, cmin)
             acc.flat_min = flat if cmin < acc.vmin else acc.flat_min + flat
             acc.vmin = cmin
         # physical range
@@ -139,13 +139,14 @@ class BlockChecks:
         acc.prev = float(v[-1])
 
 
-def _flat_at(v: np.ndarray, z: np.ndarray, ext: float) -> int:
-    """Samples equal to ``ext`` whose predecessor is ``ext`` (``z``: the zero steps of ``v``)."""
+def _flat_at(v: np.ndarray, z: np.ndarray, eq: np.ndarray, ext: float) -> int:
+    """Samples equal to ``ext`` whose predecessor is ``ext`` (``z``, ``eq``: the zero steps of
+    ``v`` as indices and as a mask; ``_flat_count`` without its passes)."""
     if z.size == 0:
         return 0
-    if 4 * z.size > v.size:  # mostly flat: the gather would cost more than two passes
-        return _flat_count(v, ext)
-    return int(np.count_nonzero(v[z] == ext))
+    if 8 * z.size > v.size:  # many zero steps: the mask costs less than the gather
+        return int(np.count_nonzero((v[:-1] == ext) & eq))
+    return int(np.count_nonzero(v.take(z) == ext))
 
 
 def _wrap_fast(d: np.ndarray) -> np.ndarray:
@@ -200,7 +201,7 @@ def _spikes(
             scale = _median(nz) if nz.size else 0.0
         acc.scale = scale
     thr = acc.th.spike_k * acc.scale if acc.scale else None
-    hits: list[int] = []
+    hits: list[int] = []  # sample indices in v (negative: before this chunk)
     # across the chunk border: every candidate there has the border step on one side
     if (
         thr is not None
@@ -215,20 +216,23 @@ def _spikes(
             a, b = wd[j - 1], wd[j]
             if abs(a) > thr and abs(b) > thr and np.sign(a) != np.sign(b):
                 hits.append(j - acc.tail.size)
+    # (border hits are at k <= 0, inside hits at k >= 1: no hit is counted twice)
+    n_hits, first = len(hits), min(hits) if hits else None
     if thr is not None and d.size >= 2 and float(_MAX(d)) > thr:
-        big = np.flatnonzero(np.abs(d) > thr)
+        big = (np.abs(d) > thr).nonzero()[0]
         if big.size >= 2:
             pair = big[:-1][np.diff(big) == 1]
             if pair.size:
-                opposite = np.sign(d[pair]) != np.sign(d[pair + 1])
-                hits.extend((pair[opposite] + 1).tolist())
-    for k in sorted(hits):
-        acc.n_spikes += 1
-        if acc.first_spike is None:
-            if k < 0:
-                acc.first_spike = acc.tail_idx[k]
-            else:
-                acc.first_spike = int(gidx[k]) if gidx is not None else offset + k
+                inside = pair[np.sign(d[pair]) != np.sign(d[pair + 1])]
+                n_hits += int(inside.size)
+                if first is None and inside.size:
+                    first = int(inside[0]) + 1
+    acc.n_spikes += n_hits
+    if acc.first_spike is None and first is not None:
+        if first < 0:
+            acc.first_spike = acc.tail_idx[first]
+        else:
+            acc.first_spike = int(gidx[first]) if gidx is not None else offset + first
     acc.tail = v[-2:].copy() if v.size >= 2 else np.concatenate((acc.tail, v))[-2:]
     if gidx is not None:
         idx_new = gidx[-2:].tolist()
