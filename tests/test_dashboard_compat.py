@@ -153,11 +153,9 @@ def test_method_and_turbulence_in_words() -> None:
 
     turb = compat.turbulence(FE_FIGURES, v_mean=150.0)
     assert turb == {"sigma": 0.7, "tau": 2.5, "length": 375.0, "iterations": 4.0}
-    line = compat.how_made(FE_FIGURES)
-    assert line.startswith("Method: filter error — auto: segmentation flagged turbulence")
-    assert "σ = 0.7 m/s" in line and "τ = 2.5 s" in line
+    assert compat.method_name(FE_FIGURES) == "filter error"
     oe = {"method": "output_error", "method_reason": "auto: no turbulence flag on the maneuver"}
-    assert compat.turbulence(oe) == {} and "σ" not in compat.how_made(oe)
+    assert compat.turbulence(oe) == {} and compat.method_name(oe) == "output error"
     assert compat.method_name({}) == "not recorded"  # stored before the method was
 
 

@@ -66,22 +66,6 @@ def turbulence(figures: Mapping[str, Any], v_mean: float | None = None) -> dict[
     return out
 
 
-def how_made(figures: Mapping[str, Any]) -> str:
-    """One line: the method, why it was chosen, and for filter error the turbulence."""
-    text = f"Method: {method_name(figures)}"
-    if figures.get("method_reason"):
-        text += f" — {figures['method_reason']}"
-    turb = turbulence(figures)
-    if "sigma" in turb or "tau" in turb:
-        bits = []
-        if "sigma" in turb:
-            bits.append(f"turbulence intensity σ = {turb['sigma']:.3g} m/s")
-        if "tau" in turb:
-            bits.append(f"time constant τ = {turb['tau']:.3g} s")
-        text += "; " + ", ".join(bits)
-    return text
-
-
 def worst_parameter(figures: Mapping[str, Any]) -> dict[str, Any] | None:
     """The sensor-parameter limit check (bias or scale) nearest to failing: the most severe
     verdict first, then the largest |value| / limit. None when no parameter was judged.
