@@ -208,7 +208,7 @@ def write_dataflash(path: Path, *, seconds: float = 2.0) -> Truth:
         add(tc, CTUN, "CTUN", {"NavRoll": _f32(1.5 * k), "ThO": 55.0}, tc, 1.5 * k, 55.0)
     for k in range(round(seconds * 25)):  # RCOU 25 Hz, PWM microseconds
         t_us = T0_US + 7000 + k * 40_000
-        pwm = (1500 + k, 1500 - k, 1100 + 10 * k, 1500)
+        pwm = (1500 + k % 400, 1500 - k % 400, 1100 + 10 * k % 800, 1500)
         vals = {f"C{i + 1}": float(v) for i, v in enumerate(pwm)}
         add(t_us, RCOU, "RCOU", vals, t_us, *pwm)
     # parameters and texts: at the start; one parameter changed and one text after arming

@@ -331,3 +331,17 @@ def test_shared_log_values_match_pymavlink_and_axes_are_frd() -> None:
     )
     assert np.mean(imu.channels["IMU.AccY"].values) > 0 > np.mean(phi)
     ref.close()
+
+
+def test_a_type_whose_fmt_contradicts_its_format_is_skipped(log, tmp_path) -> None:
+    p, truth = log
+    # FMT says 20 bytes for 'Qf' (15 bytes): the messages are walked by the FMT length and
+    # the type is listed as skipped, the rest of the log is read
+    bad = ds.MsgType(150, "BAD", "Qf", "TimeUS,X")
+    fmt = ds.pack(ds.FMT, bad.type, 20, bad.name, bad.fmt, bad.columns)
+    msg = ds.HEAD + bytes([bad.type]) + bytes(17)
+    q = tmp_path / "badfmt.BIN"
+    q.write_bytes(p.read_bytes() + fmt + msg)
+    rec = df.read(q)
+    assert "does not match format 'Qf'" in rec.metadata["skipped_types"]["BAD"]
+    assert {g.name for g in rec.groups} == set(truth.groups)

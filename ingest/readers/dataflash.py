@@ -127,12 +127,19 @@ class _Type:
     unit_ids: str = ""
     mult_ids: str = ""
     dtype: np.dtype = field(init=False)
+    problem: str | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
         names = [c if c else f"_f{i}" for i, c in enumerate(self.columns)]
         if len(names) != len(self.format) or len(set(names)) != len(names):
+            self.problem = f"FMT columns {self.columns} do not match format {self.format!r}"
             names = [f"_f{i}" for i in range(len(self.format))]
         self.dtype = np.dtype([(n, _DTYPES[c]) for n, c in zip(names, self.format, strict=True)])
+        if self.dtype.itemsize != self.length - 3:
+            self.problem = (
+                f"FMT length {self.length} does not match format {self.format!r} "
+                f"({self.dtype.itemsize + 3} bytes)"
+            )
 
     @property
     def instance_column(self) -> int | None:
@@ -289,15 +296,15 @@ def _fmtu(p: Path, types: dict[int, _Type], by_name: dict[str, _Type]) -> tuple[
     """Apply FMTU unit/multiplier ids to the types; return the UNIT and MULT tables."""
     units: dict[str, str] = {}
     mults: dict[str, float] = {}
-    if "UNIT" in by_name:
+    if "UNIT" in by_name and {"Id", "Label"} <= set(by_name["UNIT"].columns):
         u = by_name["UNIT"]
         for r in _records(p, u.offsets, u.dtype):
             units[chr(int(r["Id"]) & 0xFF)] = _text(r["Label"])
-    if "MULT" in by_name:
+    if "MULT" in by_name and {"Id", "Mult"} <= set(by_name["MULT"].columns):
         m = by_name["MULT"]
         for r in _records(p, m.offsets, m.dtype):
             mults[chr(int(r["Id"]) & 0xFF)] = float(f"{float(r['Mult']):.7g}")
-    if "FMTU" in by_name:
+    if "FMTU" in by_name and {"FmtType", "UnitIds", "MultIds"} <= set(by_name["FMTU"].columns):
         f = by_name["FMTU"]
         for r in _records(p, f.offsets, f.dtype):
             t = types.get(int(r["FmtType"]))
@@ -393,6 +400,9 @@ def _groups(
         if t.name in META_TYPES or t.offsets.size == 0:
             continue
         tc = t.time_column
+        if t.problem is not None:
+            skipped_types[t.name] = t.problem
+            continue
         if tc is None:
             skipped_types[t.name] = "no TimeUS/TimeMS field"
             continue
@@ -414,6 +424,7 @@ def _groups(
             for v in np.unique(ivals):
                 label = _text(v) if isinstance(v, bytes) else str(int(v))
                 parts.append((f"{t.name}[{label}]", label, t.offsets[ivals == v]))
+            t.offsets = t.offsets[:0]  # the instances hold their own offsets now
         for gname, label, offs in parts:
             layout, headers, skipped = _channel_layout(t, units, mults, gname)
             g = _Group(gname, t, offs, label, tc[0], tc[1], layout)
@@ -496,7 +507,7 @@ def read(
         with contextlib.suppress(Exception):
             reader.close()
     warnings = _check_layout(p, types, size)
-    by_name = {t.name: t for t in types.values()}
+    by_name = {t.name: t for t in types.values() if t.problem is None}
     units, mults = _fmtu(p, types, by_name)
     specs, skipped_types = _groups(p, types, units, mults)
     if not specs:
