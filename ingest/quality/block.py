@@ -219,9 +219,19 @@ def _spikes(
     # (border hits are at k <= 0, inside hits at k >= 1: no hit is counted twice)
     n_hits, first = len(hits), min(hits) if hits else None
     if thr is not None and d.size >= 2 and float(_MAX(d)) > thr:
-        big = (np.abs(d) > thr).nonzero()[0]
-        if big.size >= 2:
-            pair = big[:-1][np.diff(big) == 1]
+        big = np.abs(d) > thr
+        n_big = int(np.count_nonzero(big))
+        if thr >= 0.0 and 8 * n_big > d.size:  # many candidates: masks, not index arrays
+            # both steps big (so nonzero) with opposite signs; hit[i]: sample i + 1
+            neg = d < 0.0
+            hit = big[:-1] & big[1:] & (neg[:-1] != neg[1:])
+            n_in = int(np.count_nonzero(hit))
+            n_hits += n_in
+            if first is None and n_in:
+                first = int(np.argmax(hit)) + 1
+        elif n_big >= 2:
+            big_i = big.nonzero()[0]
+            pair = big_i[:-1][np.diff(big_i) == 1]
             if pair.size:
                 inside = pair[np.sign(d[pair]) != np.sign(d[pair + 1])]
                 n_hits += int(inside.size)
