@@ -345,3 +345,20 @@ def test_a_type_whose_fmt_contradicts_its_format_is_skipped(log, tmp_path) -> No
     rec = df.read(q)
     assert "does not match format 'Qf'" in rec.metadata["skipped_types"]["BAD"]
     assert {g.name for g in rec.groups} == set(truth.groups)
+
+
+def test_streamed_log_ingests_like_a_loaded_one(log, catalog, monkeypatch) -> None:
+    from ingest.pipeline import ingest_path
+
+    register(monkeypatch)
+    p, truth = log
+    monkeypatch.setattr(df, "LOAD_LIMIT_VALUES", 0)  # every group lazy, streamed in chunks
+    res = ingest_path(catalog, p, profile="ardupilot", config={"chunk_rows": 16})
+    data = catalog.read_channels(res.record_id, ["q", "theta"])
+    frames = {k: v for df_ in data.values() for k, v in df_.items()}
+    np.testing.assert_allclose(
+        frames["q"].to_numpy(), truth.groups["IMU[0]"][1]["IMU[0].GyrY"], rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        frames["theta"].to_numpy(), np.radians(truth.groups["ATT"][1]["ATT.Pitch"]), rtol=1e-12
+    )
