@@ -44,6 +44,12 @@ def _maneuver(seed: int, turbulence: float | None):
     sensors = sim.demo_sensors("ftdb-jet")
     res = sim.simulate(ac, tp, duration=30.0, inputs=inputs, sensors=sensors, seed=seed,
                        wind=WIND, turbulence=turbulence, rate=50.0, dt=0.01)  # fmt: skip
+    tf, channels = _channels(res)
+    return tf, channels, _geometry(sensors), sensors
+
+
+def _channels(res) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The fast channels and the 10-Hz GNSS velocities (NaN between their samples)."""
     tf, fast = res.measured["fast"]
     tg, gps = res.measured["gps"]
     names = ("ax", "ay", "az", "p", "q", "r", "alpha_vane", "beta_vane", "vtas", "phi",
@@ -54,12 +60,15 @@ def _maneuver(seed: int, turbulence: float | None):
         a = np.full(len(tf), np.nan)
         a[idx] = gps[k]
         channels[k] = a
-    geometry = SensorGeometry(
+    return tf, channels
+
+
+def _geometry(sensors) -> SensorGeometry:
+    return SensorGeometry(
         alpha_vane=sensors.alpha_vane_position,
         beta_vane=sensors.beta_vane_position,
         accelerometer=sensors.accel_position,
     )
-    return tf, channels, geometry, sensors
 
 
 def _truth(sensors, name: str) -> float:
@@ -133,6 +142,33 @@ def test_standard_errors_are_honest_over_seeds():
     assert len(names) >= 11
     ratios = {n: float(np.std(errors[n], ddof=1) / np.mean(ses[n])) for n in names}
     assert all(0.5 < r < 1.6 for r in ratios.values()), ratios
+
+
+def test_short_period_in_turbulence_runs_and_recovers_the_errors():
+    """A 10-s elevator doublet (short period) in turbulence, no heading or speed change: the
+    airspeed bias, the initial air velocity and the wind are one thing there (the gust absorbs
+    a constant airspeed offset), which used to raise 'u0, v0, wind_n, wind_e ... linearly
+    dependent' on most demo jet maneuvers. Now the rule fixes the airspeed scale factor and
+    bias and the check runs; with the attitude biases and scale factors given at their
+    injected values (so that every fixed parameter is at its truth) every identified error
+    is within 3 standard errors (16-seed Monte Carlo: scatter / standard error 0.8-1.55)."""
+    ac = sim.get_aircraft("ftdb-jet")
+    tp = sim.trim(ac, altitude=6000.0, vtas=190.0)
+    inputs = {"de": lambda t: sim.inputs.doublet(t, t0=2.0, dt=0.7, amplitude=0.03)}
+    sensors = sim.demo_sensors("ftdb-jet")
+    res = sim.simulate(ac, tp, duration=10.0, inputs=inputs, sensors=sensors, seed=4,
+                       wind=WIND, turbulence=0.7, rate=50.0, dt=0.01)  # fmt: skip
+    t, channels = _channels(res)
+    geometry = _geometry(sensors)
+    known = ("phi_bias", "theta_bias", "psi_bias", "alpha_scale", "beta_scale", "vtas_scale")
+    config = CompatibilityConfig(geometry=geometry, values={n: _truth(sensors, n) for n in known})
+    fe = reconstruct_filter_error(t, channels, config=config)
+    assert fe.verdict in ("pass", "warn", "fail")
+    fixed = {p.name for p in fe.parameters if not p.free and p.reason}
+    assert {"vtas_bias", "vtas_scale"} <= fixed
+    z = _z(fe, sensors)
+    assert len(z) >= 7  # 6 inertial biases and the alpha bias at least
+    assert max(abs(v) for v in z.values()) < 3.0, z
 
 
 def test_calm_air_agrees_with_output_error():

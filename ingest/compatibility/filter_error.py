@@ -48,7 +48,14 @@ from .estimator import (
 from .interpolated import keep_own_samples
 from .kinematics import SegmentData, simulate
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
-from .reconstruct import _first_to_fix, _free_sets, _prepare, _start_locals, _unidentified
+from .reconstruct import (
+    _FIX_ORDER,
+    _first_to_fix,
+    _free_sets,
+    _prepare,
+    _start_locals,
+    _unidentified,
+)
 from .result import ChannelFit, CompatibilityResult, ParameterEstimate
 from .verdict import judge
 
@@ -58,6 +65,7 @@ NX = 10  # s (3), dv (3), dh, g (3)
 _S, _V, _H, _G = slice(0, 3), slice(3, 6), 6, slice(7, 10)
 SIGMA_FLOOR = 0.01  # m/s: turbulence intensity below this is calm air
 TAU_RANGE = (0.2, 60.0)  # s
+DAMPING = 1e-6  # least Levenberg-Marquardt damping of the normalised information matrix
 
 
 @dataclass(frozen=True)
@@ -214,6 +222,54 @@ def _transition(f: np.ndarray, g: np.ndarray, dt: np.ndarray, decay: np.ndarray)
     for i in range(7, 10):
         phi[:, i, i] = decay
     return phi
+
+
+def _dependent_directions(m: np.ndarray, max_correlation: float) -> int:
+    """Number of (almost) linearly dependent directions of an information matrix, by the
+    threshold of ``estimator._check_identifiable``."""
+    d = np.sqrt(np.diag(m))
+    w = np.linalg.eigvalsh(m / np.outer(d, d))
+    return int(np.sum(w < (1.0 - max_correlation) * 1e-2 * max(w[-1], 1.0)))
+
+
+def _dependency_culprit(m: np.ndarray, labels: Sequence[str], max_correlation: float) -> str | None:
+    """The parameter to fix first so that a linearly dependent direction of M goes away, or
+    None: the shortest prefix of the default set's give-up order whose fixing (deleting rows
+    and columns) removes one, pruned of the members it does not need; its first member.
+
+    The eigenvector of a dependency names the parameters by their normalised weights, which
+    can leave out the sensor parameters that are part of it: in turbulence the gust absorbs a
+    constant airspeed offset, and ``u0 - wind_n + vtas_bias`` (air velocity against wind,
+    inertial velocity unchanged) is named ``u0, wind_n`` only; with the airspeed nearly
+    constant the airspeed scale factor is the same offset, so both must go.
+    """
+
+    def count(fixed: Sequence[str]) -> int:
+        keep = [i for i, n in enumerate(labels) if n not in fixed]
+        return _dependent_directions(m[np.ix_(keep, keep)], max_correlation)
+
+    cands = [n for n in _FIX_ORDER if n in labels]
+    base = count(())
+    for k in range(1, len(cands) + 1):
+        if count(cands[:k]) < base:
+            break
+    else:
+        return None
+    need = list(cands[:k])
+    for name in cands[: k - 1]:
+        trial = [n for n in need if n != name]
+        if count(trial) < base:
+            need = trial
+    return need[0]
+
+
+def _step(mn: np.ndarray, grad: np.ndarray) -> np.ndarray:
+    """Gauss-Newton step in normalised units, ``(mn + DAMPING I)^-1 grad``. Damped: a
+    direction the data hardly see (eigenvalue far below 1, e.g. airspeed bias against wind and
+    initial air velocity before the identifiability rule has fixed the bias) would otherwise
+    take steps far outside the linearisation; undamped, the fit diverged on a 70-s demo
+    slowdown (airspeed bias -2.6e8 m/s). Damping changes the path, not the solution."""
+    return np.linalg.solve(mn + DAMPING * np.eye(len(grad)), grad)
 
 
 @dataclass
@@ -420,7 +476,6 @@ def fit_filter_error(
     it = 0
     lin_x = x.copy()
     minfo = np.eye(len(labels))
-    damping = 0.0
     out: dict[str, np.ndarray] = {}
     for it in range(1, config.filter_iterations + 1):
         # Residual at x by the linearisation at lin_x (exact after re-linearising).
@@ -433,16 +488,24 @@ def fit_filter_error(
             try:
                 warnings = _check_identifiable(minfo, labels, config.max_correlation)
             except CompatibilityError as exc:
-                # Default set: a confounded pair of states (e.g. u0 and wind_n with the
-                # airspeed bias and scale factor free) is left to the identifiability rule,
-                # which fixes the sensor parameter behind it; steps are damped meanwhile.
-                if config.free is not None or _first_to_fix(exc.parameters) or "depend" in str(exc):
+                if config.free is not None or _first_to_fix(exc.parameters):
                     raise
+                if "depend" in exc.problem:
+                    # Default set: name the sensor parameter whose fixing removes the
+                    # dependency (the caller fixes it and fits again), if there is one.
+                    culprit = _dependency_culprit(minfo, labels, config.max_correlation)
+                    if culprit is None:
+                        raise
+                    raise CompatibilityError(
+                        exc.problem, parameters=(culprit, *exc.parameters)
+                    ) from None
+                # A confounded pair of states (e.g. u0 and wind_n with the airspeed bias and
+                # scale factor free) is left to the identifiability rule, which fixes the
+                # sensor parameter behind it (the steps are damped, ``_step``).
                 warnings = [f"{', '.join(exc.parameters)}: {exc.problem}"]
-                damping = 1e-6
         d = np.sqrt(np.diag(minfo))
         mn = minfo / np.outer(d, d)
-        step = np.linalg.solve(mn + damping * np.eye(len(d)), gram[1:, 0] / d) / d
+        step = _step(mn, gram[1:, 0] / d) / d
         se = np.sqrt(np.diag(normalised_inverse(mn))) / d
         x = x + step
         # States of the residual at the new x (the filter is linear in the data).
@@ -597,7 +660,8 @@ def run_filter_error(
         beta_at_vane=sources.get("beta") == "beta_vane",
     )
     start = {**sensor, **_start_locals(outputs, sensor, config.values)}
-    fixed_notes: list[str] = []
+    # Parameters fixed as unidentifiable (by the check in the fit, then by the rule).
+    reasons: dict[str, str] = {}
     noise: _Noise | None = None
 
     def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]):
@@ -612,13 +676,13 @@ def run_filter_error(
                 if drop is None:
                     raise
                 gfree = tuple(n for n in gfree if n != drop)
-                fixed_notes.append(
-                    f"{drop} fixed at {sensor[drop]:g}: not identifiable from this maneuver "
+                start[drop] = sensor[drop]  # not a warm-start estimate of an earlier round
+                reasons[drop] = (
+                    f"fixed at {sensor[drop]:g}: not identifiable from this maneuver "
                     f"(with {', '.join(n for n in exc.parameters if n != drop)})"
                 )
 
     fit, global_free = fit_with(global_free, local_free)
-    reasons: dict[str, str] = {}
     if config.free is None and config.identify:
         for _ in range(3):
             proxy = OutputErrorFit(
@@ -699,7 +763,6 @@ def run_filter_error(
         warnings=(
             note,
             *sample_notes,
-            *fixed_notes,
             *(f"{n} {why}" for n, why in reasons.items()),
             *fit.warnings,
         ),  # fmt: skip
