@@ -13,11 +13,24 @@ import atexit
 import gc
 import sys
 
-import typer
+# No collections while the imports below (Typer, SQLAlchemy, numpy, pyarrow, the models)
+# build their ~90,000 long-lived objects, and those objects then moved to the permanent
+# generation: the collector would walk them again and again and find nothing to free
+# (~0.04 s CPU of every `ftdb` process; pausing without the freeze only postpones the walks).
+# Once per process, on the first import: an in-process caller keeps for good the objects
+# alive at that moment (modules and classes, which it keeps anyway).
+_GC_WAS_ENABLED = gc.isenabled()
+gc.disable()
+try:
+    import typer
 
-from app.cli import coercion
-from app.cli.common import CliError, close_catalogs, emit_mapping, open_catalog
-from app.cli.lazy import lazy_group
+    from app.cli import coercion
+    from app.cli.common import CliError, close_catalogs, emit_mapping, open_catalog
+    from app.cli.lazy import lazy_group
+finally:
+    gc.freeze()
+    if _GC_WAS_ENABLED:
+        gc.enable()
 
 coercion.install()  # str and Path values without pydantic (same results as Typer's)
 
