@@ -337,7 +337,7 @@ SHARED = {
     "mdf4/test_metadata.mf4": "mdf4",
     "mat/pymatreader_v7.mat": "mat",
     "mat/pymatreader_v73.mat": "mat73",
-    "dataflash/test.BIN": None,  # ArduPilot DataFlash: no reader, nobody may claim it
+    "dataflash/test.BIN": "dataflash",
 }
 
 

@@ -23,15 +23,10 @@ from tests.readers_samples import SHARED_FORMATS, write_all
 SHARED_BIN = SHARED_FORMATS / "dataflash" / "test.BIN"
 
 
-def register(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Put the reader in the registry (until ingest/readers/registry.py lists it)."""
-    if "dataflash" not in registry.READERS:
-        monkeypatch.setitem(
-            registry.READERS, "dataflash", ("pymavlink", "ingest.readers.dataflash")
-        )
-        order = list(registry.DETECTION_ORDER)
-        order.insert(order.index("ch10") + 1, "dataflash")
-        monkeypatch.setattr(registry, "DETECTION_ORDER", tuple(order))
+def test_registry_lists_the_reader_before_the_text_reader() -> None:
+    order = registry.DETECTION_ORDER
+    assert registry.READERS["dataflash"] == ("pymavlink", "ingest.readers.dataflash")
+    assert order.index("dataflash") < order.index("csv")
 
 
 @pytest.fixture(scope="module")
@@ -168,7 +163,7 @@ def test_can_read_claims_only_dataflash(log, tmp_path) -> None:
     assert not df.can_read(noise) and not df.can_read(tmp_path / "absent.BIN")
     # no other reader claims the DataFlash log
     for name in registry.DETECTION_ORDER:
-        if registry.available(name):
+        if name != "dataflash" and registry.available(name):
             assert not registry.get_reader(name).can_read(p), name
 
 
@@ -238,7 +233,6 @@ def test_not_a_log_and_decreasing_time(log, tmp_path) -> None:
 def test_ardupilot_profile_maps_to_canonical_si(log, catalog, monkeypatch) -> None:
     from ingest.pipeline import ingest_path
 
-    register(monkeypatch)
     p, truth = log
     res = ingest_path(catalog, p, profile="ardupilot")
     assert res.status == "ingested" and res.format == "dataflash"
@@ -350,7 +344,6 @@ def test_a_type_whose_fmt_contradicts_its_format_is_skipped(log, tmp_path) -> No
 def test_streamed_log_ingests_like_a_loaded_one(log, catalog, monkeypatch) -> None:
     from ingest.pipeline import ingest_path
 
-    register(monkeypatch)
     p, truth = log
     monkeypatch.setattr(df, "LOAD_LIMIT_VALUES", 0)  # every group lazy, streamed in chunks
     res = ingest_path(catalog, p, profile="ardupilot", config={"chunk_rows": 16})

@@ -120,11 +120,8 @@ def test_matlab_matrix_named_by_profile_columns():
     assert exc.value.row is not None and exc.value.channel == "time"
 
 
-def test_dataflash_is_claimed(monkeypatch):
-    from tests.test_readers_dataflash import register
-
+def test_dataflash_is_claimed():
     p = shared("dataflash/test.BIN")
-    register(monkeypatch)  # until ingest/readers/registry.py lists the reader
     assert detect(p) == "dataflash"
     rec = read(p)
     assert rec.format == "dataflash" and rec.group("ATT").n_rows == 24

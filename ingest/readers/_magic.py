@@ -25,6 +25,12 @@ def is_ulog(path: str | PathLike[str]) -> bool:
     return read_head(path, 7) == b"ULog\x01\x12\x35"
 
 
+def is_dataflash(path: str | PathLike[str]) -> bool:
+    """ArduPilot DataFlash: ``A3 95 80`` (the head of an FMT record) and a sane length byte."""
+    head = read_head(path, 8)
+    return len(head) >= 8 and head[:3] == b"\xa3\x95\x80" and head[4] > 3
+
+
 def is_ch10(path: str | PathLike[str]) -> bool:
     """IRIG 106 Chapter 10: packet sync ``0xEB25`` (little-endian) and a sane first header."""
     return is_ch10_header(read_head(path, 24))
@@ -89,6 +95,7 @@ SIGNATURES: dict[str, Callable[[str | PathLike[str]], bool]] = {
     "mdf4": is_mdf,
     "ulog": is_ulog,
     "ch10": is_ch10,
+    "dataflash": is_dataflash,
     "parquet": is_parquet,
     "mat73": is_mat73,
     "mat": is_mat5,

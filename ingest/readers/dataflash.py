@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from ingest.readers._common import ensure_file, package_version, read_head
+from ingest.readers._magic import is_dataflash
 from ingest.record import Chunk, RateGroup, ReaderError, RecordData, SourceChannel
 
 NAME = "dataflash"
@@ -108,8 +109,7 @@ GPS_EPOCH = datetime(1980, 1, 6, tzinfo=UTC)
 def can_read(path: str | PathLike[str]) -> bool:
     """True for a DataFlash head: ``A3 95 80`` (an FMT record) with a sane length byte."""
     try:
-        head = read_head(path, 8)
-        return len(head) >= 8 and head[:3] == HEAD + bytes([FMT_TYPE]) and head[4] > 3
+        return is_dataflash(path)
     except Exception:  # noqa: BLE001 - never raises
         return False
 

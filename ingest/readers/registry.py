@@ -34,6 +34,7 @@ READERS: dict[str, tuple[str | None, str]] = {
     "mdf4": ("asammdf", "ingest.readers.mdf4"),
     "ulog": ("pyulog", "ingest.readers.ulog"),
     "ch10": ("chapter10", "ingest.readers.ch10"),
+    "dataflash": ("pymavlink", "ingest.readers.dataflash"),
     "parquet": ("pyarrow", "ingest.readers.parquet"),
     "mat73": ("h5py", "ingest.readers.mat73"),
     "mat": ("scipy", "ingest.readers.mat"),
@@ -48,6 +49,7 @@ DETECTION_ORDER: tuple[str, ...] = (
     "mdf4",
     "ulog",
     "ch10",
+    "dataflash",
     "parquet",
     "mat73",  # before hdf5: a v7.3 .mat is an HDF5 file with a MATLAB header
     "mat",
