@@ -3,7 +3,8 @@
 ``READERS`` maps a format name to ``(package, module)``. Modules are imported lazily, only when
 a file is detected or read; whether a package is installed is checked with
 ``importlib.util.find_spec`` without importing it. ``DETECTION_ORDER`` is the order in which
-``detect`` asks each reader's ``can_read``: specific magic bytes first (MATLAB v7.3 before
+``detect`` asks each reader's ``can_read`` (after its magic bytes, ``_magic.SIGNATURES``,
+which need no import): specific magic bytes first (MATLAB v7.3 before
 HDF5, since a v7.3 ``.mat`` file is an HDF5 file), text last. ``--format`` (a name) always
 overrides detection: ``read(path, format="csv")``.
 """
@@ -99,6 +100,19 @@ def _magic_only_checks() -> dict[str, Any]:
     return _magic.SIGNATURES
 
 
+def _may_be(check: Any, path: Path) -> bool:
+    """False when the magic-byte ``check`` (None: no signature) rules the file out. Every
+    reader's ``can_read`` accepts only files its signature accepts, so screening with the
+    signature first changes no answer and spares importing the readers that cannot match
+    (a CSV was checked by importing all eight binary readers, ~0.03 s CPU)."""
+    if check is None:
+        return True
+    try:
+        return bool(check(path))
+    except Exception:  # noqa: BLE001 - let the reader's can_read (which never raises) decide
+        return True
+
+
 def detect(path: str | PathLike[str]) -> str:
     """Name of the first reader (in DETECTION_ORDER) whose ``can_read`` accepts the file.
 
@@ -111,13 +125,15 @@ def detect(path: str | PathLike[str]) -> str:
     if p.stat().st_size == 0:
         raise ReaderError(p, "empty file", offset=0)
     missing: list[str] = []
+    signatures = _magic_only_checks()
     for name in DETECTION_ORDER:
         if not available(name):
             missing.append(name)
             continue
+        if not _may_be(signatures.get(name), p):
+            continue  # its magic bytes are absent: the reader module is not imported
         if get_reader(name).can_read(p):
             return name
-    signatures = _magic_only_checks()
     for name in missing:
         check = signatures.get(name)
         if check is not None and check(p):
