@@ -35,6 +35,7 @@ import functools
 import hashlib
 import itertools
 import math
+import os
 import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -389,8 +390,10 @@ def _slices(path: Path, size: int, skip_lines: int) -> Iterator[memoryview]:
     with open(path, "rb", buffering=0) as fh:
         rest = b""
         need = skip_lines + 1
+        total = os.fstat(fh.fileno()).st_size
         while True:
-            buf = bytearray(len(rest) + size)
+            # no bigger than what is left (zero-filling 32 MB costs ~30 ms for a small file)
+            buf = bytearray(len(rest) + max(1, min(size, total - fh.tell() + 1)))
             buf[: len(rest)] = rest
             end = len(rest)
             while end < len(buf):  # a raw read may return less than asked
