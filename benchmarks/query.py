@@ -7,6 +7,8 @@ same run: loading the maneuver table (joined with conditions and configurations)
 and filtering it there. Target: median <= 20 ms per query, with the query plan using indexes.
 
     python benchmarks/query.py [--quick] [--no-pg]
+
+Results: benchmarks/results/query.json (``--quick``: query_quick.json).
 """
 
 from __future__ import annotations
@@ -180,7 +182,8 @@ def main() -> None:
             finally:
                 with admin.connect() as c:
                     c.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-    write_results("query", figs, quick=args.quick, maneuvers=n_m, flights=n_f)
+    results = "query_quick" if args.quick else "query"  # a quick run keeps the full results
+    write_results(results, figs, quick=args.quick, maneuvers=n_m, flights=n_f)
 
 
 if __name__ == "__main__":

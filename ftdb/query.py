@@ -14,10 +14,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
-from sqlalchemy import ColumnElement, Select, and_, select
-from sqlalchemy.orm import Session
+from sqlalchemy import ColumnElement, Float, Integer, Select, Text, and_, cast, func, select
 
 from ftdb.catalog import Catalog, CatalogError
+from ftdb.frames import Kind, frame_from_columns
 from ftdb.models import (
     Aircraft,
     Configuration,
@@ -119,61 +119,48 @@ class ManeuverFilter:
 
     def statement(self) -> Select[Any]:
         """The SELECT for these filters (with the columns of COLUMNS)."""
-        stmt = (
-            select(
-                Maneuver.id,
-                Aircraft.name.label("aircraft"),
-                Maneuver.flight_id,
-                Flight.sortie,
-                Maneuver.record_id,
-                Maneuver.t_start,
-                Maneuver.t_end,
-                Maneuver.type,
-                Maneuver.input_type,
-                Maneuver.axis,
-                Maneuver.source,
-                Maneuver.quality,
-                Maneuver.quality_flags,
-                Configuration.name.label("configuration"),
-                Configuration.flaps_deg,
-                Configuration.gear,
-                Maneuver.test_point_id,
-                *(col.label(key) for key, col in CONDITION_KEYS.items()),
-                Maneuver.veas,
-            )
-            .select_from(Maneuver)
-            .outerjoin(Configuration, Configuration.id == Maneuver.configuration_id)
-            .outerjoin(Flight, Flight.id == Maneuver.flight_id)
-            .outerjoin(Aircraft, Aircraft.id == Maneuver.aircraft_id)
-        )
+        return self._filtered(_select(with_runs=False, flags_text=False))
+
+    def _filtered(self, stmt: Select[Any]) -> Select[Any]:
+        """``stmt`` (a select of the joined tables) with these filters, ordered by id."""
+        where = self._where()
+        if where:
+            stmt = stmt.where(and_(*where))
+        stmt = stmt.order_by(_M.c.id)
+        if self.limit:
+            stmt = stmt.limit(self.limit)
+        return stmt
+
+    def _where(self) -> list[ColumnElement[bool]]:
         where: list[ColumnElement[bool]] = []
         if self.type:
             types = [self.type] if isinstance(self.type, str) else list(self.type)
-            where.append(Maneuver.type.in_(types))
+            where.append(_M.c.type.in_(types))
         if self.aircraft:
-            where.append(Aircraft.name == self.aircraft)
+            where.append(_A.c.name == self.aircraft)
         if self.flight is not None:
             fl = str(self.flight)
-            where.append(Maneuver.flight_id == int(fl) if fl.isdigit() else Flight.sortie == fl)
+            where.append(_M.c.flight_id == int(fl) if fl.isdigit() else _F.c.sortie == fl)
         if self.record is not None:
-            where.append(Maneuver.record_id == self.record)
+            where.append(_M.c.record_id == self.record)
         if self.ids is not None:
-            where.append(Maneuver.id.in_(list(self.ids)))
+            where.append(_M.c.id.in_(list(self.ids)))
         if self.source:
-            where.append(Maneuver.source == self.source)
+            where.append(_M.c.source == self.source)
         if self.test_point is not None:
-            where.append(Maneuver.test_point_id == self.test_point)
-        where += _in_range(Maneuver.quality, self.quality)
+            where.append(_M.c.test_point_id == self.test_point)
+        where += _in_range(_M.c.quality, self.quality)
         for key, rng in (self.conditions or {}).items():
             if key not in CONDITION_KEYS:
                 raise CatalogError(f"unknown condition {key!r}; known: {', '.join(CONDITION_KEYS)}")
-            where += _in_range(CONDITION_KEYS[key], rng)
+            where += _in_range(_M.c[CONDITION_KEYS[key].key], rng)
         for key, value in (self.config or {}).items():
             if key not in CONFIG_KEYS:
                 raise CatalogError(
                     f"unknown configuration key {key!r}; known: {', '.join(CONFIG_KEYS)}"
                 )
             col, numeric = CONFIG_KEYS[key]
+            col = _C.c[col.key]
             if numeric:
                 try:
                     where.append(col == float(value))
@@ -181,12 +168,69 @@ class ManeuverFilter:
                     raise CatalogError(f"configuration {key}={value!r} must be a number") from exc
             else:
                 where.append(col == str(value))
-        if where:
-            stmt = stmt.where(and_(*where))
-        stmt = stmt.order_by(Maneuver.id)
-        if self.limit:
-            stmt = stmt.limit(self.limit)
-        return stmt
+        return where
+
+
+_M, _C, _F, _A = (t.__table__ for t in (Maneuver, Configuration, Flight, Aircraft))
+_RI = RunInput.__table__
+_SELECTS: dict[tuple[bool, bool], Select[Any]] = {}
+
+
+def _select(*, with_runs: bool, flags_text: bool) -> Select[Any]:
+    """The unfiltered SELECT of COLUMNS (built once per variant): ``flags_text`` gives
+    quality_flags as its JSON text, ``with_runs`` adds ``runs``, the comma-joined ids of the
+    runs that used the maneuver (NULL for none; from ix_run_inputs_maneuver)."""
+    variant = (with_runs, flags_text)
+    if variant not in _SELECTS:
+        flags = cast(_M.c.quality_flags, Text) if flags_text else _M.c.quality_flags
+        runs = (
+            select(func.aggregate_strings(cast(_RI.c.run_id, Text), ","))
+            .where(_RI.c.maneuver_id == _M.c.id)
+            .scalar_subquery()
+        )
+        _SELECTS[variant] = (
+            select(
+                _M.c.id,
+                _A.c.name.label("aircraft"),
+                _M.c.flight_id,
+                _F.c.sortie,
+                _M.c.record_id,
+                _M.c.t_start,
+                _M.c.t_end,
+                _M.c.type,
+                _M.c.input_type,
+                _M.c.axis,
+                _M.c.source,
+                _M.c.quality,
+                flags.label("quality_flags"),
+                _C.c.name.label("configuration"),
+                _C.c.flaps_deg,
+                _C.c.gear,
+                _M.c.test_point_id,
+                *(_M.c[col.key].label(key) for key, col in CONDITION_KEYS.items()),
+                _M.c.veas,
+                *([runs.label("runs")] if with_runs else []),
+            )
+            .select_from(_M)
+            .outerjoin(_C, _C.c.id == _M.c.configuration_id)
+            .outerjoin(_F, _F.c.id == _M.c.flight_id)
+            .outerjoin(_A, _A.c.id == _M.c.aircraft_id)
+        )
+    return _SELECTS[variant]
+
+
+def _kind(col: Any) -> Kind:
+    if col.name == "quality_flags":
+        return "json"
+    if isinstance(col.type, Integer):
+        return "int"
+    return "float" if isinstance(col.type, Float) else "object"
+
+
+# How each column of COLUMNS is typed in the DataFrame (see ftdb.frames).
+KINDS: tuple[Kind, ...] = tuple(
+    _kind(c) for c in _select(with_runs=False, flags_text=False).selected_columns
+)
 
 
 def query_maneuvers(
@@ -194,32 +238,34 @@ def query_maneuvers(
 ) -> pd.DataFrame:
     """Maneuvers matching the filter (or keyword filters, see ManeuverFilter) as a DataFrame.
 
-    With ``with_runs`` a column ``runs`` lists the ids of analysis runs that used each maneuver.
+    With ``with_runs`` a column ``runs`` lists the ids of analysis runs that used each maneuver
+    (sorted). One SELECT (the runs as a correlated subquery), run in autocommit: a single
+    statement sees one snapshot, and no BEGIN/COMMIT round trips.
     """
     filt = filt or ManeuverFilter(**kw)
-    with catalog.session() as s:
-        rows = s.execute(filt.statement()).all()
-        df = pd.DataFrame(rows, columns=list(COLUMNS))
+    stmt = filt._filtered(_select(with_runs=with_runs, flags_text=True))
+    with catalog.engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        rows = conn.execute(stmt).all()
+    names = [*COLUMNS, "runs"] if with_runs else list(COLUMNS)
+    if not rows:  # as pandas makes it: object columns
+        df = pd.DataFrame([], columns=list(COLUMNS))
         if with_runs:
-            df["runs"] = _runs_for(s, df["id"].tolist()) if len(df) else []
-    return df
+            df["runs"] = []
+        return df
+    kinds: list[Kind] = [*KINDS, "ids"] if with_runs else list(KINDS)
+    return frame_from_columns(list(zip(*rows, strict=True)), names, kinds)
 
 
-def _runs_for(s: Session, ids: list[int]) -> list[list[int]]:
-    found: dict[int, list[int]] = {}
-    for start in range(0, len(ids), 5000):
-        chunk = ids[start : start + 5000]
-        q = select(RunInput.maneuver_id, RunInput.run_id).where(RunInput.maneuver_id.in_(chunk))
-        for mid, rid in s.execute(q).tuples():
-            found.setdefault(mid, []).append(rid)
-    return [sorted(found.get(i, [])) for i in ids]
-
-
-def explain(catalog: Catalog, filt: ManeuverFilter) -> str:
-    """The database's query plan for a filter (EXPLAIN QUERY PLAN / EXPLAIN)."""
-    stmt = filt.statement()
-    compiled = stmt.compile(catalog.engine, compile_kwargs={"literal_binds": True})
-    prefix = "EXPLAIN QUERY PLAN " if catalog.engine.dialect.name == "sqlite" else "EXPLAIN "
+def explain(catalog: Catalog, filt: ManeuverFilter, *, with_runs: bool = True) -> str:
+    """The database's plan (EXPLAIN QUERY PLAN / EXPLAIN) of the SELECT query_maneuvers runs
+    for a filter."""
+    sqlite = catalog.engine.dialect.name == "sqlite"
+    stmt = filt._filtered(_select(with_runs=with_runs, flags_text=True))
     with catalog.engine.connect() as conn:
-        rows = conn.exec_driver_sql(prefix + str(compiled)).all()
+        compiled = stmt.compile(conn, compile_kwargs={"literal_binds": True})
+        # literal_binds leaves the aggregate separator as a parameter
+        params = {k: v for k, v in compiled.params.items() if k.startswith("aggregate_strings")}
+        prefix = "EXPLAIN QUERY PLAN " if sqlite else "EXPLAIN "
+        args = tuple(params.values()) if sqlite else params
+        rows = conn.exec_driver_sql(prefix + str(compiled), args).all()
     return "\n".join(" ".join(str(c) for c in r) for r in rows)
