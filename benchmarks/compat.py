@@ -18,8 +18,18 @@ velocities and wind, 22 parameters, noise-free altitude as derived there from si
 pressures), the latter in this process's BLAS threading (no OPENBLAS_NUM_THREADS needed: the
 fit keeps its matrix products below OpenBLAS' threading threshold).
 
+6-DOF part: 100 seeds (0..99). Over 30 runs a calibrated estimator's scatter / SE falls
+outside 0.74..1.26 one time in twenty per parameter (0.86..1.14 over 100; ``calibrated_95``
+in each figure). Seeds 0..29 gave q_bias scatter / SE 0.57 and a p_bias mean 3.0 SEs of the
+mean from the truth; the same seeds' recorded gyro noise projected on the estimates' exact
+linear response to it gives 0.58 and 3.04, and seeds 0..99 give 0.89 and 0.96 SEs of the
+mean: the draws, not the check. The ``model error`` figure is the deterministic part: one
+flight without input noise and with 1/100 of the output noise, |estimate - truth| over the
+mean reported SE (the model's own error, or a parameter the simulation defines differently).
+
 Run: ``python benchmarks/compat.py [--quick] [--runs N] [--sim-runs N]`` (``--quick``: 12
-synthetic and 3 6-DOF runs, results/compat_quick.json).
+synthetic and 3 6-DOF runs, results/compat_quick.json; with ``--runs`` or ``--sim-runs``
+results/compat_custom.json, so that a partial run does not replace results/compat.json).
 """
 
 from __future__ import annotations
@@ -71,7 +81,8 @@ def _synthetic_runs(runs: int, input_noise: bool) -> dict[str, dict[str, list[fl
     return out
 
 
-def _sim_runs(runs: int) -> tuple[dict[str, dict[str, list[float]]], dict[str, float]]:
+def _sim_setup():
+    """The 6-DOF maneuver: aircraft, trim, inputs, sensors, geometry and the injected errors."""
     from ftdb import sim
 
     deg = math.pi / 180.0
@@ -111,28 +122,76 @@ def _sim_runs(runs: int) -> tuple[dict[str, dict[str, list[float]]], dict[str, f
         alpha_vane=base.alpha_vane_position, beta_vane=base.beta_vane_position,
         accelerometer=base.accel_position,
     )  # fmt: skip
+    return ac, tp, inputs, sensors, geometry, truth
+
+
+def _sim_fit(setup, sensors, seed: int) -> dict[str, tuple[float, float]]:
+    """One 6-DOF flight with ``sensors`` and its reconstruction: name -> (value, SE)."""
+    from ftdb import sim
+
+    ac, tp, inputs, _, geometry, truth = setup
+    res = sim.simulate(
+        ac, tp, duration=60.0, inputs=inputs, sensors=sensors, seed=seed, wind=(4.0, -3.0, 0.0)
+    )
+    tf, fast = res.measured["fast"]
+    tg, gps = res.measured["gps"]
+    ch = {k: fast[k] for k in ("ax", "ay", "az", "p", "q", "r", "alpha_vane", "beta_vane",
+                               "vtas", "phi", "theta", "psi", "h")}  # fmt: skip
+    idx = np.searchsorted(tf, tg)
+    for k in ("vn", "ve", "vd"):
+        a = np.full(len(tf), np.nan)
+        a[idx] = gps[k]
+        ch[k] = a
+    fit = reconstruct(tf, ch, config=CompatibilityConfig(geometry=geometry, attitude_biases=True))
+    return {n: (fit.parameter(n).value, fit.parameter(n).std_error) for n in truth}
+
+
+def _sim_runs(runs: int) -> tuple[dict[str, dict[str, list[float]]], dict[str, float]]:
+    setup = _sim_setup()
+    sensors, truth = setup[3], setup[5]
     acc: dict[str, list[float]] = {}
     for seed in range(runs):
-        res = sim.simulate(
-            ac, tp, duration=60.0, inputs=inputs, sensors=sensors, seed=seed, wind=(4.0, -3.0, 0.0)
-        )
-        tf, fast = res.measured["fast"]
-        tg, gps = res.measured["gps"]
-        ch = {k: fast[k] for k in ("ax", "ay", "az", "p", "q", "r", "alpha_vane", "beta_vane",
-                                   "vtas", "phi", "theta", "psi", "h")}  # fmt: skip
-        idx = np.searchsorted(tf, tg)
-        for k in ("vn", "ve", "vd"):
-            a = np.full(len(tf), np.nan)
-            a[idx] = gps[k]
-            ch[k] = a
-        fit = reconstruct(
-            tf, ch, config=CompatibilityConfig(geometry=geometry, attitude_biases=True)
-        )
-        for name in truth:
-            p = fit.parameter(name)
-            acc.setdefault(name, []).append(p.value)
-            acc.setdefault(name + ".se", []).append(p.std_error)
+        for name, (value, se) in _sim_fit(setup, sensors, seed).items():
+            acc.setdefault(name, []).append(value)
+            acc.setdefault(name + ".se", []).append(se)
     return {"sim6dof": acc}, truth
+
+
+def _sim_model_error(acc: dict[str, list[float]]) -> dict:
+    """The deterministic part of the 6-DOF estimates: one flight with the same sensor errors,
+    no input noise and 1/100 of the output noise, |estimate - truth| per parameter over the
+    mean reported standard error of the Monte-Carlo runs (the model's own error and any
+    difference between the simulation's and the check's definition of a parameter)."""
+    from ftdb import sim
+
+    setup = _sim_setup()
+    sensors, truth = setup[3], setup[5]
+    inputs = {"ax", "ay", "az", "p", "q", "r"}
+    quiet = {
+        c: sim.ChannelError(bias=e.bias, scale=e.scale, noise=0.0 if c in inputs else e.noise / 100)
+        for c, e in sensors.errors.items()
+    }
+    quiet_sensors = sim.SensorModel(
+        errors=quiet, alpha_vane_position=sensors.alpha_vane_position,
+        beta_vane_position=sensors.beta_vane_position, accel_position=sensors.accel_position,
+    )  # fmt: skip
+    est = _sim_fit(setup, quiet_sensors, 0)
+    err = {n: abs(est[n][0] - truth[n]) / float(np.mean(acc[n + ".se"])) for n in truth}
+    worst = max(err, key=lambda n: err[n])
+    return figure(
+        "sim6dof model error: max |estimate - truth| / mean reported SE (no input noise, "
+        "1/100 output noise)", err[worst], "1", None, "< 0.1", err[worst] < 0.1,
+        worst=worst, per_parameter=err,
+    )  # fmt: skip
+
+
+def _ratio_range(runs: int) -> list[float]:
+    """95 % range of MC scatter / SE over ``runs`` runs for an estimator whose reported SE is
+    exact (chi-square with runs - 1 degrees of freedom): how far a calibrated one strays."""
+    from scipy.stats import chi2
+
+    dof = runs - 1
+    return [float(np.sqrt(chi2.ppf(q, dof) / dof)) for q in (0.025, 0.975)]
 
 
 def _figures(label: str, acc: dict[str, list[float]], truth: dict[str, float]) -> list[dict]:
@@ -151,6 +210,7 @@ def _figures(label: str, acc: dict[str, list[float]], truth: dict[str, float]) -
                 "0.7..1.5",
                 0.7 <= ratio <= 1.5 or label == "inputs-plain",
                 runs=len(vals),
+                calibrated_95=_ratio_range(len(vals)),
                 scatter=scatter,
                 mean_se=se,
             )  # fmt: skip
@@ -182,10 +242,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="12 synthetic, 3 6-DOF runs")
     ap.add_argument("--runs", type=int, default=None, help="synthetic Monte-Carlo runs (100)")
-    ap.add_argument("--sim-runs", type=int, default=None, help="6-DOF runs (30; 0 to skip)")
+    ap.add_argument("--sim-runs", type=int, default=None, help="6-DOF runs (100; 0 to skip)")
     args = ap.parse_args(argv)
     runs = args.runs if args.runs is not None else (12 if args.quick else 100)
-    sim_runs = args.sim_runs if args.sim_runs is not None else (3 if args.quick else 30)
+    sim_runs = args.sim_runs if args.sim_runs is not None else (3 if args.quick else 100)
     t_start = time.perf_counter()
     flight = kinematic_flight(geometry=GEO, errors=ERRORS, seed=1, noise=INPUT_NOISE)
     ch = {k: v for k, v in flight.measured.items() if k not in ("vn", "ve", "vd")}
@@ -219,7 +279,11 @@ def main(argv: list[str] | None = None) -> int:
     if sim_runs > 0:
         acc, truth = _sim_runs(sim_runs)
         figs += _figures("sim6dof", acc["sim6dof"], truth)
-    write_results("compat_quick" if args.quick else "compat", figs, runs=runs,
+        figs.append(_sim_model_error(acc["sim6dof"]))
+    # Only the default run writes results/compat.json; other run counts go to their own file.
+    custom = args.runs is not None or args.sim_runs is not None
+    name = "compat_quick" if args.quick else ("compat_custom" if custom else "compat")
+    write_results(name, figs, runs=runs,
                   sim_runs=sim_runs, elapsed_s=time.perf_counter() - t_start)  # fmt: skip
     return 0
 
