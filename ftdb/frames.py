@@ -48,10 +48,12 @@ def _json_values(texts: Sequence[str | None]) -> list[Any]:
 def frame_from_columns(
     columns: Sequence[Sequence[Any]], names: Sequence[str], kinds: Sequence[Kind]
 ) -> pd.DataFrame:
-    """A DataFrame of equally long ``columns`` named ``names``, each typed by its kind."""
-    return pd.DataFrame(
-        {
-            name: column_array(col, kind)
-            for name, col, kind in zip(names, columns, kinds, strict=True)
-        }
-    )
+    """A DataFrame of equally long ``columns`` named ``names``, each typed by its kind.
+
+    The frame holds the new arrays without a copy (one block per column until pandas
+    consolidates them).
+    """
+    arrays = {
+        name: column_array(col, kind) for name, col, kind in zip(names, columns, kinds, strict=True)
+    }
+    return pd.DataFrame(arrays, copy=False)
