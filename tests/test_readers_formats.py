@@ -121,15 +121,36 @@ def _counting_parses(monkeypatch) -> list[int]:
 
 
 @pytest.mark.parametrize(
-    ("stash_limit", "base_first", "parses"), [(10**9, True, 1), (0, True, 2), (10**9, False, 2)]
+    ("stash_limit", "base_first", "spill_fails", "parses"),
+    [
+        (10**9, True, False, 1),
+        (0, True, False, 2),
+        (10**9, False, False, 1),  # the base group's values spilled to a temporary file
+        (0, False, False, 2),
+        (10**9, False, True, 3),  # no space for the spill: every group parses on its own
+    ],
 )
 def test_csv_lazy_streaming_path_equals_loaded(
-    samples, monkeypatch, stash_limit, base_first, parses
+    samples, monkeypatch, stash_limit, base_first, spill_fails, parses
 ):
-    """Large-file path: the base group streams and the sparse groups' samples are kept on the
-    way, so read base group first the file is parsed once; over the stash limit, or a sparse
-    group first, it takes a second parse. Either way the samples equal the loaded read."""
+    """Large-file path: one parse for all groups — read base group first, the sparse groups'
+    samples are kept on the way; a sparse group first, the base values go to a temporary
+    file. Over the stash limit, or without room for the spill, groups take parses of their
+    own. Either way the samples equal the loaded read."""
+    import tempfile
+
     from ingest.readers import text
+
+    if spill_fails:
+
+        class Full:
+            def write(self, _data):
+                raise OSError(28, "No space left on device")
+
+            def close(self):
+                pass
+
+        monkeypatch.setattr(tempfile, "TemporaryFile", lambda **_kw: Full())
 
     path = samples["csv_units_row.csv"][0]
     loaded = read(path)

@@ -730,9 +730,11 @@ class _OnePass:
 
     The groups are planned from the first ``HEAD_ROWS`` rows. Iterating the base group parses
     the file once and keeps the sparse groups' samples on the way (up to
-    ``STASH_LIMIT_VALUES``), so that a file read base group first (the pipeline's order) is
-    parsed once. A group iterated again, or a sparse group before the base group has been read
-    to the end, gets a parse of its own.
+    ``STASH_LIMIT_VALUES``). A sparse group asked for first (the pipeline streams a group that
+    feeds the others' derived channels first) makes that one parse happen then, with the base
+    group's values spilled to an anonymous temporary file (``TMPDIR``; read back once, instead
+    of parsing the text again). A group iterated again, or with the spill not possible (no
+    space), gets a parse of its own.
     """
 
     def __init__(self, path: Path, spec: _Spec, chans: list[str]) -> None:
@@ -752,11 +754,22 @@ class _OnePass:
         self.base = self.plan[0][1]
         self.sparse = [(g, cols) for g, cols, is_base in self.plan if not is_base]
         self.kept: dict[str, Block] | None = None  # sparse groups, once the file was read
+        self._spill: tuple[Any, list[int]] | None = None  # base values of that parse
+
+    def _take_live(self) -> Iterator[Block]:
+        assert self._live is not None
+        blocks = itertools.chain(self._head, self._live)
+        self._live, self._head = None, []
+        return blocks
 
     def base_chunks(self, max_rows: int) -> Iterator[Chunk]:
+        if self._spill is not None:  # the parse is done (sparse samples kept or not)
+            spill, self._spill = self._spill, None
+            yield from _group_chunks(self._spilled(*spill), self.base, True, max_rows)
+            return
+        blocks: Iterator[Block]
         if self._live is not None:
-            blocks: Iterator[Block] = itertools.chain(self._head, self._live)
-            self._live, self._head = None, []
+            blocks = self._take_live()
         else:
             cols = self.base if self.kept is not None else self.chans
             blocks = _timed_blocks(self.path, self.spec, cols, _Scan())
@@ -784,7 +797,48 @@ class _OnePass:
                 for g, cols in self.sparse
             }
 
+    def _parse_spilling_base(self) -> None:
+        """The one parse, asked for by a sparse group: sparse samples kept, base values
+        written to a temporary file (time, then each base column, per parse block)."""
+        import tempfile
+
+        spill = tempfile.TemporaryFile(prefix="ftdb-text-")  # noqa: SIM115 - _spilled closes it
+        sizes: list[int] = []
+        try:
+            for t, vals in self._keeping_sparse(self._take_live()):
+                spill.write(np.ascontiguousarray(t, dtype=np.int64).data)
+                for c in self.base:
+                    spill.write(np.ascontiguousarray(vals[c], dtype=np.float64).data)
+                sizes.append(int(t.shape[0]))
+        except OSError:  # no space for the spill: the groups parse on their own
+            spill.close()
+            self.kept = None
+            return
+        except BaseException:
+            spill.close()
+            raise
+        self._spill = (spill, sizes)
+
+    def _spilled(self, spill: Any, sizes: list[int]) -> Iterator[Block]:
+        k = len(self.base) + 1
+        try:
+            spill.seek(0)
+            for n in sizes:
+                buf = bytearray(8 * k * n)
+                view, got = memoryview(buf), 0
+                while got < len(buf):
+                    r = spill.readinto(view[got:])
+                    if not r:
+                        raise OSError("temporary spill file shorter than written")
+                    got += r
+                arr = np.frombuffer(buf, dtype=np.float64).reshape(k, n)
+                yield arr[0].view(np.int64), dict(zip(self.base, arr[1:], strict=True))
+        finally:
+            spill.close()
+
     def sparse_chunks(self, group: str, cols: list[str], max_rows: int) -> Iterator[Chunk]:
+        if self.kept is None and self._live is not None:
+            self._parse_spilling_base()
         if self.kept is None:
             blocks = _timed_blocks(self.path, self.spec, cols, _Scan())
             yield from _group_chunks(blocks, cols, False, max_rows)
