@@ -154,6 +154,7 @@ class ManeuverFilter:
             if key not in CONDITION_KEYS:
                 raise CatalogError(f"unknown condition {key!r}; known: {', '.join(CONDITION_KEYS)}")
             where += _in_range(_M.c[CONDITION_KEYS[key].key], rng)
+        config: list[ColumnElement[bool]] = []
         for key, value in (self.config or {}).items():
             if key not in CONFIG_KEYS:
                 raise CatalogError(
@@ -163,11 +164,13 @@ class ManeuverFilter:
             col = _C.c[col.key]
             if numeric:
                 try:
-                    where.append(col == float(value))
+                    config.append(col == float(value))
                 except ValueError as exc:
                     raise CatalogError(f"configuration {key}={value!r} must be a number") from exc
             else:
-                where.append(col == str(value))
+                config.append(col == str(value))
+        if config:  # as IN (ids): SQLite then scans the maneuver index once, not once per id
+            where.append(_M.c.configuration_id.in_(select(_C.c.id).where(*config)))
         return where
 
 

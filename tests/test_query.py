@@ -133,6 +133,9 @@ def test_frame_equals_pandas_inference(catalog: Catalog) -> None:
     assert everything.loc[everything["id"] == ids[8], "quality_flags"].item() == [
         {"flat": "q", "n": 3}
     ]
+    for f in (ManeuverFilter(config={"gear": "up"}), ManeuverFilter(config={"flaps": "30"})):
+        got = query_maneuvers(catalog, f)["id"].tolist()  # no configuration: never matches
+        assert got == _brute(everything, f) and got and not set(got) & set(bare)
     assert everything["test_point_id"].dtype == object  # no test points: None only
     assert query_maneuvers(catalog, ids=bare)["quality"].dtype == object
 
