@@ -45,8 +45,10 @@ class BlockChecks:
         """Add one chunk: ``columns[i]`` (1-D float, NaN = no sample) for ``channels[i]``."""
         if len(columns) != len(self.channels):
             raise ValueError(f"{len(columns)} columns for {len(self.channels)} channels")
-        for acc, x in zip(self.channels, columns, strict=True):
-            self._update(acc, np.asarray(x, dtype=np.float64))
+        # values near the float limits overflow in sums and steps: counted, not warned about
+        with np.errstate(over="ignore", invalid="ignore"):
+            for acc, x in zip(self.channels, columns, strict=True):
+                self._update(acc, np.asarray(x, dtype=np.float64))
 
     def _scratch(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         if self._d.size < m:
@@ -56,52 +58,10 @@ class BlockChecks:
 
     def _update(self, acc: ChannelChecks, x: np.ndarray) -> None:
         """ChannelChecks.update, step for step, with the savings above."""
-        n = int(x.size)
-        if n == 0:
+        valid = acc.add_counts(x)
+        if valid is None:
             return
-        offset = acc.n
-        acc.n += n
-        total = float(_SUM(x))
-        if math.isfinite(total):  # no NaN and no Inf
-            v, gidx, n_fin = x, None, n
-        else:
-            idx = np.flatnonzero(np.isfinite(x))
-            n_fin = int(idx.size)
-            if n_fin < n:
-                n_nan = int(np.count_nonzero(np.isnan(x)))
-                acc.n_nan += n_nan
-                acc.n_inf += n - n_fin - n_nan
-                v = x.take(idx)  # (= x[idx], faster)
-                gidx = idx + offset
-                total = float(v.sum())
-            else:
-                v, gidx = x, None
-        if n_fin == 0:
-            return
-        if gidx is None:
-            first, last, stride = offset, offset + n - 1, 1 if n > 1 else None
-        else:
-            first, last = int(gidx[0]), int(gidx[-1])
-            steps = np.diff(gidx)
-            stride = int(steps.min()) if steps.size else None
-        if acc.last_idx is not None:
-            s0 = first - acc.last_idx
-            stride = s0 if stride is None else min(stride, s0)
-        if stride is not None:
-            acc.min_stride = stride if acc.min_stride is None else min(acc.min_stride, stride)
-        if acc.first_idx is None:
-            acc.first_idx = first
-        acc.last_idx = last
-        # moments (Chan et al. merge), as ChannelChecks.update
-        m = total / n_fin
-        m2 = max(float(np.einsum("i,i->", v, v)) - n_fin * m * m, 0.0)
-        na = acc.n_valid
-        nb = n_fin
-        delta = m - acc.mean
-        tot = na + nb
-        acc.mean += delta * nb / tot
-        acc.m2 += m2 + delta * delta * na * nb / tot
-        acc.n_valid = tot
+        v, gidx, offset = valid
         cmax = float(_MAX(v))
         cmin = float(_MIN(v))
         # steps and zero steps, in the scratch buffers

@@ -95,32 +95,33 @@ class ChannelChecks:
         self.tail_idx: list[int] = []
 
     # -- accumulation ---------------------------------------------------------------------
-    def update(self, x: np.ndarray) -> None:
-        """Add the next chunk of samples (1-D float array; NaN = no sample)."""
-        x = np.asarray(x, dtype=np.float64)
+    def add_counts(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, int] | None:
+        """First step of every update (also of :class:`~ingest.quality.block.BlockChecks`):
+        count the chunk's samples, NaN and Inf, the stride of the valid samples, and merge the
+        moments. Returns (finite values, their row indices in the record or None when every
+        sample is finite, the chunk's first row), or None for a chunk without finite values."""
         n = int(x.size)
         if n == 0:
-            return
+            return None
         offset = self.n
         self.n += n
-        total = float(x.sum())
+        total = float(np.add.reduce(x))
         if math.isfinite(total):  # no NaN and no Inf: one pass instead of two
             v, gidx, n_fin = x, None, n
         else:  # (or a sum that overflowed: counted the long way, same results)
-            fin = np.isfinite(x)
-            n_fin = int(np.count_nonzero(fin))
+            idx = np.flatnonzero(np.isfinite(x))
+            n_fin = int(idx.size)
             if n_fin < n:
                 n_nan = int(np.count_nonzero(np.isnan(x)))
                 self.n_nan += n_nan
                 self.n_inf += n - n_fin - n_nan
-                idx = np.flatnonzero(fin)
-                v = x[idx]
+                v = x.take(idx)
                 gidx = idx + offset
                 total = float(v.sum())
             else:
                 v, gidx = x, None
         if n_fin == 0:
-            return
+            return None
         # sampling stride of the valid samples (1 for a dense channel)
         if gidx is None:
             first, last, stride = offset, offset + n - 1, 1 if n > 1 else None
@@ -147,6 +148,18 @@ class ChannelChecks:
         self.mean += delta * nb / tot
         self.m2 += m2 + delta * delta * na * nb / tot
         self.n_valid = tot
+        return v, gidx, offset
+
+    def update(self, x: np.ndarray) -> None:
+        """Add the next chunk of samples (1-D float array; NaN = no sample)."""
+        with np.errstate(over="ignore", invalid="ignore"):  # as BlockChecks.update
+            self._update(np.asarray(x, dtype=np.float64))
+
+    def _update(self, x: np.ndarray) -> None:
+        valid = self.add_counts(x)
+        if valid is None:
+            return
+        v, gidx, offset = valid
         # extremes and flat samples at the extremes (saturation)
         cmax = float(v.max())
         cmin = float(v.min())
