@@ -26,6 +26,10 @@ linear response to it gives 0.58 and 3.04, and seeds 0..99 give 0.89 and 0.96 SE
 mean: the draws, not the check. The ``model error`` figure is the deterministic part: one
 flight without input noise and with 1/100 of the output noise, |estimate - truth| over the
 mean reported SE (the model's own error, or a parameter the simulation defines differently).
+Open miss over 100 seeds: alpha_scale and beta_scale lie low by about 0.2 and 0.13 SE per run
+(antithetic pairs of injected input noise: -0.21 +- 0.04 and -0.13 +- 0.01; 0.03 from the
+output noise), the errors-in-variables bias of output error with noisy inputs: the modelled
+flow angle that the scale multiplies carries the integrated gyro and accelerometer noise.
 
 Run: ``python benchmarks/compat.py [--quick] [--runs N] [--sim-runs N]`` (``--quick``: 12
 synthetic and 3 6-DOF runs, results/compat_quick.json; with ``--runs`` or ``--sim-runs``

@@ -172,9 +172,9 @@ def test_gyro_bias_errors_are_the_exact_scatter_of_the_gyro_noise(flight, monkey
     """On the 6-DOF flight the gyro-bias standard errors are almost all input-noise share (the
     plain Cramér-Rao bound is about 1/25 of them). The estimates move with added gyro noise
     as their linear response by the adjoint (``kinematics.input_noise_gradients``) says, to
-    2 %, and each reported standard error is the simulation's true gyro
-    noise times the norm of that response (the share the estimator adds, with the noise level
-    it estimates from the data). So a Monte-Carlo scatter far from the reported standard error
+    2 %, and each reported standard error is the simulation's true gyro noise times the norm
+    of that response, within 4 % (the share the estimator adds, with the noise level it
+    estimates from the data). So a Monte-Carlo scatter far from the reported standard error
     over a few seeds (benchmarks/compat.py, seeds 0..29: q_bias 0.57) is their noise draws."""
     import ingest.compatibility.estimator as estimator
 
