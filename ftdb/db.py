@@ -17,6 +17,8 @@ def _sqlite_pragmas(dbapi_connection, _record) -> None:  # noqa: ANN001 - DBAPI 
     cur.execute(f"PRAGMA busy_timeout={SQLITE_BUSY_TIMEOUT_MS}")
     cur.execute("PRAGMA foreign_keys=ON")
     cur.execute("PRAGMA synchronous=NORMAL")
+    # 64 MiB page cache (default 2 MiB): a query over 100,000 maneuvers touches ~850 pages
+    cur.execute("PRAGMA cache_size=-65536")
     cur.close()
 
 
