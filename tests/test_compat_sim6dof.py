@@ -188,9 +188,9 @@ def test_gyro_bias_errors_are_the_exact_scatter_of_the_gyro_noise(flight, monkey
         seen["rates"] = out[1]  # (P, 3, N)
         return out
 
-    def keep_inverse(prob, x, rvar, minv, evaluations):
+    def keep_inverse(prob, x, rvar, minv, *args):
         seen["minv"], seen["labels"] = minv, prob.labels()
-        return share(prob, x, rvar, minv, evaluations)
+        return share(prob, x, rvar, minv, *args)
 
     monkeypatch.setattr(estimator, "input_noise_gradients", keep_gradients)
     monkeypatch.setattr(estimator, "_input_noise_covariance", keep_inverse)

@@ -3,7 +3,7 @@
 Output error treats the measured accelerations and rates as exact, so noise on them (a random
 walk in the integrated states) makes the plain Cramér-Rao bounds optimistic (Klein & Morelli
 2006, chs. 6 and 10; Jategaonkar 2015, ch. 4). The fit adds the input-noise share by
-linearised Monte Carlo; these tests check it against the injected truth.
+the adjoint of the tangent model; these tests check it against the injected truth.
 """
 
 from __future__ import annotations
@@ -79,3 +79,60 @@ def test_colored_residual_option_runs_and_is_close_for_white_residuals():
     for name in ERRORS:
         ratio = colored.std_error(name) / white.std_error(name)
         assert 0.6 < ratio < 1.6, (name, ratio)
+
+
+def test_input_noise_bias_of_the_air_data_scale_factors(monkeypatch):
+    """Gyro and accelerometer noise biases the air-data scale factors low (errors in variables:
+    the modelled flow angle a scale multiplies carries the integrated input noise).
+    Antithetic pairs of added input noise (+n, -n) cancel the first-order response, so their
+    mean less the noise-free-input fit is the second-order bias; with ``input_noise_bias`` the
+    fit removes most of it (``estimator._input_noise_bias``)."""
+    import sys
+
+    import ingest.compatibility.estimator as estimator
+
+    rc = sys.modules["ingest.compatibility.reconstruct"]  # the package exports the function
+    geo = SensorGeometry(alpha_vane=(4.0, 0.5, -0.3), beta_vane=(4.0, 0.0, -0.5),
+                         accelerometer=(0.5, 0.2, 0.1))  # fmt: skip
+    errors = {"alpha_scale": 1.1, "beta_scale": 0.95, "vtas_scale": 1.03, "alpha_bias": 0.01}
+    inputs = ("p", "q", "r", "ax", "ay", "az")
+    flight = kinematic_flight(duration=30.0, geometry=geo, errors=errors, seed=2,
+                              noise=dict.fromkeys(inputs, 0.0))  # fmt: skip
+    ch0 = {k: v for k, v in flight.measured.items() if k not in ("vn", "ve", "vd")}
+    removed = []
+    bias = estimator._input_noise_bias
+
+    def keep(*args):
+        b = bias(*args)
+        removed.append(dict(zip(args[0].labels(), b, strict=True)))
+        return b
+
+    monkeypatch.setattr(estimator, "_input_noise_bias", keep)
+    fit_output_error = estimator.fit_output_error
+
+    def corrected_fit(*args, **kwargs):
+        return fit_output_error(*args, **{**kwargs, "input_noise_bias": True})
+
+    monkeypatch.setattr(rc, "fit_output_error", corrected_fit)
+    config = CompatibilityConfig(geometry=geo)
+    base = reconstruct(flight.t, ch0, config=config)
+    names = ("alpha_scale", "beta_scale")
+    rng = np.random.default_rng(1)
+    corrected = {n: [] for n in names}
+    plain = {n: [] for n in names}
+    for _ in range(12):  # five times tactical grade: 2.5e-3 rad/s, 0.02 m/s^2
+        noise = {c: rng.standard_normal(len(flight.t)) * (2.5e-3 if c in "pqr" else 0.02)
+                 for c in inputs}  # fmt: skip
+        for sign in (1.0, -1.0):
+            ch = dict(ch0)
+            for c, v in noise.items():
+                ch[c] = ch0[c] + sign * v
+            fit = reconstruct(flight.t, ch, config=config)
+            for n in names:
+                se = base.parameter(n).std_error
+                d = (fit.parameter(n).value - base.parameter(n).value) / se
+                corrected[n].append(d)
+                plain[n].append(d + removed[-1][n] / se)
+    for n in names:
+        assert np.mean(plain[n]) < -0.2, (n, np.mean(plain[n]))  # the bias is there ...
+        assert abs(np.mean(corrected[n])) < 0.15, (n, np.mean(corrected[n]))  # ... and removed

@@ -6,7 +6,8 @@ accepted step (Klein & Morelli 2006, chs. 6 and 10; Jategaonkar 2015, chs. 4 and
 Parameters are sensor errors common to all windows and per-window initial states and wind.
 Cramér-Rao bounds: cov = M^-1, M = sum S' R^-1 S, plus (on request) the exact linearised
 share of the input noise and the consider part of fixed parameters with an a-priori
-uncertainty (Klein & Morelli ch. 6; Jategaonkar ch. 4, "consider parameters").
+uncertainty (Klein & Morelli ch. 6; Jategaonkar ch. 4, "consider parameters"), and, opt-in,
+the removal of the second-order bias the input noise gives the air-data scale factors.
 """
 
 from __future__ import annotations
@@ -297,35 +298,103 @@ def input_noise_sigma(x: np.ndarray) -> np.ndarray:
     return 1.4826 * mad / np.sqrt(6.0)
 
 
+def _scaled_input_gradients(
+    prob: _Problem, k: int, vals: Mapping[str, float], weights: Mapping[str, np.ndarray]
+) -> np.ndarray:
+    """(P, 6 N) gradients of window k's weighted output changes (weights (P, N) per output)
+    with respect to its measured inputs ax..r, each input's column times its noise level
+    (``input_noise_sigma``): the white-noise covariance of the weighted sums is g g'."""
+    seg = prob.segments[k]
+    g_acc, g_rates = input_noise_gradients(
+        seg, vals, weights, geometry=prob.geometry, gravity=prob.gravity
+    )
+    sigma = np.concatenate((input_noise_sigma(seg.accel), input_noise_sigma(seg.rates)))
+    g = np.concatenate((g_acc, g_rates), axis=1) * sigma[None, :, None]  # (P, 6, N)
+    return g.reshape(g.shape[0], -1)
+
+
 def _input_noise_covariance(
     prob: _Problem,
     x: np.ndarray,
     rvar: Mapping[str, float],
     minv: np.ndarray,
     evaluations: list,
+    gradients: list | None = None,
 ) -> np.ndarray:
     """Parameter covariance caused by white noise on the measured inputs (ax..r), which output
     error treats as exact: d(theta) = -M^-1 sum S' R^-1 dy with dy the tangent-linear output
     change, so cov = M^-1 (sum_i sigma_i^2 G_i G_i') M^-1, G_i = (S' R^-1 dy/d input_i), by
     the adjoint of the tangent model (``kinematics.input_noise_gradients``), the noise level
     sigma_i estimated from each input's second differences. Exact for the linearised model:
-    no Monte-Carlo sampling error."""
+    no Monte-Carlo sampling error. Each window's scaled G is appended to ``gradients``."""
     info = np.zeros((prob.size, prob.size))
     for k, seg in enumerate(prob.segments):
-        vals = prob.segment_values(x, k)
         _, sens = evaluations[k]
         weights = {
             o: np.where(prob.masks[k][o], sens[o].T, 0.0) / rvar[o] for o in seg.outputs
         }  # (P_k, N): lambda_o = R^-1 S_o
-        g_acc, g_rates = input_noise_gradients(
-            seg, vals, weights, geometry=prob.geometry, gravity=prob.gravity
-        )
-        sigma = np.concatenate((input_noise_sigma(seg.accel), input_noise_sigma(seg.rates)))
-        g = np.concatenate((g_acc, g_rates), axis=1) * sigma[None, :, None]  # (P_k, 6, N)
-        g = g.reshape(g.shape[0], -1)
+        g = _scaled_input_gradients(prob, k, prob.segment_values(x, k), weights)
+        if gradients is not None:
+            gradients.append(g)
         idx = prob.index(k)
         info[np.ix_(idx, idx)] += _gram(g.T)
     return minv @ info @ minv.T
+
+
+# Samples between the output samples at which the scale-factor bias evaluates the input-noise
+# variance of the modelled output (interpolated between them: it varies smoothly, being
+# mostly the integrated noise; every 5th sample gives the same bias to 1 %).
+BIAS_ROW_STEP = 25
+SCALED_OUTPUTS: tuple[str, ...] = ("alpha", "beta", "vtas")
+
+
+def _input_noise_bias(
+    prob: _Problem,
+    x: np.ndarray,
+    rvar: Mapping[str, float],
+    minv: np.ndarray,
+    evaluations: list,
+    gradients: Sequence[np.ndarray],
+) -> np.ndarray:
+    """Second-order bias of the estimates from the white noise on the measured inputs through
+    the air-data scale factors (errors in variables: y_c = K s_c + b_c with s_c modelled from
+    noisy inputs, so K is estimated against a regressor that carries the integrated noise and
+    comes out low). With dtheta_1 = -A n, A = M^-1 G, the second-order normal equations give
+    E[dtheta_2] = M^-1 e, e_K = E[ds_c' R_c^-1 r_1] = -1/K sum_k E[eps_k (J_c - S_c A)_k n]
+    with eps = (J_c - S_c,st A_st) n the modelled s_c's error times K (st: the parameters that
+    act on the states) and J_c the output's response to the inputs (``input_noise_gradients``
+    with unit weights at every ``BIAS_ROW_STEP``-th sample). ``gradients``: the scaled G of
+    each window (``_input_noise_covariance``). Other second-order terms (the sensitivities'
+    change for the other parameters, the output's curvature) are left out: on the 6-DOF
+    benchmark flight this gives the bias measured with antithetic noise pairs
+    (alpha_scale -0.19 against -0.23 +- 0.04 standard errors, beta_scale -0.08 against
+    -0.09 +- 0.01, vtas_scale -0.03 against -0.03 +- 0.01); on a 30-s synthetic maneuver
+    with five times tactical-grade gyro noise it over-corrects alpha_scale by about a quarter
+    (bias -0.29 +- 0.04 standard errors -> +0.09 +- 0.04; beta_scale -0.27 -> 0.00)."""
+    e = np.zeros(prob.size)
+    local = prob.gf + prob.lf
+    st = np.array([i for i, n in enumerate(local) if n not in OUTPUT_ONLY], dtype=int)
+    for k, seg in enumerate(prob.segments):
+        vals = prob.segment_values(x, k)
+        _, sens = evaluations[k]
+        idx = prob.index(k)
+        n = len(seg.t)
+        a = minv[np.ix_(idx, idx)] @ gradients[k]  # (P_k, 6 N)
+        for c in SCALED_OUTPUTS:
+            name = f"{c}_scale"
+            if name not in local or c not in seg.outputs:
+                continue
+            rows = np.flatnonzero(prob.masks[k][c])
+            at = np.unique(np.r_[rows[::BIAS_ROW_STEP], rows[-1]])
+            unit = np.zeros((len(at), n))
+            unit[np.arange(len(at)), at] = 1.0
+            jc = _scaled_input_gradients(prob, k, vals, {c: unit})  # rows of J_c at ``at``
+            s_c = sens[c][at]
+            eps = jc - s_c[:, st] @ a[st]
+            per_sample = np.sum(eps * (jc - s_c @ a), axis=1)
+            total = float(np.sum(np.interp(rows, at, per_sample))) / rvar[c]
+            e[idx[local.index(name)]] -= total / vals[name]
+    return minv @ e
 
 
 def _extended_problem(
@@ -434,12 +503,18 @@ def fit_output_error(
     max_lag_fraction: float = 0.25,
     input_noise: bool = False,
     consider: Mapping[str, float] | None = None,
+    input_noise_bias: bool = False,
 ) -> OutputErrorFit:
     """Estimate the free parameters over the windows ``segments``.
 
     ``start[k]`` holds every parameter's start (or fixed) value for window k; global
     parameters take their start value from window 0. ``input_noise``: add the share of the
-    white noise on the measured inputs to the covariance (``_input_noise_covariance``).
+    white noise on the measured inputs to the covariance (``_input_noise_covariance``);
+    with ``input_noise_bias`` also remove the second-order bias that noise gives the air-data
+    scale factors (``_input_noise_bias``; the estimates move, the covariance and residual
+    statistics stay those of the fitted point). Off by default: it moves a weakly excited
+    scale factor by a tenth of a standard error or more (the demo Dutch roll's alpha_scale
+    0.13 SE, across its warn threshold), where the second-order expansion is least sure.
     ``consider``: fixed parameters (name -> prior standard deviation) whose uncertainty is
     added to the free estimates' covariance (``_consider_share``); their sensitivities come
     from the same final tangent-model evaluation as the free ones'.
@@ -507,7 +582,11 @@ def fit_output_error(
         c = _residual_correlation_information(prob, x, rvar, max_lag_fraction)
         cov = cov @ c @ cov
     if input_noise:
-        cov = cov + _input_noise_covariance(prob, x, rvar, np.linalg.inv(m), evaluations)
+        minv = np.linalg.inv(m)
+        gradients: list[np.ndarray] = []
+        cov = cov + _input_noise_covariance(prob, x, rvar, minv, evaluations, gradients)
+        if input_noise_bias:
+            x = x - _input_noise_bias(prob, x, rvar, minv, evaluations, gradients)
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     cov_plain = se_plain = None
     if consider:

@@ -429,6 +429,8 @@ def _run(
                         colored_residuals=config.colored_residuals,
                         max_lag_fraction=config.max_lag_fraction,
                         input_noise=config.input_noise_draws > 0,
+                        # opt-in scale-factor bias removal, once CompatibilityConfig has it
+                        input_noise_bias=bool(getattr(config, "input_noise_bias", False)),
                         consider={n: v for n, v in considered.items() if n not in gfree + lfree},
                     )
                 return out, gfree
