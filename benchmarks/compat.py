@@ -30,6 +30,8 @@ Open miss over 100 seeds: alpha_scale and beta_scale lie low by about 0.2 and 0.
 (antithetic pairs of injected input noise: -0.21 +- 0.04 and -0.13 +- 0.01; 0.03 from the
 output noise), the errors-in-variables bias of output error with noisy inputs: the modelled
 flow angle that the scale multiplies carries the integrated gyro and accelerometer noise.
+The estimator can remove it (``fit_output_error(input_noise_bias=True)``, to -0.00 and -0.05
+on the same pairs); it is off by default, as here.
 
 Run: ``python benchmarks/compat.py [--quick] [--runs N] [--sim-runs N]`` (``--quick``: 12
 synthetic and 3 6-DOF runs, results/compat_quick.json; with ``--runs`` or ``--sim-runs``
