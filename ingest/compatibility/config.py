@@ -131,6 +131,8 @@ class CompatibilityConfig:
     ``input_noise_draws``: > 0 adds the standard-error share of the noise on the measured
     accelerations and rates (level estimated from the data), computed exactly by the adjoint
     of the tangent model (the count itself is no longer used); 0 ignores input noise;
+    ``input_noise_bias``: remove the second-order bias that white noise on those inputs gives
+    the air-data scale factors (errors in variables; off by default, see docs);
     ``max_correlation``: pairwise estimate correlation above which the problem is called
     unidentifiable. ``identify``: with the default free set, fit a single maneuver only with
     the parameters it identifies: a sensor parameter whose standard error times
@@ -169,6 +171,7 @@ class CompatibilityConfig:
     colored_residuals: bool = False
     max_lag_fraction: float = 0.25
     input_noise_draws: int = 24
+    input_noise_bias: bool = False
     identify: bool = True
     identified_correlation: float = 0.95
     method: str = "auto"

@@ -430,7 +430,7 @@ def _run(
                         max_lag_fraction=config.max_lag_fraction,
                         input_noise=config.input_noise_draws > 0,
                         # opt-in scale-factor bias removal, once CompatibilityConfig has it
-                        input_noise_bias=bool(getattr(config, "input_noise_bias", False)),
+                        input_noise_bias=config.input_noise_bias,
                         consider={n: v for n, v in considered.items() if n not in gfree + lfree},
                     )
                 return out, gfree
