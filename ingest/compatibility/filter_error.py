@@ -66,6 +66,10 @@ _S, _V, _H, _G = slice(0, 3), slice(3, 6), 6, slice(7, 10)
 SIGMA_FLOOR = 0.01  # m/s: turbulence intensity below this is calm air
 TAU_RANGE = (0.2, 60.0)  # s
 DAMPING = 1e-6  # least Levenberg-Marquardt damping of the normalised information matrix
+# Gust time constants the estimate's sensitivity is taken at, as factors of the estimated one
+# (the first-order isotropic gust model against Dryden spectra, body-axis gusts in turns and
+# gust-driven motion; see docs/compatibility.md, "Filter error", gust-model sensitivity).
+GUST_TAU_FACTORS = (0.25, 4.0)
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,7 @@ class FilterErrorFit:
     nominal: dict[str, np.ndarray]
     rows: np.ndarray  # (N, p, 10) output rows of the error state, outputs in ``order``
     order: tuple[str, ...]
+    covariance_gust: np.ndarray | None = None  # gust-model sensitivity part (``_gust_spread``)
 
 
 def _skew_cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -222,6 +227,41 @@ def _transition(f: np.ndarray, g: np.ndarray, dt: np.ndarray, decay: np.ndarray)
     for i in range(7, 10):
         phi[:, i, i] = decay
     return phi
+
+
+def _gust_spread(
+    model: _Model,
+    order: Sequence[str],
+    res: np.ndarray,
+    mask: np.ndarray,
+    noise: _Noise,
+    q_rates: np.ndarray,
+    q_accel: np.ndarray,
+) -> np.ndarray:
+    """Covariance of the estimate's shifts when the gust time constant is another
+    (``GUST_TAU_FACTORS`` times the estimated one): sum of s s' over the alternatives, s the
+    Gauss-Newton step from the estimate under that gust model (its linearised refit).
+
+    The gust model is first-order, isotropic and in NED axes; real turbulence is not (Dryden
+    lateral and vertical spectra, gusts frozen in body axes while the aircraft turns, motion
+    driven by the gust). Where a parameter is identified only through the gust statistics (the
+    vane scale factor of a windup turn: a slow alpha ramp the gust could also make) its
+    estimate depends on that model, and this part of the standard error says how much.
+    """
+
+    def step(nz: _Noise) -> np.ndarray:
+        gram = _forward(model, order, res, mask, nz, q_rates, q_accel)["gram"]
+        m = gram[1:, 1:]
+        d = np.sqrt(np.diag(m))
+        return _step(m / np.outer(d, d), gram[1:, 0] / d) / d
+
+    base = step(noise)
+    cov = np.zeros((res.shape[2] - 1,) * 2)
+    for f in GUST_TAU_FACTORS:
+        tau = float(np.clip(noise.tau * f, *TAU_RANGE))
+        s = step(_Noise(noise.rvar, noise.sigma, tau)) - base
+        cov += np.outer(s, s)
+    return cov
 
 
 def _dependent_directions(m: np.ndarray, max_correlation: float) -> int:
@@ -537,6 +577,7 @@ def fit_filter_error(
     d = np.sqrt(np.diag(minfo))
     cov = normalised_inverse(minfo / np.outer(d, d)) / np.outer(d, d)
     se = np.sqrt(np.diag(cov))
+    cov_gust = _gust_spread(model, order, res, mask, noise, q_rates, q_accel)
     x0 = out["x_post"][:, :, 0]
     xs, _, _ = _smooth(x0, out["x_prior"][:, :, 0], out["p_post"], out["p_prior"], out["phi_b"])
     smoothed = np.matmul(out["phi_in"], xs[model.blk][:, :, None])[:, :, 0]
@@ -564,6 +605,7 @@ def fit_filter_error(
             nominal=model.nominal,
             rows=model.rows,
             order=tuple(order),
+            covariance_gust=cov_gust,
         ),
         noise,
     )
@@ -633,9 +675,10 @@ def run_filter_error(
     channels: Mapping[str, np.ndarray],
     *,
     config: CompatibilityConfig | None = None,
-) -> tuple[CompatibilityResult, dict[str, float]]:
+) -> tuple[CompatibilityResult, dict[str, object]]:
     """``reconstruct_filter_error`` and its figures: ``turbulence_sigma`` [m/s],
-    ``turbulence_tau`` [s], ``filter_iterations``."""
+    ``turbulence_tau`` [s], ``filter_iterations``, ``gust_model_std_errors`` (per sensor
+    parameter, the gust-model sensitivity the verdict considers, ``_gust_spread``)."""
     config = config or CompatibilityConfig()
     t, inputs, outputs, sources, kept = _prepare(t, channels)
     # A slower channel interpolated onto the time base counts at its own samples only.
@@ -708,6 +751,11 @@ def run_filter_error(
             fit, global_free = fit_with(global_free, local_free)
     values = fit.values_by_segment[0]
     se_by = dict(zip(fit.names, fit.std_errors, strict=True))
+    # The estimates' sensitivity to the gust model: a consider part for the verdict only (the
+    # standard errors stay the plain bounds of the estimated gust model).
+    gust_se = {}
+    if fit.covariance_gust is not None:
+        gust_se = dict(zip(fit.names, np.sqrt(np.diag(fit.covariance_gust)), strict=True))
     given = set(config.values) | set(config.fixed) | set(reasons)
     params: list[ParameterEstimate] = []
     for name in (*global_names(), *local_names()):
@@ -734,7 +782,9 @@ def run_filter_error(
         denom = float(np.sqrt(np.mean(z[ok] ** 2)) + np.sqrt(np.mean(y[ok] ** 2)))
         fits.append(ChannelFit(name=name, source=sources[name], rms=rms, n_samples=int(ok.sum()),
                                tic=rms / denom if denom > 0 else float("nan")))  # fmt: skip
-    checks, verdict = judge(params, fits, config.limits, converged=fit.converged)
+    checks, verdict = judge(
+        params, fits, config.limits, converged=fit.converged, gust_model=gust_se
+    )
     sensor_final = {k: v for k, v in values.items() if k in sensor}
     used = {c: np.asarray(channels[c], float)[kept] for c in list(inputs) + list(sources.values())}
     corrected = apply_corrections(t, used, sensor_final, geometry=config.geometry,
@@ -768,9 +818,12 @@ def run_filter_error(
         ),  # fmt: skip
         measured=outputs,
     )
-    figures = {
+    figures: dict[str, object] = {
         "turbulence_sigma": float(fit.sigma),
         "turbulence_tau": float(fit.tau),
         "filter_iterations": int(fit.iterations),
+        "gust_model_std_errors": {
+            n: float(v) for n, v in gust_se.items() if PARAMETERS[n].channel is not None
+        },
     }
     return result, figures

@@ -58,7 +58,7 @@ def reconstruct_maneuver(
     config: CompatibilityConfig,
     method: str,
     window_s: float | None = None,
-) -> tuple[CompatibilityResult, dict[str, float]]:
+) -> tuple[CompatibilityResult, dict[str, object]]:
     """The check by ``method`` (``output_error``: ``reconstruct``, or ``reconstruct_record``
     with ``window_s``; ``filter_error``: the filter-error method) and the filter-error
     figures (turbulence sigma [m/s] and time constant [s]; empty for output error)."""

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 
 from .config import CompatibilityLimits
 from .parameters import PARAMETERS
@@ -54,15 +54,19 @@ def judge(
     limits: CompatibilityLimits,
     *,
     converged: bool,
+    gust_model: Mapping[str, float] | None = None,
 ) -> tuple[tuple[LimitCheck, ...], str]:
     """Checks of every free sensor parameter and every fitted channel, and the overall verdict.
 
     A check fails when |value| > limit, warns when |value| > warn_fraction * limit or when
     sigma_factor standard errors exceed the limit (the estimate cannot show compliance). The
-    standard errors include the consider part of the fixed parameters (``std_error`` vs
-    ``std_error_plain``); an excess over the limit smaller than sigma_factor times that part
-    alone (sqrt(se^2 - se_plain^2)) warns instead of failing: a fixed parameter's error can
-    produce it.
+    standard errors include a consider part (``std_error`` vs ``std_error_plain``): the fixed
+    parameters' prior uncertainty (output error) or the estimate's sensitivity to the gust
+    model (filter error); an excess over the limit smaller than sigma_factor times that part
+    alone (sqrt(se^2 - se_plain^2)) warns instead of failing: a fixed parameter's error, or
+    the gust model, can produce it. ``gust_model``: per parameter the filter-error estimate's
+    sensitivity to the gust model (standard deviation), added to the check's standard error
+    and to the consider part (the parameter's own ``std_error`` stays the plain bound).
     """
     checks: list[LimitCheck] = []
     for p in parameters:
@@ -78,20 +82,25 @@ def judge(
             continue
         plain = p.std_error if p.std_error_plain is None else p.std_error_plain
         consider = math.sqrt(max(p.std_error**2 - plain**2, 0.0)) if plain == plain else 0.0
-        verdict = _grade(value, p.std_error, limit, limits, consider)
+        gust = float((gust_model or {}).get(p.name, 0.0))
+        sigma = math.sqrt(p.std_error**2 + gust**2)
+        consider = math.hypot(consider, gust)
+        verdict = _grade(value, sigma, limit, limits, consider)
         what = "|K - 1|" if kind == "scale" else "|bias|"
-        note = f", {plain:.2g} without the fixed parameters" if consider > 0.1 * plain else ""
+        note = f", {plain:.2g} plain bound" if consider > 0.1 * plain else ""
+        if gust > 0.1 * plain:
+            note += f", gust model {gust:.2g}"
         checks.append(
             LimitCheck(
                 name=p.name,
                 kind=kind,
                 channel=p.channel,
                 value=value,
-                std_error=p.std_error,
+                std_error=sigma,
                 limit=limit,
                 verdict=verdict,
                 message=f"{p.name}: {what} = {abs(value):.4g} {p.unit if kind == 'bias' else ''}"
-                f" (+/- {p.std_error:.2g}{note}), limit {limit:.4g}".replace("  ", " "),
+                f" (+/- {sigma:.2g}{note}), limit {limit:.4g}".replace("  ", " "),
             )
         )
     for f in fits:
