@@ -92,7 +92,7 @@ class BlockChecks:
             part = np.partition(sample, [k1, k2])
             acc.p_lo = min(acc.p_lo, float(part[k1]))
             acc.p_hi = max(acc.p_hi, float(part[k2]))
-        _runs(acc, v, z, d.size)
+        acc.add_runs(v, z, d.size)
         if acc.wrap:
             d = _wrap_fast(d)
         _spikes(acc, v, d, gidx, offset)
@@ -117,34 +117,6 @@ def _wrap_fast(d: np.ndarray) -> np.ndarray:
         y[out] = np.remainder(y[out], 2 * math.pi)
     y -= math.pi
     return y
-
-
-def _runs(acc: ChannelChecks, v: np.ndarray, z: np.ndarray, n_steps: int) -> None:
-    """Longest and trailing run of zero steps, as ChannelChecks._runs (``z``: zero steps)."""
-    eq_first = acc.prev is not None and v[0] == acc.prev
-    if z.size == 0:
-        lead = 0
-        longest_inside = 0
-        trail = 0
-    else:
-        breaks = np.flatnonzero(np.diff(z) != 1)
-        starts = np.concatenate(([0], breaks + 1))
-        ends = np.concatenate((breaks, [z.size - 1]))
-        lengths = ends - starts + 1
-        longest_inside = int(lengths.max())
-        lead = int(lengths[0]) if z[0] == 0 else 0
-        trail = int(lengths[-1]) if z[-1] == n_steps - 1 else 0
-    if eq_first:
-        carried = acc.run + 1
-        if lead == n_steps:  # the whole chunk continues the run
-            acc.run = carried + lead
-            acc.longest_run = max(acc.longest_run, acc.run)
-            return
-        acc.longest_run = max(acc.longest_run, carried + lead)
-    acc.longest_run = max(acc.longest_run, longest_inside)
-    acc.run = trail if trail else 0
-    if n_steps == 0 and not eq_first:
-        acc.run = 0
 
 
 def _spikes(

@@ -193,8 +193,12 @@ class ChannelChecks:
         self.prev = float(v[-1])
 
     def _runs(self, v: np.ndarray, d: np.ndarray) -> None:
+        self.add_runs(v, np.flatnonzero(d == 0), d.size)  # step i joins v[i] and v[i+1]
+
+    def add_runs(self, v: np.ndarray, z: np.ndarray, n_steps: int) -> None:
+        """Longest and trailing run of identical values (frozen check) from the chunk's valid
+        samples ``v``, the indices ``z`` of its zero steps and its number of steps."""
         eq_first = self.prev is not None and v[0] == self.prev
-        z = np.flatnonzero(d == 0)  # step i joins v[i] and v[i+1]
         if z.size == 0:
             lead = 0
             longest_inside = 0
@@ -206,17 +210,17 @@ class ChannelChecks:
             lengths = ends - starts + 1
             longest_inside = int(lengths.max())
             lead = int(lengths[0]) if z[0] == 0 else 0
-            trail = int(lengths[-1]) if z[-1] == d.size - 1 else 0
+            trail = int(lengths[-1]) if z[-1] == n_steps - 1 else 0
         if eq_first:
             carried = self.run + 1
-            if lead == d.size:  # the whole chunk continues the run
+            if lead == n_steps:  # the whole chunk continues the run
                 self.run = carried + lead
                 self.longest_run = max(self.longest_run, self.run)
                 return
             self.longest_run = max(self.longest_run, carried + lead)
         self.longest_run = max(self.longest_run, longest_inside)
         self.run = trail if trail else 0
-        if d.size == 0 and not eq_first:
+        if n_steps == 0 and not eq_first:
             self.run = 0
 
     def _spikes(self, v: np.ndarray, d: np.ndarray, gidx: np.ndarray | None, offset: int) -> None:
