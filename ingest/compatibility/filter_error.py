@@ -45,14 +45,12 @@ from .estimator import (
     input_noise_sigma,
     normalised_inverse,
 )
-from .interpolated import keep_own_samples
 from .kinematics import SegmentData, simulate
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
 from .reconstruct import (
     _FIX_ORDER,
     _first_to_fix,
-    _free_sets,
-    _prepare,
+    _setup,
     _start_locals,
     _unidentified,
 )
@@ -680,15 +678,10 @@ def run_filter_error(
     ``turbulence_tau`` [s], ``filter_iterations``, ``gust_model_std_errors`` (per sensor
     parameter, the gust-model sensitivity the verdict considers, ``_gust_spread``)."""
     config = config or CompatibilityConfig()
-    t, inputs, outputs, sources, kept = _prepare(t, channels)
-    # A slower channel interpolated onto the time base counts at its own samples only.
-    fit_outputs, sample_notes = keep_own_samples(t, outputs, sources)
-    unknown = tuple(n for n in config.values if n not in PARAMETERS)
-    if unknown:
-        raise CompatibilityError("unknown parameter names in config.values", parameters=unknown)
-    global_free, local_free = _free_sets(outputs, config)
-    if not global_free and not local_free:
-        raise CompatibilityError("no free parameters")
+    p = _setup(t, channels, config)
+    t, inputs, outputs, sources, kept = p.t, p.inputs, p.outputs, p.sources, p.kept
+    fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
+    global_free, local_free = p.global_free, p.local_free
     sensor = {n_: PARAMETERS[n_].nominal for n_ in global_names()}
     sensor.update({k: float(v) for k, v in config.values.items() if k in sensor})
     accel = np.column_stack([inputs[c] for c in ACCEL_CHANNELS])

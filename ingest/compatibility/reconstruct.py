@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -337,13 +338,26 @@ def _start_locals(
     return s
 
 
-def _run(
-    t: np.ndarray,
-    channels: Mapping[str, np.ndarray],
-    config: CompatibilityConfig,
-    window_s: float | None,
-    prior_std_errors: Mapping[str, float] | None = None,
-) -> CompatibilityResult:
+@dataclass(frozen=True)
+class _Setup:
+    """What both reconstructions start from (``_setup``)."""
+
+    t: np.ndarray
+    inputs: dict[str, np.ndarray]
+    outputs: dict[str, np.ndarray]
+    sources: dict[str, str]
+    kept: np.ndarray
+    fit_outputs: dict[str, np.ndarray]
+    sample_notes: list[str]
+    global_free: tuple[str, ...]
+    local_free: tuple[str, ...]
+
+
+def _setup(
+    t: np.ndarray, channels: Mapping[str, np.ndarray], config: CompatibilityConfig
+) -> _Setup:
+    """Channels prepared, slower interpolated outputs marked, names checked, free sets; shared
+    by output error (``_run``) and filter error."""
     t, inputs, outputs, sources, kept = _prepare(t, channels)
     # A slower channel interpolated onto the time base counts at its own samples only.
     fit_outputs, sample_notes = keep_own_samples(t, outputs, sources)
@@ -353,6 +367,23 @@ def _run(
     global_free, local_free = _free_sets(outputs, config)
     if not global_free and not local_free:
         raise CompatibilityError("no free parameters")
+    return _Setup(
+        t, inputs, outputs, sources, kept, fit_outputs, list(sample_notes), global_free,
+        local_free,
+    )  # fmt: skip
+
+
+def _run(
+    t: np.ndarray,
+    channels: Mapping[str, np.ndarray],
+    config: CompatibilityConfig,
+    window_s: float | None,
+    prior_std_errors: Mapping[str, float] | None = None,
+) -> CompatibilityResult:
+    p = _setup(t, channels, config)
+    t, inputs, outputs, sources, kept = p.t, p.inputs, p.outputs, p.sources, p.kept
+    fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
+    global_free, local_free = p.global_free, p.local_free
 
     # Window boundaries (sample indices); the last window absorbs a short remainder.
     n = len(t)
