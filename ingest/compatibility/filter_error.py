@@ -39,6 +39,8 @@ from .estimator import (
     NOISE_FLOOR,
     OutputErrorFit,
     _check_identifiable,
+    _consider_share,
+    _extended_problem,
     _gram,
     _Problem,
     _residual,
@@ -50,6 +52,7 @@ from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names,
 from .reconstruct import (
     _FIX_ORDER,
     _first_to_fix,
+    _prior_sigma,
     _setup,
     _start_locals,
     _unidentified,
@@ -76,7 +79,10 @@ class FilterErrorFit:
     parameters, ``information`` M (the inverse covariance), ``values_by_segment`` every
     parameter's value; ``noise_variance`` R per output; ``sigma``/``tau`` the estimated
     turbulence intensity [m/s] and time constant [s]; ``smoothed`` the smoothed error state
-    per sample (N, 10), ``innovations`` per output (NaN where no sample)."""
+    per sample (N, 10), ``innovations`` per output (NaN where no sample). With consider
+    parameters, ``std_errors``/``covariance`` include their share and ``std_errors_plain``/
+    ``covariance_plain`` are without it (else ``None``); ``considered`` maps each consider
+    parameter to its prior standard deviation (as ``estimator.OutputErrorFit``)."""
 
     names: tuple[str, ...]
     values: np.ndarray
@@ -96,6 +102,9 @@ class FilterErrorFit:
     rows: np.ndarray  # (N, p, 10) output rows of the error state, outputs in ``order``
     order: tuple[str, ...]
     covariance_gust: np.ndarray | None = None  # gust-model sensitivity part (``_gust_spread``)
+    std_errors_plain: np.ndarray | None = None
+    covariance_plain: np.ndarray | None = None
+    considered: Mapping[str, float] | None = None
 
 
 def _skew_cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -468,8 +477,14 @@ def fit_filter_error(
     free: Sequence[str],
     config: CompatibilityConfig,
     noise: _Noise | None = None,
+    consider: Mapping[str, float] | None = None,
 ) -> tuple[FilterErrorFit, _Noise]:
-    """Estimate the free parameters of one maneuver by the filter-error method."""
+    """Estimate the free parameters of one maneuver by the filter-error method.
+
+    ``consider``: fixed parameters (name -> prior standard deviation) whose uncertainty is
+    added to the free estimates' covariance (``estimator._consider_share``), with the
+    information matrix of the final filter pass: the filter is linear in the data, so their
+    output sensitivities go through it as extra columns beside the free ones'."""
     geometry, gravity = config.geometry, config.gravity
     gfree = tuple(nm for nm in free if not PARAMETERS[nm].local)
     lfree = tuple(nm for nm in free if PARAMETERS[nm].local)
@@ -570,11 +585,34 @@ def fit_filter_error(
     # Final pass at the estimate (linearised there) for the statistics and the states.
     if np.any(x != lin_x):
         model, res = linearise(x)
-    out = _forward(model, order, res, mask, noise, q_rates, q_accel)
-    minfo = out["gram"][1:, 1:]
+    consider = {nm: float(v) for nm, v in (consider or {}).items() if nm not in labels}
+    columns = res
+    if consider:
+        ext, x_ext, free_pos, _, prior = _extended_problem(prob, x, consider)
+        cons_pos = np.setdiff1d(np.arange(ext.size), free_pos)
+        _, sens_ext = ext.evaluate(x_ext, 0, sensitivities=True)
+        assert sens_ext is not None
+        extra = np.zeros((n, len(order), len(cons_pos)))
+        for j, o in enumerate(order):
+            ok = mask[:, j] > 0
+            extra[ok, j] = sens_ext[o][ok][:, cons_pos]
+        columns = np.concatenate([res, extra], axis=2)
+    out = _forward(model, order, columns, mask, noise, q_rates, q_accel)
+    nf = len(labels)
+    minfo = out["gram"][1 : 1 + nf, 1 : 1 + nf]
     d = np.sqrt(np.diag(minfo))
     cov = normalised_inverse(minfo / np.outer(d, d)) / np.outer(d, d)
     se = np.sqrt(np.diag(cov))
+    cov_plain = se_plain = None
+    if consider:
+        # the Gram's columns in the extended problem's order (free, then consider positions)
+        where = np.empty(ext.size, dtype=int)
+        where[free_pos] = np.arange(nf)
+        where[cons_pos] = nf + np.arange(len(cons_pos))
+        m_ext = out["gram"][1:, 1:][np.ix_(where, where)]
+        cov_plain, se_plain = cov, se
+        cov = cov + _consider_share(ext, m_ext, free_pos, prior)
+        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     cov_gust = _gust_spread(model, order, res, mask, noise, q_rates, q_accel)
     x0 = out["x_post"][:, :, 0]
     xs, _, _ = _smooth(x0, out["x_prior"][:, :, 0], out["p_post"], out["p_prior"], out["phi_b"])
@@ -604,6 +642,9 @@ def fit_filter_error(
             rows=model.rows,
             order=tuple(order),
             covariance_gust=cov_gust,
+            std_errors_plain=se_plain,
+            covariance_plain=cov_plain,
+            considered=consider or None,
         ),
         noise,
     )
@@ -656,16 +697,18 @@ def reconstruct_filter_error(
     channels: Mapping[str, np.ndarray],
     *,
     config: CompatibilityConfig | None = None,
+    prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
     """Flight-path reconstruction of one maneuver by the filter-error method (turbulent air).
 
-    Inputs as ``reconstruct``; the same free sets, identifiability rule and verdict. The
+    Inputs as ``reconstruct`` (``prior_std_errors`` too: the consider covariance of fixed
+    parameters); the same free sets, identifiability rule and verdict. The
     result's ``predicted`` outputs include the smoothed gust and error states,
     ``reconstructed`` adds the wind time history ``wind_n wind_e wind_d``, ``fits`` hold the
     innovation RMS per output, and the first warning names the method with the estimated
     turbulence intensity and time constant.
     """
-    return run_filter_error(t, channels, config=config)[0]
+    return run_filter_error(t, channels, config=config, prior_std_errors=prior_std_errors)[0]
 
 
 def run_filter_error(
@@ -673,6 +716,7 @@ def run_filter_error(
     channels: Mapping[str, np.ndarray],
     *,
     config: CompatibilityConfig | None = None,
+    prior_std_errors: Mapping[str, float] | None = None,
 ) -> tuple[CompatibilityResult, dict[str, object]]:
     """``reconstruct_filter_error`` and its figures: ``turbulence_sigma`` [m/s],
     ``turbulence_tau`` [s], ``filter_iterations``, ``gust_model_std_errors`` (per sensor
@@ -699,13 +743,28 @@ def run_filter_error(
     # Parameters fixed as unidentifiable (by the check in the fit, then by the rule).
     reasons: dict[str, str] = {}
     noise: _Noise | None = None
+    # Consider parameters, as output error (``reconstruct._run``): those fixed for want of
+    # identifiability (prior sigma from prior_std_errors, else limit / sqrt(3)) and fixed
+    # ones given a prior standard error.
+    bad = tuple(n for n in (prior_std_errors or {}) if n not in PARAMETERS)
+    if bad:
+        raise CompatibilityError("unknown parameter names in prior_std_errors", parameters=bad)
+    considered = {n: float(v) for n, v in (prior_std_errors or {}).items() if v > 0.0}
+
+    def consider(name: str) -> None:
+        sigma = _prior_sigma(name, config, prior_std_errors)
+        if sigma is not None and sigma > 0.0:
+            considered[name] = sigma
 
     def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]):
         nonlocal noise
         while True:
             try:
                 with np.errstate(invalid="ignore", divide="ignore"):
-                    fit, noise = fit_filter_error(seg, start, gfree + lfree, config, noise)
+                    fit, noise = fit_filter_error(
+                        seg, start, gfree + lfree, config, noise,
+                        consider={n: v for n, v in considered.items() if n not in gfree + lfree},
+                    )  # fmt: skip
                 return fit, gfree
             except CompatibilityError as exc:
                 drop = None if config.free is not None else _first_to_fix(exc.parameters)
@@ -713,6 +772,7 @@ def run_filter_error(
                     raise
                 gfree = tuple(n for n in gfree if n != drop)
                 start[drop] = sensor[drop]  # not a warm-start estimate of an earlier round
+                consider(drop)
                 reasons[drop] = (
                     f"fixed at {sensor[drop]:g}: not identifiable from this maneuver "
                     f"(with {', '.join(n for n in exc.parameters if n != drop)})"
@@ -726,7 +786,7 @@ def run_filter_error(
                 covariance=fit.covariance, noise_variance=fit.noise_variance,
                 values_by_segment=fit.values_by_segment, iterations=fit.iterations,
                 converged=fit.converged, cost=0.0, warnings=fit.warnings,
-                information=fit.information,
+                information=fit.information, std_errors_plain=fit.std_errors_plain,
             )  # fmt: skip
             drops = _unidentified(proxy, config)
             if not drops:
@@ -735,6 +795,7 @@ def run_filter_error(
                 value = float(config.values.get(name, PARAMETERS[name].nominal))
                 start[name] = value
                 reasons[name] = f"fixed at {value:.4g}: {why}"
+                consider(name)
             global_free = tuple(n for n in global_free if n not in drops)
             local_free = tuple(n for n in local_free if n not in drops)
             # Warm start: the parameters still free from the last estimate (the noise
@@ -744,8 +805,10 @@ def run_filter_error(
             fit, global_free = fit_with(global_free, local_free)
     values = fit.values_by_segment[0]
     se_by = dict(zip(fit.names, fit.std_errors, strict=True))
+    se_plain = fit.std_errors if fit.std_errors_plain is None else fit.std_errors_plain
+    plain_by = dict(zip(fit.names, se_plain, strict=True))
     # The estimates' sensitivity to the gust model: a consider part for the verdict only (the
-    # standard errors stay the plain bounds of the estimated gust model).
+    # standard errors hold the fixed parameters' consider part, not the gust model's).
     gust_se = {}
     if fit.covariance_gust is not None:
         gust_se = dict(zip(fit.names, np.sqrt(np.diag(fit.covariance_gust)), strict=True))
@@ -758,7 +821,8 @@ def run_filter_error(
             params.append(
                 ParameterEstimate(
                     name=name, value=values[name], std_error=float(se_by.get(name, np.nan)),
-                    unit=spec.unit, free=free, channel=spec.channel, reason=reasons.get(name),
+                    std_error_plain=float(plain_by.get(name, np.nan)), unit=spec.unit,
+                    free=free, channel=spec.channel, reason=reasons.get(name),
                 )
             )  # fmt: skip
     # Predicted sensor readings: nominal plus the smoothed error state through the rows.
@@ -796,6 +860,8 @@ def run_filter_error(
         reconstructed=reconstructed,
         corrected=corrected,
         covariance=fit.covariance,
+        covariance_plain=fit.covariance if fit.covariance_plain is None else fit.covariance_plain,
+        considered=dict(fit.considered or {}),
         covariance_names=fit.names,
         converged=fit.converged,
         iterations=fit.iterations,
