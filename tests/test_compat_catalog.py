@@ -9,6 +9,7 @@ standard errors.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -24,7 +25,7 @@ from ftdb.settings import load_settings
 from ingest.compatibility import CompatibilityError, reconstruct, run_on_record
 from ingest.compatibility.step import COMPAT_CHANNELS, config_from_profile
 from ingest.pipeline import ingest_path, register_post_ingest_step
-from ingest.profiles import load_profile
+from ingest.profiles import builtin_profiles, load_profile
 from tests.cli_run import run_cli
 from tests.ingest_fixtures import COMPAT_PARAM_SOURCE, snapshot, write_flight
 
@@ -166,6 +167,81 @@ def test_api_per_maneuver_with_fixed_and_explicit_free_parameters(demo) -> None:
     assert sorted(c["maneuver_id"] for c in run.checks) == sorted(m.id for m in mans)
 
 
+AIRSPEED = ("vtas_bias", "vtas_scale")
+
+
+def test_priors_from_the_whole_record(demo, capsys) -> None:
+    """``--priors whole``: the whole-record fit first, then each maneuver with its sensor
+    estimates as priors. A maneuver that cannot identify the airspeed parameters gets them
+    fixed at the record values (not nominal, as without priors); what it identifies stays
+    within 3 standard errors (those include the priors' consider part) of the demo truth."""
+    cat, record_id, truth = demo
+    errors = truth["sensors"]["errors"]
+    base = ["records", "compat", str(record_id), "--set", "attitude_biases=on", "--json"]
+    code, out, err = _run([*base, "--priors", "whole"], capsys)
+    assert code == 0, err
+    record, *mans = json.loads(out)["checks"]
+    assert record["maneuver_id"] is None and len(record["figures"]["windows"]) == 3
+    assert record["store_path"] and mans and all(m["maneuver_id"] for m in mans)
+    prior = {p["name"]: p for p in record["figures"]["parameters"] if p["window"] is None}
+    fixed_at_prior = 0
+    for m in mans:
+        f = m["figures"]
+        assert f["priors"] == f"record check {record['id']}", f.get("priors")
+        assert f["method"] == "output_error"
+        assert set(f["prior_std_errors"]) == set(COMPAT_PARAM_SOURCE)  # sensors only
+        for name, se in f["prior_std_errors"].items():
+            assert se == prior[name]["std_error"], name
+        for p in f["parameters"]:
+            if p["name"] not in COMPAT_PARAM_SOURCE:
+                continue
+            channel, attr = COMPAT_PARAM_SOURCE[p["name"]]
+            true = float(errors[channel][attr])
+            if p["free"]:
+                assert abs(p["value"] - true) < 3.0 * p["std_error"], (m["maneuver_id"], p)
+            elif p["name"] in AIRSPEED and p["reason"]:
+                assert p["value"] == prior[p["name"]]["value"], p
+                fixed_at_prior += 1
+    assert fixed_at_prior >= 1  # the demo's doublet cannot separate the airspeed errors
+    assert prior["vtas_bias"]["value"] != 0.0 and prior["vtas_scale"]["value"] != 1.0
+    # without priors nothing changes: maneuver checks only, airspeed fixed at nominal
+    code, out, err = _run(base, capsys)
+    assert code == 0, err
+    plain = json.loads(out)["checks"]
+    assert [c["maneuver_id"] for c in plain] == [m["maneuver_id"] for m in mans]
+    nominal = 0
+    for c in plain:
+        assert "priors" not in c["figures"] and "prior_std_errors" not in c["figures"]
+        for p in c["figures"]["parameters"]:
+            if p["name"] in AIRSPEED and not p["free"]:
+                assert p["value"] == {"vtas_bias": 0.0, "vtas_scale": 1.0}[p["name"]]
+                nominal += 1
+    assert nominal >= 1
+    # the table names where the priors came from
+    code, out, err = _run(
+        base[:-1] + ["--priors", "whole", "-m", str(mans[0]["maneuver_id"])], capsys
+    )
+    assert code == 0, err
+    assert "record check" in out
+
+
+def test_priors_from_the_profile(demo) -> None:
+    """``[compatibility] priors = "whole"`` in the profile does the same as the argument;
+    ``priors="none"`` overrides it, and ``--whole`` ignores it."""
+    cat, record_id, _ = demo
+    with cat.session() as s:
+        rec = s.get(Record, record_id)
+        prof = load_profile(builtin_profiles()[rec.profile_name])
+    prof = dataclasses.replace(prof, compatibility={**prof.compatibility, "priors": "whole"})
+    run = run_on_record(cat, record_id, profile=prof)
+    assert run.checks[0]["maneuver_id"] is None
+    assert run.checks[1]["figures"]["priors"] == f"record check {run.checks[0]['id']}"
+    run = run_on_record(cat, record_id, profile=prof, priors="none")
+    assert all(c["maneuver_id"] and "priors" not in c["figures"] for c in run.checks)
+    run = run_on_record(cat, record_id, profile=prof, whole_record=True)
+    assert len(run.checks) == 1 and run.checks[0]["maneuver_id"] is None
+
+
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
@@ -177,6 +253,8 @@ def test_api_per_maneuver_with_fixed_and_explicit_free_parameters(demo) -> None:
         (["--whole", "--maneuvers", "OTHER"], "not both"),
         (["--free", "ax_bias,h0,h_bias"], ": parameters h_bias, h0: these parameters cannot"),
         (["--free", "u0", "--fix", "u0=50"], "both free and fixed"),
+        (["--priors", "other"], "priors 'other': expected one of none, whole"),
+        (["--priors", "whole", "--whole"], "priors from the whole record are for maneuvers"),
     ],
 )
 def test_bad_requests_give_one_line_and_write_nothing(demo, capsys, extra, message) -> None:

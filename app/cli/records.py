@@ -63,6 +63,13 @@ def compat(
     window: float = typer.Option(
         60.0, "--window", help="Window length [s] of a whole-record fit (initial states, wind)."
     ),
+    priors: str | None = typer.Option(
+        None,
+        "--priors",
+        help="'whole': fit the whole record first (stored as with --whole), then check each "
+        "maneuver with the record's sensor estimates and standard errors as priors; 'none': "
+        "nominal priors (default: the profile's [compatibility] priors, else none).",
+    ),
     free: str | None = typer.Option(
         None,
         "--free",
@@ -95,13 +102,14 @@ def compat(
         res = run_on_record(
             open_catalog(), record_id, maneuver_ids=_ids(maneuvers), whole_record=whole,
             window_s=window, free=split_names(free), fixed=_fixed(fix),
-            settings=parse_key_values(settings, "--set"), profile=profile,
+            settings=parse_key_values(settings, "--set"), profile=profile, priors=priors,
         )  # fmt: skip
     except CompatibilityError as exc:
         raise CliError(str(exc)) from exc
     if as_json:
         print_json(res.to_dict())
         return
+    with_priors = any(c["figures"].get("priors") for c in res.checks)
     rows = [
         {
             "check": c["id"],
@@ -109,6 +117,7 @@ def compat(
             "verdict": c["verdict"],
             "converged": c["figures"].get("converged"),
             "windows": len(c["figures"].get("windows") or []) or None,
+            **({"priors": c["figures"].get("priors")} if with_priors else {}),
             "message": c["message"],
         }
         for c in res.checks

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 __all__ = [
     "METHODS",
+    "PRIORS",
     "CompatibilityConfig",
     "CompatibilityLimits",
     "SensorGeometry",
@@ -17,6 +18,7 @@ __all__ = [
 
 Vector3 = tuple[float, float, float]
 METHODS: tuple[str, ...] = ("output_error", "filter_error", "auto")
+PRIORS: tuple[str, ...] = ("none", "whole")
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,11 @@ class CompatibilityConfig:
     scale length [m] giving the start time constant L / V, ``filter_block_s`` the filter's
     update interval [s], ``filter_iterations`` and ``filter_tolerance`` (relative change of
     the noise parameters) for the iterations.
+
+    ``priors``: where a catalog run on request (``run_on_record``) takes the per-maneuver
+    checks' priors from: ``none`` (``values`` or nominal, limit / sqrt(3) consider sigma) or
+    ``whole`` (a whole-record fit first; its sensor estimates and standard errors); the
+    reconstruction itself ignores it.
     """
 
     geometry: SensorGeometry = field(default_factory=SensorGeometry)
@@ -181,7 +188,10 @@ class CompatibilityConfig:
     filter_iterations: int = 60
     filter_tolerance: float = 0.01
     filter_relinearise: float = 0.5
+    priors: str = "none"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
             raise ValueError(f"method {self.method!r}: expected one of {', '.join(METHODS)}")
+        if self.priors not in PRIORS:
+            raise ValueError(f"priors {self.priors!r}: expected one of {', '.join(PRIORS)}")

@@ -15,7 +15,7 @@ committed row points to the same content); a killed process leaves at most orpha
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,10 +23,11 @@ import numpy as np
 
 from ingest.quality import CheckResult
 
-from .config import METHODS, CompatibilityConfig, CompatibilityLimits, SensorGeometry
+from .config import METHODS, PRIORS, CompatibilityConfig, CompatibilityLimits, SensorGeometry
 from .errors import CompatibilityError
 from .method import choose_method, reconstruct_maneuver
 from .parameters import PARAMETERS
+from .reconstruct import reconstruct
 from .result import CompatibilityResult
 
 __all__ = [
@@ -189,11 +190,13 @@ def _run_checks(
     window_s: float | None = None,
     strict: bool = False,
     extra: Mapping[str, Any] | None = None,
+    prior_std_errors: Mapping[str, float] | None = None,
 ) -> None:
     """Check each target and store its result (failures as a ``fail`` check, as at ingest).
 
     ``window_s``: whole-record fit in windows of that length. ``strict``: a problem with the
     requested parameters (a ``CompatibilityError`` naming parameters) raises instead.
+    ``prior_std_errors``: standard errors of the ``config.values`` priors (output error only).
     """
     for tg in targets:
         where = f"maneuver {tg.maneuver_id}" if tg.maneuver_id is not None else "the record"
@@ -202,9 +205,7 @@ def _run_checks(
         t, chans = read_window(COMPAT_CHANNELS, tg.t_start, tg.t_end)
         try:
             try:
-                res, fe_figures = reconstruct_maneuver(
-                    t, chans, config=config, method=method, window_s=window_s
-                )
+                res, fe_figures = _reconstruct(t, chans, config, method, window_s, prior_std_errors)
             except CompatibilityError as exc:
                 if not (config.method == "auto" and method == "filter_error"):
                     raise
@@ -215,8 +216,8 @@ def _run_checks(
                     "method_reason": f"{reason}; filter error could not run ({exc}); "
                     "output error instead",
                 }
-                res, fe_figures = reconstruct_maneuver(
-                    t, chans, config=config, method="output_error", window_s=window_s
+                res, fe_figures = _reconstruct(
+                    t, chans, config, "output_error", window_s, prior_std_errors
                 )
         except Exception as exc:  # noqa: BLE001 - one maneuver must not sink the record
             if strict and isinstance(exc, CompatibilityError) and exc.parameters:
@@ -245,11 +246,49 @@ def _run_checks(
             **(extra or {}),
             "store_path": stored.path,
         }
+        if prior_std_errors and how["method"] != "output_error" and "priors" in figures:
+            figures["priors"] = f"{figures['priors']} (values only: filter error)"
         add_check(
             CheckResult("compatibility", res.verdict, figures, f"compatibility {res.verdict} "
                         f"on {where}"),
             tg.maneuver_id,
         )  # fmt: skip
+
+
+def _reconstruct(
+    t: np.ndarray,
+    chans: Mapping[str, np.ndarray],
+    config: CompatibilityConfig,
+    method: str,
+    window_s: float | None,
+    prior_std_errors: Mapping[str, float] | None,
+) -> tuple[CompatibilityResult, dict[str, object]]:
+    """``reconstruct_maneuver``, or ``reconstruct`` with the priors' standard errors for an
+    output-error maneuver given them (the filter-error method has no consider covariance:
+    it uses the prior values only)."""
+    if prior_std_errors and method == "output_error" and window_s is None:
+        return reconstruct(t, chans, config=config, prior_std_errors=prior_std_errors), {}
+    return reconstruct_maneuver(t, chans, config=config, method=method, window_s=window_s)
+
+
+def record_priors(
+    figures: Mapping[str, Any], config: CompatibilityConfig
+) -> tuple[dict[str, float], dict[str, float]]:
+    """(values, standard errors) of a whole-record check's sensor parameters (no states or
+    wind) that it estimated with a finite standard error; names ``config.fixed`` holds are
+    left out (they keep their given values)."""
+    values: dict[str, float] = {}
+    std_errors: dict[str, float] = {}
+    for p in figures.get("parameters") or ():
+        name = p.get("name")
+        spec = PARAMETERS.get(name)
+        if spec is None or spec.local or not p.get("free") or name in config.fixed:
+            continue
+        value, se = p.get("value"), p.get("std_error")
+        if value is None or se is None or not (np.isfinite(value) and np.isfinite(se)):
+            continue
+        values[name], std_errors[name] = float(value), float(se)
+    return values, std_errors
 
 
 def post_ingest_step(ctx: Any) -> None:
@@ -319,7 +358,7 @@ def _check_names(free: Sequence[str] | None, fixed: Mapping[str, float]) -> None
         raise CompatibilityError("fixed value not finite", parameters=bad)
 
 
-_NOT_SETTINGS = frozenset({"geometry", "limits", "free", "values", "fixed"})
+_NOT_SETTINGS = frozenset({"geometry", "limits", "free", "values", "fixed", "priors"})
 
 
 def settings_names() -> tuple[str, ...]:
@@ -379,6 +418,7 @@ def run_on_record(
     fixed: Mapping[str, float] | None = None,
     settings: Mapping[str, Any] | None = None,
     profile: str | Path | Any | None = None,
+    priors: str | None = None,
 ) -> CompatRun:
     """Run the compatibility check on a record already in the catalog and store the results
     (check results with their time histories, one transaction) the same way as at ingest.
@@ -389,7 +429,12 @@ def run_on_record(
     (replaces the default and the profile's set; see ``PARAMETERS``); ``fixed``: parameters
     held at the given values; ``settings``: other ``CompatibilityConfig`` fields over the
     profile's (``settings_names()``, e.g. ``attitude_biases=True``); ``profile``: channel
-    profile (default: the built-in profile the record was ingested with).
+    profile (default: the built-in profile the record was ingested with); ``priors``:
+    ``whole`` fits the whole record first (stored as with ``whole_record``) and gives each
+    maneuver check the record's sensor estimates as ``config.values`` and their standard
+    errors as ``prior_std_errors`` (output error; filter error takes the values only), so a
+    parameter a maneuver cannot identify is fixed at the record estimate; ``none`` the
+    nominal priors; default: the profile's ``[compatibility] priors`` (else ``none``).
 
     Bad requests raise ``CompatibilityError`` (one line) and store nothing: unknown record, a
     maneuver of another record, unknown parameter or setting names, or requested parameters
@@ -409,7 +454,13 @@ def run_on_record(
     settings = _coerce_settings(settings)
     if whole_record and maneuver_ids:
         raise CompatibilityError("give maneuvers or the whole record, not both")
-    if whole_record and not window_s > 0:
+    if priors is not None:
+        priors = str(priors).strip().lower()
+        if priors not in PRIORS:
+            raise CompatibilityError(f"priors {priors!r}: expected one of {', '.join(PRIORS)}")
+        if whole_record and priors == "whole":
+            raise CompatibilityError("priors from the whole record are for maneuvers: not --whole")
+    if (whole_record or priors == "whole") and not window_s > 0:
         raise CompatibilityError("window_s must be positive")
     notes: list[str] = []
     strict = free is not None or bool(fixed) or bool(settings)
@@ -439,6 +490,8 @@ def run_on_record(
             targets = [_target(m) for m in rows.values()]
         prof = _resolve_profile(rec, profile, notes)
         config = config_from_profile(prof, free=free, fixed=fixed, settings=settings, notes=notes)
+        # priors from the whole record: asked for, or the profile's (not for --whole itself)
+        with_priors = (priors or config.priors) == "whole" and not whole_record
         files = {
             f.group: f for f in s.scalars(select(RecordFile).where(RecordFile.record_id == rec.id))
         }
@@ -469,6 +522,8 @@ def run_on_record(
             "window_s": float(window_s) if whole_record else None,
             "profile": prof.label if prof is not None else None,
         }
+        if with_priors:
+            request["priors"] = "whole"
         added: list[CheckRow] = []
 
         def add(c: CheckResult, maneuver_id: int | None) -> None:
@@ -478,16 +533,26 @@ def run_on_record(
             s.add(row)
             added.append(row)
 
+        written = _track_written(catalog, s)
+        prior_se: dict[str, float] | None = None
+        extra = request
+        if with_priors:
+            config, prior_se, extra = _record_priors_run(
+                catalog=catalog, session=s, read_window=ctx.read_window, add=add,
+                added=added, written=written, config=config, duration=float(rec.duration),
+                window_s=float(window_s), strict=strict, request=request, notes=notes,
+            )  # fmt: skip
         _run_checks(
             catalog=catalog,
             read_window=ctx.read_window,
             add_check=add,
-            written=_track_written(catalog, s),
+            written=written,
             config=config,
             targets=targets,
             window_s=float(window_s) if whole_record else None,
             strict=strict,
-            extra=request,
+            extra=extra,
+            prior_std_errors=prior_se,
         )
         s.flush()
         checks = tuple(
@@ -509,3 +574,50 @@ def run_on_record(
             {**request, "checks": [c["id"] for c in checks], "notes": notes},
         )
     return CompatRun(int(record_id), checks, tuple(notes))
+
+
+def _record_priors_run(
+    *,
+    catalog: Any,
+    session: Any,
+    read_window: ReadWindow,
+    add: Callable[[CheckResult, int | None], None],
+    added: Sequence[Any],
+    written: list[str],
+    config: CompatibilityConfig,
+    duration: float,
+    window_s: float,
+    strict: bool,
+    request: Mapping[str, Any],
+    notes: list[str],
+) -> tuple[CompatibilityConfig, dict[str, float], dict[str, Any]]:
+    """The whole-record fit of ``priors="whole"`` (stored as with ``whole_record``), then the
+    maneuver checks' config (record estimates over ``values``), prior standard errors and
+    figures (``priors``: the record check they came from)."""
+    record_extra = {**request, "whole_record": True, "window_s": window_s, "priors": None}
+    # whole-record fits are output error ("auto" says so; "filter_error" would refuse)
+    _run_checks(
+        catalog=catalog,
+        read_window=read_window,
+        add_check=add,
+        written=written,
+        config=replace(config, method="auto"),
+        targets=[_Target(None, 0.0, duration)],
+        window_s=window_s,
+        strict=strict,
+        extra=record_extra,
+    )
+    session.flush()
+    row = added[-1]
+    values, std_errors = record_priors(row.figures or {}, config)
+    if not values:
+        notes.append(
+            f"priors: record check {row.id} ({row.verdict}) gave no sensor estimates; "
+            "maneuvers checked with nominal priors"
+        )
+        return config, {}, {**request, "priors": f"none (record check {row.id}: no estimates)"}
+    if config.method == "filter_error":
+        notes.append("priors: filter error uses the record values without their standard errors")
+    cfg = replace(config, values={**dict(config.values), **values})
+    extra = {**request, "priors": f"record check {row.id}", "prior_std_errors": std_errors}
+    return cfg, std_errors, extra
