@@ -58,12 +58,17 @@ def reconstruct_maneuver(
     config: CompatibilityConfig,
     method: str,
     window_s: float | None = None,
+    prior_std_errors: Mapping[str, float] | None = None,
 ) -> tuple[CompatibilityResult, dict[str, object]]:
     """The check by ``method`` (``output_error``: ``reconstruct``, or ``reconstruct_record``
     with ``window_s``; ``filter_error``: the filter-error method) and the filter-error
-    figures (turbulence sigma [m/s] and time constant [s]; empty for output error)."""
+    figures (turbulence sigma [m/s] and time constant [s]; empty for output error).
+    ``prior_std_errors``: standard errors of the ``config.values`` priors (consider part)."""
     if method == "filter_error":
-        return run_filter_error(t, channels, config=config)
+        return run_filter_error(t, channels, config=config, prior_std_errors=prior_std_errors)
     if window_s is not None:
-        return reconstruct_record(t, channels, config=config, window_s=window_s), {}
-    return reconstruct(t, channels, config=config), {}
+        fit = reconstruct_record(
+            t, channels, config=config, window_s=window_s, prior_std_errors=prior_std_errors
+        )
+        return fit, {}
+    return reconstruct(t, channels, config=config, prior_std_errors=prior_std_errors), {}

@@ -27,7 +27,6 @@ from .config import METHODS, PRIORS, CompatibilityConfig, CompatibilityLimits, S
 from .errors import CompatibilityError
 from .method import choose_method, reconstruct_maneuver
 from .parameters import PARAMETERS
-from .reconstruct import reconstruct
 from .result import CompatibilityResult
 
 __all__ = [
@@ -196,7 +195,7 @@ def _run_checks(
 
     ``window_s``: whole-record fit in windows of that length. ``strict``: a problem with the
     requested parameters (a ``CompatibilityError`` naming parameters) raises instead.
-    ``prior_std_errors``: standard errors of the ``config.values`` priors (output error only).
+    ``prior_std_errors``: standard errors of the ``config.values`` priors (their consider part).
     """
     for tg in targets:
         where = f"maneuver {tg.maneuver_id}" if tg.maneuver_id is not None else "the record"
@@ -205,7 +204,10 @@ def _run_checks(
         t, chans = read_window(COMPAT_CHANNELS, tg.t_start, tg.t_end)
         try:
             try:
-                res, fe_figures = _reconstruct(t, chans, config, method, window_s, prior_std_errors)
+                res, fe_figures = reconstruct_maneuver(
+                    t, chans, config=config, method=method, window_s=window_s,
+                    prior_std_errors=prior_std_errors,
+                )  # fmt: skip
             except CompatibilityError as exc:
                 if not (config.method == "auto" and method == "filter_error"):
                     raise
@@ -216,9 +218,10 @@ def _run_checks(
                     "method_reason": f"{reason}; filter error could not run ({exc}); "
                     "output error instead",
                 }
-                res, fe_figures = _reconstruct(
-                    t, chans, config, "output_error", window_s, prior_std_errors
-                )
+                res, fe_figures = reconstruct_maneuver(
+                    t, chans, config=config, method="output_error", window_s=window_s,
+                    prior_std_errors=prior_std_errors,
+                )  # fmt: skip
         except Exception as exc:  # noqa: BLE001 - one maneuver must not sink the record
             if strict and isinstance(exc, CompatibilityError) and exc.parameters:
                 err = CompatibilityError(f"{where}: {exc}")
@@ -246,29 +249,11 @@ def _run_checks(
             **(extra or {}),
             "store_path": stored.path,
         }
-        if prior_std_errors and how["method"] != "output_error" and "priors" in figures:
-            figures["priors"] = f"{figures['priors']} (values only: filter error)"
         add_check(
             CheckResult("compatibility", res.verdict, figures, f"compatibility {res.verdict} "
                         f"on {where}"),
             tg.maneuver_id,
         )  # fmt: skip
-
-
-def _reconstruct(
-    t: np.ndarray,
-    chans: Mapping[str, np.ndarray],
-    config: CompatibilityConfig,
-    method: str,
-    window_s: float | None,
-    prior_std_errors: Mapping[str, float] | None,
-) -> tuple[CompatibilityResult, dict[str, object]]:
-    """``reconstruct_maneuver``, or ``reconstruct`` with the priors' standard errors for an
-    output-error maneuver given them (the filter-error method has no consider covariance:
-    it uses the prior values only)."""
-    if prior_std_errors and method == "output_error" and window_s is None:
-        return reconstruct(t, chans, config=config, prior_std_errors=prior_std_errors), {}
-    return reconstruct_maneuver(t, chans, config=config, method=method, window_s=window_s)
 
 
 def record_priors(
@@ -432,7 +417,7 @@ def run_on_record(
     profile (default: the built-in profile the record was ingested with); ``priors``:
     ``whole`` fits the whole record first (stored as with ``whole_record``) and gives each
     maneuver check the record's sensor estimates as ``config.values`` and their standard
-    errors as ``prior_std_errors`` (output error; filter error takes the values only), so a
+    errors as ``prior_std_errors`` (a consider part in both methods), so a
     parameter a maneuver cannot identify is fixed at the record estimate; ``none`` the
     nominal priors; default: the profile's ``[compatibility] priors`` (else ``none``).
 
