@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import CompatibilityConfig
-from .corrections import apply_corrections, smoothed_derivative
+from .corrections import smoothed_derivative
 from .errors import CompatibilityError
 from .estimator import (
     NOISE_FLOOR,
@@ -56,6 +56,7 @@ from .reconstruct import (
     _setup,
     _start_locals,
     _unidentified,
+    assemble_result,
 )
 from .result import ChannelFit, CompatibilityResult, ParameterEstimate
 from .verdict import judge
@@ -723,7 +724,7 @@ def run_filter_error(
     parameter, the gust-model sensitivity the verdict considers, ``_gust_spread``)."""
     config = config or CompatibilityConfig()
     p = _setup(t, channels, config)
-    t, inputs, outputs, sources, kept = p.t, p.inputs, p.outputs, p.sources, p.kept
+    t, inputs, outputs, sources = p.t, p.inputs, p.outputs, p.sources
     fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
     global_free, local_free = p.global_free, p.local_free
     sensor = {n_: PARAMETERS[n_].nominal for n_ in global_names()}
@@ -843,40 +844,16 @@ def run_filter_error(
         params, fits, config.limits, converged=fit.converged, gust_model=gust_se
     )
     sensor_final = {k: v for k, v in values.items() if k in sensor}
-    used = {c: np.asarray(channels[c], float)[kept] for c in list(inputs) + list(sources.values())}
-    corrected = apply_corrections(t, used, sensor_final, geometry=config.geometry,
-                                  omegadot_window_s=config.omegadot_window_s)  # fmt: skip
     note = (
         f"filter error: turbulence sigma {fit.sigma:.3g} m/s, time constant {fit.tau:.3g} s"
         f" ({fit.iterations} iterations)"
     )
-    result = CompatibilityResult(
-        t=t,
-        parameters=tuple(params),
-        fits=tuple(fits),
-        checks=checks,
-        verdict=verdict,
-        predicted=predicted,
-        reconstructed=reconstructed,
-        corrected=corrected,
-        covariance=fit.covariance,
-        covariance_plain=fit.covariance if fit.covariance_plain is None else fit.covariance_plain,
-        considered=dict(fit.considered or {}),
-        covariance_names=fit.names,
-        converged=fit.converged,
-        iterations=fit.iterations,
-        geometry=config.geometry,
-        gravity=config.gravity,
-        channel_sources=sources,
-        windows=((float(t[0]), float(t[-1])),),
-        warnings=(
-            note,
-            *sample_notes,
-            *(f"{n} {why}" for n, why in reasons.items()),
-            *fit.warnings,
-        ),  # fmt: skip
-        measured=outputs,
-    )
+    result = assemble_result(
+        p, channels, config, fit, params, fits, checks, verdict, predicted, reconstructed,
+        sensor_final, windows=((float(t[0]), float(t[-1])),),
+        warnings=(note, *sample_notes, *(f"{n} {why}" for n, why in reasons.items()),
+                  *fit.warnings),
+    )  # fmt: skip
     figures: dict[str, object] = {
         "turbulence_sigma": float(fit.sigma),
         "turbulence_tau": float(fit.tau),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -14,7 +15,7 @@ from .estimator import OutputErrorFit, fit_output_error, normalised_inverse
 from .interpolated import keep_own_samples
 from .kinematics import SegmentData, euler_to_quaternion, simulate, wrap_angle
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
-from .result import ChannelFit, CompatibilityResult, ParameterEstimate
+from .result import ChannelFit, CompatibilityResult, LimitCheck, ParameterEstimate
 from .verdict import judge, limit_of
 
 __all__ = ["reconstruct", "reconstruct_record"]
@@ -381,7 +382,7 @@ def _run(
     prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
     p = _setup(t, channels, config)
-    t, inputs, outputs, sources, kept = p.t, p.inputs, p.outputs, p.sources, p.kept
+    t, inputs, outputs, sources = p.t, p.inputs, p.outputs, p.sources
     fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
     global_free, local_free = p.global_free, p.local_free
 
@@ -566,22 +567,49 @@ def _run(
         )
     checks, verdict = judge(params, fits, config.limits, converged=fit.converged)
     sensor_final = {k: v for k, v in fit.values_by_segment[0].items() if k in sensor}
-    used = {c: np.asarray(channels[c], float)[kept] for c in list(inputs) + list(sources.values())}
-    corrected = apply_corrections(
-        t,
-        used,
+    return assemble_result(
+        p, channels, config, fit, params, fits, checks, verdict, predicted, reconstructed,
         sensor_final,
-        geometry=config.geometry,
+        windows=tuple((float(t[i0]), float(t[i1 - 1])) for i0, i1 in bounds),
+        warnings=(*sample_notes, *fixed_notes, *(f"{n} {why}" for n, why in reasons.items()),
+                  *fit.warnings),
+    )  # fmt: skip
+
+
+def assemble_result(
+    p: _Setup,
+    channels: Mapping[str, np.ndarray],
+    config: CompatibilityConfig,
+    fit: Any,
+    params: list[ParameterEstimate],
+    fits: list[ChannelFit],
+    checks: tuple[LimitCheck, ...],
+    verdict: str,
+    predicted: Mapping[str, np.ndarray],
+    reconstructed: Mapping[str, np.ndarray],
+    sensor_final: Mapping[str, float],
+    *,
+    windows: tuple[tuple[float, float], ...],
+    warnings: tuple[str, ...],
+) -> CompatibilityResult:
+    """The result of either method (``fit``: an ``OutputErrorFit`` or a ``FilterErrorFit``):
+    the corrected channels (measured ones kept apart) and the fit's covariances beside the
+    estimates, checks and signals."""
+    used = {
+        c: np.asarray(channels[c], float)[p.kept] for c in list(p.inputs) + list(p.sources.values())
+    }
+    corrected = apply_corrections(
+        p.t, used, sensor_final, geometry=config.geometry,
         omegadot_window_s=config.omegadot_window_s,
-    )
+    )  # fmt: skip
     return CompatibilityResult(
-        t=t,
+        t=p.t,
         parameters=tuple(params),
         fits=tuple(fits),
         checks=checks,
         verdict=verdict,
-        predicted=predicted,
-        reconstructed=reconstructed,
+        predicted=dict(predicted),
+        reconstructed=dict(reconstructed),
         corrected=corrected,
         covariance=fit.covariance,
         covariance_plain=fit.covariance if fit.covariance_plain is None else fit.covariance_plain,
@@ -591,13 +619,10 @@ def _run(
         iterations=fit.iterations,
         geometry=config.geometry,
         gravity=config.gravity,
-        channel_sources=sources,
-        windows=tuple((float(t[i0]), float(t[i1 - 1])) for i0, i1 in bounds),
-        warnings=tuple(sample_notes)
-        + tuple(fixed_notes)
-        + tuple(f"{n} {why}" for n, why in reasons.items())
-        + fit.warnings,
-        measured=outputs,
+        channel_sources=p.sources,
+        windows=windows,
+        warnings=tuple(warnings),
+        measured=p.outputs,
     )
 
 
