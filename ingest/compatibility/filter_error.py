@@ -52,7 +52,7 @@ from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names,
 from .reconstruct import (
     _FIX_ORDER,
     _first_to_fix,
-    _prior_sigma,
+    _Priors,
     _setup,
     _start_locals,
     _unidentified,
@@ -744,18 +744,7 @@ def run_filter_error(
     # Parameters fixed as unidentifiable (by the check in the fit, then by the rule).
     reasons: dict[str, str] = {}
     noise: _Noise | None = None
-    # Consider parameters, as output error (``reconstruct._run``): those fixed for want of
-    # identifiability (prior sigma from prior_std_errors, else limit / sqrt(3)) and fixed
-    # ones given a prior standard error.
-    bad = tuple(n for n in (prior_std_errors or {}) if n not in PARAMETERS)
-    if bad:
-        raise CompatibilityError("unknown parameter names in prior_std_errors", parameters=bad)
-    considered = {n: float(v) for n, v in (prior_std_errors or {}).items() if v > 0.0}
-
-    def consider(name: str) -> None:
-        sigma = _prior_sigma(name, config, prior_std_errors)
-        if sigma is not None and sigma > 0.0:
-            considered[name] = sigma
+    priors = _Priors(config, prior_std_errors)  # consider parameters, as output error
 
     def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]):
         nonlocal noise
@@ -764,7 +753,7 @@ def run_filter_error(
                 with np.errstate(invalid="ignore", divide="ignore"):
                     fit, noise = fit_filter_error(
                         seg, start, gfree + lfree, config, noise,
-                        consider={n: v for n, v in considered.items() if n not in gfree + lfree},
+                        consider=priors.outside(gfree + lfree),
                     )  # fmt: skip
                 return fit, gfree
             except CompatibilityError as exc:
@@ -773,7 +762,7 @@ def run_filter_error(
                     raise
                 gfree = tuple(n for n in gfree if n != drop)
                 start[drop] = sensor[drop]  # not a warm-start estimate of an earlier round
-                consider(drop)
+                priors.fix(drop)
                 reasons[drop] = (
                     f"fixed at {sensor[drop]:g}: not identifiable from this maneuver "
                     f"(with {', '.join(n for n in exc.parameters if n != drop)})"
@@ -796,7 +785,7 @@ def run_filter_error(
                 value = float(config.values.get(name, PARAMETERS[name].nominal))
                 start[name] = value
                 reasons[name] = f"fixed at {value:.4g}: {why}"
-                consider(name)
+                priors.fix(name)
             global_free = tuple(n for n in global_free if n not in drops)
             local_free = tuple(n for n in local_free if n not in drops)
             # Warm start: the parameters still free from the last estimate (the noise

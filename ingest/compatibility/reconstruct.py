@@ -286,6 +286,32 @@ def _prior_sigma(
     return None if limit is None else limit * UNIFORM_SIGMA
 
 
+class _Priors:
+    """The consider parameters of one fit: fixed ones given a prior standard error, and those
+    the identifiability rule fixes (prior sigma from ``prior_std_errors``, else limit /
+    sqrt(3); see ``_prior_sigma``). Shared by output and filter error."""
+
+    def __init__(
+        self, config: CompatibilityConfig, prior_std_errors: Mapping[str, float] | None
+    ) -> None:
+        given = dict(prior_std_errors or {})
+        bad = tuple(n for n in given if n not in PARAMETERS)
+        if bad:
+            raise CompatibilityError("unknown parameter names in prior_std_errors", parameters=bad)
+        self._config, self._given = config, given
+        self.sigma = {n: float(v) for n, v in given.items() if v > 0.0}
+
+    def fix(self, name: str) -> None:
+        """``name`` is fixed by the rule: consider it when it has a prior sigma."""
+        sigma = _prior_sigma(name, self._config, self._given)
+        if sigma is not None and sigma > 0.0:
+            self.sigma[name] = sigma
+
+    def outside(self, free: tuple[str, ...]) -> dict[str, float]:
+        """The consider parameters that are not free."""
+        return {n: v for n, v in self.sigma.items() if n not in free}
+
+
 def _first(a: np.ndarray, k: int = 5) -> float:
     """Median of the first k finite samples."""
     f = a[np.isfinite(a)]
@@ -431,17 +457,7 @@ def _run(
     # without excitation, a bias confounded with a state) are fixed one by one and named in
     # the warnings; an explicit free set is taken as given and raises instead.
     fixed_notes: list[str] = []
-    # Consider parameters: those fixed here for want of identifiability (a-priori sigma from
-    # their limit or prior_std_errors) and fixed ones given a prior standard error.
-    bad = tuple(n for n in (prior_std_errors or {}) if n not in PARAMETERS)
-    if bad:
-        raise CompatibilityError("unknown parameter names in prior_std_errors", parameters=bad)
-    considered = {n: float(v) for n, v in (prior_std_errors or {}).items() if v > 0.0}
-
-    def consider(name: str) -> None:
-        sigma = _prior_sigma(name, config, prior_std_errors)
-        if sigma is not None and sigma > 0.0:
-            considered[name] = sigma
+    priors = _Priors(config, prior_std_errors)
 
     def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]) -> tuple[OutputErrorFit, ...]:
         nonlocal fixed_notes
@@ -461,9 +477,8 @@ def _run(
                         colored_residuals=config.colored_residuals,
                         max_lag_fraction=config.max_lag_fraction,
                         input_noise=config.input_noise_draws > 0,
-                        # opt-in scale-factor bias removal, once CompatibilityConfig has it
                         input_noise_bias=config.input_noise_bias,
-                        consider={n: v for n, v in considered.items() if n not in gfree + lfree},
+                        consider=priors.outside(gfree + lfree),
                     )
                 return out, gfree
             except CompatibilityError as exc:
@@ -471,7 +486,7 @@ def _run(
                 if drop is None:
                     raise
                 gfree = tuple(n for n in gfree if n != drop)
-                consider(drop)
+                priors.fix(drop)
                 fixed_notes.append(
                     f"{drop} fixed at {sensor[drop]:g}: not identifiable from this maneuver "
                     f"(with {', '.join(n for n in exc.parameters if n != drop)})"
@@ -491,7 +506,7 @@ def _run(
                 value = float(config.values.get(name, PARAMETERS[name].nominal))
                 starts[0][name] = value
                 reasons[name] = f"fixed at {value:.4g}: {why}"
-                consider(name)
+                priors.fix(name)
             global_free = tuple(n for n in global_free if n not in drops)
             local_free = tuple(n for n in local_free if n not in drops)
             fit, global_free = fit_with(global_free, local_free)
