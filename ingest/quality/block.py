@@ -78,20 +78,9 @@ class BlockChecks:
             flat = _flat_at(v, z, eq, cmin)
             acc.flat_min = flat if cmin < acc.vmin else acc.flat_min + flat
             acc.vmin = cmin
-        # physical range
-        if acc.range is not None and (cmin < acc.range[0] or cmax > acc.range[1]):
-            out = (v < acc.range[0]) | (v > acc.range[1])
-            acc.n_out += int(np.count_nonzero(out))
-            if acc.first_out is None:
-                i = int(np.argmax(out))
-                acc.first_out = int(gidx[i]) if gidx is not None else offset + i
-        # robust extremes (unit plausibility: reported for channels with a range only)
-        if acc.range is not None:
-            sample = v[::_DECIMATE] if v.size >= 16 * _DECIMATE else v
-            k1, k2 = int(0.01 * (sample.size - 1)), int(0.99 * (sample.size - 1))
-            part = np.partition(sample, [k1, k2])
-            acc.p_lo = min(acc.p_lo, float(part[k1]))
-            acc.p_hi = max(acc.p_hi, float(part[k2]))
+        acc.add_range(v, cmin, cmax, gidx, offset)
+        if acc.range is not None:  # robust extremes: reported for channels with a range only
+            acc.add_robust_extremes(v)
         acc.add_runs(v, z, d.size)
         if acc.wrap:
             d = _wrap_fast(d)

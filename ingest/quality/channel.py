@@ -171,19 +171,8 @@ class ChannelChecks:
             flat = _flat_count(v, cmin)
             self.flat_min = flat if cmin < self.vmin else self.flat_min + flat
             self.vmin = cmin
-        # physical range
-        if self.range is not None and (cmin < self.range[0] or cmax > self.range[1]):
-            out = (v < self.range[0]) | (v > self.range[1])
-            self.n_out += int(np.count_nonzero(out))
-            if self.first_out is None:
-                i = int(np.argmax(out))
-                self.first_out = int(gidx[i]) if gidx is not None else offset + i
-        # robust extremes (unit plausibility)
-        sample = v[::_DECIMATE] if v.size >= 16 * _DECIMATE else v
-        k1, k2 = int(0.01 * (sample.size - 1)), int(0.99 * (sample.size - 1))
-        part = np.partition(sample, [k1, k2])
-        self.p_lo = min(self.p_lo, float(part[k1]))
-        self.p_hi = max(self.p_hi, float(part[k2]))
+        self.add_range(v, cmin, cmax, gidx, offset)
+        self.add_robust_extremes(v)
         # steps: frozen runs and spikes
         d = np.diff(v)
         self._runs(v, d)
@@ -191,6 +180,26 @@ class ChannelChecks:
             d = _wrap(d)
         self._spikes(v, d, gidx, offset)
         self.prev = float(v[-1])
+
+    def add_range(
+        self, v: np.ndarray, cmin: float, cmax: float, gidx: np.ndarray | None, offset: int
+    ) -> None:
+        """Samples outside the physical range, and the first one's row (``v``: the chunk's
+        valid samples, ``cmin``/``cmax`` their extremes, ``gidx``/``offset`` their rows)."""
+        if self.range is not None and (cmin < self.range[0] or cmax > self.range[1]):
+            out = (v < self.range[0]) | (v > self.range[1])
+            self.n_out += int(np.count_nonzero(out))
+            if self.first_out is None:
+                i = int(np.argmax(out))
+                self.first_out = int(gidx[i]) if gidx is not None else offset + i
+
+    def add_robust_extremes(self, v: np.ndarray) -> None:
+        """1 % and 99 % points of a decimated sample (unit plausibility)."""
+        sample = v[::_DECIMATE] if v.size >= 16 * _DECIMATE else v
+        k1, k2 = int(0.01 * (sample.size - 1)), int(0.99 * (sample.size - 1))
+        part = np.partition(sample, [k1, k2])
+        self.p_lo = min(self.p_lo, float(part[k1]))
+        self.p_hi = max(self.p_hi, float(part[k2]))
 
     def _runs(self, v: np.ndarray, d: np.ndarray) -> None:
         self.add_runs(v, np.flatnonzero(d == 0), d.size)  # step i joins v[i] and v[i+1]
