@@ -136,3 +136,16 @@ def add_maneuver_record(
         )
         add_maneuvers(s, rec, [spec])
     return rec_id
+
+
+def sim_aircraft_definition(name: str, hq_class: str) -> dict:
+    """Definition of a demo-simulation aircraft with its clean configuration's mass and
+    inertias and its geometry (what a derivatives job needs)."""
+    from ftdb import sim
+
+    ac = sim.get_aircraft(name)
+    cfg = ac.config("clean")
+    c = {"name": "clean", "flaps_deg": 0.0, "gear": "up", "mass": cfg.mass, "ix": cfg.ix,
+         "iy": cfg.iy, "iz": cfg.iz, "ixz": cfg.ixz}  # fmt: skip
+    return {"name": name, "hq_class": hq_class, "configurations": [c],
+            "geometry": {"s": ac.s, "b": ac.b, "cbar": ac.cbar}}  # fmt: skip

@@ -16,21 +16,16 @@ sim = pytest.importorskip("ftdb.sim")
 from analysis.jobs.derivatives import run_derivatives  # noqa: E402
 from ftdb.runs import run_summary  # noqa: E402
 from ftdb.sim.sensors import ChannelError, SensorModel, demo_errors  # noqa: E402
-from tests.catalog_fill import add_maneuver_record  # noqa: E402
+from tests.catalog_fill import add_maneuver_record, sim_aircraft_definition  # noqa: E402
 
 UNITS = {"alpha": "rad", "q": "rad/s", "theta": "rad", "az": "m/s^2", "de": "rad",
          "qbar": "Pa", "vtas": "m/s"}  # fmt: skip
 
 
 def _definition(predicted: bool) -> dict:
-    ac = sim.get_aircraft("ftdb-light")
-    cfg = ac.config("clean")
-    c = {"name": "clean", "flaps_deg": 0.0, "gear": "up", "mass": cfg.mass, "ix": cfg.ix,
-         "iy": cfg.iy, "iz": cfg.iz, "ixz": cfg.ixz}  # fmt: skip
-    d = {"name": "ftdb-light", "hq_class": "I", "configurations": [c],
-         "geometry": {"s": ac.s, "b": ac.b, "cbar": ac.cbar}}  # fmt: skip
+    d = sim_aircraft_definition("ftdb-light", "I")
     if predicted:
-        d["predicted"] = ac.to_definition()["predicted"]
+        d["predicted"] = sim.get_aircraft("ftdb-light").to_definition()["predicted"]
     return d
 
 

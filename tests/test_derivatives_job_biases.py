@@ -11,7 +11,7 @@ import pytest
 sim = pytest.importorskip("ftdb.sim")
 
 from analysis.jobs.derivatives import run_derivatives  # noqa: E402
-from tests.catalog_fill import add_maneuver_record  # noqa: E402
+from tests.catalog_fill import add_maneuver_record, sim_aircraft_definition  # noqa: E402
 
 DEG = np.pi / 180.0
 UNITS = {"beta": "rad", "p": "rad/s", "r": "rad/s", "phi": "rad", "ay": "m/s^2", "da": "rad",
@@ -29,12 +29,7 @@ LATERAL = ("CYb", "Clb", "Clp", "Clda", "Cnb", "Cnr", "Cndr")
 
 
 def _definition() -> dict:
-    ac = sim.get_aircraft("ftdb-jet")
-    cfg = ac.config("clean")
-    c = {"name": "clean", "flaps_deg": 0.0, "gear": "up", "mass": cfg.mass, "ix": cfg.ix,
-         "iy": cfg.iy, "iz": cfg.iz, "ixz": cfg.ixz}  # fmt: skip
-    return {"name": "ftdb-jet", "hq_class": "II", "configurations": [c],
-            "geometry": {"s": ac.s, "b": ac.b, "cbar": ac.cbar}}  # fmt: skip
+    return sim_aircraft_definition("ftdb-jet", "II")
 
 
 def _fly(catalog, name: str, inputs: dict, duration: float, mtype: str, bias: dict, seed: int):

@@ -16,7 +16,7 @@ from analysis.jobs.derivatives import accelerations_at_cg, run_derivatives  # no
 from ftdb.runs import run_summary  # noqa: E402
 from ftdb.sim.demo import sensor_positions  # noqa: E402
 from ftdb.sim.sensors import ChannelError, SensorModel, demo_errors  # noqa: E402
-from tests.catalog_fill import add_maneuver_record  # noqa: E402
+from tests.catalog_fill import add_maneuver_record, sim_aircraft_definition  # noqa: E402
 
 UNITS = {"beta": "rad", "p": "rad/s", "r": "rad/s", "q": "rad/s", "phi": "rad",
          "theta": "rad", "alpha": "rad", "ay": "m/s^2", "da": "rad", "dr": "rad",
@@ -26,12 +26,7 @@ LATERAL = ("CYb", "Clb", "Clp", "Clda", "Cnb", "Cnr", "Cndr")
 
 
 def _definition(positions: bool) -> dict:
-    ac = sim.get_aircraft("ftdb-light")
-    cfg = ac.config("clean")
-    c = {"name": "clean", "flaps_deg": 0.0, "gear": "up", "mass": cfg.mass, "ix": cfg.ix,
-         "iy": cfg.iy, "iz": cfg.iz, "ixz": cfg.ixz}  # fmt: skip
-    d = {"name": "ftdb-light", "hq_class": "I", "configurations": [c],
-         "geometry": {"s": ac.s, "b": ac.b, "cbar": ac.cbar}}  # fmt: skip
+    d = sim_aircraft_definition("ftdb-light", "I")
     if positions:
         d["sensor_positions"] = {"accelerometer": list(ACCEL)}
     return d
