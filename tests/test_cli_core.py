@@ -288,3 +288,24 @@ def test_cli_values_reach_the_command_unchanged(settings_env: str, tmp_path: Pat
     f.write_text("t\n1\n")
     code, _, err = run(capsys, "ingest", str(f), "-c", "novalue")
     assert code == 1 and "--config expects KEY=VALUE, got 'novalue'" in err
+
+
+def test_cli_runs_without_typers_internal_coercion_modules(tmp_path: Path) -> None:
+    """The fast conversion imports Typer's private ``_coercion``/``_param_types`` (Typer 0.2x);
+    where that import fails (an older Typer: the pin allows >= 0.12) the CLI still starts and
+    converts arguments with Typer's own code (a str and a Path argument here)."""
+    prof = tmp_path / "p.toml"
+    prof.write_text('name = "p"\nversion = "1"\n[channels]\nQ = "q"\n')
+    csv = tmp_path / "f.csv"
+    csv.write_text("time,Q\ns,rad/s\n0,0.1\n0.01,0.2\n")
+    code = (
+        "import sys\n"
+        "sys.modules['app.cli.coercion'] = None\n"  # its import fails, as on an older Typer
+        "import app.cli as cli\n"
+        "assert cli.coercion is None\n"
+        "cli.main(sys.argv[1:])\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code, "profiles", "check", str(prof), str(csv)],
+                          cwd=REPO, capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "Q" in proc.stdout and "q" in proc.stdout

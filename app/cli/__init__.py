@@ -24,7 +24,10 @@ gc.disable()
 try:
     import typer
 
-    from app.cli import coercion
+    try:  # the fast path needs Typer's internal coercion modules (Typer >= 0.2x)
+        from app.cli import coercion
+    except ImportError:  # an older Typer (the pin allows >= 0.12): its own conversion
+        coercion = None  # type: ignore[assignment]
     from app.cli.common import CliError, close_catalogs, emit_mapping, open_catalog
     from app.cli.lazy import lazy_group
 finally:
@@ -32,7 +35,8 @@ finally:
     if _GC_WAS_ENABLED:
         gc.enable()
 
-coercion.install()  # str and Path values without pydantic (same results as Typer's)
+if coercion is not None:
+    coercion.install()  # str and Path values without pydantic (same results as Typer's)
 
 
 def _freeze_at_exit() -> None:
