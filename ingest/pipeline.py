@@ -18,30 +18,51 @@ and folders (recursive; goes on past a bad file and reports it). Per file:
    ``config={"compat": "on"}``; segmentation plugs in here). A failure or a kill before the
    commit leaves nothing visible: at most orphan store files, which ``ftdb store gc`` removes
    (files this ingest wrote are deleted on an ordinary failure).
+
+Parts: ``ingest.options`` (options, results, errors), ``ingest.identity`` (hash, duplicates),
+``ingest.streaming`` (group streaming and derivation), ``ingest.post_steps`` (the step
+registry and :class:`IngestContext`); their public names are importable from here.
 """
 
 from __future__ import annotations
 
-import contextlib
 import gc
-import hashlib
 import math
 import os
 import time
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterable, Mapping
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from ingest.derived import air_data_channels, flow_angles_at_cg
-from ingest.profiles import MappingPlan, Profile, ProfileError, load_profile, plan_mapping
-from ingest.profiles.mapping import ChannelPlan
-from ingest.quality import BlockChecks, ChannelChecks, CheckResult, Thresholds, TimeChecks, worst
+from ingest import post_steps
+from ingest.identity import Duplicate, Identity, hash_file
+from ingest.options import (
+    CHUNK_ROWS,
+    IngestError,
+    IngestOptions,
+    IngestResult,
+    ProgressCallback,
+)
+from ingest.post_steps import (
+    POST_INGEST_STEPS,
+    IngestContext,
+    PostIngestStep,
+    json_safe,
+    register_post_ingest_step,
+)
+from ingest.profiles import Profile, ProfileError, load_profile, plan_mapping
+from ingest.quality import CheckResult, Thresholds, worst
 from ingest.record import RateGroup, ReaderError
 from ingest.sidecar import Sidecar, SidecarError, find_sidecar, read_sidecar
+from ingest.streaming import (
+    Aux,
+    GroupOut,
+    affine,
+    plan_derived,
+    source_groups,
+    stream_group,
+)
 
 __all__ = [
     "CHUNK_ROWS",
@@ -50,6 +71,7 @@ __all__ = [
     "IngestError",
     "IngestOptions",
     "IngestResult",
+    "PostIngestStep",
     "ProgressCallback",
     "hash_file",
     "ingest_path",
@@ -58,378 +80,9 @@ __all__ = [
     "register_post_ingest_step",
 ]
 
-CHUNK_ROWS = 65_536
 SIDECAR_SUFFIX = ".flight.json"
 # Not data: skipped when walking folders (a file named explicitly is always tried).
 SKIP_SUFFIXES = frozenset({".toml", ".json", ".md", ".txt", ".log", ".yaml", ".yml", ".ini"})
-ProgressCallback = Callable[[str, float, str], None]
-"""``progress(path, fraction_done, message)``."""
-
-
-class IngestError(ReaderError):
-    """A file that cannot be ingested; ``str()`` is one line naming the file (and channel)."""
-
-
-@dataclass(frozen=True)
-class IngestOptions:
-    """Options from ``config`` (``--config KEY=VALUE``).
-
-    ``checks`` (on): quality checks; ``derive`` (on): derived channels; ``compat`` (off):
-    compatibility per maneuver; ``chunk_rows``: rows per streamed chunk; ``configuration``:
-    aircraft configuration name (overrides the sidecar); ``<step>=off`` for any post-ingest
-    step name (e.g. ``segment=off``) skips that step.
-    """
-
-    checks: bool = True
-    derive: bool = True
-    compat: bool = False
-    chunk_rows: int = CHUNK_ROWS
-    configuration: str | None = None
-    disabled_steps: frozenset[str] = frozenset()
-
-    @classmethod
-    def from_config(cls, config: Mapping[str, Any] | None) -> IngestOptions:
-        """Parse a KEY=VALUE mapping; unknown keys and bad values raise ValueError."""
-        if not config:
-            return cls()
-        steps = {n for n, _ in POST_INGEST_STEPS} - {"compatibility"}
-        known = {"checks", "derive", "compat", "chunk_rows", "configuration"} | steps
-        bad = sorted(set(config) - known)
-        if bad:
-            raise ValueError(f"unknown --config key(s) {bad}; known: {sorted(known)}")
-
-        def flag(key: str, default: bool) -> bool:
-            v = config.get(key, default)
-            if isinstance(v, bool):
-                return v
-            s = str(v).strip().lower()
-            if s in {"on", "true", "yes", "1"}:
-                return True
-            if s in {"off", "false", "no", "0"}:
-                return False
-            raise ValueError(f"--config {key}={v!r}: expected on or off")
-
-        try:
-            rows = int(config.get("chunk_rows", CHUNK_ROWS))
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"--config chunk_rows={config['chunk_rows']!r}: not an integer"
-            ) from None
-        if rows < 16:
-            raise ValueError("--config chunk_rows must be >= 16")
-        cfg = config.get("configuration")
-        return cls(
-            checks=flag("checks", True),
-            derive=flag("derive", True),
-            compat=flag("compat", False),
-            chunk_rows=rows,
-            configuration=None if cfg in (None, "") else str(cfg),
-            disabled_steps=frozenset(n for n in steps if n in config and not flag(n, True)),
-        )
-
-    def runs_step(self, name: str) -> bool:
-        """Whether post-ingest step ``name`` runs: not switched off, and ``compatibility``
-        only with ``compat`` on (so that its libraries are not even imported otherwise)."""
-        if name == "compatibility" and not self.compat:
-            return False
-        return name not in self.disabled_steps
-
-
-@dataclass(frozen=True)
-class IngestResult:
-    """What happened to one file. ``status``: ingested, skipped (already there) or failed."""
-
-    path: str
-    status: str
-    record_id: int | None = None
-    version: int | None = None
-    sha256: str | None = None
-    format: str | None = None
-    channels: int = 0
-    derived: int = 0
-    duration_s: float = 0.0
-    checks: Mapping[str, int] = field(default_factory=dict)
-    verdict: str | None = None
-    error: str | None = None
-    elapsed_s: float = 0.0
-    notes: tuple[str, ...] = ()
-    check_results: tuple[CheckResult, ...] = field(default=(), repr=False)
-
-    def as_dict(self, *, with_checks: bool = False) -> dict[str, Any]:
-        """JSON-serialisable summary (``with_checks``: every check result too)."""
-        out = {
-            "path": self.path,
-            "status": self.status,
-            "record_id": self.record_id,
-            "version": self.version,
-            "sha256": self.sha256,
-            "format": self.format,
-            "channels": self.channels,
-            "derived": self.derived,
-            "duration_s": self.duration_s,
-            "checks": dict(self.checks),
-            "verdict": self.verdict,
-            "error": self.error,
-            "elapsed_s": self.elapsed_s,
-            "notes": list(self.notes),
-        }
-        if with_checks:
-            out["check_results"] = [c.as_dict() for c in self.check_results]
-        return out
-
-
-@dataclass
-class IngestContext:
-    """What a post-ingest step sees, inside the record's DB transaction.
-
-    ``session``: the open SQLAlchemy session (add rows; do not commit). ``record``: the new
-    Record row (flushed, has an id). ``files``: group name -> RecordFile row. ``channels``:
-    stored name -> group name. ``maneuvers``: Maneuver rows added so far by earlier steps.
-    ``checks``: append CheckResult rows' data here via :meth:`add_check`.
-    """
-
-    catalog: Any
-    session: Any
-    path: Path
-    record: Any
-    flight: Any
-    aircraft: Any
-    configuration: Any
-    profile: Profile | None
-    sidecar: Sidecar | None
-    options: IngestOptions
-    files: dict[str, Any]
-    channels: dict[str, str]
-    maneuvers: list[Any] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
-    extra_checks: list[CheckResult] = field(default_factory=list)
-
-    def add_check(self, result: CheckResult, maneuver_id: int | None = None) -> None:
-        """Store a check result on this record (optionally on one maneuver)."""
-        from ftdb.models import CheckResult as CheckRow
-
-        self.session.add(
-            CheckRow(
-                record_id=self.record.id,
-                maneuver_id=maneuver_id,
-                name=result.name,
-                channel=result.channel,
-                verdict=result.verdict,
-                figures=_json_safe(dict(result.figures)),
-                message=result.message,
-            )
-        )
-        self.extra_checks.append(result)
-
-    def read_window(
-        self, names: Sequence[str], t0: float, t1: float
-    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Channels over [t0, t1] s on the time base of the fastest group holding one of them.
-
-        Other groups are linearly interpolated onto it (NaN outside their span). Returns
-        ``(t [s], {name: values})``; absent names are left out.
-        """
-        from ftdb.store import column_numpy
-
-        store = self.catalog.store
-        by_group: dict[str, list[str]] = {}
-        for n in names:
-            g = self.channels.get(n)
-            if g is not None:
-                by_group.setdefault(g, []).append(n)
-        if not by_group:
-            return np.empty(0), {}
-        tables = {
-            g: store.read(self.files[g].path, cols, int(t0 * 1e9), int(t1 * 1e9))
-            for g, cols in by_group.items()
-        }
-        host = max(tables, key=lambda g: (self.files[g].sample_rate or 0.0, tables[g].num_rows))
-        t_host = column_numpy(tables[host], "time")
-        out: dict[str, np.ndarray] = {}
-        for g, table in tables.items():
-            tg = column_numpy(table, "time")
-            for n in by_group[g]:
-                v = column_numpy(table, n).astype(np.float64, copy=False)
-                if g == host:
-                    out[n] = v
-                else:
-                    ok = np.isfinite(v)
-                    out[n] = (
-                        np.interp(t_host, tg[ok], v[ok], left=np.nan, right=np.nan)
-                        if ok.sum() >= 2
-                        else np.full(t_host.shape, np.nan)
-                    )
-        return t_host * 1e-9, out
-
-
-PostIngestStep = Callable[[IngestContext], None]
-
-
-def _sidecar_maneuvers(ctx: IngestContext) -> None:
-    """Maneuvers listed in the sidecar become Maneuver rows (source ``sidecar``)."""
-    if ctx.sidecar is None or not ctx.sidecar.maneuvers:
-        return
-    from ftdb.models import Maneuver
-    from ftdb.vocab import AXES, INPUT_TYPES, MANEUVER_TYPES
-
-    for i, m in enumerate(ctx.sidecar.maneuvers):
-        mtype = str(m.get("type", "other"))
-        if mtype not in MANEUVER_TYPES:
-            ctx.notes.append(f"sidecar maneuver {i}: type {mtype!r} unknown, stored as 'other'")
-            mtype = "other"
-        itype = str(m.get("input_type", "none"))
-        axis = str(m.get("axis", "none"))
-        row = Maneuver(
-            record_id=ctx.record.id,
-            flight_id=ctx.flight.id if ctx.flight is not None else None,
-            aircraft_id=ctx.aircraft.id if ctx.aircraft is not None else None,
-            t_start=float(m["t_start"]),
-            t_end=float(m["t_end"]),
-            type=mtype,
-            input_type=itype if itype in INPUT_TYPES else "none",
-            axis=axis if axis in AXES else "none",
-            configuration_id=ctx.configuration.id if ctx.configuration is not None else None,
-            source="sidecar",
-            name=str(m.get("name", "")),
-        )
-        ctx.session.add(row)
-        ctx.maneuvers.append(row)
-    ctx.session.flush()
-
-
-def _compatibility(ctx: IngestContext) -> None:
-    """Data compatibility per maneuver (ingest.compatibility.step), when ``compat`` is on."""
-    from ingest.compatibility.step import post_ingest_step
-
-    post_ingest_step(ctx)
-
-
-def _pos(profile: Profile | None, sensor: str) -> tuple[float, float, float] | None:
-    return profile.position(sensor) if profile is not None else None
-
-
-def _segmentation(ctx: IngestContext) -> None:
-    """Maneuver detection (ingest.segmentation.step), after the sidecar maneuvers."""
-    from ingest.segmentation.step import post_ingest_step
-
-    post_ingest_step(ctx)
-
-
-POST_INGEST_STEPS: list[tuple[str, PostIngestStep]] = [
-    ("sidecar_maneuvers", _sidecar_maneuvers),
-    ("segment", _segmentation),
-    ("compatibility", _compatibility),
-]
-
-
-def register_post_ingest_step(
-    name: str, step: PostIngestStep, *, before: str | None = None
-) -> None:
-    """Add (or replace) a named post-ingest step, at the end or before step ``before``."""
-    global POST_INGEST_STEPS
-    steps = [(n, s) for n, s in POST_INGEST_STEPS if n != name]
-    idx = next((i for i, (n, _) in enumerate(steps) if n == before), len(steps))
-    steps.insert(idx, (name, step))
-    POST_INGEST_STEPS[:] = steps
-
-
-# --------------------------------------------------------------------------------- helpers
-
-
-def hash_file(path: str | Path, block: int = 1 << 22) -> tuple[str, int]:
-    """SHA-256 (hex) and size [bytes] of a file."""
-    h = hashlib.sha256()
-    size = 0
-    with open(path, "rb", buffering=0) as fh:
-        buf = bytearray(block)
-        view = memoryview(buf)
-        while True:
-            n = fh.readinto(buf)
-            if not n:
-                break
-            h.update(view[:n])
-            size += n
-    return h.hexdigest(), size
-
-
-class _Duplicate(Exception):  # noqa: N818 - control flow, not an error
-    """The file is in the catalog already (and ``force`` is off): stop and skip it."""
-
-
-class _Identity:
-    """The file's SHA-256, computed in a background thread while the file is read (hashlib
-    releases the GIL), and the duplicate decision, taken as soon as the hash is known.
-
-    :meth:`poll` (after every chunk) decides when the hash is ready; :meth:`decide` waits for
-    it. Both raise :class:`_Duplicate` for a file already ingested (without ``force``), so a
-    duplicate stops the read early. ``decide`` runs before any store file is moved to its
-    content address and before the catalog transaction, so nothing of a duplicate is kept.
-    """
-
-    def __init__(self, catalog: Any, path: Path, force: bool, pool: ThreadPoolExecutor) -> None:
-        self._catalog = catalog
-        self._force = force
-        self._future = pool.submit(hash_file, path)
-        self.resolved = False
-        self.sha = ""
-        self.size = 0
-        self.prior: Any = None  # (id, version, format) of the newest record with this hash
-
-    def resolve(self) -> None:
-        """Wait for the hash and look the file up in the catalog (once)."""
-        if self.resolved:
-            return
-        from sqlalchemy import select
-
-        from ftdb.models import Record
-
-        self.sha, self.size = self._future.result()
-        with self._catalog.session() as s:
-            self.prior = s.execute(
-                select(Record.id, Record.version, Record.format)
-                .where(Record.sha256 == self.sha)
-                .order_by(Record.version.desc())
-            ).first()
-        self.resolved = True
-
-    @property
-    def duplicate(self) -> bool:
-        """Known to be in the catalog already, and not to be ingested again."""
-        return self.resolved and self.prior is not None and not self._force
-
-    def poll(self) -> None:
-        """Decide if the hash is ready (no waiting); raise _Duplicate for a duplicate."""
-        if not self.resolved and self._future.done():
-            self.decide()
-
-    def decide(self) -> None:
-        """Wait for the hash and decide; raise _Duplicate for a duplicate."""
-        self.resolve()
-        if self.duplicate:
-            raise _Duplicate()
-
-
-_END = object()
-
-
-def _prefetch(chunks: Iterator[Any], pool: ThreadPoolExecutor) -> Iterator[Any]:
-    """The items of ``chunks``, the next one read in ``pool`` while the caller works on the
-    current one (one item ahead: memory for one more chunk). Reader errors come out here,
-    in order."""
-    future = pool.submit(next, chunks, _END)
-    try:
-        while True:
-            item = future.result()
-            if item is _END:
-                return
-            future = pool.submit(next, chunks, _END)
-            yield item
-    finally:
-        with contextlib.suppress(Exception):  # already raised above, or a read not needed
-            future.result()
-        close = getattr(chunks, "close", None)
-        if close is not None:
-            close()
 
 
 def iter_files(paths: Iterable[str | Path]) -> list[Path]:
@@ -450,281 +103,6 @@ def iter_files(paths: Iterable[str | Path]) -> list[Path]:
     return out
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, float | np.floating):
-        f = float(obj)
-        return f if math.isfinite(f) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, str | int | bool) or obj is None:
-        return obj
-    return str(obj)
-
-
-# ------------------------------------------------------------------------- derived plans
-
-
-@dataclass
-class _Derivation:
-    kind: str  # "air_data" | "flow_angles"
-    host: str  # group name
-    inputs: dict[str, tuple[str, str]]  # canonical -> ("local"|"aux"|"derived", name)
-    outputs: list[str]
-
-
-def _plan_derived(plan: MappingPlan, profile: Profile | None) -> list[_Derivation]:
-    have = {c.target: c.group for c in plan.mapped}
-    out: list[_Derivation] = []
-    air: _Derivation | None = None
-    if "ps" in have and ("qc" in have or "pt" in have):
-        host = have["ps"]
-        names = ["ps", "qc" if "qc" in have else "pt"] + (["tt"] if "tt" in have else [])
-        inputs = {n: ("local" if have[n] == host else "aux", n) for n in names}
-        outs = [] if "qc" in have else ["qc"]
-        outs += ["h", "mach", "vcas", "vtas", "veas", "qbar"] + (["sat"] if "tt" in have else [])
-        outs = [o for o in outs if o not in have]
-        if outs:
-            air = _Derivation("air_data", host, inputs, outs)
-            out.append(air)
-    vanes = [v for v in ("alpha_vane", "beta_vane") if v in have]
-    if vanes and {"p", "q", "r"} <= set(have):
-        host = have[vanes[0]]
-        outs = [{"alpha_vane": "alpha", "beta_vane": "beta"}[v] for v in vanes]
-        outs = [o for o in outs if o not in have]
-        names = [*vanes, "p", "q", "r"]
-        inputs = {n: ("local" if have[n] == host else "aux", n) for n in names}
-        if "vtas" in have:
-            inputs["vtas"] = ("local" if have["vtas"] == host else "aux", "vtas")
-        elif air is not None and "vtas" in air.outputs:
-            inputs["vtas"] = ("derived" if air.host == host else "aux", "vtas")
-        else:
-            outs = []
-        if outs:
-            out.append(_Derivation("flow_angles", host, inputs, outs))
-    return out
-
-
-# ----------------------------------------------------------------------- group streaming
-
-
-@dataclass
-class _GroupOut:
-    name: str
-    stored: Any
-    rate_hz: float | None
-    channels: dict[str, tuple[ChannelPlan | None, ChannelChecks]]
-    time_checks: TimeChecks
-
-
-class _Aux:
-    """Channels captured from one group to be interpolated onto another group's times."""
-
-    def __init__(self) -> None:
-        self.t: dict[str, list[np.ndarray]] = {}
-        self.v: dict[str, list[np.ndarray]] = {}
-        self.ready: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-
-    def capture(self, name: str, t: np.ndarray, v: np.ndarray) -> None:
-        ok = np.isfinite(v)
-        self.t.setdefault(name, []).append(t[ok] if not ok.all() else t)
-        self.v.setdefault(name, []).append(v[ok] if not ok.all() else v.copy())
-
-    def finish(self, name: str) -> None:
-        t = np.concatenate(self.t.pop(name, [np.empty(0, np.int64)]))
-        v = np.concatenate(self.v.pop(name, [np.empty(0)]))
-        self.ready[name] = (t.astype(np.float64), v)
-
-    def at(self, name: str, t: np.ndarray) -> np.ndarray:
-        ts, vs = self.ready[name]
-        if ts.size == 0:
-            return np.full(t.shape, np.nan)
-        return np.interp(t.astype(np.float64), ts, vs)
-
-
-HOLD_NS = 1_000_000_000  # derived inputs: hold the last valid sample at most 1 s
-
-
-class _Hold:
-    """Zero-order hold of derivation inputs over short NaN stretches, across chunks.
-
-    A slower channel stored in a faster group (blank rows between its samples, e.g. a 10 Hz
-    total temperature in a 100 Hz Parquet file) then still feeds every row of the air data;
-    longer dropouts (> ``HOLD_NS``) stay NaN.
-    """
-
-    def __init__(self) -> None:
-        self.last: dict[str, tuple[int, float]] = {}
-
-    def fill(self, name: str, t: np.ndarray, x: np.ndarray) -> np.ndarray:
-        valid = np.isfinite(x)
-        if valid.all():
-            if x.size:
-                self.last[name] = (int(t[-1]), float(x[-1]))
-            return x
-        n = x.size
-        idx = np.where(valid, np.arange(n), -1)
-        np.maximum.accumulate(idx, out=idx)
-        have = idx >= 0
-        safe = np.where(have, idx, 0)
-        vals = np.where(have, x[safe], np.nan)
-        t_last = np.where(have, t[safe], np.iinfo(np.int64).min // 2)
-        prev = self.last.get(name)
-        if prev is not None:
-            vals = np.where(have, vals, prev[1])
-            t_last = np.where(have, t_last, prev[0])
-        out = np.where((t - t_last) <= HOLD_NS, vals, np.nan)
-        if valid.any():
-            k = int(np.flatnonzero(valid)[-1])
-            self.last[name] = (int(t[k]), float(x[k]))
-        return out
-
-
-def _affine(x: np.ndarray, cp: ChannelPlan) -> np.ndarray:
-    if cp.identity:
-        return x if x.dtype == np.float64 else x.astype(np.float64)
-    y = np.multiply(x, cp.scale, dtype=np.float64)
-    if cp.offset:
-        y += cp.offset
-    return y
-
-
-def _derive(
-    d: _Derivation,
-    t: np.ndarray,
-    cols: dict[str, np.ndarray],
-    aux: _Aux,
-    profile: Profile | None,
-    hold: _Hold,
-) -> dict[str, np.ndarray]:
-    def get(canon: str) -> np.ndarray:
-        where, name = d.inputs[canon]
-        if where == "aux":
-            return aux.at(name, t)
-        if where == "local":
-            return hold.fill(name, t, cols[name])
-        return cols[name]
-
-    if d.kind == "air_data":
-        qc = get("qc") if "qc" in d.inputs else None
-        pt = get("pt") if "pt" in d.inputs else None
-        tt = get("tt") if "tt" in d.inputs else None
-        res = air_data_channels(get("ps"), qc=qc, pt=pt, tt=tt)
-    else:
-        res = flow_angles_at_cg(
-            vtas=get("vtas"),
-            p=get("p"),
-            q=get("q"),
-            r=get("r"),
-            alpha_vane=get("alpha_vane") if "alpha_vane" in d.inputs else None,
-            beta_vane=get("beta_vane") if "beta_vane" in d.inputs else None,
-            alpha_pos=_pos(profile, "alpha_vane"),
-            beta_pos=_pos(profile, "beta_vane"),
-        )
-    return {k: res[k] for k in d.outputs}
-
-
-def _stream_group(
-    group: RateGroup,
-    plans: list[ChannelPlan],
-    derivations: list[_Derivation],
-    capture: set[str],
-    aux: _Aux,
-    store: Any,
-    profile: Profile | None,
-    options: IngestOptions,
-    thresholds: Thresholds,
-    on_rows: Callable[[int], None],
-    pool: ThreadPoolExecutor,
-    read_pool: ThreadPoolExecutor,
-    identity: _Identity,
-) -> _GroupOut:
-    """Stream one group: read (one chunk ahead in ``read_pool``), map, derive, check, and
-    write (in ``pool``, overlapping the checks of the same chunk) its store file."""
-    import pyarrow as pa
-
-    from ftdb.store import ChannelMeta, arrow_array, make_schema
-
-    derived_names = [n for d in derivations for n in d.outputs]
-    metas: dict[str, ChannelMeta] = {}
-    for cp in plans:
-        metas[cp.target] = ChannelMeta(
-            unit=cp.unit, source_name=cp.source, source_unit=cp.source_unit or "", derived=False
-        )
-    from ftdb.vocab import CHANNELS_BY_NAME
-
-    for n in derived_names:
-        metas[n] = ChannelMeta(unit=CHANNELS_BY_NAME[n].unit, derived=True)
-    schema = make_schema(metas)
-    tchk = TimeChecks(group.name, thresholds)
-    checks: dict[str, tuple[ChannelPlan | None, ChannelChecks]] = {}
-    for cp in plans:
-        checks[cp.target] = (
-            cp,
-            ChannelChecks(
-                cp.target,
-                canonical=cp.canonical,
-                unit=cp.unit,
-                value_range=cp.range,
-                group=group.name,
-                thresholds=thresholds,
-            ),
-        )
-    for n in derived_names:
-        checks[n] = (
-            None,
-            ChannelChecks(
-                n, canonical=n, unit=metas[n].unit, group=group.name, thresholds=thresholds
-            ),
-        )
-    block = BlockChecks([acc for _cp, acc in checks.values()])
-    writer = store.open_writer(schema)
-    hold = _Hold()
-    pending: Future | None = None
-    chunks = _prefetch(iter(group.iter_chunks(options.chunk_rows)), read_pool)
-    try:
-        for chunk in chunks:
-            t = np.asarray(chunk.time, dtype=np.int64)
-            cols: dict[str, np.ndarray] = {}
-            for cp in plans:
-                cols[cp.target] = _affine(np.asarray(chunk.values[cp.source]), cp)
-            if options.derive:
-                for d in derivations:
-                    cols.update(_derive(d, t, cols, aux, profile, hold))
-            arrays = [arrow_array(t, np.int64)]
-            arrays += [arrow_array(cols[n]) for n in schema.names[1:]]
-            batch = pa.RecordBatch.from_arrays(arrays, schema=schema)
-            if pending is not None:
-                pending.result()
-            pending = pool.submit(writer.write, batch)
-            for n in capture:
-                if n in cols:
-                    aux.capture(n, t, cols[n])
-            tchk.update(t)
-            if options.checks:
-                block.update([cols[n] for n in checks])
-            on_rows(int(t.shape[0]))
-            identity.poll()
-        if pending is not None:
-            pending.result()
-            pending = None
-        identity.decide()  # a duplicate stops here, before its file gets an address
-        stored = writer.close()
-    except BaseException:
-        chunks.close()
-        if pending is not None:
-            with contextlib.suppress(Exception):  # the original error matters more
-                pending.result()
-        writer.abort()
-        raise
-    return _GroupOut(group.name, stored, tchk.rate_hz, checks, tchk)
-
-
 # ------------------------------------------------------------------------------ ingest
 
 
@@ -742,14 +120,6 @@ def _resolve_profile(
     if ref is None:
         return None
     return load_profile(ref)
-
-
-def _source_groups(plan: MappingPlan, derivations: list[_Derivation]) -> dict[str, str]:
-    src = {c.target: c.group for c in plan.mapped}
-    for d in derivations:
-        for o in d.outputs:
-            src.setdefault(o, d.host)
-    return src
 
 
 def ingest_path(
@@ -788,7 +158,7 @@ def ingest_path(
     if p.stat().st_size == 0:
         raise IngestError(p, "empty file", offset=0)
     hash_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-hash")
-    identity = _Identity(catalog, p, force, hash_pool)
+    identity = Identity(catalog, p, force, hash_pool)
 
     def skipped() -> IngestResult:
         prior = identity.prior
@@ -812,7 +182,7 @@ def ingest_path(
         return _ingest(
             catalog, p, identity, aircraft, flight, profile, options, fmt, report, t_start
         )
-    except _Duplicate:
+    except Duplicate:
         return skipped()
     except IngestError:
         identity.resolve()  # a file already ingested is skipped, as before, not an error
@@ -827,7 +197,7 @@ def ingest_path(
 def _ingest(
     catalog: Any,
     p: Path,
-    identity: _Identity,
+    identity: Identity,
     aircraft: str | int | None,
     flight: str | None,
     profile: str | Path | Profile | None,
@@ -882,9 +252,9 @@ def _ingest(
     if not plan.channels:
         raise IngestError(p, "no channels besides time")
 
-    derivations = _plan_derived(plan, prof) if options.derive else []
+    derivations = plan_derived(plan, prof) if options.derive else []
     derived_names = {n for d in derivations for n in d.outputs}
-    produced_in = _source_groups(plan, derivations)
+    produced_in = source_groups(plan, derivations)
     # groups supplying another group's derivation inputs first, then the hosts (flow angles
     # last: they may take derived air data), then the rest in the reader's order (a reader
     # may parse once for all groups when its base group comes first)
@@ -926,8 +296,8 @@ def _ingest(
         report(0.02 + 0.9 * min(done[0] / total_rows, 1.0), "ingesting")
 
     store = catalog.store
-    aux = _Aux()
-    outs: list[_GroupOut] = []
+    aux = Aux()
+    outs: list[GroupOut] = []
     written: list[str] = []
     plans_by_group = {g.name: plan.for_group(g.name) for g in order}
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-write")
@@ -939,12 +309,12 @@ def _ingest(
             cps = {c.target: c for c in plans_by_group[gname]}
             for chunk in g.iter_chunks(options.chunk_rows):
                 for n in names:
-                    aux.capture(n, chunk.time, _affine(chunk.values[cps[n].source], cps[n]))
+                    aux.capture(n, chunk.time, affine(chunk.values[cps[n].source], cps[n]))
             for n in names:
                 aux.finish(n)
         for g in order:
             gd = [d for d in derivations if d.host == g.name]
-            out = _stream_group(
+            out = stream_group(
                 g,
                 plans_by_group[g.name],
                 gd,
@@ -1007,7 +377,7 @@ def _ingest(
                     date=sidecar.date if sidecar else None,
                     crew=sidecar.crew if sidecar else "",
                     notes=sidecar.notes if sidecar else "",
-                    meta=_json_safe(sidecar.extra) if sidecar else {},
+                    meta=json_safe(sidecar.extra) if sidecar else {},
                 )
                 cfg_name = options.configuration or (
                     sidecar.configuration_name if sidecar else None
@@ -1055,7 +425,7 @@ def _ingest(
                 start_time=record.start_time,
                 duration=duration,
                 status="ok",
-                meta=_json_safe(
+                meta=json_safe(
                     {
                         "reader_metadata": dict(record.metadata),
                         "quality": {"verdict": verdict, **counts},
@@ -1120,7 +490,7 @@ def _ingest(
                             "name": r.name,
                             "channel": r.channel,
                             "verdict": r.verdict,
-                            "figures": _json_safe({**r.figures, "group": r.group}),
+                            "figures": json_safe({**r.figures, "group": r.group}),
                             "message": r.message,
                         }
                         for r in results
@@ -1140,7 +510,7 @@ def _ingest(
                 files=files,
                 channels=chan_group,
             )
-            for name, step in list(POST_INGEST_STEPS):
+            for name, step in list(post_steps.POST_INGEST_STEPS):
                 if options.runs_step(name):
                     step(ctx)
             notes.extend(ctx.notes)

@@ -73,7 +73,7 @@ def test_stored_time_histories_are_the_reconstruction(catalog, tmp_path) -> None
 def test_ingest_failure_after_the_check_removes_its_store_files(
     catalog, tmp_path, monkeypatch
 ) -> None:
-    import ingest.pipeline as pl
+    import ingest.post_steps as pl
 
     csv, prof, _ = write_flight(tmp_path / "c", duration=20.0)
     sidecar = {"maneuvers": [{"t_start": 1.0, "t_end": 19.0, "type": "multisine"}]}

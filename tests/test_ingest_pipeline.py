@@ -200,7 +200,7 @@ def test_folder_ingest_goes_on_past_a_bad_file(catalog, tmp_path) -> None:
 
 
 def test_post_ingest_hook_runs_in_the_transaction(catalog, flight, monkeypatch) -> None:
-    import ingest.pipeline as pl
+    import ingest.post_steps as pl
 
     csv, prof, _ = flight
     seen: list[int] = []
