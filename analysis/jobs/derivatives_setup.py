@@ -1,0 +1,290 @@
+"""Setup of the derivatives job (``analysis.jobs.derivatives``): defaults, loading a
+maneuver's time histories, the model with its outputs and per-maneuver constants, and the
+aircraft constants."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping, Sequence
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+from sqlalchemy import select
+
+from analysis.estimation import (
+    AircraftConstants,
+    EstimationError,
+    Maneuver,
+    Model,
+    available_models,
+    get_model,
+)
+from analysis.jobs.lookup import AircraftInfo
+from ftdb.catalog import Catalog, CatalogError
+
+METHODS = ("oe", "ee", "swr", "fem", "soe")
+BUILTIN_MODELS = ("short_period", "lateral", "longitudinal")
+OPTIONAL = ("thrust", "phi", "theta", "q", "p", "r", "ax", "ay", "az", "mass", "alpha", "beta")
+DEFAULT_BIASES = {"short_period": ("q", "az"), "lateral": ("beta", "ay"), "longitudinal": ()}
+# Constant terms. A control-position sensor bias or a trim that differs between maneuvers is
+# a constant moment: Clda * bias_da is a Cl0. Left out, it biases the derivatives (the demo
+# jet's aileron doublet of 0.52 deg with a -0.1 deg aileron bias gave Clda -0.08 for -0.178).
+# Output error (oe): Cl0 and Cn0 are estimated per maneuver (MOMENT_BIASES), like the
+# initial states and output biases; CY0 is left out because a constant sideslip shift
+# (x0[beta] + d, bias[beta] - d, CY0 - CYb d, Cl0 - Clb d, Cn0 - Cnb d) leaves every output
+# unchanged when all of them are free (a singular information matrix). Equation error has
+# no such shift (beta is a regressor): every equation keeps its constant term there.
+DEFAULT_ABSENT = {"lateral": ("CYp", "CYda", "CY0")}
+DEFAULT_ABSENT_REGRESSION = {"lateral": ("CYp", "CYda")}
+MOMENT_BIASES = {"lateral": ("Cl0", "Cn0")}
+FLIGHT_PHASE = {"short_period": "A", "lateral": "A", "longitudinal": "B"}
+INERTIAL = ("mass", "ix", "iy", "iz")
+# Terms fixed at the aircraft's predicted value ([predicted] of its definition) unless the
+# caller frees, fixes or removes them. Cmadot: alpha' = q + Z_alpha alpha + ..., so a short
+# period identifies Cmq + Cmadot and Cma + Cmadot Z_alpha cbar/(2V), not Cmadot itself
+# (free, it scattered by 20-180 % on the demo). Left out, Cma is that effective value: the
+# demo's short-period Cma was 7-37 % too small in magnitude (light clean-aft -0.19 for
+# -0.30), the more so the lower the speed and the smaller Cma (Klein & Morelli 2006, sec.
+# 6.x and 8.x: alpha-dot derivatives are fixed at predicted values).
+PREDICTED_FIXED = {"short_period": ("Cmadot",), "longitudinal": ("Cmadot",)}
+
+
+def import_plugins(modules: Sequence[str] | None) -> None:
+    """Import Python modules by name (e.g. ones that call ``register_model``)."""
+    for name in modules or ():
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            raise EstimationError(f"cannot import model module {name!r}: {exc}") from exc
+
+
+def _definition_position(definition: Mapping[str, Any] | None) -> tuple[float, ...] | None:
+    """``[sensor_positions] accelerometer = [x, y, z]`` [m, body axes from the CG] of an
+    aircraft definition, or None."""
+    pos = ((definition or {}).get("sensor_positions") or {}).get("accelerometer")
+    if pos is None:
+        return None
+    try:
+        xyz = tuple(float(v) for v in pos)
+    except (TypeError, ValueError):
+        xyz = ()
+    if len(xyz) != 3 or not all(np.isfinite(xyz)):
+        raise CatalogError(f"sensor_positions.accelerometer must be [x, y, z] in m, not {pos!r}")
+    return xyz
+
+
+def accelerations_at_cg(
+    man: Maneuver, position: Sequence[float] | None, *, window_s: float = 0.2
+) -> Maneuver:
+    """``man`` with its accelerometer channels (ax, ay, az [m/s^2]) moved from the sensor at
+    ``position`` [m, body axes from the CG] to the CG.
+
+    The specific force at r is ``a_cg + omegadot x r + omega x (omega x r)`` (Klein & Morelli
+    2006, sec. 10.2); the angular accelerations come from smoothed numerical differentiation
+    of p, q, r (local cubic over ``window_s``, ``analysis.estimation.differentiate``).
+    Unchanged when ``position`` is None or zero, or when p, q or r is not recorded.
+    """
+    from analysis.estimation.differentiate import smooth_derivative
+
+    if position is None or not any(position) or not all(man.has(c) for c in ("p", "q", "r")):
+        return man
+    accels = [c for c in ("ax", "ay", "az") if man.has(c)]
+    if not accels:
+        return man
+    x, y, z = (float(v) for v in position)
+    p, q, r = man["p"], man["q"], man["r"]
+    pd, qd, rd = (smooth_derivative(v, man.dt, window_s=window_s) for v in (p, q, r))
+    c1, c2, c3 = q * z - r * y, r * x - p * z, p * y - q * x  # omega x r
+    offset = {
+        "ax": (qd * z - rd * y) + (q * c3 - r * c2),
+        "ay": (rd * x - pd * z) + (r * c1 - p * c3),
+        "az": (pd * y - qd * x) + (p * c2 - q * c1),
+    }
+    sig = dict(man.signals)
+    for c in accels:
+        sig[c] = sig[c] - offset[c]
+    return replace(man, signals=sig)
+
+
+def _load(
+    catalog: Catalog,
+    maneuver_id: int,
+    needed: Sequence[str],
+    use_compat: bool,
+    optional: Sequence[str] = OPTIONAL,
+):
+    from ftdb.runs import apply_sensor_corrections, maneuver_data, sensor_corrections
+
+    raw = maneuver_data(catalog, maneuver_id)
+    units = raw.units
+    chans = list(needed)
+    if "alpha" in chans and "alpha" not in units and "alpha_vane" in units:
+        chans[chans.index("alpha")] = "alpha_vane"
+    if "beta" in chans and "beta" not in units and "beta_vane" in units:
+        chans[chans.index("beta")] = "beta_vane"
+    absent = [c for c in chans if c not in units]
+    if absent:
+        raise EstimationError(f"maneuver {maneuver_id} lacks channel(s) {', '.join(absent)}")
+    extra = [c for c in dict.fromkeys(optional) if c in units and c not in chans]
+    frame = raw.on_time_base(chans + extra)
+    sig = {c.removesuffix("_vane"): frame[c].to_numpy(dtype=float) for c in chans + extra}
+    corr = sensor_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}
+    sig = apply_sensor_corrections(sig, corr)
+    t = frame.index.to_numpy(dtype=float)
+    # resample to a uniform time base (the estimators integrate at one data rate)
+    tu = np.linspace(t[0], t[-1], t.size)
+    if not np.allclose(tu, t, rtol=0, atol=1e-9):
+        sig = {k: np.interp(tu, t, v) for k, v in sig.items()}
+    return Maneuver(tu - tu[0], sig, f"maneuver {maneuver_id}"), raw, corr
+
+
+OUTPUTS = {
+    "short_period": ("alpha", "q", "az"),
+    "lateral": ("beta", "p", "r", "phi", "ay"),
+    "longitudinal": ("vtas", "alpha", "theta", "q", "ax", "az"),
+}
+CORE_OUTPUTS = {"short_period": 2, "lateral": 4, "longitudinal": 4}
+
+
+def _outputs(catalog: Catalog, maneuver_id: int, model: str) -> tuple[str, ...]:
+    """A built-in model's outputs: its state channels plus the accelerations the record has."""
+    from ftdb.models import Channel
+    from ftdb.models import Maneuver as ManeuverRow
+
+    with catalog.session() as s:
+        m = s.get(ManeuverRow, maneuver_id)
+        if m is None:
+            raise CatalogError(f"no maneuver {maneuver_id}")
+        have = set(s.scalars(select(Channel.name).where(Channel.record_id == m.record_id)))
+    have |= {c.removesuffix("_vane") for c in have}
+    outs = OUTPUTS[model]
+    core = CORE_OUTPUTS[model]
+    return outs[:core] + tuple(o for o in outs[core:] if o in have)
+
+
+def check_request(*, method: str | None = None, model: str | None = None) -> None:
+    """Raise EstimationError unless ``method`` (when given) is one of ``METHODS`` and
+    ``model`` (when given) a registered model."""
+    if method is not None and method not in METHODS:
+        raise EstimationError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
+    if model is not None and model not in available_models():
+        raise EstimationError(
+            f"model must be one of {', '.join(available_models())} (or register one with "
+            f"analysis.estimation.register_model), not {model!r}"
+        )
+
+
+def _build_model(
+    catalog: Catalog, first_id: int, model: str, outputs: Sequence[str] | None
+) -> Model:
+    """The registered model ``model``; built-in ones with ``outputs`` (default: states plus
+    the recorded accelerations), user models with their own outputs unless given."""
+    check_request(model=model)
+    if model in OUTPUTS:
+        outs = tuple(outputs) if outputs else _outputs(catalog, first_id, model)
+        return get_model(model, outputs=outs)
+    if not outputs:
+        return get_model(model)
+    try:
+        return get_model(model, outputs=tuple(outputs))
+    except TypeError:
+        mdl = get_model(model)
+        if tuple(outputs) != mdl.outputs:
+            raise EstimationError(
+                f"model {model!r} has fixed outputs {list(mdl.outputs)}; --outputs cannot "
+                f"change them"
+            ) from None
+        return mdl
+
+
+def _constants(
+    infos: Sequence[AircraftInfo],
+    mass_channel: np.ndarray | None,
+    required: Sequence[str] = INERTIAL,
+) -> AircraftConstants:
+    """The constants of the estimate, from the first maneuver's aircraft and configuration
+    (mass: the mean of the ``mass`` channel when every maneuver has one); raises when a
+    maneuver's configuration lacks a ``required`` value."""
+    need = [k for k in INERTIAL if k in required and not (k == "mass" and mass_channel is not None)]
+    for i in infos:
+        missing = i.lacking(need)
+        if missing:
+            raise EstimationError(
+                f"{i.describe()} lacks {', '.join(missing)} (needed for the derivative estimate)"
+            )
+    info = infos[0]
+    mass = float(np.mean(mass_channel)) if mass_channel is not None else info.mass
+    have = {"mass": mass, "ix": info.ix, "iy": info.iy, "iz": info.iz}
+    # constants the model does not use may be unknown: NaN, so any use of them shows
+    vals = {k: (np.nan if v is None else float(v)) for k, v in have.items()}
+    return AircraftConstants(
+        s=info.s, b=info.b, cbar=info.cbar, mass=vals["mass"], ix=vals["ix"], iy=vals["iy"],
+        iz=vals["iz"], ixz=info.ixz or 0.0, thrust_tilt=float(info.thrust.get("tilt", 0.0)),
+    )  # fmt: skip
+
+
+def _predicted_fixes(
+    model: Model,
+    names: Sequence[str],
+    predicted: Mapping[str, Any],
+    chosen: Sequence[str],
+) -> dict[str, float]:
+    """Values of ``names`` from the aircraft's ``predicted`` database for the terms of
+    ``model`` that are not free and that the caller did not choose (``chosen``: the names
+    given as absent or fixed)."""
+    out: dict[str, float] = {}
+    for n in names:
+        if n not in model.parameter_names or n in chosen or model.parameter(n).status == "free":
+            continue
+        v = predicted.get(n)
+        if isinstance(v, int | float) and np.isfinite(v):
+            out[n] = float(v)
+    return out
+
+
+def with_maneuver_constants(model: Model, names: Sequence[str]) -> Model:
+    """``model`` with the parameters ``names`` (constant terms of the state equations, e.g. Cl0
+    and Cn0) estimated per maneuver.
+
+    Each becomes an extra state with zero derivative (state augmentation), so the output-error
+    estimator fits its value per maneuver as one more initial state (``x0[Cl0]@maneuver``);
+    the shared parameters become absent. Start value: the maneuver's channel of that name, if
+    any, else 0. The named parameters must enter the state equations only: the output
+    equations see them only through the state derivatives.
+    """
+    names = tuple(names)
+    for n in names:
+        model.parameter(n)  # raises for unknown names
+    if not names:
+        return model
+    nx = len(model.states)
+    base_f, base_h, transform = model.state_fn, model.output_fn, model.param_transform
+
+    def _sub(x: np.ndarray, p: Mapping[str, Any]) -> dict[str, Any]:
+        p2 = dict(p)
+        for j, n in enumerate(names):
+            v = x[..., nx + j]
+            # constant in time: over a whole history (nb, N) one value per batch row (nb, 1)
+            p2[n] = v[..., :1] if v.ndim >= 2 else v
+        return dict(transform(p2)) if transform is not None else p2
+
+    def f(x, u, p, c):
+        xd = base_f(x[..., :nx], u, _sub(x, p), c)
+        out = np.zeros(xd.shape[:-1] + (nx + len(names),))
+        out[..., :nx] = xd
+        return out
+
+    def h(x, xdot, u, p, c):
+        return base_h(x[..., :nx], xdot[..., :nx], u, _sub(x, p), c)
+
+    base = model.with_parameters(absent=names)
+    return replace(
+        base,
+        states=(*model.states, *names),
+        state_channels=(*model.state_channels, *names),
+        state_fn=f,
+        output_fn=h,
+        param_transform=None,
+        description=f"{model.description}; {', '.join(names)} per maneuver",
+    )
