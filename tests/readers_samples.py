@@ -203,8 +203,10 @@ def write_hdf5(path: Path) -> Truth:
         tab.attrs["units"] = [b"s", b"ft", b""]
     tr = Truth(units=dict(UNITS))
     tr.groups["fast"] = (_ns(t), fast)
-    tr.groups["slow"] = (_ns(ts), {"h": h})
-    tr.groups["table"] = (_ns(ts), {"h": h, "flag": (np.arange(ts.size) % 2).astype(np.int32)})
+    # h is in two rate groups: each is named by its group
+    tr.groups["slow"] = (_ns(ts), {"slow/h": h})
+    flag = (np.arange(ts.size) % 2).astype(np.int32)
+    tr.groups["table"] = (_ns(ts), {"table/h": h, "flag": flag})
     return tr
 
 
@@ -309,7 +311,10 @@ def write_ch10(path: Path, n_messages: int = 50, rate_hz: float = 20.0) -> Truth
     tr.groups["1553/ch3/RT14-R-SA11"] = (t, {"alpha": alpha, "h": h, "gear": gear})
     tr.groups["1553/ch3/RT5-T-SA2"] = (
         t + 500 * 100,
-        {"w01": np.full(n_messages, 0x1234), "w02": np.arange(n_messages)},
+        {
+            "1553/ch3/RT5-T-SA2/w01": np.full(n_messages, 0x1234),
+            "1553/ch3/RT5-T-SA2/w02": np.arange(n_messages),
+        },
     )
     return tr
 

@@ -300,8 +300,9 @@ def test_ch10_decodes_interface_and_keeps_raw_words(samples):
     assert rec.metadata["time_year_assumed"] is False
     raw = read(path)  # no interface: every message as raw words
     g = raw.group("1553/ch3/RT14-R-SA11")
-    assert list(g.channels) == ["w01", "w02", "w03", "w04"]
-    assert g.channels["w01"].values.dtype == np.uint16
+    words = [f"1553/ch3/RT14-R-SA11/w{k:02d}" for k in range(1, 5)]
+    assert list(g.channels) == words
+    assert g.channels[words[0]].values.dtype == np.uint16
 
 
 def test_parquet_float_seconds_and_timestamp_time(tmp_path):
@@ -495,7 +496,8 @@ def test_ulog_header_only_lists_formats():
         pytest.skip("shared ULog sample not present")
     head = read(p, header_only=True)
     g = head.group("vehicle_attitude")
-    assert "q[0]" in g.channels and g.time is None
+    assert "vehicle_attitude.q[0]" in g.channels and g.time is None
+    assert g.channels["vehicle_attitude.roll"].unit == "rad"
 
 
 @pytest.mark.parametrize(

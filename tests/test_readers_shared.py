@@ -46,7 +46,7 @@ def test_ulog_topics_are_rate_groups():
     g = rec.group(d.name)
     expected = (d.data["timestamp"].astype(np.int64) - ref.start_timestamp) * 1000
     np.testing.assert_array_equal(g.time, expected)
-    assert set(g.channels) == set(d.data) - {"timestamp"}
+    assert set(g.channels) == {f"{d.name}.{k}" for k in d.data if k != "timestamp"}
     # GNSS time gives the absolute start; the log is from April 2021
     assert rec.start_time is not None and rec.start_time.date().isoformat() == "2021-04-21"
     assert rec.metadata["info"]["sys_name"] == "PX4"
@@ -83,7 +83,7 @@ def test_ch10_time_tmats_and_1553_raw_words():
     assert rec.metadata["tmats"].startswith(("G\\", "COMMENT"))
     assert rec.metadata["time_packets"] == 1 and rec.start_time is not None
     groups = [g for g in rec.groups if g.name.startswith("1553/")]
-    assert groups and all(n.startswith("w") for g in groups for n in g.channels)
+    assert groups and all(n.startswith(f"{g.name}/w") for g in groups for n in g.channels)
     # the shared file is cut at 1 MiB: the incomplete last packet is reported, not fatal
     assert any("truncated" in w for w in rec.metadata["warnings"])
     _check_groups(rec)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable, Iterable, Iterator, Mapping
+from dataclasses import replace
 from importlib import metadata as importlib_metadata
 from os import PathLike
 from pathlib import Path
@@ -229,3 +230,32 @@ def get_field(obj: Any, name: str, default: Any = None) -> Any:
     if isinstance(obj, Mapping):
         return obj.get(name, default)
     return getattr(obj, name, default)
+
+
+def qualify_collisions(groups: list[RateGroup], sep: str = "/") -> list[RateGroup]:
+    """The groups with every channel whose name occurs in more than one group renamed
+    ``<group><sep><name>`` (in each of those groups); names unique in the record are kept."""
+    count: dict[str, int] = {}
+    for g in groups:
+        for name in g.channels:
+            count[name] = count.get(name, 0) + 1
+    out = []
+    for g in groups:
+        new = {k: f"{g.name}{sep}{k}" for k in g.channels if count[k] > 1}
+        if not new:
+            out.append(g)
+            continue
+        chans = {new.get(k, k): replace(c, name=new.get(k, k)) for k, c in g.channels.items()}
+        loader = g.loader
+        if loader is not None:
+            loader = _renamed_loader(loader, new)
+        out.append(replace(g, channels=chans, loader=loader))
+    return out
+
+
+def _renamed_loader(loader: Callable[[int], Iterator[Chunk]], new: dict[str, str]):
+    def load(max_rows: int) -> Iterator[Chunk]:
+        for c in loader(max_rows):
+            yield replace(c, values={new.get(k, k): v for k, v in c.values.items()})
+
+    return load

@@ -12,8 +12,9 @@ What is read:
 * MIL-STD-1553 F1 messages: one rate group per message (channel id, RT, T/R, subaddress),
   named ``1553/ch<id>/RT<rt>-<T|R>-SA<sa>``. Parameters listed in the interface definition
   are decoded to engineering values (word, bit field, sign, ``raw * scale + offset``, unit);
-  messages the interface does not cover keep their raw data words ``w01..wNN`` (uint16);
-* Discrete F1: one group per channel, the raw 32-bit word ``word``;
+  messages the interface does not cover keep their raw data words, named by the group
+  ``<group>/w01..wNN`` (``1553/ch3/RT5-T-SA2/w01``, uint16);
+* Discrete F1: one group per channel, the raw 32-bit word ``discrete/ch<id>/word``;
 * Analog F1: decoded only for subchannels the interface lists (with their sample rate);
 * PCM F1 in unpacked mode with intra-packet headers (one minor frame per header, 16-bit word
   containers): one group per channel ``pcm/ch<id>``, one row per minor frame (time from its
@@ -434,8 +435,9 @@ def read(
         if not mine and opts["raw"]:
             for k in range(width):
                 col = mat[:, k]
-                channels[f"w{k + 1:02d}"] = SourceChannel(
-                    f"w{k + 1:02d}", col, None, "raw 1553 data word", {"raw": True}
+                wname = f"{name}/w{k + 1:02d}"
+                channels[wname] = SourceChannel(
+                    wname, col, None, "raw 1553 data word", {"raw": True}
                 )
         if channels:
             groups.append(
@@ -455,12 +457,13 @@ def read(
     for cid in sorted(discretes):
         stamps, vals = discretes[cid]
         t = to_ns(np.asarray(stamps, dtype=np.int64))
+        dname = f"discrete/ch{cid}"
         groups.append(
             RateGroup(
-                f"discrete/ch{cid}",
+                dname,
                 {
-                    "word": SourceChannel(
-                        "word",
+                    f"{dname}/word": SourceChannel(
+                        f"{dname}/word",
                         np.asarray(vals, dtype=np.uint32),
                         None,
                         "raw discrete word",

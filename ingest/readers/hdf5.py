@@ -11,7 +11,8 @@ Two layouts, found anywhere in the file:
   a channel. Units from an attribute ``units`` (list aligned with the fields) or
   ``<field>_unit`` attributes.
 
-Datasets are sliced from disk on demand, so memory stays bounded.
+A channel name found in more than one rate group is named ``<group>/<name>`` in each
+(``slow/h``, ``table/h``). Datasets are sliced from disk on demand, so memory stays bounded.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from ingest.readers._common import (
     ensure_file,
     find_time_name,
     package_version,
+    qualify_collisions,
     rate_group,
     require_time_scale,
     time_to_ns,
@@ -203,6 +205,7 @@ def read(
             raise ReaderError(
                 p, "no time dataset or table found (expected a 'time'/'t' dataset or field)"
             )
+        groups = qualify_collisions(groups)
         attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
         attrs = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in attrs.items()}
         meta: dict[str, Any] = {"attributes": attrs}

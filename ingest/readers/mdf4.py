@@ -5,8 +5,10 @@ or resampled. Physical values use the conversion rules stored in the file (linea
 tabular, algebraic). Channels whose conversion is value-to-text keep their raw numeric values
 and carry the text table in ``metadata["value_to_text"]``. Units and comments come from the
 file (XML comments reduced to their ``<TX>`` text). ``start_time`` is the header start time
-(UTC). Non-numeric channels (strings, byte arrays, structures) are skipped and listed in the
-group's ``metadata["skipped"]``. Small files are loaded at once; above ``LOAD_LIMIT_VALUES``
+(UTC). Channels keep the file's names; a name found in more than one channel group is
+named ``<group>/<name>`` in each (``fast/alpha``, ``slow/alpha``). Non-numeric channels
+(strings, byte arrays, structures) are skipped and listed in the group's
+``metadata["skipped"]``. Small files are loaded at once; above ``LOAD_LIMIT_VALUES``
 groups stay lazy and ``iter_chunks`` reads ``max_rows`` records at a time (asammdf
 ``record_offset``/``record_count``), so memory stays bounded.
 """
@@ -22,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from ingest.readers._common import ensure_file, package_version
+from ingest.readers._common import ensure_file, package_version, qualify_collisions
 from ingest.readers._magic import is_mdf
 from ingest.record import Chunk, RateGroup, ReaderError, RecordData, SourceChannel
 
@@ -145,6 +147,7 @@ def read(
             "subject": getattr(mdf.header, "subject", None),
         }
         start = _start_time(mdf)
+        groups = qualify_collisions(groups)
         size = sum((g.n_rows or 0) * (len(g.channels) + 1) for g in groups)
         if not header_only and size <= LOAD_LIMIT_VALUES:
             groups = [g.load() for g in groups]  # small file: all in memory, file closed

@@ -2,8 +2,13 @@
 
 Each logged topic instance (``name``, ``multi_id``) is one rate group, named ``name`` for
 instance 0 and ``name[<multi_id>]`` otherwise; every field except ``timestamp`` is a channel
-(arrays appear as ``field[i]``). Time is the topic's ``timestamp`` (microseconds since boot),
-counted from the log's start timestamp. ULog carries no units (``unit`` is ``None``).
+named ``<group>.<field>`` (``vehicle_attitude.q[0]``, ``actuator_outputs[1].output[3]``;
+arrays appear as ``field[i]``), so names are unique in the record. A topic with a quaternion
+``q[0..3]`` (PX4: Hamilton, w first, rotating body FRD axes to NED) also gets its Euler
+3-2-1 angles ``<group>.roll``, ``.pitch``, ``.yaw`` in rad (unit ``rad``, ``derived_from``
+in their metadata). Time is the topic's ``timestamp`` (microseconds since boot), counted from
+the log's start timestamp. ULog carries no units (``unit`` is ``None`` except for the Euler
+angles).
 ``start_time`` (UTC) comes from GNSS time (``time_utc_usec`` of ``vehicle_gps_position`` or
 ``sensor_gps``) when present. Info messages, initial parameters, logged text messages and
 dropouts are kept in ``metadata``. pyulog parses the whole file in memory.
@@ -110,9 +115,11 @@ def read(
             for ftype, size, fname in fmt.fields:
                 if fname.startswith("_padding") or fname == "timestamp":
                     continue
-                names = [f"{fname}[{i}]" for i in range(size)] if size else [fname]
-                for n in names:
+                fields = [f"{fname}[{i}]" for i in range(size)] if size else [fname]
+                for f in fields:
+                    n = f"{name}.{f}"
                     channels[n] = SourceChannel(n, None, None, None, {"ulog_type": ftype})
+            channels.update(_euler_channels(name, channels, None))
             groups.append(RateGroup(name, channels, metadata={"ulog_format": name}))
     else:
         for d in ulog.data_list:
@@ -126,7 +133,9 @@ def read(
                 if k == "timestamp" or k.startswith("_padding"):
                     continue
                 arr = v.astype(np.uint8) if v.dtype.kind == "b" else v
-                channels[k] = SourceChannel(k, arr, None, None, {"ulog_type": types.get(k)})
+                n = f"{gname}.{k}"
+                channels[n] = SourceChannel(n, arr, None, None, {"ulog_type": types.get(k)})
+            channels.update(_euler_channels(gname, channels, d.data))
             groups.append(
                 RateGroup(
                     gname, channels, time=t, metadata={"topic": d.name, "multi_id": d.multi_id}
@@ -153,6 +162,46 @@ def read(
         ]
     start = None if header_only else _gps_start(ulog)
     return RecordData(groups, meta, start, NAME, __name__, version, Path(p))
+
+
+EULER = ("roll", "pitch", "yaw")
+
+
+def quaternion_to_euler(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Euler 3-2-1 angles (roll, pitch, yaw) [rad] of quaternions ``q`` (N x 4, w first).
+
+    The quaternions are normalised; an all-zero (unset) quaternion gives NaN.
+    """
+    q = np.asarray(q, dtype=np.float64)
+    norm = np.linalg.norm(q, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w, x, y, z = (q / norm[:, None]).T
+    roll = np.arctan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2.0 * (w * y - x * z), -1.0, 1.0))
+    yaw = np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def _euler_channels(
+    group: str, channels: dict[str, SourceChannel], data: dict[str, np.ndarray] | None
+) -> dict[str, SourceChannel]:
+    """``<group>.roll/.pitch/.yaw`` [rad] from the group's ``q[0..3]``; {} without them.
+
+    ``data``: the topic's fields (None for header-only groups: channels without values).
+    """
+    src = [f"{group}.q[{i}]" for i in range(4)]
+    names = [f"{group}.{a}" for a in EULER]
+    if not all(s in channels for s in src) or any(n in channels for n in names):
+        return {}
+    if data is None:
+        values: tuple[Any, ...] = (None, None, None)
+    else:
+        values = quaternion_to_euler(np.column_stack([data[f"q[{i}]"] for i in range(4)]))
+    desc = "Euler 3-2-1 angle from the quaternion q (w first, body FRD to NED)"
+    meta = {"derived_from": src}
+    return {
+        n: SourceChannel(n, v, "rad", desc, meta) for n, v in zip(names, values, strict=True)
+    }
 
 
 def _plain(v: Any) -> Any:
