@@ -65,6 +65,9 @@ def code_version() -> str:
     return version
 
 
+GAP_INTERVALS = 3.0  # a time step longer than this many median sample intervals is a jump
+
+
 @dataclass(frozen=True)
 class ManeuverData:
     """Samples of one maneuver: per rate group a DataFrame indexed by time [s since record
@@ -99,6 +102,25 @@ class ManeuverData:
             out[n] = vn if len(tn) == len(t) and np.array_equal(tn, t) else np.interp(t, tn, vn)
         return pd.DataFrame(out, index=pd.Index(t, name="time"))
 
+    def segments(self, names: list[str], *, max_gap: float = GAP_INTERVALS) -> list[pd.DataFrame]:
+        """``on_time_base(names)`` split where its time base jumps (``time_segments``): one
+        frame per stretch of evenly spaced samples, never re-spaced across a jump."""
+        frame = self.on_time_base(names)
+        t = frame.index.to_numpy(dtype=float)
+        return [frame.iloc[sl] for sl in time_segments(t, max_gap=max_gap)]
+
+
+def time_segments(t: np.ndarray, *, max_gap: float = GAP_INTERVALS) -> list[slice]:
+    """Slices of ``t`` [s] between its jumps: steps longer than ``max_gap`` median sample
+    intervals (e.g. two maneuvers of one record 30 s apart in one time base)."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        return [slice(0, t.size)]
+    d = np.diff(t)
+    jumps = np.flatnonzero(d > max_gap * float(np.median(d))) + 1
+    edges = [0, *jumps.tolist(), t.size]
+    return [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
 
 def maneuver_data(
     catalog: Catalog, maneuver_id: int, channels: list[str] | None = None, *, pad: float = 0.0
@@ -118,6 +140,7 @@ def maneuver_data(
         )
         info = {
             "type": m.type,
+            "axis": m.axis,
             "aircraft_id": m.aircraft_id,
             "configuration_id": m.configuration_id,
             "mach": m.mach,
