@@ -41,7 +41,9 @@ class AnalysisRun(Base):
 
 
 class RunInput(Base):
-    """A maneuver used by a run, with the hash of the data it read."""
+    """A maneuver used by a run, with the hash of the data it read. ``removed`` says when the
+    maneuver (or its record) was deleted afterwards: which one, by whom and when; the ids are
+    then NULL and the data hash stays."""
 
     __tablename__ = "run_inputs"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -49,6 +51,7 @@ class RunInput(Base):
     maneuver_id: Mapped[int | None] = mapped_column(ForeignKey("maneuvers.id"))
     record_id: Mapped[int | None] = mapped_column(ForeignKey("records.id"))
     data_hash: Mapped[str] = mapped_column(String(64), default="")
+    removed: Mapped[str | None] = mapped_column(Text)
 
     run: Mapped[AnalysisRun] = relationship(back_populates="inputs")
     __table_args__ = (
