@@ -76,6 +76,31 @@ def test_calm_sortie_all_maneuvers_found_timed_and_classified(calm) -> None:
                    for d in seg.maneuvers)  # fmt: skip
 
 
+def test_calm_sortie_with_perfect_controls(calm) -> None:
+    """The calm sortie with noise-free surfaces and flaps and an exactly constant throttle
+    during every maneuver (the simulation's own control positions, biases and scale factors
+    kept): every maneuver found, timed and typed as with noisy controls. A noise estimate of 0
+    must not make round-off count as control motion (floors in segmentation.floors)."""
+    t, ch = _measured(calm)
+    sensors = demo_sensors("ftdb-light")
+    for c in ("de", "da", "dr", "df", "throttle"):
+        e = sensors.error(c)
+        ch[c] = e.scale * np.asarray(calm.true[c], dtype=np.float64)[: len(t)] + e.bias
+    held = [ch["throttle"][(t >= m.t_start) & (t <= m.t_end)] for m in calm.maneuvers]
+    assert sum(np.ptp(x) == 0.0 for x in held) >= 9  # exactly constant (not the throttle inputs)
+    seg = segment(t, ch)
+    s = score(calm, seg)
+    assert s["found"] >= 0.95 and s["extent"] >= 0.95, s
+    assert s["class"] >= 0.95 and s["false"] <= 0.05, s
+    assert not any(why in ("throttle not held", "nothing held") for _a, _b, why in seg.rejected)
+    # without a throttle channel (some control must be held): as good as the noisy controls
+    noisy = {c: v for c, v in _measured(calm)[1].items() if c != "throttle"}
+    perfect = {c: v for c, v in ch.items() if c != "throttle"}
+    s_noisy, s_perfect = score(calm, segment(t, noisy)), score(calm, segment(t, perfect))
+    assert s_perfect["found"] >= s_noisy["found"] and s_perfect["false"] <= 0.05, s_perfect
+    assert s_perfect["extent"] >= s_noisy["extent"], (s_perfect, s_noisy)
+
+
 def test_calm_sortie_flight_condition_from_the_trim(calm) -> None:
     t, ch = _measured(calm)
     seg = segment(t, ch)

@@ -21,6 +21,7 @@ from functools import cached_property
 
 import numpy as np
 
+from ingest.segmentation.floors import still_floor
 from ingest.segmentation.signals import (
     Edge,
     edges,
@@ -515,11 +516,12 @@ def _deflected(
 
 def _frozen(tr: ControlTrack, lo: int, hi: int) -> bool:
     """The control is still within its measurement noise over [lo, hi): the std of its
-    change is at most ``FROZEN`` times what white noise of the estimated sigma gives."""
+    change is at most ``FROZEN`` times what white noise of the estimated sigma gives, or
+    under the control's still floor (``floors.STILL_FLOOR``: exactly constant, noise-free)."""
     seg = tr.change[max(0, lo) : max(lo + 2, hi)]
     if len(seg) == 0:  # past the record end: nothing shows the control still
         return False
-    return float(np.std(seg)) <= FROZEN * tr.change_sigma
+    return float(np.std(seg)) <= max(FROZEN * tr.change_sigma, still_floor(tr.name))
 
 
 def _keep_leading(

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ingest.segmentation.floors import noise_floor
 from ingest.segmentation.signals import (
     FilledChannels,
     fill_gaps,
@@ -190,7 +191,7 @@ def rate_quality(
             y = hit[0]
             ref = float(np.median(y[t0:t1])) if t1 > t0 else float(y[m0])
             peak = float(np.max(np.abs(moving_average(y[m0:m1], 5) - ref)))
-            sig = noise_sigma(y[m0:m1]) or 1e-12
+            sig = max(noise_sigma(y[m0:m1]), noise_floor(r))
             snr = max(snr, peak / sig)
         if RESPONSE.get(axis):
             fig["snr"] = snr
