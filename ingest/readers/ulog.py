@@ -11,7 +11,8 @@ the log's start timestamp. ULog carries no units (``unit`` is ``None`` except fo
 angles).
 ``start_time`` (UTC) comes from GNSS time (``time_utc_usec`` of ``vehicle_gps_position`` or
 ``sensor_gps``) when present. Info messages, initial parameters, logged text messages and
-dropouts are kept in ``metadata``. pyulog parses the whole file in memory.
+dropouts are kept in ``metadata``; a ``SENS_BARO_QNH`` other than 1013.25 hPa is a warning
+(``baro_alt_meter`` is then not pressure altitude). pyulog parses the whole file in memory.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from ingest.record import RateGroup, ReaderError, RecordData, SourceChannel
 NAME = "ulog"
 _MSG_TYPES = set(b"BFIMPQARDLCSO")
 GPS_TOPICS = ("vehicle_gps_position", "sensor_gps")
+STANDARD_QNH_HPA = 1013.25
 
 
 def can_read(path: str | PathLike[str]) -> bool:
@@ -141,6 +143,12 @@ def read(
                     gname, channels, time=t, metadata={"topic": d.name, "multi_id": d.multi_id}
                 )
             )
+    qnh = ulog.initial_parameters.get("SENS_BARO_QNH")
+    if qnh is not None and abs(float(qnh) - STANDARD_QNH_HPA) > 0.005:
+        warnings.append(
+            f"SENS_BARO_QNH = {float(qnh):g} hPa: vehicle_air_data.baro_alt_meter is the altitude "
+            "above that QNH, not pressure altitude"
+        )
     meta: dict[str, Any] = {
         "info": {k: _plain(v) for k, v in ulog.msg_info_dict.items()},
         "initial_parameters": {k: _plain(v) for k, v in ulog.initial_parameters.items()},
@@ -199,9 +207,7 @@ def _euler_channels(
         values = quaternion_to_euler(np.column_stack([data[f"q[{i}]"] for i in range(4)]))
     desc = "Euler 3-2-1 angle from the quaternion q (w first, body FRD to NED)"
     meta = {"derived_from": src}
-    return {
-        n: SourceChannel(n, v, "rad", desc, meta) for n, v in zip(names, values, strict=True)
-    }
+    return {n: SourceChannel(n, v, "rad", desc, meta) for n, v in zip(names, values, strict=True)}
 
 
 def _plain(v: Any) -> Any:
