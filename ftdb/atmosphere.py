@@ -1,7 +1,9 @@
-"""International Standard Atmosphere and air-data relations (DOMAIN.md section 3).
+"""International Standard Atmosphere (ICAO Doc 7488, to 20 km) and air-data relations.
 
 All inputs and outputs are SI: m, Pa, K, kg/m^3, m/s. Functions accept numpy arrays.
-Subsonic compressible-flow relations only (M < 1).
+Impact pressure and Mach: isentropic (St Venant) below Mach 1, the Rayleigh pitot formula
+(normal shock ahead of the probe) above it; calibrated airspeed likewise against the sea-level
+speed of sound (NACA Report 1135 eqs. 44 and 100 for gamma = 1.4).
 """
 
 from __future__ import annotations
@@ -54,19 +56,52 @@ def pressure_altitude(ps: ArrayLike) -> np.ndarray:
     return np.where(ps > P_TROPO, tropo, strato)
 
 
+_E = (GAMMA - 1.0) / GAMMA
+# Rayleigh pitot: pt2/ps = RAYLEIGH * M^7 / (7 M^2 - 1)^2.5 for gamma = 1.4, M >= 1
+RAYLEIGH = 1.2**3.5 * 6.0**2.5  # 166.9216
+QC_SONIC = (1.0 + 0.5 * (GAMMA - 1.0)) ** (GAMMA / (GAMMA - 1.0)) - 1.0  # qc/ps at M = 1
+
+
+def _pitot_ratio(m: np.ndarray) -> np.ndarray:
+    """qc/ps for Mach m: isentropic below 1, Rayleigh pitot formula at and above 1."""
+    sub = (1.0 + 0.5 * (GAMMA - 1.0) * m**2) ** (GAMMA / (GAMMA - 1.0)) - 1.0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sup = RAYLEIGH * m**7 / np.maximum(7.0 * m**2 - 1.0, 1e-12) ** 2.5 - 1.0
+    return np.where(m < 1.0, sub, sup)
+
+
+def _mach_from_ratio(ratio: np.ndarray) -> np.ndarray:
+    """Mach whose qc/ps is ``ratio`` (inverse of :func:`_pitot_ratio`); NaN stays NaN."""
+    ratio = np.clip(ratio, 0.0, None)
+    sub = np.sqrt(2.0 / (GAMMA - 1.0) * ((ratio + 1.0) ** _E - 1.0))
+    sup_mask = ratio > QC_SONIC
+    if not np.any(sup_mask):
+        return sub
+    # fixed point M = 0.881285 sqrt((qc/ps + 1) (1 - 1/(7 M^2))^2.5), from the subsonic guess
+    k = 7.0**2.5 / RAYLEIGH
+    r1 = np.where(sup_mask, ratio + 1.0, 1.0)
+    m = np.maximum(np.where(sup_mask, sub, 1.0), 1.0)
+    for _ in range(60):
+        m_new = np.sqrt(k * r1 * (1.0 - 1.0 / (7.0 * m**2)) ** 2.5)
+        m_new = np.maximum(m_new, 1.0)
+        done = not np.any(np.abs(m_new - m) > 1e-13)  # NaN compares False
+        m = m_new
+        if done:
+            break
+    return np.where(sup_mask, m, sub)
+
+
 def mach_from_pressures(qc: ArrayLike, ps: ArrayLike) -> np.ndarray:
-    """Subsonic Mach number from impact pressure qc [Pa] and static pressure ps [Pa]."""
+    """Mach number from impact pressure qc [Pa] and static pressure ps [Pa] (sub/supersonic)."""
     qc = np.asarray(qc, dtype=float)
     ps = np.asarray(ps, dtype=float)
-    e = (GAMMA - 1.0) / GAMMA
-    return np.sqrt(2.0 / (GAMMA - 1.0) * np.clip((qc / ps + 1.0) ** e - 1.0, 0.0, None))
+    return _mach_from_ratio(qc / ps)
 
 
 def impact_pressure(mach: ArrayLike, ps: ArrayLike) -> np.ndarray:
-    """Subsonic impact pressure qc [Pa] from Mach and static pressure ps [Pa]."""
+    """Impact pressure qc [Pa] from Mach and static pressure ps [Pa] (sub/supersonic)."""
     m = np.asarray(mach, dtype=float)
-    ps = np.asarray(ps, dtype=float)
-    return ps * ((1.0 + 0.5 * (GAMMA - 1.0) * m**2) ** (GAMMA / (GAMMA - 1.0)) - 1.0)
+    return np.asarray(ps, dtype=float) * _pitot_ratio(m)
 
 
 def cas_from_qc(qc: ArrayLike) -> np.ndarray:
@@ -77,6 +112,11 @@ def cas_from_qc(qc: ArrayLike) -> np.ndarray:
 def qc_from_cas(vcas: ArrayLike) -> np.ndarray:
     """Impact pressure qc [Pa] for calibrated airspeed vcas [m/s]."""
     return impact_pressure(np.asarray(vcas, dtype=float) / A0, P0)
+
+
+def density_from(ps: ArrayLike, t: ArrayLike) -> np.ndarray:
+    """Air density [kg/m^3] from static pressure [Pa] and static temperature [K]."""
+    return np.asarray(ps, dtype=float) / (R_AIR * np.asarray(t, dtype=float))
 
 
 def total_temperature(t: ArrayLike, mach: ArrayLike, recovery: float = 1.0) -> np.ndarray:
@@ -101,25 +141,88 @@ def eas_from_tas(vtas: ArrayLike, rho: ArrayLike) -> np.ndarray:
     return np.asarray(vtas, dtype=float) * np.sqrt(np.asarray(rho, dtype=float) / RHO0)
 
 
-def air_data(ps: ArrayLike, qc: ArrayLike, tt: ArrayLike | None = None) -> dict[str, np.ndarray]:
-    """Derived air data from static pressure, impact pressure and (optional) total temperature.
+def tas_from_eas(veas: ArrayLike, rho: ArrayLike) -> np.ndarray:
+    """True airspeed [m/s] from equivalent airspeed [m/s] and density [kg/m^3]."""
+    return np.asarray(veas, dtype=float) * np.sqrt(RHO0 / np.asarray(rho, dtype=float))
 
-    Returns h, mach, vcas, qbar and, when tt is given, sat, vtas, veas (all SI).
-    Without tt the ISA temperature at the pressure altitude is used for TAS.
-    """
-    ps = np.asarray(ps, dtype=float)
-    qc = np.asarray(qc, dtype=float)
-    mach = mach_from_pressures(qc, ps)
-    h = pressure_altitude(ps)
-    t = temperature(h) if tt is None else static_temperature(tt, mach)
+
+CP_AIR = GAMMA * R_AIR / (GAMMA - 1.0)  # J/(kg K)
+
+
+def _from_mach(ps: np.ndarray, mach: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
+    """Every air-data quantity from static pressure [Pa], Mach and static temperature [K]."""
     vtas = mach * speed_of_sound(t)
-    rho = ps / (R_AIR * t)
+    rho = density_from(ps, t)
+    qc = impact_pressure(mach, ps)
     return {
-        "h": h,
+        "ps": ps,
+        "h": pressure_altitude(ps),
+        "qc": qc,
         "mach": mach,
         "vcas": cas_from_qc(qc),
         "qbar": dynamic_pressure(ps, mach),
         "sat": t,
+        "rho": rho,
         "vtas": vtas,
         "veas": eas_from_tas(vtas, rho),
     }
+
+
+def air_data(ps: ArrayLike, qc: ArrayLike, tt: ArrayLike | None = None) -> dict[str, np.ndarray]:
+    """Air data from static pressure [Pa], impact pressure [Pa] and optional total
+    temperature [K]: ps, h, qc, mach, vcas, qbar, sat, rho, vtas, veas (SI). Without tt, sat
+    is the ISA temperature at the pressure altitude."""
+    ps = np.asarray(ps, dtype=float)
+    mach = mach_from_pressures(qc, ps)
+    t = temperature(pressure_altitude(ps)) if tt is None else static_temperature(tt, mach)
+    return _from_mach(ps, mach, t)
+
+
+def air_data_from_airspeed(
+    *,
+    h: ArrayLike | None = None,
+    ps: ArrayLike | None = None,
+    vtas: ArrayLike | None = None,
+    vcas: ArrayLike | None = None,
+    veas: ArrayLike | None = None,
+    mach: ArrayLike | None = None,
+    sat: ArrayLike | None = None,
+    tt: ArrayLike | None = None,
+) -> dict[str, np.ndarray]:
+    """Air data from one airspeed (mach, vcas, veas or vtas, first given wins) [m/s] and
+    pressure altitude h [m] (or static pressure ps [Pa]), with the static temperature sat [K]
+    or the total temperature tt [K] where given, else the ISA temperature at h.
+
+    Mach follows from Mach, CAS or EAS and pressure alone; TAS needs the temperature. Returns
+    the keys of :func:`air_data`.
+    """
+    if ps is None:
+        if h is None:
+            raise ValueError("air data from an airspeed need h (pressure altitude) or ps")
+        ps = pressure(h)
+    ps = np.asarray(ps, dtype=float)
+    t_isa = temperature(pressure_altitude(ps) if h is None else h)
+    if mach is not None:
+        m = np.asarray(mach, dtype=float)
+    elif vcas is not None:
+        m = mach_from_pressures(qc_from_cas(vcas), ps)
+    elif veas is not None:
+        m = np.asarray(veas, dtype=float) * np.sqrt(RHO0 / (GAMMA * ps))
+    elif vtas is not None:
+        v = np.asarray(vtas, dtype=float)
+        if sat is not None:
+            t = np.asarray(sat, dtype=float)
+        elif tt is not None:
+            t = np.asarray(tt, dtype=float) - v * v / (2.0 * CP_AIR)
+        else:
+            t = t_isa
+        return _from_mach(ps, v / speed_of_sound(t), t)
+    else:
+        raise ValueError("air data from an airspeed need mach, vcas, veas or vtas")
+    if sat is not None:
+        t = np.asarray(sat, dtype=float)
+    elif tt is not None:
+        t = static_temperature(tt, m)
+    else:
+        t = t_isa
+    return _from_mach(ps, m, t)

@@ -48,9 +48,13 @@ CANONICAL_CHANNELS: tuple[CanonicalChannel, ...] = (
     CanonicalChannel("qc", "Pa", "impact pressure (pt - ps)"),
     CanonicalChannel("tt", "K", "total air temperature"),
     CanonicalChannel("sat", "K", "static (outside) air temperature"),
+    CanonicalChannel("rho", "kg/m^3", "air density"),
     CanonicalChannel("vn", "m/s", "inertial velocity north"),
     CanonicalChannel("ve", "m/s", "inertial velocity east"),
     CanonicalChannel("vd", "m/s", "inertial velocity down"),
+    CanonicalChannel("wind_n", "m/s", "wind velocity north (air mass moving north positive)"),
+    CanonicalChannel("wind_e", "m/s", "wind velocity east"),
+    CanonicalChannel("wind_d", "m/s", "wind velocity down"),
     CanonicalChannel("de", "rad", "elevator deflection (trailing edge down positive)"),
     CanonicalChannel("da", "rad", "aileron deflection (right aileron trailing edge down positive)"),
     CanonicalChannel("dr", "rad", "rudder deflection (trailing edge left positive)"),
@@ -109,3 +113,41 @@ AXES: tuple[str, ...] = ("pitch", "roll", "yaw", "thrust", "flap", "multi", "non
 VERDICTS: tuple[str, ...] = ("pass", "warn", "fail")
 
 ROLES: tuple[str, ...] = ("viewer", "engineer", "reviewer", "admin")
+
+
+# Sign conventions of recorded control positions, per surface: name -> factor taking the
+# recorded value to the canonical convention of CANONICAL_CHANNELS (the first name, +1).
+SIGN_CONVENTIONS: dict[str, dict[str, float]] = {
+    "elevator": {"trailing_edge_down_positive": 1.0, "trailing_edge_up_positive": -1.0},
+    "aileron": {
+        "right_trailing_edge_down_positive": 1.0,
+        "right_trailing_edge_up_positive": -1.0,
+        "left_trailing_edge_down_positive": -1.0,
+        "left_trailing_edge_up_positive": 1.0,
+    },
+    "rudder": {"trailing_edge_left_positive": 1.0, "trailing_edge_right_positive": -1.0},
+}
+# short spellings accepted for the same conventions
+SIGN_ALIASES: dict[str, str] = {
+    "te_down_positive": "trailing_edge_down_positive",
+    "te_up_positive": "trailing_edge_up_positive",
+    "right_te_down_positive": "right_trailing_edge_down_positive",
+    "right_te_up_positive": "right_trailing_edge_up_positive",
+    "left_te_down_positive": "left_trailing_edge_down_positive",
+    "left_te_up_positive": "left_trailing_edge_up_positive",
+    "te_left_positive": "trailing_edge_left_positive",
+    "te_right_positive": "trailing_edge_right_positive",
+}
+CONTROL_SURFACES: dict[str, str] = {"elevator": "de", "aileron": "da", "rudder": "dr"}
+
+
+def sign_convention(surface: str, value: object) -> tuple[str, float]:
+    """The full name of a surface's convention and its factor to the canonical sign;
+    ValueError (one line listing the allowed names) for an unknown surface or value."""
+    if surface not in SIGN_CONVENTIONS:
+        raise ValueError(f"unknown control surface {surface!r} (use {', '.join(SIGN_CONVENTIONS)})")
+    allowed = SIGN_CONVENTIONS[surface]
+    name = SIGN_ALIASES.get(str(value), str(value)) if isinstance(value, str) else None
+    if name not in allowed:
+        raise ValueError(f"{surface} = {value!r} is not one of {', '.join(allowed)}")
+    return name, allowed[name]

@@ -1,8 +1,13 @@
-"""Derived channels computed at ingest (marked ``derived`` in the store and the catalog).
+"""Derived channels computed at ingest (marked ``derived`` in the store and the catalog, with
+their inputs as the channel's source name).
 
-* Air data from static pressure ps, impact pressure qc (or total pressure pt) and, when present,
-  total temperature tt, through :func:`ftdb.atmosphere.air_data`: pressure altitude h, Mach,
-  CAS, TAS, EAS, dynamic pressure qbar (and static temperature sat when tt is measured).
+The routes and their order are the table of :mod:`ftdb.derivations`:
+
+* Air data (ps, h, qc, Mach, CAS, TAS, EAS, qbar, density rho; sat from a measured tt) from
+  static and impact (or total) pressure (:func:`ftdb.atmosphere.air_data`), else from one
+  airspeed with the pressure altitude, else from the ground velocity minus the wind
+  (:func:`ftdb.atmosphere.air_data_from_airspeed`); the static temperature is sat, else from
+  tt, else the ISA temperature at h (said in the inputs).
 * Angle of attack and sideslip moved from the vanes to the CG with the vane lever arms
   (Klein & Morelli 2006, sec. 10.2, eqs. for alpha_v and beta_v; exact rigid-body form here):
   the airflow at a sensor at r (body axes, from the CG) is ``V_cg + omega x r``.
@@ -12,21 +17,26 @@ All inputs and outputs SI (Pa, K, m, m/s, rad, rad/s). Pure functions on numpy a
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
 from ftdb import atmosphere
+from ftdb.derivations import AIR_DATA, plan_derivations
 
 __all__ = [
     "AIR_DATA_OUTPUTS",
     "MIN_AIRSPEED",
+    "Derivation",
     "air_data_channels",
+    "compute",
     "flow_angles_at_cg",
     "flow_angles_at_sensor",
+    "plan_for_groups",
 ]
 
-AIR_DATA_OUTPUTS = ("qc", "h", "mach", "vcas", "vtas", "veas", "qbar", "sat")
+AIR_DATA_OUTPUTS = AIR_DATA
 MIN_AIRSPEED = 10.0  # m/s; below it the lever-arm correction is not applied
 
 
@@ -36,26 +46,121 @@ def air_data_channels(
     qc: np.ndarray | None = None,
     pt: np.ndarray | None = None,
     tt: np.ndarray | None = None,
+    sat: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """Air data from ps [Pa] and qc [Pa] (or pt [Pa]) and optional tt [K].
+    """Air data from ps [Pa] and qc [Pa] (or pt [Pa]) with optional sat or tt [K].
 
-    Returns h [m], mach, vcas, vtas, veas [m/s], qbar [Pa]; ``qc`` when computed from pt;
-    ``sat`` [K] only when tt is given (without tt TAS uses the ISA temperature at h).
+    Returns h [m], qc [Pa], mach, vcas, vtas, veas [m/s], qbar [Pa], rho [kg/m^3]; ``sat``
+    [K] only when sat or tt is given (else TAS and rho use the ISA temperature at h).
     """
     ps = np.asarray(ps, dtype=np.float64)
-    out: dict[str, np.ndarray] = {}
     if qc is None:
         if pt is None:
             raise ValueError("air data need qc or pt besides ps")
         qc = np.asarray(pt, dtype=np.float64) - ps
-        out["qc"] = qc
     with np.errstate(invalid="ignore", divide="ignore"):
-        ad = atmosphere.air_data(ps, qc, tt)
-    for key in ("h", "mach", "vcas", "vtas", "veas", "qbar"):
-        out[key] = ad[key]
-    if tt is not None:
-        out["sat"] = ad["sat"]
+        if sat is None:
+            ad = atmosphere.air_data(ps, qc, tt)
+        else:
+            ad = atmosphere.air_data_from_airspeed(
+                ps=ps, mach=atmosphere.mach_from_pressures(qc, ps), sat=sat
+            )
+    if sat is None and tt is None:
+        del ad["sat"]
+    del ad["ps"]
+    return ad
+
+
+def air_data_from_velocity(
+    vn: np.ndarray,
+    ve: np.ndarray,
+    vd: np.ndarray,
+    *,
+    wind: tuple[np.ndarray | float, np.ndarray | float, np.ndarray | float] = (0.0, 0.0, 0.0),
+    h: np.ndarray | None = None,
+    ps: np.ndarray | None = None,
+    sat: np.ndarray | None = None,
+    tt: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Air data from the ground velocity [m/s] (NED) minus the wind [m/s] (NED, air-mass
+    velocity), with h [m] or ps [Pa] and optional sat or tt [K]; includes ``vtas``."""
+    vel = (vn, ve, vd)
+    un, ue, ud = (np.asarray(v, dtype=np.float64) - w for v, w in zip(vel, wind, strict=True))
+    vtas = np.sqrt(un * un + ue * ue + ud * ud)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return atmosphere.air_data_from_airspeed(h=h, ps=ps, vtas=vtas, sat=sat, tt=tt)
+
+
+@dataclass
+class Derivation:
+    """One planned route on one rate group (``host``): its inputs, where each one comes from
+    (``"local"`` this group, ``"aux"`` another group's samples interpolated, ``"derived"``
+    an earlier route on this group), the outputs and the label stored with them."""
+
+    kind: str  # a route of ftdb.derivations.ROUTES
+    host: str  # group name
+    inputs: dict[str, tuple[str, str]]  # canonical -> ("local"|"aux"|"derived", name)
+    outputs: list[str]
+    label: str = ""
+    assumptions: tuple[str, ...] = ()
+
+
+def plan_for_groups(have: Mapping[str, str], *, calm_air: bool = False) -> list[Derivation]:
+    """Derivations for the mapped channels ``have`` (canonical name -> its rate group): each
+    route runs on the group of its first input (the vane group for flow angles)."""
+    out: list[Derivation] = []
+    made_in: dict[str, str] = {}
+    for pd in plan_derivations(have, calm_air=calm_air):
+        host = have.get(pd.inputs[0]) or made_in[pd.inputs[0]]
+        inputs: dict[str, tuple[str, str]] = {}
+        for name in pd.inputs:
+            if name in have:
+                inputs[name] = ("local" if have[name] == host else "aux", name)
+            else:
+                inputs[name] = ("derived" if made_in[name] == host else "aux", name)
+        out.append(Derivation(pd.route, host, inputs, list(pd.outputs), pd.label, pd.assumptions))
+        made_in.update(dict.fromkeys(pd.outputs, host))
     return out
+
+
+Position = tuple[float, float, float] | None
+
+
+def compute(
+    d: Derivation,
+    get: Callable[[str], np.ndarray],
+    positions: Callable[[str], Position] = lambda _s: None,
+) -> dict[str, np.ndarray]:
+    """Run one derivation on one chunk: ``get(name)`` returns an input on the chunk's times,
+    ``positions(sensor)`` a vane position [m] (body axes, from the CG)."""
+
+    def opt(name: str) -> np.ndarray | None:
+        return get(name) if name in d.inputs else None
+
+    if d.kind == "pressures":
+        res = air_data_channels(get("ps"), qc=opt("qc"), pt=opt("pt"), tt=opt("tt"), sat=opt("sat"))
+    elif d.kind == "airspeed":
+        with np.errstate(invalid="ignore", divide="ignore"):
+            keys = ("h", "ps", "vtas", "vcas", "veas", "mach", "sat", "tt")
+            res = atmosphere.air_data_from_airspeed(**{k: opt(k) for k in keys})
+    elif d.kind == "ground_velocity":
+        wind = tuple(opt(w) if w in d.inputs else 0.0 for w in ("wind_n", "wind_e", "wind_d"))
+        res = air_data_from_velocity(
+            get("vn"), get("ve"), get("vd"), wind=wind,  # type: ignore[arg-type]
+            h=opt("h"), ps=opt("ps"), sat=opt("sat"), tt=opt("tt"),
+        )  # fmt: skip
+    else:
+        res = flow_angles_at_cg(
+            vtas=get("vtas"),
+            p=get("p"),
+            q=get("q"),
+            r=get("r"),
+            alpha_vane=opt("alpha_vane"),
+            beta_vane=opt("beta_vane"),
+            alpha_pos=positions("alpha_vane"),
+            beta_pos=positions("beta_vane"),
+        )
+    return {k: res[k] for k in d.outputs}
 
 
 def _cross(
@@ -147,17 +252,4 @@ def flow_angles_at_cg(
             with np.errstate(invalid="ignore", divide="ignore"):
                 b = np.arcsin(np.clip(v / np.sqrt(u * u + v * v + w * w), -1.0, 1.0))
             out["beta"] = np.where(slow, bv, b)
-    return out
-
-
-def derivable(names: Mapping[str, object] | set[str]) -> dict[str, tuple[str, ...]]:
-    """Which derived groups the available channel names allow: ``{"air_data": inputs, ...}``."""
-    have = set(names)
-    out: dict[str, tuple[str, ...]] = {}
-    if "ps" in have and ("qc" in have or "pt" in have):
-        out["air_data"] = tuple(c for c in ("ps", "qc", "pt", "tt") if c in have)
-    if ("alpha_vane" in have or "beta_vane" in have) and {"p", "q", "r"} <= have:
-        out["flow_angles"] = tuple(
-            c for c in ("alpha_vane", "beta_vane", "p", "q", "r", "vtas") if c in have
-        )
     return out

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ingest.derived import air_data_channels, flow_angles_at_cg
+from ingest.derived import Derivation, compute, plan_for_groups
 from ingest.profiles import MappingPlan, Profile
 from ingest.profiles.mapping import ChannelPlan
 from ingest.quality import BlockChecks, ChannelChecks, Thresholds, TimeChecks
@@ -53,44 +53,11 @@ def _pos(profile: Profile | None, sensor: str) -> tuple[float, float, float] | N
 # ------------------------------------------------------------------------- derived plans
 
 
-@dataclass
-class Derivation:
-    kind: str  # "air_data" | "flow_angles"
-    host: str  # group name
-    inputs: dict[str, tuple[str, str]]  # canonical -> ("local"|"aux"|"derived", name)
-    outputs: list[str]
-
-
-def plan_derived(plan: MappingPlan, profile: Profile | None) -> list[Derivation]:
-    have = {c.target: c.group for c in plan.mapped}
-    out: list[Derivation] = []
-    air: Derivation | None = None
-    if "ps" in have and ("qc" in have or "pt" in have):
-        host = have["ps"]
-        names = ["ps", "qc" if "qc" in have else "pt"] + (["tt"] if "tt" in have else [])
-        inputs = {n: ("local" if have[n] == host else "aux", n) for n in names}
-        outs = [] if "qc" in have else ["qc"]
-        outs += ["h", "mach", "vcas", "vtas", "veas", "qbar"] + (["sat"] if "tt" in have else [])
-        outs = [o for o in outs if o not in have]
-        if outs:
-            air = Derivation("air_data", host, inputs, outs)
-            out.append(air)
-    vanes = [v for v in ("alpha_vane", "beta_vane") if v in have]
-    if vanes and {"p", "q", "r"} <= set(have):
-        host = have[vanes[0]]
-        outs = [{"alpha_vane": "alpha", "beta_vane": "beta"}[v] for v in vanes]
-        outs = [o for o in outs if o not in have]
-        names = [*vanes, "p", "q", "r"]
-        inputs = {n: ("local" if have[n] == host else "aux", n) for n in names}
-        if "vtas" in have:
-            inputs["vtas"] = ("local" if have["vtas"] == host else "aux", "vtas")
-        elif air is not None and "vtas" in air.outputs:
-            inputs["vtas"] = ("derived" if air.host == host else "aux", "vtas")
-        else:
-            outs = []
-        if outs:
-            out.append(Derivation("flow_angles", host, inputs, outs))
-    return out
+def plan_derived(
+    plan: MappingPlan, profile: Profile | None, *, calm_air: bool = False
+) -> list[Derivation]:
+    """The derivations of ``ingest.derived`` for the mapped channels of ``plan``."""
+    return plan_for_groups({c.target: c.group for c in plan.mapped}, calm_air=calm_air)
 
 
 # ----------------------------------------------------------------------- group streaming
@@ -193,23 +160,7 @@ def _derive(
             return hold.fill(name, t, cols[name])
         return cols[name]
 
-    if d.kind == "air_data":
-        qc = get("qc") if "qc" in d.inputs else None
-        pt = get("pt") if "pt" in d.inputs else None
-        tt = get("tt") if "tt" in d.inputs else None
-        res = air_data_channels(get("ps"), qc=qc, pt=pt, tt=tt)
-    else:
-        res = flow_angles_at_cg(
-            vtas=get("vtas"),
-            p=get("p"),
-            q=get("q"),
-            r=get("r"),
-            alpha_vane=get("alpha_vane") if "alpha_vane" in d.inputs else None,
-            beta_vane=get("beta_vane") if "beta_vane" in d.inputs else None,
-            alpha_pos=_pos(profile, "alpha_vane"),
-            beta_pos=_pos(profile, "beta_vane"),
-        )
-    return {k: res[k] for k in d.outputs}
+    return compute(d, get, lambda sensor: _pos(profile, sensor))
 
 
 def stream_group(
@@ -234,6 +185,7 @@ def stream_group(
     from ftdb.store import ChannelMeta, arrow_array, make_schema
 
     derived_names = [n for d in derivations for n in d.outputs]
+    labels = {n: d.label for d in derivations for n in d.outputs}
     metas: dict[str, ChannelMeta] = {}
     for cp in plans:
         metas[cp.target] = ChannelMeta(
@@ -242,7 +194,7 @@ def stream_group(
     from ftdb.vocab import CHANNELS_BY_NAME
 
     for n in derived_names:
-        metas[n] = ChannelMeta(unit=CHANNELS_BY_NAME[n].unit, derived=True)
+        metas[n] = ChannelMeta(unit=CHANNELS_BY_NAME[n].unit, source_name=labels[n], derived=True)
     schema = make_schema(metas)
     tchk = TimeChecks(group.name, thresholds)
     checks: dict[str, tuple[ChannelPlan | None, ChannelChecks]] = {}
