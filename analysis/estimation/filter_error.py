@@ -1,27 +1,31 @@
 """Filter-error estimation for data with process noise (atmospheric turbulence).
 
-Jategaonkar (2015) ch. 5; Klein & Morelli (2006) ch. 8. A steady-state Kalman filter runs
-inside the likelihood: the model is integrated from the corrected state x^_k (RK4 at the data
-rate, ``analysis.estimation.simulation``), the predicted outputs y~_k give the innovations
-v_k = z_k - y~_k - bias, and the correction is x^_k = x~_k + K v_k. The constant gain K follows
-from the model linearised at the first sample (trim): A = df/dx, C = dh/dx, Phi = expm(A dt),
-process-noise covariance Qd = F F' dt with F = diag(sigma_w) [state unit / sqrt(s)], the
-measurement-noise covariance Rm, and P from the discrete algebraic Riccati equation;
-B = C P C' + Rm is the innovation covariance and K = P C' B^-1.
+Jategaonkar (2015) ch. 5 (the relaxation algorithm of FVSysID's ``ml_fem``; Maine & Iliff
+1981); Klein & Morelli (2006) ch. 8. A steady-state Kalman filter (``analysis.estimation.
+kalman``) runs inside the likelihood
 
-Negative log-likelihood  L = 1/2 sum v' B^-1 v + N/2 ln det B.
-Relaxation algorithm (documented): (1) Gauss-Newton steps for the model parameters and output
-biases on sum v' B^-1 v with B held, sensitivities by central differences in one batch in
-which every perturbed row has its own gain K; (2) the process-noise intensities sigma_w by a
-coordinate-wise Newton step on L itself: per state five factors r^-1 ... r (all in one
-batched filter pass), a parabola in log(factor) gives the step; r = 4 shrinks to sqrt(r) when
-no state moves. The measurement-noise covariance Rm is estimated beforehand from the
-high-frequency content of the data (``measurement_noise``) or given: estimating Rm and F
-together by ML proved ill-conditioned on short records (an output can be declared noise-free).
-Stop when L changes by less than ``tol_cost`` relative, the GN step is below ``tol_sd``
-standard errors and r < 1.1. Standard errors: Cramer-Rao bounds M^-1 of the GN information
-matrix with K held. Known limit: high-frequency turbulence response (e.g. in az) inflates the
-Rm estimate of that output.
+    L = 1/2 sum v' R^-1 v + N/2 ln det R,
+
+v the innovations, R their covariance. Unknowns: the model parameters, the output biases and
+the process-noise distribution matrix F = diag(f) [state unit / sqrt(s)]. Each iteration:
+
+1. Gauss-Newton step on (parameters, biases, f) with R held; sensitivities by central
+   differences in one batched filter pass in which every perturbed row has its own gain K;
+   the step is halved until J = 1/2 sum v' R^-1 v falls; f >= 0 (a state at f = 0 with a
+   negative step is held there); the linearised constraint diag(K C) <= 1 is imposed on the
+   step by projection (J ch. 5, constrained Gauss-Newton).
+2. When the step has converged with R held (or after a few steps), R = 1/N sum v v' from the
+   innovations of the last pass (gain held), followed by the F-compensation heuristic
+   f_j <- f_j sqrt(sum_k C_kj^2 / R_kk,old / sum_k C_kj^2 / R_kk,new), which keeps K about
+   unchanged; an f that makes a diagonal element of K C exceed 1 is shrunk until it does not.
+
+Converged when a Gauss-Newton step with R held moves every unknown by less than ``tol_sd``
+standard errors, changes J by less than ``tol_cost`` relative and the R update that follows
+changes no diagonal element of R by more than ``tol_r`` relative. The measurement-noise
+covariance G G' = R - C P C' (P the steady-state prediction-error covariance); given
+``measurement_noise_cov``, R = C P C' + G G' at each update instead. Standard errors:
+Cramer-Rao bounds M^-1 of the Gauss-Newton information matrix with R held (parameters, biases
+and f together).
 """
 
 from __future__ import annotations
@@ -31,26 +35,28 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import expm, solve_discrete_are
 
 from analysis.estimation.data import AircraftConstants, Maneuver
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
+from analysis.estimation.kalman import Filter, Gain
 from analysis.estimation.models.base import Model
 from analysis.estimation.output_error import singular_check, start_values
-from analysis.estimation.simulation import (
-    Prepared,
-    Stacked,
-    constants_dict,
-    prepare,
-    stack_prepared,
-)
+from analysis.estimation.simulation import Prepared, constants_dict, prepare
+
+KC_MAX = 1.0 - 1e-3  # diag(K C) limit with a margin for the linearised constraint
+R_EVERY = 3  # R is updated at least every R_EVERY Gauss-Newton steps
 
 
 @dataclass(frozen=True)
 class FilterErrorResult:
-    """Estimates with Cramer-Rao standard errors, process-noise intensities sigma_w per state,
-    measurement-noise covariance, gain and fit quality of the innovations."""
+    """Estimates with Cramer-Rao standard errors, process-noise std per state, measurement-
+    noise std per output, innovation covariance, gain and fit quality of the innovations.
+
+    ``process_noise``: f per state [state unit / sqrt(s)] (diagonal of F; the discrete
+    process-noise std per sample is f sqrt(dt)); ``process_noise_std_errors`` their Cramer-Rao
+    bounds; ``measurement_noise``: G G' [output units^2]; ``measurement_noise_std``: sqrt of its
+    diagonal per output; ``innovation_covariance``: R."""
 
     model_name: str
     names: tuple[str, ...]
@@ -67,11 +73,14 @@ class FilterErrorResult:
     quality: tuple[FitQuality, ...] = field(default=(), repr=False)
     wall_time_s: float = 0.0
     history: tuple = field(default=(), repr=False)
+    measurement_noise_std: dict[str, float] = field(default_factory=dict)
+    process_noise_std_errors: dict[str, float] = field(default_factory=dict)
+    innovation_covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
 
 
 def measurement_noise(preps: Sequence[Prepared], window_s: float = 0.2) -> np.ndarray:
     """Diagonal measurement-noise covariance [output units^2] from the residual of each output
-    about its local-polynomial (Savitzky-Golay, cubic) smooth."""
+    about its local-polynomial (Savitzky-Golay, cubic) smooth (the start value of R)."""
     from scipy.signal import savgol_coeffs
 
     from analysis.estimation.differentiate import _window, smooth
@@ -86,115 +95,185 @@ def measurement_noise(preps: Sequence[Prepared], window_s: float = 0.2) -> np.nd
     return np.diag(np.maximum(var, 1e-300))
 
 
-class _Filter:
-    def __init__(self, model: Model, preps: list[Prepared], c: Mapping[str, float]):
-        self.model, self.preps, self.c = model, preps, c
-        self._stacks: dict[tuple, tuple[Stacked, np.ndarray, np.ndarray]] = {}
+class _Problem:
+    """Unknowns theta = [model parameters | biases per maneuver | f per state] and the batched
+    filter passes at theta with the innovation covariance R held."""
 
-    def _p_rows(self, base: Mapping[str, float], free: Sequence[str], th_rows: np.ndarray):
-        p: dict[str, object] = {k: float(v) for k, v in base.items()}
-        for j, n in enumerate(free):
-            p[n] = th_rows[:, j].copy()
+    def __init__(self, model: Model, preps: list[Prepared], c, vals, bidx, fd_step, f_scale):
+        self.model, self.preps, self.vals, self.bidx = model, preps, vals, bidx
+        self.free = list(model.free)
+        self.ng, self.nbi, self.nx = len(self.free), len(bidx), len(model.states)
+        self.ny, self.nm = len(model.outputs), len(preps)
+        self.jf = self.ng + self.nbi * self.nm  # first f column
+        self.n_unk = self.jf + self.nx
+        self.flt = Filter(model, preps, c)
+        self.fd_step = fd_step
+        self.f_scale = f_scale
+        self.groups: dict[float, list[int]] = {}
+        for i, prep in enumerate(preps):
+            self.groups.setdefault(prep.dt, []).append(i)
+
+    def columns(self, i: int) -> list[int]:
+        """Unknowns that influence maneuver i: parameters, its own biases, f."""
+        b0 = self.ng + i * self.nbi
+        return [*range(self.ng), *range(b0, b0 + self.nbi), *range(self.jf, self.n_unk)]
+
+    def biases(self, theta: np.ndarray, i: int) -> np.ndarray:
+        """Output biases (ny,) of maneuver i."""
+        b = np.zeros(self.ny)
+        b[self.bidx] = theta[self.ng + i * self.nbi : self.ng + (i + 1) * self.nbi]
+        return b
+
+    def params(self, theta: np.ndarray) -> dict[str, float]:
+        """Every model parameter at theta."""
+        p = {k: float(v) for k, v in self.vals.items()}
+        p.update({n: float(theta[j]) for j, n in enumerate(self.free)})
         return p
 
-    def linear(self, prep: Prepared, p_row: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
-        """A (nx, nx) and C (ny, nx) at the first sample for one parameter set."""
-        m = self.model
-        pp = dict(p_row)
-        if m.param_transform is not None:
-            pp = m.param_transform(pp)
-        x0 = prep.x0
-        nx = x0.size
-        xb = np.repeat(x0[None, :], 2 * nx, axis=0)
-        hs = 1e-6 * np.maximum(1.0, np.abs(x0))
-        for j in range(nx):
-            xb[2 * j, j] += hs[j]
-            xb[2 * j + 1, j] -= hs[j]
-        u = prep.step_inputs[0]
-        fx = m.state_fn(xb, u, pp, self.c)
-        y = m.output_fn(xb, fx, u, pp, self.c)
-        a = ((fx[0::2] - fx[1::2]) / (2 * hs[:, None])).T
-        cm = ((y[0::2] - y[1::2]) / (2 * hs[:, None])).T
-        return a, cm
+    def gains(self, theta: np.ndarray, r: np.ndarray) -> list[Gain]:
+        """Nominal gain per maneuver."""
+        p, f = self.params(theta), theta[self.jf :]
+        return [self.flt.gain(i, p, f, r) for i in range(self.nm)]
 
-    def gains(self, prep, p_rows: list[dict], sig_w: np.ndarray, rm: np.ndarray):
-        """Per row: gain K (nx, ny), innovation covariance B (ny, ny), C P C'."""
-        ks, bs, cpcs = [], [], []
-        for pr in p_rows:
-            a, cm = self.linear(prep, pr)
-            phi = expm(a * prep.dt)
-            qd = np.diag(sig_w**2) * prep.dt
-            try:
-                p = solve_discrete_are(phi.T, cm.T, qd + 1e-14 * np.eye(a.shape[0]), rm)
-            except (np.linalg.LinAlgError, ValueError) as exc:
-                raise EstimationError(
-                    f"filter error: Riccati equation has no solution ({exc})"
-                ) from exc
-            cpc = cm @ p @ cm.T
-            b = cpc + rm
-            ks.append(p @ cm.T @ np.linalg.inv(b))
-            bs.append(b)
-            cpcs.append(cpc)
-        return np.array(ks), bs, cpcs
+    def rows(self, theta: np.ndarray, sens: bool) -> tuple[list[np.ndarray], np.ndarray]:
+        """Perturbed unknown vectors (nominal first, then + and - per column) and the actual
+        two-sided differences (f is kept >= 0, so its minus side may be one-sided)."""
+        out, diffs = [theta], []
+        for col in range(self.n_unk) if sens else ():
+            d = self.fd_step * max(abs(theta[col]), self.scale(col))
+            hi, lo = theta.copy(), theta.copy()
+            hi[col] += d
+            lo[col] -= d
+            if col >= self.jf:
+                lo[col] = max(lo[col], 0.0)
+            out += [hi, lo]
+            diffs.append(hi[col] - lo[col])
+        return out, np.array(diffs)
 
-    def run(
-        self,
-        group: Sequence[int],
-        rows: Sequence[int],
-        p: Mapping[str, object],
-        k: np.ndarray,
-        bias: np.ndarray,
-    ) -> list[np.ndarray]:
-        """Innovations of the steady-state filter for maneuvers ``group`` (same sample
-        interval) integrated as one batch with ``rows[j]`` rows for maneuver ``group[j]``:
-        per-row parameters ``p``, gains ``k`` (nb, nx, ny) and biases (nb, ny); one array
-        (rows[j], n_j, ny) per maneuver."""
-        m, c = self.model, self.c
-        if m.param_transform is not None:
-            p = m.param_transform(p)
-        f, h = m.state_fn, m.output_fn
-        preps = [self.preps[i] for i in group]
-        key = (tuple(group), tuple(rows))
-        if key not in self._stacks:
-            st = stack_prepared(preps, rows)
-            n, ny = st.n, preps[0].z.shape[1]
-            z = np.empty((n, sum(rows), ny))
-            x0 = np.empty((sum(rows), preps[0].x0.size))
-            for pr, sl in zip(preps, st.rows, strict=True):
-                zz = np.concatenate([pr.z, np.repeat(pr.z[-1:], n - pr.n, axis=0)])
-                z[:, sl] = zz[:, None, :]
-                x0[sl] = pr.x0
-            if len(self._stacks) > 8:
-                self._stacks.clear()
-            self._stacks[key] = (st, z, x0)
-        st, z, x0 = self._stacks[key]
-        n, dt = st.n, st.dt
-        h2, h6 = 0.5 * dt, dt / 6.0
-        x = x0.copy()
-        v_all = np.empty((n, x.shape[0], z.shape[2]))
-        kt = np.transpose(k, (0, 2, 1))  # (nb, ny, nx)
-        steps, mids = st.step_inputs, st.mid_inputs
-        with np.errstate(all="ignore"):
-            for i in range(n):
-                u = steps[i]
-                v = np.subtract(z[i], h(x, f(x, u, p, c), u, p, c), out=v_all[i])
-                v -= bias
-                x = x + (v[:, None, :] @ kt)[:, 0, :]
-                if i == n - 1:
+    def scale(self, col: int) -> float:
+        """Perturbation scale of an unknown."""
+        return self.f_scale[col - self.jf] if col >= self.jf else 1e-2
+
+    def evaluate(self, theta: np.ndarray, r: np.ndarray, sens: bool) -> dict:
+        """One batched filter pass: per maneuver the innovations ``v``, with ``sens`` the
+        output sensitivities ``s`` (n, ny, n_unk) and the derivative of diag(K C) ``dkc``
+        (nx, n_unk); J = 1/2 sum v' R^-1 v (``cost``, inf when the filter diverged)."""
+        rows, diffs = self.rows(theta, sens)
+        w = np.linalg.inv(r)
+        out: dict = {"v": [None] * self.nm, "s": [None] * self.nm, "kc": [None] * self.nm,
+                     "dkc": [None] * self.nm, "cost": 0.0, "theta": theta, "r": r}  # fmt: skip
+        for group in self.groups.values():
+            ks, bias_rows, th_rows, kcs = [], [], [], []
+            for i in group:
+                cache: dict[bytes, Gain] = {}
+                cols = self.columns(i)
+                used = [rows[0]] + [rows[1 + 2 * j + s] for j in cols for s in (0, 1)] if sens \
+                    else [rows[0]]  # fmt: skip
+                for th in used:
+                    key = th[: self.ng].tobytes() + th[self.jf :].tobytes()
+                    if key not in cache:
+                        cache[key] = self.flt.gain(i, self.params(th), th[self.jf :], r)
+                    g = cache[key]
+                    ks.append(g.k)
+                    kcs.append(g.kc_diag)
+                    bias_rows.append(self.biases(th, i))
+                    th_rows.append(th)
+            allth = np.array(th_rows)
+            p: dict[str, object] = {k: float(v) for k, v in self.vals.items()}
+            for j, n in enumerate(self.free):
+                p[n] = allth[:, j].copy()
+            nper = len(th_rows) // len(group)
+            vs = self.flt.run(group, [nper] * len(group), p, np.array(ks), np.array(bias_rows))
+            for gi, (i, v) in enumerate(zip(group, vs, strict=True)):
+                kc = np.array(kcs[gi * nper : (gi + 1) * nper])
+                out["v"][i], out["kc"][i] = v[0], kc[0]
+                if not np.all(np.isfinite(v[0])):
+                    out["cost"] = np.inf
+                    continue
+                out["cost"] += 0.5 * float(np.einsum("ky,yz,kz->", v[0], w, v[0]))
+                if sens:
+                    cols = self.columns(i)
+                    dd = diffs[cols][:, None, None]
+                    central = -(v[1::2] - v[2::2]) / dd  # dy = -dv
+                    s = np.zeros((self.preps[i].n, self.ny, self.n_unk))
+                    s[:, :, cols] = np.moveaxis(central, 0, -1)
+                    out["s"][i] = s
+                    dkc = np.zeros((self.nx, self.n_unk))
+                    dkc[:, cols] = ((kc[1::2] - kc[2::2]) / diffs[cols][:, None]).T
+                    out["dkc"][i] = dkc
+        return out
+
+    def information(self, ev: dict) -> tuple[np.ndarray, np.ndarray]:
+        """Gauss-Newton information matrix M and gradient g with R held."""
+        w = np.linalg.inv(ev["r"])
+        m_info = np.zeros((self.n_unk, self.n_unk))
+        g = np.zeros(self.n_unk)
+        for v, s in zip(ev["v"], ev["s"], strict=True):
+            sw = np.einsum("kyp,yz->kzp", s, w)
+            m_info += np.einsum("kzp,kzq->pq", sw, s)
+            g += np.einsum("kzp,kz->p", sw, v)
+        return m_info, g
+
+    def step(self, ev: dict, m_info: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Gauss-Newton step with f >= 0 held at its bound and diag(K C) <= KC_MAX imposed
+        on the linearised step (projection in the metric M)."""
+        theta = ev["theta"]
+        act = np.ones(self.n_unk, dtype=bool)
+        act[self.jf :] = np.diag(m_info)[self.jf :] > 0
+        delta = np.zeros(self.n_unk)
+        for _ in range(self.nx + 1):
+            idx = np.flatnonzero(act)
+            mi = _inverse(m_info[np.ix_(idx, idx)])
+            d = mi @ g[idx]
+            kc = np.concatenate(ev["kc"])
+            gk = np.concatenate(ev["dkc"])[:, idx]
+            for _ in range(gk.shape[0]):
+                viol = kc + gk @ d > KC_MAX + 1e-9
+                if not np.any(viol) or not np.any(gk[viol]):
                     break
-                um = mids[i]
-                k1 = f(x, u, p, c)
-                k2 = f(x + h2 * k1, um, p, c)
-                k3 = f(x + h2 * k2, um, p, c)
-                k4 = f(x + dt * k3, steps[i + 1], p, c)
-                acc = k2 + k3
-                acc *= 2.0
-                acc += k1
-                acc += k4
-                acc *= h6
-                x += acc
-        vt = v_all.transpose(1, 0, 2)
-        return [vt[sl, : pr.n] for pr, sl in zip(preps, st.rows, strict=True)]
+                ga = gk[viol]
+                lam = np.linalg.lstsq(ga @ mi @ ga.T, ga @ d - (KC_MAX - kc[viol]), rcond=None)[0]
+                d = d - mi @ ga.T @ lam
+            delta[:] = 0.0
+            delta[idx] = d
+            low = (theta[self.jf :] + delta[self.jf :] < 0) & (theta[self.jf :] <= 0)
+            low &= act[self.jf :]
+            if not np.any(low):
+                break
+            act[self.jf :][low] = False
+        return delta
+
+
+def _inverse(m: np.ndarray) -> np.ndarray:
+    """Inverse of a symmetric information matrix, scaled to unit diagonal first."""
+    d = np.sqrt(np.maximum(np.diag(m), 1e-300))
+    return np.linalg.pinv(m / np.outer(d, d), rcond=1e-13, hermitian=True) / np.outer(d, d)
+
+
+def _update_r(
+    prob: _Problem, ev: dict, r: np.ndarray, gg_given: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """New innovation covariance R (gain held) and the compensated, constrained f."""
+    theta = ev["theta"]
+    gains = prob.gains(theta, r)
+    if gg_given is None:
+        vv = np.concatenate(ev["v"])
+        r_new = vv.T @ vv / vv.shape[0]
+    else:
+        r_new = np.mean([g.c @ g.p @ g.c.T for g in gains], axis=0) + gg_given
+    r_new = 0.5 * (r_new + r_new.T)
+    c2 = gains[0].c ** 2  # (ny, nx)
+    old, new = c2.T @ (1.0 / np.diag(r)), c2.T @ (1.0 / np.diag(r_new))
+    f = theta[prob.jf :] * np.sqrt(np.where(new > 0, old / np.where(new > 0, new, 1.0), 1.0))
+    th = theta.copy()
+    for _ in range(40):
+        th[prob.jf :] = f
+        kc = np.max([g.kc_diag for g in prob.gains(th, r_new)], axis=0)
+        over = kc > KC_MAX
+        if not np.any(over):
+            break
+        f = np.where(over, 0.8 * f, f)
+    return r_new, f
 
 
 def filter_error(
@@ -213,12 +292,13 @@ def filter_error(
     fd_step: float = 1e-5,
     raise_on_max_iter: bool = True,
     measurement_noise_cov: np.ndarray | None = None,
+    tol_r: float = 0.01,
 ) -> FilterErrorResult:
     """Filter-error (maximum-likelihood with a steady-state Kalman filter) estimate.
 
-    ``process_noise_start``: sigma_w per state name [state unit/sqrt(s)] (default 1 % of the
-    state's measured standard deviation per sqrt(s)). Raises EstimationError like
-    ``output_error``.
+    ``process_noise_start``: f per state name [state unit/sqrt(s)] (default 1 % of the state's
+    measured standard deviation per sqrt(s)); ``measurement_noise_cov``: G G' when known (else
+    estimated). Raises EstimationError like ``output_error``.
     """
     t_start = time.perf_counter()
     mans = [maneuvers] if isinstance(maneuvers, Maneuver) else list(maneuvers)
@@ -228,278 +308,137 @@ def filter_error(
     for p in preps:
         p.maneuver.require([s for s in model.state_channels if s in model.outputs], "filter error")
     vals, _ = start_values(model, mans, c, start, start_method, constant_inputs)
-    free = list(model.free)
-    ng = len(free)
-    ny, nx = len(model.outputs), len(model.states)
+    ny = len(model.outputs)
     if bias_free is True:
         bidx = list(range(ny))
     elif not bias_free:
         bidx = []
     else:
         bidx = [model.outputs.index(o) for o in bias_free]
-    nm = len(preps)
-    nb_unk = len(bidx) * nm
-    labels = free + [
+    sd_states = np.array(
+        [
+            np.std(np.concatenate(ch)) if (ch := [p.maneuver[s] for p in preps
+                                               if p.maneuver.has(s)]) else 1e-3
+            for s in model.state_channels
+        ]
+    )  # fmt: skip
+    unknown = set(process_noise_start or {}) - set(model.states)
+    if unknown:
+        raise EstimationError(
+            f"filter error: process_noise_start names {sorted(unknown)}, not states of "
+            f"{model.name} (states: {list(model.states)})"
+        )
+    f0 = np.array(
+        [(process_noise_start or {}).get(s, 0.01 * sd_states[i] + 1e-6)
+         for i, s in enumerate(model.states)]
+    )  # fmt: skip
+    prob = _Problem(model, preps, c, vals, bidx, fd_step, 1e-2 * sd_states + 1e-9)
+    labels = prob.free + [
         f"bias[{model.outputs[j]}]@{p.maneuver.name or i}"
         for i, p in enumerate(preps)
         for j in bidx
-    ]
-    n_unk = ng + nb_unk
-    th = np.zeros(n_unk)
-    th[:ng] = [vals[n] for n in free]
-    scale = np.maximum(np.abs(th), 1e-2)
-    flt = _Filter(model, preps, c)
-    # measurement noise from the data's high-frequency content (cf. Morelli's Fourier-smoothing
-    # noise estimate in SIDPAC): residual about a local-polynomial smooth, corrected for the
-    # smoother's centre weight h0 (white noise: var(z - smooth z) = sigma^2 (1 - h0))
-    rm = (
-        measurement_noise(preps)
-        if measurement_noise_cov is None
-        else np.asarray(measurement_noise_cov, dtype=float)
-    )
-    sd_states = []
-    for s in model.state_channels:
-        ch = [p.maneuver[s] for p in preps if p.maneuver.has(s)]
-        sd_states.append(np.std(np.concatenate(ch)) if ch else 1e-3)
-    sig_w = np.array(
-        [
-            (process_noise_start or {}).get(model.states[i], 0.01 * sd_states[i] + 1e-6)
-            for i in range(nx)
-        ]
-    )
-
-    sig_floor = 1e-3 * np.array(sd_states) + 1e-12  # below this a state is taken noise-free
-
-    def biases(theta: np.ndarray, i: int) -> np.ndarray:
-        b = np.zeros(ny)
-        for jj, j in enumerate(bidx):
-            b[j] = theta[ng + i * len(bidx) + jj]
-        return b
-
-    nbi = len(bidx)
-    npert = ng + nbi  # perturbed columns per maneuver: model parameters, its own biases
-    expo = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
-    groups: dict[float, list[int]] = {}
-    for i, prep in enumerate(preps):
-        groups.setdefault(prep.dt, []).append(i)
-
-    def evaluate(theta: np.ndarray, sig: np.ndarray, sens: bool, ratio: float = 0.0,
-                 extra: Sequence[tuple[np.ndarray, np.ndarray]] = ()) -> dict:  # fmt: skip
-        """One batched filter pass over all maneuvers at (theta, sig): per maneuver the nominal
-        innovations, B, and with ``sens`` the sensitivities dy/dtheta (central differences,
-        every parameter row with its own gain K); with ``ratio`` L at the process-noise
-        factors ratio^(-1 .. 1) per state; L at the ``extra`` (theta, sig) settings."""
-        deltas = np.zeros(0)
-        if sens:
-            deltas = np.empty(npert)
-        grid = []
-        if ratio:
-            for j in range(nx):
-                for e in expo:
-                    sg = sig.copy()
-                    sg[j] *= ratio**e
-                    grid.append(sg)
-        nrow = 1 + 2 * deltas.size + len(grid) + len(extra)
-        out: dict = {"v": [None] * nm, "s": [None] * nm, "b": [None] * nm,
-                     "l": np.zeros(nrow)}  # fmt: skip
-        for group in groups.values():
-            th_rows, sg_rows = [], []
-            for i in group:
-                cols = list(range(ng)) + list(range(ng + i * nbi, ng + (i + 1) * nbi))
-                rows_i = [theta]
-                for j, col in enumerate(cols if sens else ()):
-                    d = fd_step * max(abs(theta[col]), scale[col])
-                    deltas[j] = d
-                    for sgn in (1.0, -1.0):
-                        r = theta.copy()
-                        r[col] += sgn * d
-                        rows_i.append(r)
-                sgs = [sig] * len(rows_i) + grid
-                rows_i += [theta] * len(grid)
-                rows_i += [t for t, _ in extra]
-                sgs += [sg for _, sg in extra]
-                th_rows.append(np.array(rows_i))
-                sg_rows.append(sgs)
-            ks, bs = [], []
-            for i, thr, sgs in zip(group, th_rows, sg_rows, strict=True):
-                cache: dict[bytes, int] = {}
-                uniq, uniq_sg, idx = [], [], []
-                for r in range(nrow):
-                    key = thr[r, :ng].tobytes() + sgs[r].tobytes()
-                    if key not in cache:
-                        cache[key] = len(uniq)
-                        pr = {k: float(v) for k, v in vals.items()}
-                        pr.update({n: float(thr[r, j]) for j, n in enumerate(free)})
-                        uniq.append(pr)
-                        uniq_sg.append(sgs[r])
-                    idx.append(cache[key])
-                kb = [
-                    flt.gains(preps[i], [pr], sg, rm) for pr, sg in zip(uniq, uniq_sg, strict=True)
-                ]
-                ks.append(np.concatenate([kb[j][0] for j in idx]))
-                bs.append([kb[j][1][0] for j in idx])
-            allth = np.concatenate(th_rows)
-            p = flt._p_rows(vals, free, allth[:, :ng])
-            bias_rows = np.concatenate(
-                [
-                    np.stack([biases(r, i) for r in thr])
-                    for i, thr in zip(group, th_rows, strict=True)
-                ]
+    ] + [f"f[{s}]" for s in model.states]  # fmt: skip
+    jf = prob.jf
+    gg_given = None
+    if measurement_noise_cov is not None:
+        gg_given = np.asarray(measurement_noise_cov, dtype=float)
+        if gg_given.shape != (ny, ny):
+            raise EstimationError(
+                f"filter error: measurement_noise_cov has shape {gg_given.shape}, the model "
+                f"has {ny} outputs {list(model.outputs)}: give a ({ny}, {ny}) matrix"
             )
-            vs = flt.run(group, [nrow] * len(group), p, np.concatenate(ks), bias_rows)
-            for i, v, b in zip(group, vs, bs, strict=True):
-                out["v"][i], out["b"][i] = v[0], b[0]
-                for r in range(nrow):
-                    if r > 2 * ng and r <= 2 * deltas.size:  # bias rows: nominal B
-                        bi, ld = out.setdefault(
-                            ("bi", i), (np.linalg.inv(b[0]), np.linalg.slogdet(b[0])[1])
-                        )
-                    else:
-                        bi, ld = np.linalg.inv(b[r]), np.linalg.slogdet(b[r])[1]
-                    vr = v[r]
-                    if not np.all(np.isfinite(vr)):
-                        out["l"][r] = np.inf
-                        continue
-                    out["l"][r] += 0.5 * float(np.einsum("ky,yz,kz->", vr, bi, vr))
-                    out["l"][r] += 0.5 * vr.shape[0] * float(ld)
-                if sens:
-                    s = np.zeros((preps[i].n, ny, n_unk))
-                    cols = list(range(ng)) + list(range(ng + i * nbi, ng + (i + 1) * nbi))
-                    central = -(v[1 : 1 + 2 * npert : 2] - v[2 : 2 + 2 * npert : 2]) / (
-                        2 * deltas[:, None, None]
-                    )  # dy = -dv
-                    s[:, :, cols] = np.moveaxis(central, 0, -1)
-                    out["s"][i] = s
-        k0 = 1 + 2 * deltas.size
-        out["cost"] = float(out["l"][0])
-        out["grid"] = out["l"][k0 : k0 + len(grid)].reshape(nx, expo.size) if grid else None
-        out["extra"] = out["l"][k0 + len(grid) :]
-        out["theta"], out["sig"] = theta, sig
-        return out
-
-    def information(ev: dict) -> tuple[np.ndarray, np.ndarray]:
-        m_info = np.zeros((n_unk, n_unk))
-        g = np.zeros(n_unk)
-        for v, s, b in zip(ev["v"], ev["s"], ev["b"], strict=True):
-            w = np.linalg.inv(b)
-            sw = np.einsum("kyp,yz->kzp", s, w)
-            m_info += np.einsum("kzp,kzq->pq", sw, s)
-            g += np.einsum("kzp,kz->p", sw, v)
-        return m_info, g
-
-    def sigma_steps(ev: dict, sig: np.ndarray, ratio: float) -> np.ndarray:
-        """Per-state Newton steps in log sigma_w from parabolas through L at the factors."""
-        lr = np.log(ratio)
-        steps = np.zeros(nx)
-        for i in range(nx):
-            ci = ev["grid"][i]
-            if not np.all(np.isfinite(ci)):
-                continue
-            cf = np.polyfit(expo * lr, ci - ci[2], 2)
-            if cf[0] > 0:
-                step = float(np.clip(-cf[1] / (2 * cf[0]), -2 * lr, 2 * lr))
-            else:
-                step = float(expo[int(np.argmin(ci))] * lr)
-            if sig[i] <= sig_floor[i] and step < 0:
-                continue
-            steps[i] = step
-        return steps
-
-    sig_w = np.asarray(sig_w, dtype=float)
-    ev = evaluate(th, sig_w, False)
+    r = measurement_noise(preps) if gg_given is None else gg_given.copy()
+    th = np.concatenate([[vals[n] for n in prob.free], np.zeros(prob.nbi * prob.nm), f0])
+    ev = prob.evaluate(th, r, False)
     if not np.isfinite(ev["cost"]):
         raise EstimationError("filter error: the filter diverged with the start values")
-    # start biases at the mean innovation
-    for i, v in enumerate(ev["v"]):
-        for jj, j in enumerate(bidx):
-            th[ng + i * len(bidx) + jj] = float(np.mean(v[:, j]))
-    ratio = 4.0  # process-noise search factors 1/r, 1/sqrt(r), 1, sqrt(r), r; r shrinks
-    ev = evaluate(th, sig_w, True, ratio)
-    cost = ev["cost"]
-    converged = False
-    it = 0
+    for i, v in enumerate(ev["v"]):  # biases start at the mean innovation
+        th[prob.ng + i * prob.nbi : prob.ng + (i + 1) * prob.nbi] = np.mean(v[:, bidx], axis=0)
+    ev = prob.evaluate(th, r, False)
+    r, th[jf:] = _update_r(prob, ev, r, gg_given)
+    ev = prob.evaluate(th, r, True)
+    if not np.isfinite(ev["cost"]):
+        raise EstimationError("filter error: the filter diverged with the start values")
+    n_total = sum(p.n for p in preps)
+
+    def nll(e: dict) -> float:
+        return e["cost"] + 0.5 * n_total * float(np.linalg.slogdet(e["r"])[1])
+
+    cost, converged, it, since_r = ev["cost"], False, 0, 0
     history: list[tuple] = []
     for it in range(1, max_iter + 1):
-        # (1) Gauss-Newton step for model parameters and biases, B held; (2) per-state Newton
-        # steps for log sigma_w from the batched L at the factors; the per-state steps come from
-        # separate parabolas and can overshoot together where states are coupled (p and r), so
-        # the joint step is halved (and the sigma step dropped) until L does not rise. The trial
-        # point is evaluated with its sensitivities and factors: accepted, it needs no new pass.
-        m_info, g = information(ev)
-        singular_check(m_info, labels)
-        delta = np.linalg.solve(m_info, g)
-        sd = np.sqrt(np.abs(np.diag(np.linalg.inv(m_info))))
-        steps = sigma_steps(ev, sig_w, ratio)
-        lr = np.log(ratio)
-
-        sig_at = [np.maximum(sig_w * np.exp(fr * steps), sig_floor) for fr in (1.0, 0.5, 0.25)]
-        cands = [(th + delta, sig_at[1]), (th + delta, sig_at[2]), (th + delta, sig_w),
-                 (th, sig_at[1])]  # fmt: skip
-        trial = evaluate(th + delta, sig_at[0], True, ratio, extra=cands)
-        accepted, new = True, trial
-        if not trial["cost"] <= cost:
-            ok = [j for j, c_j in enumerate(trial["extra"]) if c_j <= cost]
-            if ok:
-                j = min(ok, key=lambda j: trial["extra"][j])
-                new = evaluate(*cands[j], True, ratio)
-            else:  # Levenberg-Marquardt on the model parameters, sigma_w held
-                accepted, lam = False, 1e-3
-                for _ in range(11):
-                    d2 = np.linalg.solve(m_info + lam * np.diag(np.diag(m_info)), g)
-                    if evaluate(th + d2, sig_w, False)["cost"] <= cost:
-                        new, accepted = evaluate(th + d2, sig_w, True, ratio), True
-                        break
-                    lam *= 10.0
-        if accepted:
-            d_th = new["theta"] - th
-            moved = np.abs(np.log(new["sig"] / sig_w))
-            step_sd = float(np.max(np.abs(d_th) / sd))
-            th, sig_w, ev = new["theta"], new["sig"], new
-        else:
-            moved, step_sd = np.zeros(nx), 0.0
-        # the factors shrink to the size of the last sigma step (at most sqrt per iteration)
-        r_new = float(np.exp(2.0 * np.max(moved))) if np.any(moved > 0.1 * lr) else 1.0
-        r_new = min(max(r_new, 1.02), np.sqrt(ratio)) if r_new < ratio else ratio
-        if r_new != ratio:
-            ratio = r_new
-            ev = evaluate(th, sig_w, True, ratio)
-        new_cost = ev["cost"]
-        rel = abs(new_cost - cost) / max(abs(cost), 1e-300)
-        cost = new_cost
-        history.append((cost, step_sd, tuple(sig_w), tuple(np.sqrt(np.diag(rm)))))
-        if rel < tol_cost and step_sd < tol_sd and ratio < 1.1:
-            converged = True
+        m_info, g = prob.information(ev)
+        singular_check(m_info[:jf, :jf], labels[:jf])
+        delta = prob.step(ev, m_info, g)
+        sd = np.sqrt(np.abs(np.diag(_inverse(m_info))))
+        new = None
+        for h in range(10):
+            t = th + delta * 0.5**h
+            t[jf:] = np.maximum(t[jf:], 0.0)
+            e = prob.evaluate(t, r, h == 0)
+            if e["cost"] <= cost and max(np.max(k) for k in e["kc"]) <= 1.0:
+                new = e if h == 0 else prob.evaluate(t, r, True)
+                break
+        rel, step_sd = 0.0, 0.0
+        if new is not None:
+            step_sd = float(np.max(np.abs(new["theta"] - th) / np.maximum(sd, 1e-300)))
+            rel = (cost - new["cost"]) / max(abs(cost), 1e-300)
+            th, ev, cost = new["theta"].copy(), new, new["cost"]
+        since_r += 1
+        inner_done = new is None or (rel < tol_cost and step_sd < tol_sd)
+        if inner_done or since_r >= R_EVERY or rel < 1e-3:
+            r_new, th[jf:] = _update_r(prob, ev, r, gg_given)
+            dr = float(np.max(np.abs(np.diag(r_new) / np.diag(r) - 1.0)))
+            r, since_r = r_new, 0
+            ev = prob.evaluate(th, r, True)
+            cost = ev["cost"]
+            if not np.isfinite(cost):
+                raise EstimationError(f"filter error diverged at iteration {it}")
+            if inner_done and dr < tol_r:
+                converged = True
+        history.append((nll(ev), step_sd, tuple(th[jf:]), tuple(np.sqrt(np.diag(r)))))
+        if converged:
             break
-        if not np.isfinite(cost):
-            raise EstimationError(f"filter error diverged at iteration {it}")
     if not converged and raise_on_max_iter:
-        raise EstimationError(f"filter error did not converge in {max_iter} iterations")
-    m_info, _ = information(ev)
-    singular_check(m_info, labels)
-    cov = np.linalg.inv(m_info)
+        raise EstimationError(
+            f"filter error did not converge in {max_iter} iterations (raise max_iter, or pass "
+            "raise_on_max_iter=False to take the last iterate)"
+        )
+    m_info, _ = prob.information(ev)
+    singular_check(m_info[:jf, :jf], labels[:jf])
+    keep = np.ones(prob.n_unk, dtype=bool)
+    keep[jf:] = th[jf:] > 0
+    cov = np.full((prob.n_unk, prob.n_unk), np.nan)
+    cov[np.ix_(keep, keep)] = _inverse(m_info[np.ix_(keep, keep)])
     d = np.sqrt(np.diag(cov))
-    corr = cov / np.outer(d, d)
-    est = dict(vals)
-    est.update({n: float(th[j]) for j, n in enumerate(free)})
-    base = {k: float(v) for k, v in est.items()}
-    k_gain, bs, _ = flt.gains(preps[0], [base], sig_w, rm)
+    ng = prob.ng
+    corr = cov[:ng, :ng] / np.outer(d[:ng], d[:ng])
+    est = prob.params(th)
+    gains = prob.gains(th, r)
+    gg = r - np.mean([g.c @ g.p @ g.c.T for g in gains], axis=0) if gg_given is None else gg_given
     quality = tuple(fit_quality(p.z, p.z - v) for p, v in zip(preps, ev["v"], strict=True))
     return FilterErrorResult(
         model_name=model.name,
-        names=tuple(free),
+        names=tuple(prob.free),
         estimates=est,
-        std_errors={n: float(d[j]) for j, n in enumerate(free)},
-        correlation=corr[:ng, :ng],
-        process_noise=dict(zip(model.states, sig_w.tolist(), strict=True)),
-        measurement_noise=rm,
-        gain=k_gain[0],
+        std_errors={n: float(d[j]) for j, n in enumerate(prob.free)},
+        correlation=corr,
+        process_noise=dict(zip(model.states, th[jf:].tolist(), strict=True)),
+        measurement_noise=gg,
+        gain=gains[0].k,
         bias=tuple(
-            dict(zip(model.outputs, biases(th, i).tolist(), strict=True)) for i in range(nm)
+            dict(zip(model.outputs, prob.biases(th, i).tolist(), strict=True))
+            for i in range(prob.nm)
         ),
-        neg_log_likelihood=float(cost),
+        neg_log_likelihood=nll(ev),
         iterations=it,
         converged=converged,
         quality=quality,
         wall_time_s=time.perf_counter() - t_start,
         history=tuple(history),
+        measurement_noise_std=dict(
+            zip(model.outputs, np.sqrt(np.maximum(np.diag(gg), 0.0)).tolist(), strict=True)
+        ),
+        process_noise_std_errors=dict(zip(model.states, d[jf:].tolist(), strict=True)),
+        innovation_covariance=r,
     )
