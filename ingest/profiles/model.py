@@ -124,6 +124,7 @@ class Profile:
     matrix: MatrixSpec = field(default_factory=MatrixSpec)
     delimiter: str | None = None
     interface: Mapping[str, Any] = field(default_factory=dict)
+    sign_convention: Mapping[str, str] = field(default_factory=dict)  # ingest/conventions.py
     source: str = "<dict>"
     raw: Mapping[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
@@ -179,6 +180,7 @@ class Profile:
             "matrix",
             "delimiter",
             "interface",
+            "sign_convention",
         }
         extra = sorted(set(data) - known)
         if extra:
@@ -287,7 +289,8 @@ class Profile:
         mu = tuple(None if u in (None, "") else str(u) for u in m.get("units", ()))
         if mu and len(mu) != len(cols):
             raise err(f"[matrix] has {len(cols)} columns but {len(mu)} units")
-        if len(set(cols)) != len(cols):
+        named = [c for c in cols if c.strip()]  # blank names: unused columns, skipped
+        if len(set(named)) != len(named):
             raise err("[matrix] columns has duplicate names")
         for u in mu:
             if u is not None and not units.is_known(u):
@@ -313,6 +316,17 @@ class Profile:
             matrix=MatrixSpec(cols, mu),
             delimiter=None if delim is None else str(delim),
             interface=dict(iface),
+            sign_convention=_sign_convention(data.get("sign_convention", {}), err),
             source=source,
             raw=dict(data),
         )
+
+
+def _sign_convention(table: Any, err: Any) -> dict[str, str]:
+    """The profile's ``[sign_convention]`` (vocabulary of ftdb.vocab.SIGN_CONVENTIONS)."""
+    from ftdb.validation import check_sign_conventions
+
+    try:
+        return check_sign_conventions(table)
+    except ValueError as exc:
+        raise err(str(exc)) from None

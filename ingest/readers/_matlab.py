@@ -8,7 +8,10 @@ Two layouts:
   ``struct.field`` names.
 * **matrix**: one 2-D matrix whose columns are channels, named by the profile's column list
   or by a label variable in the same file (SIDPAC: ``fdata`` with ``varlab``, labels such as
-  ``"alpha (deg)"``). Used when the profile gives columns or a label variable exists.
+  ``"alpha (deg)"``; ``*`` markers and blanks around a label are dropped). Used when the
+  profile gives columns or a label variable exists. Columns with a blank label (or a blank
+  name in the profile's list: unused columns) are skipped and listed, 1-based, in
+  ``metadata["skipped_columns"]``.
 
 Arrays are given as "sources" (numpy arrays or h5py datasets, indexed ``[rows]`` or
 ``[rows, col]``) so that the v7.3 reader can stream slices from disk.
@@ -53,6 +56,13 @@ class ColumnSource:
         if self.col is None:
             return np.asarray(self.array[start:stop]).reshape(-1)
         return np.asarray(self.array[start:stop, self.col]).reshape(-1)
+
+
+def label_name_unit(label: str) -> tuple[str, str | None]:
+    """A column label as ``(name, unit)``: SIDPAC ``*`` markers and blanks around the name
+    dropped (``"alpha (deg) *"`` -> ``("alpha", "deg")``); a blank label gives ``("", None)``."""
+    name, unit = split_name_unit(label.strip().strip("*").strip())
+    return name.strip("*").strip(), unit
 
 
 def _time_key(name: str) -> str | None:
@@ -121,7 +131,7 @@ def assemble_groups(
                 break
             if label_var is not None and len(labels[label_var]) == ncol:
                 mat_name = cand
-                names_units = [split_name_unit(s) for s in labels[label_var]]
+                names_units = [label_name_unit(s) for s in labels[label_var]]
                 meta["columns_from"] = f"label variable {label_var!r}"
                 break
         if mat_name is None and cols is not None and not vectors:
@@ -131,14 +141,18 @@ def assemble_groups(
             )
     if mat_name is not None and names_units is not None:
         arr = matrices[mat_name]
-        names = [n for n, _ in names_units]
+        used = [(k, nm) for k, (nm, _) in enumerate(names_units) if nm]
+        blank = [k + 1 for k, (nm, _) in enumerate(names_units) if not nm]
+        if blank:
+            meta["skipped_columns"] = blank  # 1-based: unused columns with blank labels
+        names = [nm for _, nm in used]
         check_unique(path, names, f" in the columns of {mat_name!r}")
         units = dict(names_units)
         tname = find_time_name(names, tspec.name)
         if tname is None:
             raise ReaderError(path, f"no time column among the columns of {mat_name!r}")
         n = arr.shape[0]
-        srcs = {nm: ColumnSource(arr, k, n) for k, nm in enumerate(names)}
+        srcs = {nm: ColumnSource(arr, k, n) for k, nm in used}
         meta.update({"layout": "matrix", "matrix": mat_name})
         return [_group(path, "main", tname, srcs, units, tspec.format, header_only)], meta
     # ---- variables as channels
