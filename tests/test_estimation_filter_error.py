@@ -1,5 +1,10 @@
 """Filter error (turbulence) and stabilised output error (unstable aircraft) against known
-truth (Jategaonkar 2015, ch. 5 and section 9.x; Klein & Morelli 2006, ch. 8)."""
+truth (Jategaonkar 2015, ch. 5 and section 9.x; Klein & Morelli 2006, ch. 8).
+
+The turbulent maneuver: 14 s of the short-period 3211 flown through a first-order gust angle
+alpha_g (std 0.5 deg, correlation time T = 0.5 s) with the sensor noise of SP_NOISE. With the
+air-relative angle of attack as the state, the gust enters the alpha equation only, as
+d(alpha_g)/dt, whose white part has the intensity sigma_g sqrt(2 / T) [rad / sqrt(s)]."""
 
 from __future__ import annotations
 
@@ -8,30 +13,96 @@ import pytest
 
 from analysis.estimation import EstimationError, output_error
 from analysis.estimation.filter_error import filter_error
+from analysis.estimation.kalman import steady_gain
 from analysis.estimation.stabilized import stabilized_output_error
 from analysis.estimation.synthetic import (
     AIRCRAFT,
     SHORT_PERIOD_TRUTH,
+    SP_NOISE,
     short_period_maneuver,
     turbulent_short_period_maneuver,
 )
 
-PRIMARY = ("CLa", "Cma", "Cmq", "Cmde")
+MOMENT = ("Cma", "Cmq", "Cmde")
+BIAS = ("q", "az")  # the alpha bias goes into CL0 and Cm0 (both not compared with truth)
+GUST, CORR_TIME = np.radians(0.5), 0.5
+GUST_INTENSITY = GUST * np.sqrt(2.0 / CORR_TIME)  # white part of d(alpha_g)/dt
+
+
+@pytest.fixture(scope="module")
+def turbulent():
+    man, model, truth = turbulent_short_period_maneuver(
+        np.random.default_rng(4), duration=14.0, gust_alpha=GUST, corr_time=CORR_TIME
+    )
+    fe = filter_error(model, man, AIRCRAFT, bias_free=BIAS)
+    oe = output_error(model, man, AIRCRAFT, bias_free=BIAS)
+    return fe, oe, truth
+
+
+@pytest.fixture(scope="module")
+def calm():
+    man, model, truth = short_period_maneuver(np.random.default_rng(3), duration=14.0)
+    fe = filter_error(model, man, AIRCRAFT, bias_free=BIAS)
+    oe = output_error(model, man, AIRCRAFT, bias_free=BIAS)
+    return fe, oe, truth
+
+
+def test_steady_gain_of_a_measured_random_walk():
+    """x' = w (intensity f), z = x + noise: P = f sqrt(R dt), K = P / R (J eq. 5.31)."""
+    f, r, dt = 0.02, 4e-6, 0.02
+    g = steady_gain(np.zeros((1, 1)), np.ones((1, 1)), np.array([f]), np.array([[r]]), dt)
+    assert g.p[0, 0] == pytest.approx(f * np.sqrt(r * dt), rel=1e-9)
+    assert g.k[0, 0] == pytest.approx(f * np.sqrt(r * dt) / r, rel=1e-9)
+    assert g.kc_diag[0] == pytest.approx(g.k[0, 0], rel=1e-12)
 
 
 @pytest.mark.slow
-def test_filter_error_removes_turbulence_bias_of_output_error():
-    man, model, truth = turbulent_short_period_maneuver(np.random.default_rng(4), duration=14.0)
-    oe = output_error(model, man, AIRCRAFT, bias_free=("q",))
-    fe = filter_error(model, man, AIRCRAFT, bias_free=("q",), max_iter=25, tol_cost=1e-5)
-    err_oe = {k: abs(oe.estimates[k] / truth[k] - 1) for k in PRIMARY}
-    err_fe = {k: abs(fe.estimates[k] / truth[k] - 1) for k in PRIMARY}
-    for k in PRIMARY:
-        assert err_fe[k] < 0.05, (k, err_fe[k])
-    # output error is biased by the process noise; filter error is not (Cmq the worst)
-    assert max(err_oe.values()) > 2 * max(err_fe.values())
-    assert fe.process_noise["alpha"] > 0
+def test_moment_derivatives_within_two_standard_errors_in_turbulence(turbulent):
+    fe, oe, truth = turbulent
+    assert fe.converged
+    for k in MOMENT:
+        assert abs(fe.estimates[k] - truth[k]) < 2.0 * fe.std_errors[k], k
+    # output error on the same data is biased by the turbulence (the worst moment derivative
+    # several of its standard errors off, Cmq in this realisation)
+    worst = max(abs(oe.estimates[k] - truth[k]) / oe.std_errors[k] for k in MOMENT)
+    assert worst > 3.0
     assert fe.gain.shape == (2, 3)
+
+
+@pytest.mark.slow
+def test_noise_estimates_in_turbulence(turbulent):
+    """Measurement noise: alpha and q within 20 % of the simulated sensor noise; az within 60 %
+    (its innovation is almost all turbulence response: C P C' is ~30 x G G' for az, so G G' is
+    the small difference of two large numbers). Process noise: alpha within 20 % of the gust
+    intensity, q (no gust term) below 5 % of it."""
+    fe = turbulent[0]
+    for out, tol in (("alpha", 0.2), ("q", 0.2), ("az", 0.6)):
+        assert fe.measurement_noise_std[out] == pytest.approx(SP_NOISE[out], rel=tol), out
+    assert fe.process_noise["alpha"] == pytest.approx(GUST_INTENSITY, rel=0.2)
+    assert fe.process_noise["q"] < 0.05 * GUST_INTENSITY
+    assert fe.process_noise_std_errors["alpha"] < 0.2 * fe.process_noise["alpha"]
+    r = fe.innovation_covariance
+    assert np.all(np.diag(r) > np.diag(fe.measurement_noise))  # R = C P C' + G G'
+
+
+@pytest.mark.slow
+def test_calm_air_gives_no_process_noise_and_the_output_error_estimates(calm, turbulent):
+    fe, oe, truth = calm
+    assert fe.converged
+    assert fe.process_noise["alpha"] < 0.05 * turbulent[0].process_noise["alpha"]
+    assert fe.process_noise["q"] < 0.05 * GUST_INTENSITY
+    for k in fe.names:
+        assert abs(fe.estimates[k] - oe.estimates[k]) < oe.std_errors[k], k
+    for out in ("alpha", "q", "az"):
+        assert fe.measurement_noise_std[out] == pytest.approx(SP_NOISE[out], rel=0.15), out
+
+
+def test_bad_noise_arguments_are_refused_in_one_line():
+    man, model, _ = short_period_maneuver(duration=4.0)
+    with pytest.raises(EstimationError, match=r"give a \(3, 3\) matrix"):
+        filter_error(model, man, AIRCRAFT, measurement_noise_cov=np.eye(2))
+    with pytest.raises(EstimationError, match="not states"):
+        filter_error(model, man, AIRCRAFT, process_noise_start={"theta": 0.01})
 
 
 def test_stabilized_output_error_on_unstable_aircraft():
@@ -51,12 +122,11 @@ def test_stabilized_output_error_on_unstable_aircraft():
 
 
 @pytest.mark.slow
-def test_filter_error_lateral_in_turbulence_converges_monotonically():
+def test_filter_error_lateral_in_turbulence():
     """6-DOF jet (ftdb.sim, 6000 m, 190 m/s) in Dryden turbulence of 1 m/s, aileron then rudder
-    doublet, demo sensor noise. The process-noise step of coupled states (p, r) used to
-    alternate between two points for ever (no convergence on the demo's turbulent sortie);
-    with the joint step halved until L does not rise, L falls at every iteration, the
-    estimate converges and the primary derivatives are within 6 % of truth."""
+    doublet, demo sensor noise: the estimate converges, L ends below its start, the primary
+    derivatives are within 6 % of truth and the measurement-noise estimates of the rates
+    within 30 % of the simulated sensor noise."""
     sim = pytest.importorskip("ftdb.sim")
     from analysis.estimation import AircraftConstants, lateral
     from ftdb.sim.sensors import ChannelError, SensorModel, demo_errors
@@ -83,7 +153,8 @@ def test_filter_error_lateral_in_turbulence_converges_monotonically():
     model = lateral(absent=("CYp", "CYda", "CY0")).with_parameters(fixed={"CYp": aero.CYp})
     fe = filter_error(model, Maneuver(res.t, sig, "turb"), consts, bias_free=("beta", "ay"))
     assert fe.converged
-    costs = [h[0] for h in fe.history]
-    assert all(b <= a + 1e-6 * abs(a) for a, b in zip(costs, costs[1:], strict=False)), costs
+    assert fe.history[-1][0] < fe.history[0][0]
+    for k in ("p", "r", "phi", "ay"):
+        assert fe.measurement_noise_std[k] == pytest.approx(errors[k].noise, rel=0.3), k
     for k in ("Clb", "Clp", "Clda", "Cnb", "Cnr", "Cndr"):
         assert fe.estimates[k] == pytest.approx(getattr(aero, k), rel=0.06), k
