@@ -89,6 +89,19 @@ class CatalogError(Exception):
     """A catalog request that cannot be served (unknown name, bad definition, old schema)."""
 
 
+class RequestError(CatalogError):
+    """A request or definition that cannot be right (unknown value or name, inverted range,
+    wrong type): refused before any work; the CLI shows it as a usage error (exit code 2)."""
+
+
+class PermissionDenied(CatalogError):
+    """The user's role does not allow the change (ftdb.vocab.ROLES)."""
+
+
+# Roles that may change or delete catalog rows (a viewer only reads).
+EDITOR_ROLES = ("engineer", "reviewer", "admin")
+
+
 CONFIG_FIELDS = (
     "flaps_deg",
     "slats",
@@ -103,6 +116,18 @@ CONFIG_FIELDS = (
     "iz",
     "ixz",
 )
+
+
+def superseded_records() -> Any:
+    """SELECT of the ids of records a newer version (same SHA-256, higher version: `ingest
+    --force`) supersedes; queries, coverage and listings leave them out unless asked."""
+    from sqlalchemy import exists
+    from sqlalchemy.orm import aliased
+
+    newer = aliased(Record)
+    return select(Record.id).where(
+        exists().where(newer.sha256 == Record.sha256, newer.version > Record.version)
+    )
 
 
 class Catalog:
@@ -177,6 +202,13 @@ class Catalog:
             s.flush()
         return user
 
+    def require_editor(self, s: Session, user: str | None = None) -> User:
+        """The user, who must have a role that may change catalog rows (not a viewer)."""
+        u = self.get_user(s, user)
+        if u.role not in EDITOR_ROLES:
+            raise PermissionDenied(f"user {u.name!r} ({u.role}) may not change the catalog")
+        return u
+
     def audit(
         self,
         s: Session,
@@ -201,17 +233,17 @@ class Catalog:
 
     # -- aircraft -----------------------------------------------------------------------
     def add_aircraft(self, definition: dict[str, Any], *, replace: bool = False) -> int:
-        """Add an aircraft from its definition (docs/aircraft.md); returns its id."""
-        name = definition.get("name")
-        geom = definition.get("geometry", {})
-        missing = [k for k in ("s", "b", "cbar") if k not in geom]
-        if not name or missing:
-            what = "name" if not name else "geometry." + ", geometry.".join(missing)
-            raise CatalogError(f"aircraft definition lacks {what}")
+        """Add an aircraft from its definition (docs/aircraft.md); returns its id. Unknown
+        keys and wrong types are refused (``ftdb.guards.check_aircraft_definition``)."""
+        from ftdb.guards import check_aircraft_definition
+
+        definition = check_aircraft_definition(definition)
+        name = definition["name"]
+        geom = definition["geometry"]
         with self.session() as s:
             ac = s.scalar(select(Aircraft).where(Aircraft.name == name))
             if ac is not None and not replace:
-                raise CatalogError(f"aircraft {name!r} exists (use --replace to update it)")
+                raise RequestError(f"aircraft {name!r} exists (use --replace to update it)")
             if ac is None:
                 ac = Aircraft(name=name)
                 s.add(ac)
@@ -226,8 +258,6 @@ class Catalog:
             s.flush()
             existing = {c.name: c for c in ac.configurations}
             for cfg in definition.get("configurations", []):
-                if "name" not in cfg:
-                    raise CatalogError(f"aircraft {name!r}: a configuration has no name")
                 row = existing.get(cfg["name"]) or Configuration(name=cfg["name"])
                 for key in CONFIG_FIELDS:
                     if key in cfg:
@@ -245,13 +275,13 @@ class Catalog:
             with path.open("rb") as fh:
                 definition = tomllib.load(fh)
         except FileNotFoundError as exc:
-            raise CatalogError(f"{path}: no such file") from exc
+            raise RequestError(f"{path}: no such file") from exc
         except tomllib.TOMLDecodeError as exc:
-            raise CatalogError(f"{path}: not valid TOML: {exc}") from exc
+            raise RequestError(f"{path}: not valid TOML: {exc}") from exc
         try:
             return self.add_aircraft(definition, replace=replace)
         except CatalogError as exc:
-            raise CatalogError(f"{path}: {exc}") from exc
+            raise type(exc)(f"{path}: {exc}") from exc
 
     def aircraft(self, s: Session, name_or_id: str | int) -> Aircraft:
         """Look up an aircraft by name or id."""
@@ -261,7 +291,10 @@ class Catalog:
         else:
             ac = s.scalar(q.where(Aircraft.name == str(name_or_id)))
         if ac is None:
-            raise CatalogError(f"no aircraft {name_or_id!r}")
+            names = s.scalars(select(Aircraft.name).order_by(Aircraft.name)).all()
+            from ftdb.guards import unknown
+
+            raise RequestError(unknown("aircraft", str(name_or_id), names))
         return ac
 
     def list_aircraft(self) -> list[dict[str, Any]]:
@@ -316,22 +349,27 @@ class Catalog:
             s.flush()
         return fl
 
-    def list_flights(self, aircraft: str | None = None) -> list[dict[str, Any]]:
+    def list_flights(
+        self, aircraft: str | None = None, *, all_versions: bool = False
+    ) -> list[dict[str, Any]]:
+        """Flights with their record and maneuver counts (superseded record versions left
+        out of the counts unless ``all_versions``)."""
         with self.session() as s:
+            current = Record.id.not_in(superseded_records()) if not all_versions else None
+            join_on = Record.flight_id == Flight.id
             q = (
                 select(Flight, Aircraft.name, func.count(Record.id.distinct()))
                 .join(Aircraft, Aircraft.id == Flight.aircraft_id)
-                .outerjoin(Record, Record.flight_id == Flight.id)
+                .outerjoin(Record, join_on if current is None else join_on & current)
                 .group_by(Flight.id, Aircraft.name)
                 .order_by(Flight.id)
             )
             if aircraft:
-                q = q.where(Aircraft.name == aircraft)
-            n_man = dict(
-                s.execute(select(Maneuver.flight_id, func.count()).group_by(Maneuver.flight_id))
-                .tuples()
-                .all()
-            )
+                q = q.where(Aircraft.name == self.aircraft(s, aircraft).name)
+            n_q = select(Maneuver.flight_id, func.count()).group_by(Maneuver.flight_id)
+            if not all_versions:
+                n_q = n_q.where(Maneuver.record_id.not_in(superseded_records()))
+            n_man = dict(s.execute(n_q).tuples().all())
             return [
                 {
                     "id": f.id,
@@ -346,12 +384,19 @@ class Catalog:
                 for f, name, n_rec in s.execute(q).tuples()
             ]
 
-    def list_records(self, flight_id: int | None = None) -> list[dict[str, Any]]:
+    def list_records(
+        self, flight_id: int | None = None, *, all_versions: bool = False
+    ) -> list[dict[str, Any]]:
+        """Records (of one flight); superseded versions only with ``all_versions``."""
         with self.session() as s:
             q = select(Record).options(selectinload(Record.channels)).order_by(Record.id)
             if flight_id is not None:
+                if s.get(Flight, flight_id) is None:
+                    raise RequestError(f"no flight {flight_id} (see `ftdb flights list`)")
                 q = q.where(Record.flight_id == flight_id)
-            return [self._record_row(r) for r in s.scalars(q)]
+            old = set(s.scalars(superseded_records()))
+            rows = [self._record_row(r) | {"superseded": r.id in old} for r in s.scalars(q)]
+            return rows if all_versions else [r for r in rows if not r["superseded"]]
 
     @staticmethod
     def _record_row(r: Record) -> dict[str, Any]:
@@ -379,7 +424,7 @@ class Catalog:
                 .where(Record.id == record_id)
             )
             if r is None:
-                raise CatalogError(f"no record {record_id}")
+                raise RequestError(f"no record {record_id}")
             out = self._record_row(r)
             out["files"] = [
                 {

@@ -6,11 +6,12 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from sqlalchemy import delete
+from sqlalchemy import delete, select
 from sqlalchemy.orm import Session
 
-from ftdb.catalog import Catalog, CatalogError
-from ftdb.models import Maneuver, Record
+from ftdb.catalog import Catalog, RequestError
+from ftdb.guards import unknown
+from ftdb.models import Estimate, Maneuver, Record, RunInput
 from ftdb.vocab import AXES, INPUT_TYPES, MANEUVER_TYPES
 
 CONDITION_FIELDS = (
@@ -45,14 +46,15 @@ class ManeuverSpec:
 
 
 def validate_labels(type_: str | None, input_type: str | None, axis: str | None) -> None:
-    """Raise CatalogError for a label outside the controlled vocabularies (ftdb.vocab)."""
+    """Raise RequestError for a label outside the controlled vocabularies (ftdb.vocab),
+    naming the closest allowed one."""
     for value, vocab, what in (
         (type_, MANEUVER_TYPES, "maneuver type"),
         (input_type, INPUT_TYPES, "input type"),
         (axis, AXES, "axis"),
     ):
         if value is not None and value not in vocab:
-            raise CatalogError(f"unknown {what} {value!r}; known: {', '.join(vocab)}")
+            raise RequestError(unknown(what, value, vocab))
 
 
 def add_maneuvers(
@@ -61,18 +63,26 @@ def add_maneuvers(
     """Store maneuvers of a record in the caller's transaction.
 
     With ``replace_auto`` the record's earlier automatic maneuvers are removed first; labels a
-    person made (source manual) or a sidecar declared are kept.
+    person made (source manual) or a sidecar declared are kept, and so are automatic ones an
+    analysis run used (``used_by_runs``): a spec overlapping one of those is not stored.
     """
     if replace_auto:
+        kept = used_by_runs(s, record.id, source="auto")
         s.execute(
-            delete(Maneuver).where(Maneuver.record_id == record.id, Maneuver.source == "auto")
+            delete(Maneuver).where(
+                Maneuver.record_id == record.id,
+                Maneuver.source == "auto",
+                Maneuver.id.not_in(list(kept)),
+            )
         )
+        spans = [(m.t_start, m.t_end) for m in kept.values()]
+        specs = [p for p in specs if not any(p.t_start < b and p.t_end > a for a, b in spans)]
     aircraft_id = record.flight.aircraft_id if record.flight is not None else None
     out = []
     for spec in specs:
         validate_labels(spec.type, spec.input_type, spec.axis)
         if not spec.t_end > spec.t_start:
-            raise CatalogError(f"maneuver {spec.type}: end {spec.t_end} s is not after start")
+            raise RequestError(f"maneuver {spec.type}: end {spec.t_end} s is not after start")
         m = Maneuver(
             record_id=record.id,
             flight_id=record.flight_id,
@@ -93,6 +103,20 @@ def add_maneuvers(
         out.append(m)
     s.flush()
     return out
+
+
+def used_by_runs(s: Session, record_id: int, *, source: str | None = None) -> dict[int, Any]:
+    """The record's maneuvers (of that source) that analysis runs used, by id: inputs of a
+    run or the maneuver of an estimate."""
+    used = (
+        select(RunInput.maneuver_id)
+        .where(RunInput.maneuver_id.is_not(None))
+        .union(select(Estimate.maneuver_id).where(Estimate.maneuver_id.is_not(None)))
+    )
+    q = select(Maneuver).where(Maneuver.record_id == record_id, Maneuver.id.in_(used))
+    if source is not None:
+        q = q.where(Maneuver.source == source)
+    return {m.id: m for m in s.scalars(q)}
 
 
 def _num(v: Any) -> float | None:
@@ -122,7 +146,7 @@ def relabel(
     with catalog.session() as s:
         m = s.get(Maneuver, maneuver_id)
         if m is None:
-            raise CatalogError(f"no maneuver {maneuver_id}")
+            raise RequestError(f"no maneuver {maneuver_id}")
         new = {
             "type": type,
             "input_type": input_type,
@@ -137,10 +161,10 @@ def relabel(
                 changes[key] = [getattr(m, key), value]
                 setattr(m, key, value)
         if not m.t_end > m.t_start:
-            raise CatalogError(f"maneuver {maneuver_id}: end {m.t_end} s is not after start")
+            raise RequestError(f"maneuver {maneuver_id}: end {m.t_end} s is not after start")
         rec = s.get(Record, m.record_id)
         if rec is not None and rec.duration and m.t_end > rec.duration + 1e-6:
-            raise CatalogError(
+            raise RequestError(
                 f"maneuver {maneuver_id}: end {m.t_end} s is past the record end {rec.duration} s"
             )
         if changes:

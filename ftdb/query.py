@@ -16,15 +16,20 @@ from typing import Any
 import pandas as pd
 from sqlalchemy import ColumnElement, Float, Integer, Select, Text, and_, cast, func, select
 
-from ftdb.catalog import Catalog, CatalogError
+from ftdb.catalog import Catalog, RequestError, superseded_records
 from ftdb.frames import Kind, frame_from_columns
+from ftdb.guards import CONFIG_VALUES, check_choice, check_limit, check_range, unknown
 from ftdb.models import (
     Aircraft,
     Configuration,
     Flight,
     Maneuver,
+    Record,
     RunInput,
 )
+from ftdb.vocab import MANEUVER_TYPES
+
+SOURCES = ("auto", "sidecar", "manual")
 
 Range = tuple[float | None, float | None]
 
@@ -76,17 +81,20 @@ COLUMNS = (
 )
 
 
-def parse_range(text: str | None) -> Range | None:
-    """Parse 'lo:hi', 'lo:' or ':hi' into a (lo, hi) tuple; None stays None."""
+def parse_range(text: str | None, what: str = "range") -> Range | None:
+    """Parse 'lo:hi', 'lo:' or ':hi' into a (lo, hi) tuple; None stays None. An inverted or
+    malformed range is a RequestError naming ``what`` (e.g. the option)."""
     if text is None or text == "":
         return None
     lo, sep, hi = text.partition(":")
     if not sep:
-        raise CatalogError(f"range {text!r} must be LO:HI, LO: or :HI")
+        raise RequestError(f"{what} {text!r} must be LO:HI, LO: or :HI")
     try:
-        return (float(lo) if lo.strip() else None, float(hi) if hi.strip() else None)
-    except ValueError as exc:
-        raise CatalogError(f"range {text!r}: bounds must be numbers") from exc
+        rng = (float(lo) if lo.strip() else None, float(hi) if hi.strip() else None)
+    except ValueError:
+        raise RequestError(f"{what} {text!r}: bounds must be numbers (LO:HI)") from None
+    check_range(what, rng)
+    return rng
 
 
 def _in_range(col: Any, rng: Range | None) -> list[ColumnElement[bool]]:
@@ -116,6 +124,45 @@ class ManeuverFilter:
     source: str | None = None
     test_point: int | None = None
     limit: int | None = None
+    all_versions: bool = False
+
+    def __post_init__(self) -> None:
+        """Refuse values that cannot match anything (unknown vocabulary, inverted ranges, a
+        limit below 1), before any query runs."""
+        for t in [self.type] if isinstance(self.type, str) else list(self.type or []):
+            check_choice("maneuver type", t, MANEUVER_TYPES)
+        if self.source is not None:
+            check_choice("maneuver source", self.source, SOURCES)
+        check_limit(self.limit)
+        check_range("quality", self.quality)
+        for key, rng in (self.conditions or {}).items():
+            check_choice("condition", key, CONDITION_KEYS)
+            check_range(key, rng)
+        for key, value in (self.config or {}).items():
+            check_choice("configuration key", key, CONFIG_KEYS)
+            if key in CONFIG_VALUES:
+                check_choice(f"configuration {key}", str(value), CONFIG_VALUES[key])
+            elif CONFIG_KEYS[key][1]:
+                try:
+                    float(value)
+                except ValueError:
+                    raise RequestError(f"configuration {key}={value!r} must be a number") from None
+
+    def check_names(self, conn: Any) -> None:
+        """Refuse an aircraft, flight or record the catalog does not have (one lookup each)."""
+        known = select(_A.c.id).where(_A.c.name == self.aircraft)
+        if self.aircraft and conn.scalar(known) is None:
+            names = conn.scalars(select(_A.c.name).order_by(_A.c.name)).all()
+            raise RequestError(unknown("aircraft", self.aircraft, names))
+        if self.flight is not None:
+            fl = str(self.flight)
+            col = _F.c.id if fl.isdigit() else _F.c.sortie
+            if conn.scalar(select(_F.c.id).where(col == (int(fl) if fl.isdigit() else fl))) is None:
+                raise RequestError(f"no flight {fl!r} (an id or a sortie; see `ftdb flights list`)")
+        if self.record is not None:
+            r = Record.__table__
+            if conn.scalar(select(r.c.id).where(r.c.id == self.record)) is None:
+                raise RequestError(f"no record {self.record} (see `ftdb records list`)")
 
     def statement(self) -> Select[Any]:
         """The SELECT for these filters (with the columns of COLUMNS)."""
@@ -149,26 +196,16 @@ class ManeuverFilter:
             where.append(_M.c.source == self.source)
         if self.test_point is not None:
             where.append(_M.c.test_point_id == self.test_point)
+        if not (self.all_versions or self.ids is not None or self.record is not None):
+            where.append(_M.c.record_id.not_in(superseded_records()))
         where += _in_range(_M.c.quality, self.quality)
         for key, rng in (self.conditions or {}).items():
-            if key not in CONDITION_KEYS:
-                raise CatalogError(f"unknown condition {key!r}; known: {', '.join(CONDITION_KEYS)}")
             where += _in_range(_M.c[CONDITION_KEYS[key].key], rng)
         config: list[ColumnElement[bool]] = []
         for key, value in (self.config or {}).items():
-            if key not in CONFIG_KEYS:
-                raise CatalogError(
-                    f"unknown configuration key {key!r}; known: {', '.join(CONFIG_KEYS)}"
-                )
             col, numeric = CONFIG_KEYS[key]
             col = _C.c[col.key]
-            if numeric:
-                try:
-                    config.append(col == float(value))
-                except ValueError as exc:
-                    raise CatalogError(f"configuration {key}={value!r} must be a number") from exc
-            else:
-                config.append(col == str(value))
+            config.append(col == float(value) if numeric else col == str(value))
         if config:  # as IN (ids): SQLite then scans the maneuver index once, not once per id
             where.append(_M.c.configuration_id.in_(select(_C.c.id).where(*config)))
         return where
@@ -241,6 +278,10 @@ def query_maneuvers(
 ) -> pd.DataFrame:
     """Maneuvers matching the filter (or keyword filters, see ManeuverFilter) as a DataFrame.
 
+    Maneuvers of superseded record versions are left out unless ``all_versions`` (or the
+    filter names the record or the maneuver ids). An unknown aircraft, flight or record is
+    a RequestError.
+
     With ``with_runs`` a column ``runs`` lists the ids of analysis runs that used each maneuver
     (sorted). One SELECT (the runs as a correlated subquery), run in autocommit: a single
     statement sees one snapshot, and no BEGIN/COMMIT round trips.
@@ -248,6 +289,7 @@ def query_maneuvers(
     filt = filt or ManeuverFilter(**kw)
     stmt = filt._filtered(_select(with_runs=with_runs, flags_text=True))
     with catalog.engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+        filt.check_names(conn)
         rows = conn.execute(stmt).all()
     names = [*COLUMNS, "runs"] if with_runs else list(COLUMNS)
     if not rows:  # as pandas makes it: object columns

@@ -1,7 +1,9 @@
 """Settings in one place: defaults, then a config file, then environment variables.
 
 Defaults: a SQLite catalog and a local data folder under ``./ftdb-data/``.
-Config file: ``$FTDB_CONFIG`` or ``./ftdb.toml`` (keys ``url``, ``data``, ``user``).
+Config file: ``$FTDB_CONFIG`` or ``./ftdb.toml`` (keys ``url``, ``data``, ``user``, strings;
+any other key, a value of another type or a file that is not TOML is refused with
+:class:`SettingsError` naming the file and key).
 Environment: ``FTDB_URL`` (SQLAlchemy URL of the catalog), ``FTDB_DATA`` (store URL or folder),
 ``FTDB_USER`` (name recorded in the audit log).
 """
@@ -15,6 +17,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 DEFAULT_HOME = Path("ftdb-data")
+KEYS = ("url", "data", "user")
+
+
+class SettingsError(ValueError):
+    """A config file that cannot be right (unknown key, wrong type, not TOML): one line."""
 
 
 @dataclass(frozen=True)
@@ -39,6 +46,25 @@ def _default_user() -> str:
         return "unknown"
 
 
+def _read_config(path: Path) -> dict[str, str]:
+    """The config file's keys, each checked (known, a non-empty string)."""
+    import difflib
+
+    try:
+        with path.open("rb") as fh:
+            cfg = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise SettingsError(f"{path}: not valid TOML: {exc}") from None
+    for key, value in cfg.items():
+        if key not in KEYS:
+            near = difflib.get_close_matches(key, KEYS, n=1, cutoff=0.5)
+            hint = f" (did you mean {near[0]!r}?)" if near else ""
+            raise SettingsError(f"{path}: unknown key {key!r}{hint}; known: {', '.join(KEYS)}")
+        if not isinstance(value, str) or not value.strip():
+            raise SettingsError(f"{path}: {key} = {value!r}: must be a non-empty string")
+    return cfg
+
+
 def load_settings(
     *, url: str | None = None, data: str | None = None, config_file: str | Path | None = None
 ) -> Settings:
@@ -56,9 +82,8 @@ def load_settings(
     if cfg_path is not None:
         path = Path(cfg_path)
         if not path.is_file():
-            raise FileNotFoundError(f"config file not found: {path}")
-        with path.open("rb") as fh:
-            cfg = tomllib.load(fh)
+            raise SettingsError(f"config file not found: {path} (FTDB_CONFIG)")
+        cfg = _read_config(path)
         for key in values:
             if key in cfg:
                 values[key] = str(cfg[key])

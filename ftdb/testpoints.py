@@ -36,7 +36,7 @@ from sqlalchemy import (
     update,
 )
 
-from ftdb.catalog import Catalog, CatalogError
+from ftdb.catalog import Catalog, CatalogError, superseded_records
 from ftdb.models import (
     Aircraft,
     Campaign,
@@ -227,6 +227,16 @@ def match(catalog: Catalog, campaign: str | int) -> dict[int, int | None]:
         if camp.aircraft_id is not None:
             q = q.where(Maneuver.aircraft_id == camp.aircraft_id)
         tp_ids = [tp.id for tp in tps]
+        # maneuvers of superseded record versions match nothing (and lose a former match)
+        q = q.where(Maneuver.record_id.not_in(superseded_records()))
+        s.execute(
+            update(Maneuver)
+            .where(
+                Maneuver.test_point_id.in_(tp_ids),
+                Maneuver.record_id.in_(superseded_records()),
+            )
+            .values(test_point_id=None)
+        )
         result: dict[int, int | None] = {}
         for m, cfg in s.execute(q).tuples():
             best: tuple[float, int] | None = None
@@ -328,7 +338,9 @@ def _coverage_stmt(with_configuration: bool) -> Select[Any]:
     ri, rv = RunInput.__table__, Review.__table__
     cid = bindparam("campaign_id")
     # IN (subquery) lets SQLite and PostgreSQL start from ix_maneuvers_test_point.
-    in_campaign = m.c.test_point_id.in_(select(tp.c.id).where(tp.c.campaign_id == cid))
+    in_campaign = m.c.test_point_id.in_(select(tp.c.id).where(tp.c.campaign_id == cid)) & (
+        m.c.record_id.not_in(superseded_records())  # superseded versions do not count
+    )
     m_agg = (
         select(
             m.c.test_point_id.label("tp_id"),

@@ -54,7 +54,7 @@ def test_init_check_and_aircraft(settings_env: str, tmp_path: Path, capsys) -> N
     data = json.loads(out)
     assert data["configurations"][0]["iy"] == 1825.0
     code, _, err = run(capsys, "aircraft", "add", str(f))
-    assert code == 1 and err.count("\n") == 1 and "exists" in err
+    assert code == 2 and err.count("\n") == 1 and "exists" in err
     assert run(capsys, "aircraft", "add", "--replace", str(f))[0] == 0
     code, out, _ = run(capsys, "flights", "list", "--json")
     assert code == 0 and json.loads(out) == []
@@ -69,10 +69,10 @@ def test_errors_are_one_line_without_traceback(settings_env: str, tmp_path: Path
     bad = tmp_path / "bad.toml"
     bad.write_text("name = 'x'\n[geometry]\ns = 1\n")
     code, _, err = run(capsys, "aircraft", "add", str(bad))
-    assert code == 1 and err.strip().count("\n") == 0
+    assert code == 2 and err.strip().count("\n") == 0
     assert "bad.toml" in err and "geometry.b" in err
     code, _, err = run(capsys, "records", "show", "99")
-    assert code == 1 and "no record 99" in err
+    assert code == 2 and "no record 99" in err
 
 
 def test_debug_shows_traceback(settings_env: str) -> None:
@@ -287,7 +287,7 @@ def test_cli_values_reach_the_command_unchanged(settings_env: str, tmp_path: Pat
     f = tmp_path / "a.csv"
     f.write_text("t\n1\n")
     code, _, err = run(capsys, "ingest", str(f), "-c", "novalue")
-    assert code == 1 and "--config expects KEY=VALUE, got 'novalue'" in err
+    assert code == 2 and "--config expects KEY=VALUE, got 'novalue'" in err
 
 
 def test_cli_runs_without_typers_internal_coercion_modules(tmp_path: Path) -> None:

@@ -42,7 +42,7 @@ def test_query_json_csv_and_label(catalog: Catalog, capsys, tmp_path: Path) -> N
     code, out, _ = run(capsys, "maneuvers", "show", str(mid), "--json")
     assert json.loads(out)["type"] == "phugoid" and json.loads(out)["source"] == "manual"
     code, _, err = run(capsys, "maneuvers", "query", "--mach", "fast")
-    assert code == 1 and "LO:HI" in err
+    assert code == 2 and "LO:HI" in err
 
 
 def test_testpoints_import_and_coverage(catalog: Catalog, capsys, tmp_path: Path) -> None:

@@ -117,7 +117,7 @@ def test_frame_equals_pandas_inference(catalog: Catalog) -> None:
         ManeuverFilter(ids=bare),  # flaps, gear, aircraft, sortie and quality NULL only
         ManeuverFilter(ids=ids[6:12], conditions={"mach": (0.0, 1.0)}),
         ManeuverFilter(type="phugoid", limit=4),
-        ManeuverFilter(type="no_such_type"),  # empty
+        ManeuverFilter(conditions={"mach": (5.0, 6.0)}),  # empty
     ]
     for f in cases:
         for with_runs in (True, False):

@@ -28,7 +28,7 @@ try:
         from app.cli import coercion
     except ImportError:  # an older Typer (the pin allows >= 0.12): its own conversion
         coercion = None  # type: ignore[assignment]
-    from app.cli.common import CliError, close_catalogs, emit_mapping, open_catalog
+    from app.cli.common import close_catalogs, emit_mapping, open_catalog
     from app.cli.lazy import lazy_group
 finally:
     gc.freeze()
@@ -153,7 +153,8 @@ def _run(args: list[str], debug: bool) -> None:
     except Exception as exc:  # noqa: BLE001 - the CLI's last line of defence
         if debug:
             raise
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        prefix = "" if isinstance(exc, CliError) else f"{type(exc).__name__}: "
-        sys.stderr.write(f"error: {prefix}{msg}\n")
-        sys.exit(1)
+        from app.cli.common import error_line
+
+        msg, code = error_line(exc)
+        sys.stderr.write(f"error: {msg}\n")
+        sys.exit(code)

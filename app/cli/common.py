@@ -19,6 +19,62 @@ class CliError(Exception):
     """An error the CLI shows as one line on stderr with a non-zero exit."""
 
 
+class UsageError(CliError):
+    """A command line that cannot be right (bad option value): one line, exit code 2."""
+
+
+USAGE_EXIT = 2
+
+
+def error_line(exc: BaseException) -> tuple[str, int]:
+    """The one line (without 'error: ') and exit code the CLI shows for an exception.
+
+    Requests that cannot be right (ftdb.catalog.RequestError, ftdb.settings.SettingsError,
+    UsageError) exit 2; other failures exit 1. Database errors are translated: a violated
+    constraint names the table and what to do, a value the database cannot store names it,
+    instead of the driver's text.
+    """
+    from ftdb.catalog import CatalogError, RequestError
+    from ftdb.settings import SettingsError
+
+    code = USAGE_EXIT if isinstance(exc, RequestError | SettingsError | UsageError) else 1
+    if isinstance(exc, CliError | CatalogError | SettingsError):
+        return _first_line(exc), code
+    db = _database_error(exc)
+    if db is not None:
+        return db, 1
+    return f"{type(exc).__name__}: {_first_line(exc)}", 1
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _database_error(exc: BaseException) -> str | None:
+    """One line for a SQLAlchemy error (None for any other exception)."""
+    from sqlalchemy import exc as sa
+
+    if not isinstance(exc, sa.SQLAlchemyError):
+        return None
+    orig = getattr(exc, "orig", None)
+    detail = _first_line(orig) if orig is not None else _first_line(exc)
+    detail = detail.split("[SQL:")[0].strip()
+    if isinstance(exc, sa.IntegrityError):
+        return (
+            f"the catalog refused the change ({detail}); another row depends on it or it "
+            "exists already (run with --debug for the statement)"
+        )
+    if isinstance(exc, sa.OperationalError):
+        return f"the catalog database is not reachable or failed ({detail})"
+    if isinstance(exc, sa.StatementError):  # DataError and binding errors
+        return (
+            f"the catalog could not store a value ({detail}); check the types in the input "
+            "(run with --debug for the statement)"
+        )
+    return f"catalog error ({detail})"
+
+
 _OPENED: list[Catalog] = []
 
 
@@ -109,12 +165,12 @@ def emit_mapping(data: dict[str, Any], as_json: bool, title: str | None = None) 
 
 
 def parse_key_values(items: Sequence[str] | None, what: str = "--config") -> dict[str, str]:
-    """Parse KEY=VALUE options into a dict; a malformed one is a CliError."""
+    """Parse KEY=VALUE options into a dict; a malformed one is a UsageError."""
     out: dict[str, str] = {}
     for item in items or []:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise CliError(f"{what} expects KEY=VALUE, got {item!r}")
+            raise UsageError(f"{what} expects KEY=VALUE, got {item!r}")
         out[key.strip()] = value.strip()
     return out
 
@@ -126,7 +182,7 @@ def split_names(text: str | None) -> list[str] | None:
 
 def parse_fixed_values(text: str | None, example: str) -> dict[str, float]:
     """'NAME=VALUE,...' of a ``--fix`` option -> {name: value}; a malformed term is a CliError
-    showing ``example``."""
+    showing ``example`` (a UsageError)."""
     out: dict[str, float] = {}
     for term in split_names(text) or []:
         key, sep, value = term.partition("=")
@@ -135,8 +191,28 @@ def parse_fixed_values(text: str | None, example: str) -> dict[str, float]:
         except ValueError:
             sep = ""
         if not sep or not key:
-            raise CliError(f"--fix {term!r}: use NAME=VALUE (e.g. {example})")
+            raise UsageError(f"--fix {term!r}: use NAME=VALUE (e.g. {example})")
     return out
+
+
+def confirm(question: str, yes: bool) -> None:
+    """Go on when ``yes`` or the person answers yes; a closed or non-terminal stdin without
+    ``--yes`` is a UsageError (nothing is changed)."""
+    if yes:
+        return
+    if not sys.stdin or not sys.stdin.isatty():
+        raise UsageError(f"{question}: not confirmed (stdin is not a terminal); add --yes")
+    if not typer.confirm(question + "?", default=False):
+        raise typer.Abort()
+
+
+YES_OPTION = typer.Option(False, "--yes", "-y", help="Do it without asking.")
+ORPHAN_RUNS_OPTION = typer.Option(
+    False,
+    "--orphan-runs",
+    help="Delete even maneuvers analysis runs used: the runs stay, their inputs keep the data "
+    "hash and a note of what was deleted, by whom and when.",
+)
 
 
 def iter_commands(cmd: Any, path: list[str] | None = None):

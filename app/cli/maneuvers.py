@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace as replace_result
 
 import typer
 
@@ -43,23 +44,38 @@ def query(
     aircraft: str = typer.Option(None, "--aircraft", "-a", help="Aircraft name."),
     flight: str = typer.Option(None, "--flight", "-f", help="Flight id or sortie."),
     record: int = typer.Option(None, "--record", "-r", help="Record id."),
-    limit: int = typer.Option(None, "--limit", help="At most this many rows."),
+    limit: int = typer.Option(None, "--limit", help="At most this many rows (at least 1)."),
+    all_versions: bool = typer.Option(
+        False, "--all-versions", help="Include maneuvers of superseded record versions."
+    ),
     as_json: bool = JSON_OPTION,
     as_csv: bool = typer.Option(False, "--csv", help="Print CSV on stdout."),
 ) -> None:
-    """Find maneuvers by type, flight condition, configuration and quality (SI units)."""
+    """Find maneuvers by type, flight condition, configuration and quality (SI units).
+
+    Maneuvers of a record that a newer version supersedes (`ftdb ingest --force`) are left
+    out unless --all-versions or --record names the record.
+    """
     from ftdb.query import ManeuverFilter, parse_range, query_maneuvers
 
-    ranges = {"mach": mach, "altitude": alt, "vcas": cas, "qbar": qbar, "alpha_trim": alpha}
+    ranges = {
+        "mach": ("--mach", mach),
+        "altitude": ("--alt", alt),
+        "vcas": ("--cas", cas),
+        "qbar": ("--qbar", qbar),
+        "alpha_trim": ("--alpha", alpha),
+    }
+    conditions = {k: parse_range(v, opt) for k, (opt, v) in ranges.items()}
     filt = ManeuverFilter(
         type=type_ or None,
         aircraft=aircraft,
         flight=flight,
         record=record,
-        quality=parse_range(quality),
+        quality=parse_range(quality, "--quality"),
         config=parse_key_values(config),
-        conditions={k: r for k, v in ranges.items() if (r := parse_range(v)) is not None},
-        limit=limit,
+        conditions={k: r for k, r in conditions.items() if r is not None},
+        limit=_limit(limit),
+        all_versions=all_versions,
     )
     df = query_maneuvers(open_catalog(), filt)
     if as_csv:
@@ -68,6 +84,13 @@ def query(
         print_json(df.to_dict(orient="records"))
     else:
         emit(df.to_dict(orient="records"), False, QUERY_COLUMNS, f"{len(df)} maneuver(s)")
+
+
+def _limit(limit: int | None) -> int | None:
+    from ftdb.guards import check_limit
+
+    check_limit(limit, "--limit")
+    return limit
 
 
 @app.command("show")
@@ -127,10 +150,21 @@ def detect(
     ),
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Detect the maneuvers of an ingested record (segmentation) and store them as automatic."""
+    """Detect the maneuvers of an ingested record (segmentation) and store them as automatic.
+
+    With --replace, automatic maneuvers that analysis runs used are kept (the runs keep their
+    inputs), and detected maneuvers overlapping them are not stored.
+    """
+    from ftdb.maneuvers import used_by_runs
     from ingest.segmentation.step import detect_record
 
-    res = detect_record(open_catalog(), record, replace=replace)
+    cat = open_catalog()
+    with cat.session() as s:
+        kept = sorted(used_by_runs(s, record, source="auto")) if replace else []
+    res = detect_record(cat, record, replace=replace)
+    if kept:
+        note = f"automatic maneuver(s) {', '.join(map(str, kept))} kept: analysis runs used them"
+        res = replace_result(res, replaced=res.replaced - len(kept), notes=(*res.notes, note))
     if as_json:
         print_json(
             {

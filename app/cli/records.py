@@ -6,7 +6,10 @@ import typer
 
 from app.cli.common import (
     JSON_OPTION,
+    ORPHAN_RUNS_OPTION,
+    YES_OPTION,
     CliError,
+    confirm,
     emit,
     emit_mapping,
     open_catalog,
@@ -16,18 +19,74 @@ from app.cli.common import (
     split_names,
 )
 
-app = typer.Typer(help="List and show ingested records (one per file); check them (compat).")
+app = typer.Typer(
+    help="List, show, correct and delete ingested records (one per file); check them (compat)."
+)
 
 
 @app.command("list")
 def list_(
     flight: int | None = typer.Option(None, "--flight", "-f", help="Only this flight id."),
+    all_versions: bool = typer.Option(
+        False, "--all-versions", help="Include records a newer version supersedes."
+    ),
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """List records: source file, format, size, hash, duration [s], channel count."""
-    rows = open_catalog().list_records(flight)
+    """List records: source file, format, size, hash, duration [s], channel count. A record
+    that a newer version of the same file supersedes (`ftdb ingest --force`) is listed only
+    with --all-versions."""
+    rows = open_catalog().list_records(flight, all_versions=all_versions)
     cols = ["id", "flight_id", "source_name", "format", "version", "duration_s", "channels"]
-    emit(rows, as_json, cols, "records")
+    emit(rows, as_json, [*cols, "superseded"] if all_versions else cols, "records")
+
+
+@app.command("delete")
+def delete(
+    record_ids: list[int] = typer.Argument(..., help="Record ids."),
+    orphan_runs: bool = ORPHAN_RUNS_OPTION,
+    yes: bool = YES_OPTION,
+) -> None:
+    """Delete records with their channels, checks and maneuvers (audited). Refused when
+    analysis runs used the maneuvers, unless --orphan-runs. `ftdb store gc` then removes the
+    store files no record uses."""
+    from ftdb.lifecycle import delete_records
+
+    cat = open_catalog()
+    plan = delete_records(cat, record_ids, orphan_runs=orphan_runs, dry_run=True)
+    confirm(plan.summary(), yes)
+    typer.echo(delete_records(cat, record_ids, orphan_runs=orphan_runs).summary())
+
+
+@app.command("set")
+def set_(
+    record_id: int = typer.Argument(..., help="Record id."),
+    aircraft: str | None = typer.Option(
+        None, "--aircraft", "-a", help="Move the record to this aircraft (same sortie)."
+    ),
+    flight: str | None = typer.Option(
+        None, "--flight", "-f", help="Move it to this flight: an id, or a sortie (created if new)."
+    ),
+    configuration: str | None = typer.Option(
+        None, "--configuration", "-c", help="The record's configuration (a name of its aircraft)."
+    ),
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Correct a record's aircraft, flight or configuration (audited); its maneuvers follow,
+    with their configuration, mass and CG derived again from the record's data."""
+    from ingest.reassign import set_record
+
+    res = set_record(
+        open_catalog(), record_id, aircraft=aircraft, flight=flight, configuration=configuration
+    )
+    if as_json:
+        print_json(res)
+        return
+    for key, (old, new) in res["record"].items():
+        typer.echo(f"record {record_id}: {key} {old} -> {new}")
+    typer.echo(f"record {record_id}: {len(res['maneuvers'])} maneuver(s) changed")
+    if res["runs"]:
+        ids = ", ".join(map(str, res["runs"]))
+        typer.echo(f"note: runs {ids} used these maneuvers with their former values")
 
 
 @app.command("show")

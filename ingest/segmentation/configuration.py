@@ -95,7 +95,9 @@ def match_configuration(
     pref = [c for c in ok if c.name in preferred]
     if pref:
         return pref[0], ""
-    if not measured:
+    if not measured:  # an aircraft with one configuration flies in it
+        if len(candidates) == 1:
+            return candidates[0], ""
         return None, "no discrete channels and no record configuration"
     if ok:
         return ok[0], ""
