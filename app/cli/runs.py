@@ -17,9 +17,21 @@ def list_(
     as_json: bool = JSON_OPTION,
 ) -> None:
     """List analysis runs: kind, method, model, status, maneuvers, review verdict."""
+    from sqlalchemy import select
+
+    from ftdb.guards import RUN_KINDS, RUN_STATUSES, check_choice, check_limit
+    from ftdb.models import AnalysisRun
     from ftdb.runs import list_runs
 
-    rows = list_runs(open_catalog(), kind=kind, status=status, limit=limit)
+    if status is not None:
+        check_choice("--status", status, RUN_STATUSES)
+    check_limit(limit, "--limit")
+    cat = open_catalog()
+    if kind is not None:
+        with cat.session() as s:
+            kinds = set(s.scalars(select(AnalysisRun.kind).distinct()))
+        check_choice("--kind", kind, sorted(kinds | set(RUN_KINDS)))
+    rows = list_runs(cat, kind=kind, status=status, limit=limit)
     cols = ["id", "kind", "method", "model", "status", "maneuvers", "review", "duration_s", "error"]
     emit(rows, as_json, cols, "analysis runs")
 
