@@ -8,7 +8,9 @@
     case, median wall time beside scipy.optimize.least_squares with a finite-difference
     Jacobian on the same model, data and unknowns (target <= 1 s and faster than baseline);
 (c) batch throughput of 200 maneuvers (quick: 40), 1 worker vs 2 processes (target >= 1.6x):
-    ``benchmarks/estimation_batch.batch_figures``.
+    ``benchmarks/estimation_batch.batch_figures``;
+(fe) filter error in turbulence: Monte Carlo bias, CRB, noise estimates beside output error
+    (``benchmarks/estimation_fem.fem_figures``).
 
     python benchmarks/estimation.py [--quick]
 
@@ -43,6 +45,7 @@ from analysis.estimation.synthetic import (  # noqa: E402
     short_period_maneuver,
 )
 from benchmarks._common import figure, write_results  # noqa: E402
+from benchmarks.estimation_fem import fem_figures  # noqa: E402
 
 SP_PRIMARY = ("CLa", "Cma", "Cmq", "Cmde")
 LAT_PRIMARY = ("CYb", "Clb", "Clp", "Clda", "Cnb", "Cnr", "Cndr")
@@ -206,8 +209,10 @@ def main() -> None:
     t0 = time.perf_counter()
     if args.quick:
         figs = accuracy(runs=10, duration=12.0) + speed(repeat=1) + throughput(True)
+        figs += fem_figures(True)
     else:
         figs = accuracy(runs=30, duration=30.0) + speed(repeat=5) + throughput(False)
+        figs += fem_figures(False)
     name = "estimation_quick" if args.quick else "estimation"
     write_results(
         name,
