@@ -14,8 +14,7 @@ import numpy as np
 
 from analysis.estimation.data import AircraftConstants, Maneuver
 from analysis.estimation.models.base import Model
-from analysis.estimation.models.lateral import lateral
-from analysis.estimation.models.longitudinal import short_period
+from analysis.estimation.models.model_file import lateral, short_period
 from analysis.estimation.simulation import simulate
 
 AIRCRAFT = AircraftConstants(

@@ -1,4 +1,5 @@
-"""Model structures: built-in aircraft models, a generic linear model and the registry."""
+"""Model structures: the model-file format, built-in models (shipped model files), a generic
+linear model and the registry."""
 
 from analysis.estimation.models.base import (
     Model,
@@ -9,9 +10,18 @@ from analysis.estimation.models.base import (
     get_model,
     register_model,
 )
-from analysis.estimation.models.lateral import lateral
 from analysis.estimation.models.linear import linear_model
-from analysis.estimation.models.longitudinal import longitudinal, short_period
+from analysis.estimation.models.model_file import (
+    ModelFile,
+    build_model,
+    builtin_file,
+    is_model_file,
+    lateral,
+    load_model_file,
+    longitudinal,
+    short_period,
+)
+from analysis.estimation.models.spec import ModelSpec
 
 for _name, _factory in (
     ("short_period", short_period),
@@ -23,13 +33,19 @@ for _name, _factory in (
 
 __all__ = [
     "Model",
+    "ModelFile",
+    "ModelSpec",
     "Parameter",
     "Regression",
     "SignalView",
     "available_models",
+    "build_model",
+    "builtin_file",
     "get_model",
+    "is_model_file",
     "lateral",
     "linear_model",
+    "load_model_file",
     "longitudinal",
     "register_model",
     "short_period",

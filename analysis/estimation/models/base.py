@@ -116,7 +116,13 @@ class Regression:
 
 @dataclass(frozen=True)
 class Model:
-    """A parametric aircraft model (see the module docstring for the function contract)."""
+    """A parametric aircraft model (see the module docstring for the function contract).
+
+    ``constants`` names the aircraft constants the equations use (others may be unknown);
+    ``constant_defaults`` gives values for those a caller may leave out (e.g. ``g``);
+    ``predicted`` names the parameters to fix at the aircraft's predicted values (absent when
+    there is none).
+    """
 
     name: str
     states: tuple[str, ...]
@@ -133,6 +139,8 @@ class Model:
     description: str = ""
     param_transform: Callable[[Mapping[str, object]], Mapping[str, object]] | None = None
     input_fn: Callable[[Mapping[str, object], Mapping[str, float]], dict[str, object]] | None = None
+    predicted: tuple[str, ...] = ()
+    constant_defaults: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(self.state_channels) != len(self.states):
@@ -230,8 +238,9 @@ class Model:
         return out
 
     def check_constants(self, c: Mapping[str, float]) -> None:
-        """Raise EstimationError naming missing aircraft constants."""
-        missing = [k for k in self.constants if k not in c]
+        """Raise EstimationError naming missing aircraft constants (those with a default in
+        ``constant_defaults`` may be missing)."""
+        missing = [k for k in self.constants if k not in c and k not in self.constant_defaults]
         if missing:
             raise EstimationError(f"model {self.name!r} needs aircraft constant(s) {missing}")
 
