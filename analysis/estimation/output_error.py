@@ -464,6 +464,7 @@ def output_error(
     start: Mapping[str, float] | None = None,
     start_method: str = "equation_error",
     x0_free: bool | Sequence[str] = True,
+    x0_values: Sequence[Mapping[str, float]] | None = None,
     bias_free: bool | Sequence[str] = True,
     constant_inputs: Sequence[str] = (),
     interpolation: str = "linear",
@@ -493,6 +494,11 @@ def output_error(
         prepare(model, m, constant_inputs=constant_inputs, interpolation=interpolation, constants=c)
         for m in mans
     ]
+    # x0_values: per maneuver, initial states replacing the smoothed first sample (the value
+    # of a fixed state, the start of a free one)
+    for p, xv in zip(preps, x0_values or (), strict=False):
+        for k, v in xv.items():
+            p.x0[model.states.index(k)] = float(v)
     vals, used = start_values(model, mans, c, start, start_method, constant_inputs)
     x_meas = None
     if _gain is not None:

@@ -45,7 +45,8 @@ THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")  # fmt: skip
 JOB_OPTIONS = ("model", "method", "bias_free", "absent", "fixed", "use_compatibility",
                "category", "outputs", "store_series", "f_in", "f_out",
-               "moment_biases", "accel_position")  # fmt: skip
+               "moment_biases", "accel_position", "start", "x0", "max_iter", "tol", "gain",
+               "interpolation", "noise", "force")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -394,12 +395,15 @@ def run_batch(
     """
     from analysis.estimation import EstimationError
     from analysis.jobs.derivatives import check_request, import_plugins
+    from analysis.jobs.derivatives_controls import check_controls
+    from analysis.jobs.derivatives_plan import CONTROL_KEYS
     from analysis.jobs.lookup import resolve_maneuvers
 
     bad = sorted(set(job) - set(JOB_OPTIONS))
     if bad:
         raise EstimationError(f"run_batch: unknown option(s) {', '.join(bad)}")
     check_request(method=method)
+    check_controls(method, {k: job.get(k) for k in CONTROL_KEYS})
     if workers < 1:
         raise EstimationError("run_batch: workers must be at least 1")
     import_plugins(plugins)

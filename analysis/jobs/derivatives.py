@@ -21,40 +21,29 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
 from analysis.estimation import EstimationError
+from analysis.jobs.derivatives_checks import estimate_extra
+from analysis.jobs.derivatives_checks import warnings as check_warnings
 from analysis.jobs.derivatives_estimate import _estimate, _start, _validate
+from analysis.jobs.derivatives_plan import make_plan
 from analysis.jobs.derivatives_record import _modes, _output_units, write_series
 from analysis.jobs.derivatives_setup import (
     BUILTIN_MODELS,
-    DEFAULT_ABSENT,
-    DEFAULT_ABSENT_REGRESSION,
-    DEFAULT_BIASES,
     FLIGHT_PHASE,
-    INERTIAL,
     METHODS,
-    MOMENT_BIASES,
-    OPTIONAL,
-    PREDICTED_FIXED,
-    _build_model,
-    _constants,
-    _definition_position,
-    _load,
-    _predicted_fixes,
     accelerations_at_cg,
     check_request,
     import_plugins,
     with_maneuver_constants,
 )
 from analysis.jobs.jsonable import finite
-from analysis.jobs.lookup import maneuver_aircraft, resolve_maneuvers
 from ftdb.catalog import Catalog, CatalogError
 
 __all__ = [
     "BUILTIN_MODELS",
     "DerivativesJobResult",
     "accelerations_at_cg",
+    "check_derivatives",
     "check_request",
     "METHODS",
     "demo_runs",
@@ -124,6 +113,14 @@ def run_derivatives(
     accel_position: Sequence[float] | None = None,
     predicted_fixed: Sequence[str] | None = None,
     tags: Mapping[str, Any] | None = None,
+    start: str | Mapping[str, float] | None = None,
+    x0: str | Mapping[str, Any] | None = None,
+    max_iter: int | None = None,
+    tol: float | None = None,
+    gain: float | str | Mapping[str, float] | None = None,
+    interpolation: str | None = None,
+    noise: str | Mapping[str, float] | None = None,
+    force: bool = False,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
     ``analysis.jobs.lookup.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
@@ -148,116 +145,51 @@ def run_derivatives(
     are in the run parameters (``predicted_fixed``). With ``store_series`` the measured and
     model time histories and residuals are written to one store file (``store_path``).
     ``tags`` are extra entries for the run's parameters (the batch job writes its id there).
-    A bad request (unknown method or model, missing channels or inertias) raises before a run
-    starts; the run is stored as failed, with the error, when the estimator raises.
+    Run controls (output error, stabilised output error, filter error; a control the method
+    does not take is refused): ``start`` 'ee' (equation error), 'predicted' (the aircraft's
+    ``[predicted]`` values), 'run:ID' (a run's estimates), a TOML/JSON file of name = value,
+    or a mapping; default equation error where the model has that form, else predicted.
+    ``x0`` per state 'estimate', 'first' (fixed at the raw first sample), 'smoothed' (fixed
+    at the smoothed first sample) or a value (``analysis.jobs.derivatives_controls.parse_x0``);
+    ``max_iter`` and ``tol`` (relative cost change) of the iteration; ``gain`` K [1/s] of
+    soe (one value or per state); ``interpolation`` hold or linear inputs between samples;
+    ``noise`` 'diagonal' or 'full' R (oe, soe) or a fixed 1-sigma per output (fem). All are
+    recorded in the run's parameters (``controls``). A maneuver whose time base jumps is
+    estimated as segments, each with its own initial states and biases (``segments`` in the
+    parameters). Unless ``force``, a model that does not fit the maneuvers' type, axis or
+    excited inputs is refused (``check_derivatives`` runs only these checks).
+    A bad request (unknown method or model, missing channels or inertias, a control the
+    method does not take, a model that does not fit) raises before a run starts; the run is
+    stored as failed, with the error, when the estimator raises.
     """
     from ftdb.runs import RunRecorder
 
-    check_request(method=method)
-    ids = resolve_maneuvers(catalog, maneuvers)
-    val_ids = [] if validate is None else resolve_maneuvers(catalog, validate)
-    both = sorted(set(ids) & set(val_ids))
-    if both:
-        raise EstimationError(f"maneuver(s) {both} cannot be both estimated and validated")
-    mdl = _build_model(catalog, ids[0], model, outputs)
-    regression = method in ("ee", "swr")
-    if absent is not None:
-        ab = tuple(absent)
-    else:
-        ab = (DEFAULT_ABSENT_REGRESSION if regression else DEFAULT_ABSENT).get(model, ())
-    if ab:
-        mdl = mdl.with_parameters(absent=ab)
-    if fixed:
-        mdl = mdl.with_parameters(fixed=dict(fixed))
-    if moment_biases is None:
-        mb = MOMENT_BIASES.get(model, ()) if method == "oe" else ()
-        mb = tuple(n for n in mb if n in mdl.free)
-    else:
-        mb = tuple(moment_biases)
-        if mb and method != "oe":
-            raise EstimationError(f"moment biases per maneuver need method oe, not {method!r}")
-        not_free = [n for n in mb if mdl.parameter(n).status != "free"]
-        if not_free:
-            raise EstimationError(f"moment biases {not_free} are fixed or absent in the model")
-    base_mdl = mdl
-    mdl = with_maneuver_constants(base_mdl, mb)
-    biases = DEFAULT_BIASES.get(model, ()) if bias_free is None else tuple(bias_free)
-    biases = tuple(b for b in biases if b in mdl.outputs)
-    needed = list(dict.fromkeys([*mdl.inputs, *mdl.outputs, *base_mdl.state_channels]))
-    optional = [*OPTIONAL, *mdl.optional_inputs]
-    loaded = [_load(catalog, i, needed, use_compatibility, optional) for i in ids]
-    val = [_load(catalog, i, needed, use_compatibility, optional) for i in val_ids]
-    raws = [x[1] for x in loaded]
-    infos = [maneuver_aircraft(catalog, r.maneuver_id, r.info.get("aircraft_id"),
-                               r.info.get("configuration_id"), job="estimator")
-             for r in raws + [x[1] for x in val]]  # fmt: skip
-    if len({i.name for i in infos}) > 1:
-        raise EstimationError("maneuvers of different aircraft cannot share one estimate")
-    info = infos[0]
-    pf_names = PREDICTED_FIXED.get(model, ()) if predicted_fixed is None else predicted_fixed
-    chosen = [*(absent or ()), *(fixed or {})]
-    pf = _predicted_fixes(base_mdl, pf_names, info.predicted, chosen)
-    if pf:
-        base_mdl = base_mdl.with_parameters(fixed=pf)
-        mdl = with_maneuver_constants(base_mdl, mb)
-    if accel_position is not None:
-        acc_pos = tuple(float(v) for v in accel_position)
-        if len(acc_pos) != 3:
-            raise EstimationError(f"accel_position must be (x, y, z) in m, not {accel_position}")
-    else:
-        acc_pos = _definition_position(info.definition)
-    mans = [accelerations_at_cg(x[0], acc_pos) for x in loaded]
-    val = [(accelerations_at_cg(x[0], acc_pos), *x[1:]) for x in val]
-    mass = np.concatenate([m["mass"] for m in mans]) if all(m.has("mass") for m in mans) else None
-    required = INERTIAL if model in BUILTIN_MODELS else tuple(mdl.constants)
-    consts = _constants(infos, mass, required)
-    params = {
-        "maneuvers": ids,
-        "model": model,
-        "outputs": list(mdl.outputs),
-        "bias_free": list(biases),
-        "absent": list(ab),
-        "fixed": dict(fixed or {}),
-        "predicted_fixed": pf,
-        "moment_biases": list(mb),
-        "accel_position": None if acc_pos is None else list(acc_pos),
-        "configurations": sorted({str(i.configuration) for i in infos}),
-        "corrected": bool(use_compatibility),
-        "corrections": loaded[0][2],
-        "corrections_by_maneuver": {str(i): x[2] for i, x in zip(ids, loaded, strict=True)},
-        "validation": [
-            {"maneuver_id": x[1].maneuver_id, "data_hash": x[1].data_hash, "corrections": x[2]}
-            for x in val
-        ],  # fmt: skip
-    }
-    if method == "swr":
-        params.update(f_in=f_in, f_out=f_out)
-    params.update(tags or {})
+    job = {k: v for k, v in locals().items() if k not in ("catalog", "maneuvers")}
+    p = make_plan(catalog, maneuvers, job)
+    mdl, base_mdl, mb, mans, consts = p.mdl, p.base_mdl, p.moment_biases, p.mans, p.consts
     run = RunRecorder(
-        catalog, kind="derivatives", method=method, model=model, parameters=params, inputs=raws
+        catalog, kind="derivatives", method=method, model=model, parameters=p.params, inputs=p.raws
     )
     try:
         with run:
-            start = _start(base_mdl, mb, mans, consts) if method == "oe" else None
-            e = _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out, start)
+            st = p.start
+            if method == "oe" and p.start_what == "ee":
+                st = _start(base_mdl, mb, mans, consts)
+            e = _estimate(method, mdl, mans, consts, p.man_ids, p.biases, f_in, f_out, st,
+                          p.options)  # fmt: skip
             full = mdl.values()
             full.update({k: 0.0 for k in e.excluded if k in full})
             full.update(e.est)
             validation, val_series = {}, []
             # modes of the shared model (the per-maneuver constants do not change them)
             mdl_modes = base_mdl.with_parameters(absent=mb) if mb else base_mdl
-            if val:
-                validation, val_series = _validate(
-                    mdl,
-                    full,
-                    consts,
-                    [(i, x[0]) for i, x in zip(val_ids, val, strict=True)],
-                    biases,
-                )
-            modes = _modes(mdl_modes, full, consts, mans[0], info.hq_class,
+            if p.val:
+                validation, val_series = _validate(mdl, full, consts, p.val, p.biases)
+            modes = _modes(mdl_modes, full, consts, mans[0], p.info.hq_class,
                            category or FLIGHT_PHASE.get(model, "A"))  # fmt: skip
             for k, v in e.est.items():
-                run.add_estimate(k, v, e.sd.get(k), mdl.parameter(k).unit)
+                run.add_estimate(k, v, e.sd.get(k), mdl.parameter(k).unit,
+                                 **estimate_extra(e.result, k))  # fmt: skip
             # derivatives the data barely determine (1-sigma above half the estimate): flagged
             e.result["poorly_identified"] = [
                 k for k, v in e.est.items() if k in e.sd and v != 0 and e.sd[k] > 0.5 * abs(v)
@@ -267,6 +199,8 @@ def run_derivatives(
                 run.store_path = write_series(catalog, series, _output_units(mdl))
             run.result = finite({**e.result, "fit": e.fit, "modes": modes,
                                   "validation": validation})  # fmt: skip
+            for reason in check_warnings(e.result):  # fit diagnostics that warn: status warn
+                run.warn(reason)
     except Exception as exc:
         # the run is stored as failed; let callers (the batch) know which run holds the error
         if run.run_id is not None:
@@ -276,12 +210,29 @@ def run_derivatives(
     assert run.run_id is not None
     return DerivativesJobResult(
         run_id=run.run_id, method=method, model=model, estimates=dict(e.est),
-        std_errors=dict(e.sd), fit=finite(e.fit), modes=modes, maneuver_ids=tuple(ids),
+        std_errors=dict(e.sd), fit=finite(e.fit), modes=modes, maneuver_ids=tuple(p.ids),
         poorly_identified=tuple(e.result["poorly_identified"]),
         validation=finite(validation), stepwise=finite(e.result.get("stepwise", {})),
         store_path=run.store_path,
         maneuver_constants=finite(e.result.get("maneuver_constants", {})),
     )  # fmt: skip
+
+
+def check_derivatives(
+    catalog: Catalog, maneuvers: str | Sequence[int], **job: Any
+) -> dict[str, Any]:
+    """Only the request checks of ``run_derivatives(catalog, maneuvers, **job)``: raises
+    EstimationError (one line) where the run would be refused; else returns what it would
+    run (maneuvers, segments, model, outputs, free parameters, run controls). No run is
+    stored and no estimator runs."""
+    import inspect
+
+    defaults = {k: v.default for k, v in inspect.signature(run_derivatives).parameters.items()
+                if v.kind is v.KEYWORD_ONLY}  # fmt: skip
+    unknown = sorted(set(job) - set(defaults))
+    if unknown:
+        raise EstimationError(f"check_derivatives: unknown option(s) {', '.join(unknown)}")
+    return make_plan(catalog, maneuvers, defaults | job).summary()
 
 
 DEMO_TYPES = {"short_period": ("short_period",),

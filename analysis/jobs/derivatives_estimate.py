@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from analysis.estimation import EstimationError, Maneuver, Model
+from analysis.jobs.derivatives_checks import bounds_and_diagnostics
 from analysis.jobs.derivatives_record import Series, _quality, _regression_series
 
 
@@ -96,7 +97,11 @@ def _start(base: Model, names: Sequence[str], mans, consts) -> dict[str, float] 
     return {k: v for k, v in ee.estimates.items() if k in base.free and k not in names}
 
 
-def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out, start=None) -> _Estimate:
+def _estimate(
+    method, mdl, mans, consts, ids, biases, f_in, f_out, start=None, options=None
+) -> _Estimate:
+    """Run ``method``; ``ids`` the maneuver id of each of ``mans`` (segments of one maneuver
+    share it), ``options`` the run controls' estimator keywords."""
     from analysis.estimation.equation_error import equation_error
     from analysis.estimation.filter_error import filter_error
     from analysis.estimation.fit_quality import predict
@@ -122,19 +127,23 @@ def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out, start=None) -
             for name in regs:
                 fit[name]["pse"] = {name: result["stepwise"][name]["pse"]}
         result["correlation"] = _correlation_blocks(regs)
+        result.update(bounds_and_diagnostics(method, regressions=regs))
         return _Estimate(est, sd, fit, result, _regression_series(ids, mans, regs), excluded)
+    opts = dict(options or {})
     if method == "oe":
-        res = output_error(mdl, mans, consts, bias_free=biases, start=start)
+        res = output_error(mdl, mans, consts, bias_free=biases, start=start, **opts)
     elif method == "soe":
-        res = stabilized_output_error(mdl, mans, consts, bias_free=biases)
+        res = stabilized_output_error(mdl, mans, consts, bias_free=biases, start=start, **opts)
     else:
-        res = filter_error(mdl, mans, consts, bias_free=biases)
+        res = filter_error(mdl, mans, consts, bias_free=biases, start=start, **opts)
     est = {k: res.estimates[k] for k in res.names}
     sd = dict(res.std_errors)
     result = {"correlation": {"names": list(res.names), "matrix": res.correlation.tolist()}}
+    result.update(bounds_and_diagnostics(method, res=res, model=mdl, maneuvers=mans,
+                                         aircraft=consts))  # fmt: skip
     outs = tuple(mdl.outputs)
     if method == "fem":
-        fit = {f"maneuver {i}": _quality(outs, q) for i, q in zip(ids, res.quality, strict=True)}
+        fit = {m.name: _quality(outs, q) for m, q in zip(mans, res.quality, strict=True)}
         result.update(process_noise=res.process_noise, iterations=res.iterations)
         # the filter's innovations are not a model time history: the stored model output is
         # the deterministic simulation with the estimates (x0 and biases fitted)
@@ -144,16 +153,18 @@ def _estimate(method, mdl, mans, consts, ids, biases, f_in, f_out, start=None) -
             p = predict(mdl, full, man, consts, bias_free=biases or False)
             series.append(Series(i, outs, p.t, p.z, p.y))
     else:
-        fit = {f"maneuver {i}": _quality(outs, m.quality)
-               for i, m in zip(ids, res.maneuvers, strict=True)}  # fmt: skip
-        result.update(iterations=res.iterations, cost=res.cost, start_method=res.start_method)
+        fit = {man.name: _quality(outs, m.quality)
+               for man, m in zip(mans, res.maneuvers, strict=True)}  # fmt: skip
+        result.update(iterations=res.iterations, cost=res.cost, start_method=res.start_method,
+                      start=dict(res.start))  # fmt: skip
         series = [Series(i, outs, m.t, m.z, m.y) for i, m in zip(ids, res.maneuvers, strict=True)]
         extra = [s for s in mdl.states if s in mdl.parameter_names]  # per-maneuver constants
         if extra:
             result["maneuver_constants"] = {
-                str(i): {**{k: m.x0[k] for k in extra},
-                         **{f"{k}_std": m.x0_std.get(k, float("nan")) for k in extra}}
-                for i, m in zip(ids, res.maneuvers, strict=True)
+                man.name.removeprefix("maneuver "): {
+                    **{k: m.x0[k] for k in extra},
+                    **{f"{k}_std": m.x0_std.get(k, float("nan")) for k in extra}}
+                for man, m in zip(mans, res.maneuvers, strict=True)
             }  # fmt: skip
     return _Estimate(est, sd, fit, result, series)
 
@@ -166,6 +177,6 @@ def _validate(mdl, full, consts, val_loaded, biases) -> tuple[dict, list[Series]
     outs = tuple(mdl.outputs)
     for mid, man in val_loaded:
         p = predict(mdl, full, man, consts, bias_free=tuple(biases) or False)
-        quality[f"maneuver {mid}"] = _quality(outs, p.quality)
+        quality[man.name] = _quality(outs, p.quality)
         series.append(Series(mid, outs, p.t, p.z, p.y, validation=True))
     return quality, series

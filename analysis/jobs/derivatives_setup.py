@@ -22,10 +22,15 @@ from analysis.estimation import (
 )
 from analysis.jobs.lookup import AircraftInfo
 from ftdb.catalog import Catalog, CatalogError
+from ftdb.runs import ManeuverData
 
 METHODS = ("oe", "ee", "swr", "fem", "soe")
 BUILTIN_MODELS = ("short_period", "lateral", "longitudinal")
-OPTIONAL = ("thrust", "phi", "theta", "q", "p", "r", "ax", "ay", "az", "mass", "alpha", "beta")
+OPTIONAL = ("thrust", "phi", "theta", "q", "p", "r", "ax", "ay", "az", "mass", "alpha", "beta",
+            "pdot", "qdot", "rdot")  # fmt: skip
+# measured angular accelerations: equation error uses them instead of differentiating p, q, r
+MEASURED_RATES = ("pdot", "qdot", "rdot")
+MIN_SEGMENT_S = 2.0  # shortest stretch between time-base jumps that is estimated from
 DEFAULT_BIASES = {"short_period": ("q", "az"), "lateral": ("beta", "ay"), "longitudinal": ()}
 # Constant terms. A control-position sensor bias or a trim that differs between maneuvers is
 # a constant moment: Clda * bias_da is a Cl0. Left out, it biases the derivatives (the demo
@@ -81,8 +86,9 @@ def accelerations_at_cg(
     ``position`` [m, body axes from the CG] to the CG.
 
     The specific force at r is ``a_cg + omegadot x r + omega x (omega x r)`` (Klein & Morelli
-    2006, sec. 10.2); the angular accelerations come from smoothed numerical differentiation
-    of p, q, r (local cubic over ``window_s``, ``analysis.estimation.differentiate``).
+    2006, sec. 10.2); the angular accelerations are the measured pdot, qdot, rdot where
+    recorded, else the smoothed numerical derivatives of p, q, r (local cubic over
+    ``window_s``, ``analysis.estimation.differentiate``).
     Unchanged when ``position`` is None or zero, or when p, q or r is not recorded.
     """
     from analysis.estimation.differentiate import smooth_derivative
@@ -94,7 +100,8 @@ def accelerations_at_cg(
         return man
     x, y, z = (float(v) for v in position)
     p, q, r = man["p"], man["q"], man["r"]
-    pd, qd, rd = (smooth_derivative(v, man.dt, window_s=window_s) for v in (p, q, r))
+    pd, qd, rd = (man[f"{c}dot"] if man.has(f"{c}dot") else
+                  smooth_derivative(man[c], man.dt, window_s=window_s) for c in "pqr")  # fmt: skip
     c1, c2, c3 = q * z - r * y, r * x - p * z, p * y - q * x  # omega x r
     offset = {
         "ax": (qd * z - rd * y) + (q * c3 - r * c2),
@@ -113,7 +120,11 @@ def _load(
     needed: Sequence[str],
     use_compat: bool,
     optional: Sequence[str] = OPTIONAL,
-):
+    min_segment_s: float = MIN_SEGMENT_S,
+) -> tuple[list[Maneuver], ManeuverData, dict[str, float]]:
+    """The maneuver's samples as one ``Maneuver`` per stretch between time-base jumps
+    (``ftdb.runs.time_segments``; time [s] since the maneuver's first sample, each segment
+    on its own uniform time base), the raw data and the sensor corrections applied."""
     from ftdb.runs import apply_sensor_corrections, maneuver_data, sensor_corrections
 
     raw = maneuver_data(catalog, maneuver_id)
@@ -127,16 +138,30 @@ def _load(
     if absent:
         raise EstimationError(f"maneuver {maneuver_id} lacks channel(s) {', '.join(absent)}")
     extra = [c for c in dict.fromkeys(optional) if c in units and c not in chans]
-    frame = raw.on_time_base(chans + extra)
-    sig = {c.removesuffix("_vane"): frame[c].to_numpy(dtype=float) for c in chans + extra}
+    frames = raw.segments(chans + extra)
     corr = sensor_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}
-    sig = apply_sensor_corrections(sig, corr)
-    t = frame.index.to_numpy(dtype=float)
-    # resample to a uniform time base (the estimators integrate at one data rate)
-    tu = np.linspace(t[0], t[-1], t.size)
-    if not np.allclose(tu, t, rtol=0, atol=1e-9):
-        sig = {k: np.interp(tu, t, v) for k, v in sig.items()}
-    return Maneuver(tu - tu[0], sig, f"maneuver {maneuver_id}"), raw, corr
+    t_first = float(frames[0].index[0])
+    mans = []
+    for k, frame in enumerate(frames):
+        t = frame.index.to_numpy(dtype=float)
+        if len(frames) > 1 and (t[-1] - t[0] < min_segment_s or t.size < 10):
+            gap = t[0] - float(frames[k - 1].index[-1]) if k else float(frames[1].index[0]) - t[-1]
+            raise EstimationError(
+                f"maneuver {maneuver_id}: its time base jumps by {gap:.3g} s "
+                f"{'before' if k else 'after'} t = {t[0] - t_first:.3f} s, leaving a "
+                f"{t[-1] - t[0]:.3g} s segment (under {min_segment_s:g} s): trim the maneuver "
+                f"to its long segments"
+            )
+        sig = {c.removesuffix("_vane"): frame[c].to_numpy(dtype=float) for c in chans + extra}
+        sig = apply_sensor_corrections(sig, corr)
+        # a uniform time base within the segment (the estimators integrate at one data rate)
+        tu = np.linspace(t[0], t[-1], t.size)
+        if not np.allclose(tu, t, rtol=0, atol=1e-9):
+            sig = {c: np.interp(tu, t, v) for c, v in sig.items()}
+        name = f"maneuver {maneuver_id}" + (f" segment {k + 1}" if len(frames) > 1 else "")
+        meta = {"maneuver_id": maneuver_id, "segment": k + 1, "segments": len(frames)}
+        mans.append(Maneuver(tu - t_first, sig, name, meta))
+    return mans, raw, corr
 
 
 OUTPUTS = {

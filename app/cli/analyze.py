@@ -139,6 +139,50 @@ MOMENT_BIASES_OPTION = typer.Option(
 PLUGIN_OPTION = typer.Option(
     None, "--plugin", help="Python module to import first (registers user models); repeatable."
 )
+START_OPTION = typer.Option(
+    None,
+    "--start",
+    help="Start values: ee (equation error), predicted (the aircraft's [predicted]), run:ID (a "
+    "run's estimates) or a TOML/JSON file of name = value (default: ee where the model has "
+    "that form, else predicted).",
+)
+X0_OPTION = typer.Option(
+    None,
+    "--x0",
+    help="Initial states: estimate, first (fixed at the first sample), smoothed (fixed at the "
+    "smoothed first sample) or per state, e.g. 'alpha=0.05,q=first' (others estimated); oe, soe.",
+)
+MAX_ITER_OPTION = typer.Option(None, "--max-iter", help="Iteration limit (oe, soe, fem).")
+TOL_OPTION = typer.Option(
+    None, "--tol", help="Convergence: relative change of the cost (oe, soe, fem)."
+)
+GAIN_OPTION = typer.Option(
+    None, "--gain", help="soe stabilisation gain K [1/s]: one value or per state, 'alpha=3,q=5'."
+)
+INTERPOLATION_OPTION = typer.Option(
+    None, "--interpolation", help="Inputs between samples: linear (default) or hold (oe, soe)."
+)
+NOISE_OPTION = typer.Option(
+    None,
+    "--noise",
+    help="Output noise: diagonal (default) or full R estimated (oe, soe), or a fixed 1-sigma "
+    "per output in SI, 'alpha=0.002,q=0.002' (fem).",
+)
+FORCE_OPTION = typer.Option(
+    False, "--force", help="Run a model on maneuvers it does not fit (type, axis, inputs)."
+)
+
+
+def _controls(start, x0, max_iter, tol, gain, interpolation, noise, force) -> dict:
+    """Run-control keywords of the job; values checked before the heavy imports."""
+    if interpolation is not None and interpolation not in ("linear", "hold"):
+        raise CliError(f"--interpolation must be linear or hold, not {interpolation!r}")
+    if max_iter is not None and max_iter < 1:
+        raise CliError(f"--max-iter must be at least 1, not {max_iter}")
+    if tol is not None and not tol > 0:
+        raise CliError(f"--tol must be positive, not {tol}")
+    return {"start": start, "x0": x0, "max_iter": max_iter, "tol": tol, "gain": gain,
+            "interpolation": interpolation, "noise": noise, "force": force}  # fmt: skip
 
 
 def _moment_biases(text: str | None) -> list[str] | None:
@@ -192,24 +236,43 @@ def derivatives(
         "R^2 are stored with the run.",
     ),
     plugin: list[str] = PLUGIN_OPTION,
+    start: str = START_OPTION,
+    x0: str = X0_OPTION,
+    max_iter: int = MAX_ITER_OPTION,
+    tol: float = TOL_OPTION,
+    gain: str = GAIN_OPTION,
+    interpolation: str = INTERPOLATION_OPTION,
+    noise: str = NOISE_OPTION,
+    force: bool = FORCE_OPTION,
+    check: bool = typer.Option(
+        False, "--check", help="Only check the request (model, maneuvers, controls); no run."
+    ),
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Stability and control derivatives with standard errors; records a run, its estimates,
     fit quality, modal characteristics (MIL-F-8785C levels) and, in the store, the measured and
     model time histories with residuals."""
+    ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
     from analysis.estimation import EstimationError
-    from analysis.jobs.derivatives import METHODS, run_derivatives
+    from analysis.jobs.derivatives import METHODS, check_derivatives, run_derivatives
 
     if method not in METHODS:
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
     _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
+    job = run_derivatives if not check else check_derivatives
     try:
-        res = run_derivatives(
-            open_catalog(), maneuvers, model=model, method=method, validate=validate, **opts
-        )
+        res = job(open_catalog(), maneuvers, model=model, method=method, validate=validate,
+                  **opts, **ctl)  # fmt: skip
     except EstimationError as exc:
         raise CliError(str(exc)) from exc
+    if check:
+        if as_json:
+            print_json(res)
+            return
+        typer.echo(f"ok: {model} ({method}) on {', '.join(res['segments'])}; free "
+                   f"{', '.join(res['free'])}; start {res['controls']['start']}")  # fmt: skip
+        return
     if as_json:
         print_json(res.to_dict())
         return
@@ -255,12 +318,21 @@ def batch(
     no_compat: bool = NO_COMPAT_OPTION,
     moment_biases: str = MOMENT_BIASES_OPTION,
     plugin: list[str] = PLUGIN_OPTION,
+    start: str = START_OPTION,
+    x0: str = X0_OPTION,
+    max_iter: int = MAX_ITER_OPTION,
+    tol: float = TOL_OPTION,
+    gain: str = GAIN_OPTION,
+    interpolation: str = INTERPOLATION_OPTION,
+    noise: str = NOISE_OPTION,
+    force: bool = FORCE_OPTION,
     as_json: bool = JSON_OPTION,
 ) -> None:
     """One derivatives run per maneuver of a query, in parallel worker processes; each run is
     written back as it finishes, a failed maneuver is recorded as a failed run with its error."""
     import sys
 
+    ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
     from analysis.estimation import EstimationError
     from analysis.jobs.batch import run_batch
     from analysis.jobs.derivatives import METHODS
@@ -270,7 +342,7 @@ def batch(
     plugins = _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     cat = open_catalog()
-    kw = dict(model=model, method=method, workers=workers, plugins=plugins, **opts)
+    kw = dict(model=model, method=method, workers=workers, plugins=plugins, **opts, **ctl)
     try:
         if as_json or not sys.stderr.isatty():
             res = run_batch(cat, maneuvers, **kw)

@@ -1,0 +1,207 @@
+"""The plan of one derivatives run (``analysis.jobs.derivatives``): the request checked and
+resolved before a run starts: maneuvers (split at time-base jumps), model, constants, run
+controls and the parameters recorded on the run. A request that cannot be right raises
+EstimationError here, in one line, before any estimator runs."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from analysis.estimation import AircraftConstants, EstimationError, Maneuver, Model
+from analysis.jobs.derivatives_controls import (
+    check_controls,
+    check_model_fits,
+    estimator_options,
+    parse_gain,
+    parse_noise,
+    parse_x0,
+    resolve_start,
+    x0_options,
+)
+from analysis.jobs.derivatives_setup import (
+    BUILTIN_MODELS,
+    DEFAULT_ABSENT,
+    DEFAULT_ABSENT_REGRESSION,
+    DEFAULT_BIASES,
+    INERTIAL,
+    MEASURED_RATES,
+    MOMENT_BIASES,
+    OPTIONAL,
+    PREDICTED_FIXED,
+    _build_model,
+    _constants,
+    _definition_position,
+    _load,
+    _predicted_fixes,
+    accelerations_at_cg,
+    check_request,
+    with_maneuver_constants,
+)
+from analysis.jobs.lookup import AircraftInfo, maneuver_aircraft, resolve_maneuvers
+from ftdb.catalog import Catalog
+
+CONTROL_KEYS = ("start", "x0", "max_iter", "tol", "gain", "interpolation", "noise")
+
+
+@dataclass
+class Plan:
+    """A checked request: the estimated maneuvers' ids, their segments (``mans``, the
+    maneuver id of each in ``man_ids``), held-out segments, the model (with per-maneuver
+    constants) and its shared form, biases, constants, the estimator's start and keywords,
+    and the parameters recorded on the run."""
+
+    ids: list[int]
+    man_ids: list[int]
+    mans: list[Maneuver]
+    val: list[tuple[int, Maneuver]]
+    raws: list[Any]
+    mdl: Model
+    base_mdl: Model
+    moment_biases: tuple[str, ...]
+    biases: tuple[str, ...]
+    info: AircraftInfo
+    consts: AircraftConstants
+    start_what: str
+    start: dict[str, float] | None
+    options: dict[str, Any]
+    params: dict[str, Any]
+
+    def summary(self) -> dict[str, Any]:
+        """Plain-JSON view of what the run would do."""
+        return {
+            "maneuvers": self.ids,
+            "segments": [m.name for m in self.mans],
+            "validation": [m.name for _, m in self.val],
+            "free": list(self.mdl.free),
+            **{k: self.params[k] for k in ("model", "outputs", "bias_free", "controls")},
+        }
+
+
+def _segments(loaded: list[tuple[list[Maneuver], Any, dict]]) -> dict[str, list[list[float]]]:
+    """Per split maneuver: the [start, end] [s since its first sample] of each segment."""
+    return {
+        str(raw.maneuver_id): [[float(m.t[0]), float(m.t[-1])] for m in segs]
+        for segs, raw, _ in loaded
+        if len(segs) > 1
+    }
+
+
+def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
+    """Check and resolve the request ``job`` (the keywords of ``run_derivatives``)."""
+    model, method = job["model"], job["method"]
+    check_request(method=method)
+    check_controls(method, {k: job[k] for k in CONTROL_KEYS})
+    ids = resolve_maneuvers(catalog, maneuvers)
+    validate = job["validate"]
+    val_ids = [] if validate is None else resolve_maneuvers(catalog, validate)
+    both = sorted(set(ids) & set(val_ids))
+    if both:
+        raise EstimationError(f"maneuver(s) {both} cannot be both estimated and validated")
+    absent, fixed, moment_biases = job["absent"], job["fixed"], job["moment_biases"]
+    mdl = _build_model(catalog, ids[0], model, job["outputs"])
+    regression = method in ("ee", "swr")
+    if absent is not None:
+        ab = tuple(absent)
+    else:
+        ab = (DEFAULT_ABSENT_REGRESSION if regression else DEFAULT_ABSENT).get(model, ())
+    if ab:
+        mdl = mdl.with_parameters(absent=ab)
+    if fixed:
+        mdl = mdl.with_parameters(fixed=dict(fixed))
+    if moment_biases is None:
+        mb = MOMENT_BIASES.get(model, ()) if method == "oe" else ()
+        mb = tuple(n for n in mb if n in mdl.free)
+    else:
+        mb = tuple(moment_biases)
+        if mb and method != "oe":
+            raise EstimationError(f"moment biases per maneuver need method oe, not {method!r}")
+        not_free = [n for n in mb if mdl.parameter(n).status != "free"]
+        if not_free:
+            raise EstimationError(f"moment biases {not_free} are fixed or absent in the model")
+    x0 = parse_x0(job["x0"], mdl.states)
+    gain = parse_gain(job["gain"], mdl.states)
+    noise = parse_noise(job["noise"], mdl.outputs)
+    base_mdl = mdl
+    mdl = with_maneuver_constants(base_mdl, mb)
+    bias_free = job["bias_free"]
+    biases = DEFAULT_BIASES.get(model, ()) if bias_free is None else tuple(bias_free)
+    biases = tuple(b for b in biases if b in mdl.outputs)
+    needed = list(dict.fromkeys([*mdl.inputs, *mdl.outputs, *base_mdl.state_channels]))
+    optional = [*OPTIONAL, *mdl.optional_inputs]
+    use_compat = job["use_compatibility"]
+    loaded = [_load(catalog, i, needed, use_compat, optional) for i in ids]
+    val_loaded = [_load(catalog, i, needed, use_compat, optional) for i in val_ids]
+    raws = [x[1] for x in loaded]
+    infos = [maneuver_aircraft(catalog, r.maneuver_id, r.info.get("aircraft_id"),
+                               r.info.get("configuration_id"), job="estimator")
+             for r in raws + [x[1] for x in val_loaded]]  # fmt: skip
+    if len({i.name for i in infos}) > 1:
+        raise EstimationError("maneuvers of different aircraft cannot share one estimate")
+    info = infos[0]
+    pf_names = job["predicted_fixed"]
+    pf_names = PREDICTED_FIXED.get(model, ()) if pf_names is None else pf_names
+    pf = _predicted_fixes(base_mdl, pf_names, info.predicted, [*(absent or ()), *(fixed or {})])
+    if pf:
+        base_mdl = base_mdl.with_parameters(fixed=pf)
+        mdl = with_maneuver_constants(base_mdl, mb)
+    accel_position = job["accel_position"]
+    if accel_position is not None:
+        acc_pos = tuple(float(v) for v in accel_position)
+        if len(acc_pos) != 3:
+            raise EstimationError(f"accel_position must be (x, y, z) in m, not {accel_position}")
+    else:
+        acc_pos = _definition_position(info.definition)
+    mans = [accelerations_at_cg(m, acc_pos) for segs, _, _ in loaded for m in segs]
+    man_ids = [raw.maneuver_id for segs, raw, _ in loaded for _ in segs]
+    val = [(raw.maneuver_id, accelerations_at_cg(m, acc_pos))
+           for segs, raw, _ in val_loaded for m in segs]  # fmt: skip
+    mass = np.concatenate([m["mass"] for m in mans]) if all(m.has("mass") for m in mans) else None
+    required = INERTIAL if model in BUILTIN_MODELS else tuple(mdl.constants)
+    consts = _constants(infos, mass, required)
+    if not job["force"]:
+        check_model_fits(model, base_mdl, [(r.maneuver_id, r.info) for r in raws], mans)
+    start_what, start = ("ee", None) if regression else resolve_start(
+        catalog, job["start"], base_mdl, info.predicted)  # fmt: skip
+    options = estimator_options(method, {"max_iter": job["max_iter"], "tol": job["tol"],
+                                         "interpolation": job["interpolation"], "gain": gain,
+                                         "noise": noise}, mdl)  # fmt: skip
+    options.update(x0_options(x0, mdl, mans) if method in ("oe", "soe") else {})
+    if start_what != "ee":
+        options["start_method"] = "model"  # parameters without a start value: the model's
+    measured = sorted({c for m in mans for c in MEASURED_RATES if m.has(c)})
+    controls = {
+        "start": start_what, "start_values": start, "x0": x0 or "default",
+        "max_iter": job["max_iter"], "tol": job["tol"], "gain": gain,
+        "interpolation": job["interpolation"] or "linear", "noise": noise, "force": job["force"],
+        "measured_rates": measured,
+    }  # fmt: skip
+    params = {
+        "maneuvers": ids,
+        "model": model,
+        "outputs": list(mdl.outputs),
+        "bias_free": list(biases),
+        "absent": list(ab),
+        "fixed": dict(fixed or {}),
+        "predicted_fixed": pf,
+        "moment_biases": list(mb),
+        "accel_position": None if acc_pos is None else list(acc_pos),
+        "configurations": sorted({str(i.configuration) for i in infos}),
+        "corrected": bool(use_compat),
+        "corrections": loaded[0][2],
+        "corrections_by_maneuver": {str(raw.maneuver_id): c for _, raw, c in loaded},
+        "segments": _segments(loaded + val_loaded),
+        "controls": controls,
+        "validation": [
+            {"maneuver_id": x[1].maneuver_id, "data_hash": x[1].data_hash, "corrections": x[2]}
+            for x in val_loaded
+        ],  # fmt: skip
+    }
+    if method == "swr":
+        params.update(f_in=job["f_in"], f_out=job["f_out"])
+    params.update(job["tags"] or {})
+    return Plan(ids, man_ids, mans, val, raws, mdl, base_mdl, mb, biases, info, consts,
+                start_what, start, options, params)  # fmt: skip
