@@ -1,6 +1,6 @@
-"""Stability and control derivative estimation: models, equation error, stepwise regression,
-output error, filter error, stabilised output error, fit quality (pure: arrays in, frozen
-dataclasses out). See docs/estimation.md."""
+"""Stability and control derivative estimation: models (model files, docs/models.md), equation
+error, stepwise regression, output error, filter error, stabilised output error, fit quality
+(pure: arrays in, frozen dataclasses out). See docs/estimation.md."""
 
 from analysis.estimation.data import AircraftConstants, Maneuver
 from analysis.estimation.equation_error import EquationErrorResult, equation_error
@@ -8,12 +8,14 @@ from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
 from analysis.estimation.models import (
     Model,
+    ModelFile,
     Parameter,
     Regression,
     available_models,
     get_model,
     lateral,
     linear_model,
+    load_model_file,
     longitudinal,
     register_model,
     short_period,
@@ -29,6 +31,7 @@ __all__ = [
     "FitQuality",
     "Maneuver",
     "Model",
+    "ModelFile",
     "OutputErrorResult",
     "Parameter",
     "Regression",
@@ -40,6 +43,7 @@ __all__ = [
     "lateral",
     "least_squares",
     "linear_model",
+    "load_model_file",
     "longitudinal",
     "output_error",
     "register_model",
