@@ -59,3 +59,24 @@ def write_results(name: str, figures: list[dict[str, Any]], **meta: Any) -> Path
             f" target {f['target']}"
         )
     return path
+
+
+def run_group(name: str, figures: Callable[[bool], list[dict[str, Any]]], doc: str) -> Path:
+    """Command line of a benchmark group: ``[--quick]``, then its figures written as
+    NAME.json (NAME_quick.json) with the wall time and the load average."""
+    import argparse
+    import os
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="smaller data, under a minute")
+    quick = ap.parse_args().quick
+    t0 = time.perf_counter()
+    figs = figures(quick)
+    return write_results(
+        f"{name}_quick" if quick else name,
+        figs,
+        quick=quick,
+        wall_time_s=time.perf_counter() - t0,
+        load_average=os.getloadavg(),
+        note="the machine's 2 cores are shared with other work; wall times include its load",
+    )

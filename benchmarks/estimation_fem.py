@@ -25,7 +25,6 @@ import os
 for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
-import argparse  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -43,7 +42,7 @@ from analysis.estimation.synthetic import (  # noqa: E402
     SP_NOISE,
     turbulent_short_period_maneuver,
 )
-from benchmarks._common import figure, write_results  # noqa: E402
+from benchmarks._common import figure, run_group  # noqa: E402
 
 NAMES = ("CLa", "Cma", "Cmq", "Cmde")
 BIAS = ("q", "az")
@@ -122,21 +121,5 @@ def fem_figures(quick: bool) -> list[dict]:
     return figs
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="4 runs of 10 s, under a minute")
-    args = ap.parse_args()
-    t0 = time.perf_counter()
-    figs = fem_figures(args.quick)
-    write_results(
-        "estimation_fem_quick" if args.quick else "estimation_fem",
-        figs,
-        quick=args.quick,
-        wall_time_s=time.perf_counter() - t0,
-        load_average=os.getloadavg(),
-        note="the machine's 2 cores are shared with other work; wall times include its load",
-    )
-
-
 if __name__ == "__main__":
-    main()
+    run_group("estimation_fem", fem_figures, __doc__)
