@@ -36,7 +36,8 @@ from sqlalchemy import (
     update,
 )
 
-from ftdb.catalog import Catalog, CatalogError, superseded_records
+from ftdb.catalog import Catalog, RequestError, superseded_records
+from ftdb.guards import unknown
 from ftdb.models import (
     Aircraft,
     Campaign,
@@ -71,7 +72,7 @@ def read_matrix(path: str | Path) -> list[dict[str, Any]]:
     """
     path = Path(path)
     if not path.is_file():
-        raise CatalogError(f"{path}: no such file")
+        raise RequestError(f"{path}: no such file")
     if path.suffix.lower() == ".toml":
         with path.open("rb") as fh:
             data = tomllib.load(fh)
@@ -97,25 +98,25 @@ def read_matrix(path: str | Path) -> list[dict[str, Any]]:
 
 def _point_from(raw: Mapping[str, Any], where: str) -> dict[str, Any]:
     if not raw.get("name"):
-        raise CatalogError(f"{where}: test point has no name")
+        raise RequestError(f"{where}: test point has no name")
     mtype = raw.get("maneuver_type")
     if mtype not in MANEUVER_TYPES:
-        raise CatalogError(f"{where}: unknown maneuver_type {mtype!r}")
+        raise RequestError(f"{where}: " + unknown("maneuver_type", mtype, MANEUVER_TYPES))
     out: dict[str, Any] = {"name": str(raw["name"]), "maneuver_type": mtype}
     for key in TP_NUMERIC:
         if raw.get(key) not in (None, ""):
             try:
                 out[key] = float(raw[key])
             except (TypeError, ValueError) as exc:
-                raise CatalogError(f"{where}: {key}={raw[key]!r} is not a number") from exc
+                raise RequestError(f"{where}: {key}={raw[key]!r} is not a number") from exc
     if "altitude" not in out:
-        raise CatalogError(f"{where}: test point {out['name']!r} has no altitude")
+        raise RequestError(f"{where}: test point {out['name']!r} has no altitude")
     if out.get("mach") is None and out.get("vcas") is None:
-        raise CatalogError(f"{where}: test point {out['name']!r} needs mach or vcas")
+        raise RequestError(f"{where}: test point {out['name']!r} needs mach or vcas")
     out["configuration"] = {str(k): str(v) for k, v in dict(raw.get("config", {})).items()}
     for key in out["configuration"]:
         if key not in CONFIG_COLUMNS:
-            raise CatalogError(f"{where}: unknown configuration key {key!r}")
+            raise RequestError(f"{where}: " + unknown("configuration key", key, CONFIG_COLUMNS))
     if raw.get("priority") not in (None, ""):
         out["priority"] = int(raw["priority"])
     if raw.get("notes"):
@@ -139,7 +140,7 @@ def import_matrix(
     names = [p["name"] for p in parsed]
     dup = {n for n in names if names.count(n) > 1}
     if dup:
-        raise CatalogError(f"{source}: duplicate test point names {sorted(dup)}")
+        raise RequestError(f"{source}: duplicate test point names {sorted(dup)}")
     with catalog.session() as s:
         camp = s.scalar(select(Campaign).where(Campaign.name == campaign))
         ac_id = catalog.aircraft(s, aircraft).id if aircraft else None
@@ -208,7 +209,7 @@ def _campaign(s: Any, name_or_id: str | int) -> Campaign:
         q.where(Campaign.id == int(key)) if key.isdigit() else q.where(Campaign.name == key)
     )
     if camp is None:
-        raise CatalogError(f"no campaign {name_or_id!r}")
+        raise RequestError(f"no campaign {name_or_id!r}")
     return camp
 
 
@@ -414,7 +415,7 @@ def _campaign_row(conn: Connection, campaign: str | int) -> Row[Any]:
     by_id = key.isdigit()
     row = conn.execute(_statement("campaign", by_id), {"key": int(key) if by_id else key}).first()
     if row is None:
-        raise CatalogError(f"no campaign {campaign!r}")
+        raise RequestError(f"no campaign {campaign!r}")
     return row
 
 
