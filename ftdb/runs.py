@@ -10,6 +10,10 @@ A job (``analysis/jobs/...``) does::
         run.add_estimate("Cma", value, std_error, "1/rad")
         run.result = {"cost": ..., "tic": ...}
     # on exit: status done (or failed, with the exception text), timings, code version
+
+A job that finishes but doubts its result (``run.warn(reason)``, e.g. fit diagnostics that
+warn) ends as ``warn`` with the reasons in ``result["warnings"]``: its estimates are stored
+and can be reviewed like a done run's.
 """
 
 from __future__ import annotations
@@ -171,7 +175,8 @@ def maneuver_data(
 
 
 class RunRecorder:
-    """Context manager that writes one analysis run: 'running' at entry, then done or failed."""
+    """Context manager that writes one analysis run: 'running' at entry, then done, warn
+    (finished, with the reasons of ``warn``) or failed."""
 
     def __init__(
         self,
@@ -194,6 +199,7 @@ class RunRecorder:
         self.result: dict[str, Any] = {}
         self.store_path: str | None = None
         self._estimates: list[dict[str, Any]] = []
+        self.warnings: list[str] = []
         self.run_id: int | None = None
         self._t0 = 0.0
 
@@ -219,6 +225,10 @@ class RunRecorder:
                 "extra": extra,
             }
         )
+
+    def warn(self, reason: str) -> None:
+        """Mark the run as doubtful: it ends as 'warn' with ``reason`` in its warnings."""
+        self.warnings.append(str(reason))
 
     def __enter__(self) -> RunRecorder:
         self._t0 = time.perf_counter()
@@ -259,13 +269,18 @@ class RunRecorder:
             run.result = self.result
             run.store_path = self.store_path
             if exc is None:
-                run.status = "done"
+                run.status = "warn" if self.warnings else "done"
+                if self.warnings:
+                    run.result = {**(self.result or {}), "warnings": list(self.warnings)}
                 for e in self._estimates:
                     run.estimates.append(Estimate(**e))
             else:
                 run.status = "failed"
                 run.error = f"{type(exc).__name__}: {exc}"
         return False  # re-raise
+
+
+ESTIMATE_BOUNDS = ("std_error_plain", "std_error_corrected", "std_error_is")
 
 
 def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
@@ -296,6 +311,10 @@ def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
                     "std_error": e.std_error,
                     "unit": e.unit,
                     "maneuver_id": e.maneuver_id,
+                    # both bounds where the job stored them: plain (Cramer-Rao /
+                    # white-residual) and coloured-residual corrected; std_error is one
+                    # of them (std_error_is)
+                    **{k: (e.extra or {}).get(k) for k in ESTIMATE_BOUNDS},
                 }
                 for e in run.estimates
             ],

@@ -9,7 +9,7 @@ Standard errors are corrected for coloured residuals (``analysis.estimation.regr
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,13 +22,20 @@ from analysis.estimation.simulation import constants_dict, prepare
 
 @dataclass(frozen=True)
 class EquationErrorResult:
-    """Estimates and standard errors of every fitted parameter, plus each equation's fit."""
+    """Estimates and standard errors of every fitted parameter, plus each equation's fit.
+
+    ``std_errors`` are the reported ones: coloured-residual corrected (``colored=True``, the
+    default) or plain; ``std_errors_plain`` are always the white-residual bounds
+    s^2 (X'X)^-1 and ``std_errors_corrected`` the corrected ones ({} with ``colored=False``).
+    """
 
     model_name: str
     estimates: dict[str, float]
     std_errors: dict[str, float]
     regressions: dict[str, RegressionResult]
     skipped: dict[str, str]
+    std_errors_plain: dict[str, float] = field(default_factory=dict)
+    std_errors_corrected: dict[str, float] = field(default_factory=dict)
 
 
 def regression_data(
@@ -96,6 +103,7 @@ def equation_error(
     names = [r.name for r in model.regressions] if equations is None else list(equations)
     est: dict[str, float] = {}
     std: dict[str, float] = {}
+    plain: dict[str, float] = {}
     regs: dict[str, RegressionResult] = {}
     skipped: dict[str, str] = {}
     for name in names:
@@ -120,4 +128,6 @@ def equation_error(
         regs[name] = res
         est.update(res.as_dict())
         std.update(res.std_dict())
-    return EquationErrorResult(model.name, est, std, regs, skipped)
+        plain.update(res.std_dict_plain())
+    corrected = dict(std) if colored else {}
+    return EquationErrorResult(model.name, est, std, regs, skipped, plain, corrected)

@@ -17,7 +17,9 @@ is below ``tol_param``; raise EstimationError after ``max_iter`` iterations, whe
 reduces J from the start values, or when the simulation diverges.
 
 Cramer-Rao bounds: Cov(theta) ~ M^-1 at the optimum with the final R; standard errors are the
-square roots of its diagonal; the correlation matrix is reported for every estimate.
+square roots of its diagonal; the correlation matrix is reported for every estimate. Beside them
+(``std_errors_corrected``) the bounds corrected for coloured residuals
+(``analysis.estimation.colored``, Morelli's method), from the same final sensitivities.
 Initial states and output biases are nuisance parameters per maneuver; several maneuvers share
 the model parameters and R. Integration: see ``analysis.estimation.simulation``.
 """
@@ -30,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from analysis.estimation.colored import corrected_covariance, std_from
 from analysis.estimation.data import AircraftConstants, Maneuver
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
@@ -74,7 +77,11 @@ class ManeuverFit:
 
 @dataclass(frozen=True)
 class OutputErrorResult:
-    """Estimates with Cramer-Rao standard errors, correlation, R and per-maneuver fits."""
+    """Estimates with Cramer-Rao standard errors (``std_errors``, the plain bounds) and the
+    coloured-residual corrected ones (``std_errors_corrected``, lag window
+    ``correction_lag`` samples), correlation, R and per-maneuver fits. ``det_r`` is det(R) at
+    the estimate, ``start_det_r`` at the start values and ``reference_det_r`` at the
+    equation-error start when the fit started elsewhere (NaN when not computed)."""
 
     model_name: str
     method: str
@@ -95,6 +102,12 @@ class OutputErrorResult:
     start_method: str = ""
     wall_time_s: float = 0.0
     extra: dict[str, object] = field(default_factory=dict, repr=False)
+    std_errors_corrected: dict[str, float] = field(default_factory=dict)
+    covariance_corrected: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    correction_lag: int = 0
+    det_r: float = float("nan")
+    start_det_r: float = float("nan")
+    reference_det_r: float = float("nan")
 
     def relative_std(self) -> dict[str, float]:
         """Standard error / |estimate| per free parameter (inf for a zero estimate)."""
@@ -110,6 +123,7 @@ class OutputErrorResult:
             "method": self.method,
             "estimates": dict(self.estimates),
             "std_errors": dict(self.std_errors),
+            "std_errors_corrected": dict(self.std_errors_corrected),
             "correlation": self.correlation.tolist(),
             "names": list(self.names),
             "cost": self.cost,
@@ -530,7 +544,10 @@ def output_error(
     floor = np.maximum(1e-14 * np.var(zall, axis=0), 1e-300)
     r = _estimate_r(res, full_r, floor)
     w = np.linalg.inv(r)
-    det_r = float(np.linalg.det(r))
+    det_r = start_det_r = float(np.linalg.det(r))
+    ref_det_r = np.nan
+    if used != "equation error" and model.regressions:
+        ref_det_r = _reference_det_r(prob, mans, c, constant_inputs, full_r, floor)
     history: list[Iteration] = []
     converged = False
     lam = 0.0
@@ -610,8 +627,9 @@ def output_error(
     singular_check(m, lay.names)
     cov = np.linalg.inv(m)
     std = np.sqrt(np.diag(cov))
-    d = np.sqrt(np.diag(cov))
-    corr_all = cov / np.outer(d, d)
+    corr_all = cov / np.outer(std, std)
+    cov_c, lag = corrected_covariance(cov, sens, res, cols, w)
+    std_c = std_from(cov_c)
     ng = lay.n_global
     estimates = dict(vals)
     for j, n in enumerate(prob.free):
@@ -659,5 +677,39 @@ def output_error(
         start={n: vals[n] for n in prob.free},
         start_method=used,
         wall_time_s=time.perf_counter() - t_start,
-        extra={"full_covariance": cov, "labels": tuple(lay.names)},
-    )
+        extra={"full_covariance": cov, "full_covariance_corrected": cov_c,
+               "labels": tuple(lay.names)},
+        std_errors_corrected={n: float(std_c[j]) for j, n in enumerate(prob.free)},
+        covariance_corrected=cov_c[:ng, :ng],
+        correction_lag=lag,
+        det_r=float(np.linalg.det(r)),
+        start_det_r=start_det_r,
+        reference_det_r=float(ref_det_r),
+    )  # fmt: skip
+
+
+def _reference_det_r(
+    prob: _Problem,
+    mans: Sequence[Maneuver],
+    c: Mapping[str, float],
+    constant_inputs: Sequence[str],
+    full_r: bool,
+    floor: np.ndarray,
+) -> float:
+    """det(R) at the equation-error start values (initial states from the data, output biases
+    at the mean residual): what a fit started there begins from; NaN when equation error
+    cannot run or its model diverges."""
+    try:
+        ee, _ = start_values(prob.model, mans, c, None, "equation_error", constant_inputs)
+    except EstimationError:
+        return np.nan
+    th = prob.initial()
+    th[: prob.layout.n_global] = [ee[n] for n in prob.free]
+    res = prob.residuals(th)
+    if not all(np.all(np.isfinite(v)) for v in res):
+        return np.nan
+    lay = prob.layout
+    for i, v in enumerate(res):
+        for s in lay.bias_idx[i]:
+            v[:, s] -= np.mean(v[:, s])
+    return float(np.linalg.det(_estimate_r(res, full_r, floor)))

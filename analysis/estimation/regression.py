@@ -18,7 +18,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from analysis.estimation.colored import auto_max_lag, corrected_covariance
 from analysis.estimation.errors import EstimationError
+
+__all__ = [
+    "RegressionResult",
+    "auto_max_lag",
+    "block_correlation",
+    "colored_covariance",
+    "least_squares",
+]
 
 
 @dataclass(frozen=True)
@@ -39,6 +48,7 @@ class RegressionResult:
     fitted: np.ndarray
     max_lag: int
     colored: bool
+    covariance_white: np.ndarray | None = None
 
     def as_dict(self) -> dict[str, float]:
         """Estimates by name."""
@@ -48,51 +58,40 @@ class RegressionResult:
         """Standard errors by name (coloured-residual corrected when requested)."""
         return dict(zip(self.names, self.std_errors.tolist(), strict=True))
 
+    def std_dict_plain(self) -> dict[str, float]:
+        """Plain (white-residual) standard errors s (X'X)^-1/2 by name."""
+        return dict(zip(self.names, self.std_errors_white.tolist(), strict=True))
+
     def correlation(self) -> np.ndarray:
         """Correlation matrix of the estimates."""
         d = np.sqrt(np.diag(self.covariance))
         return self.covariance / np.outer(d, d)
 
 
-def auto_max_lag(v: np.ndarray) -> int:
-    """Lag window for the coloured-residual correction: three times the first lag at which the
-    residual autocorrelation drops inside its 95 % white-noise band +-1.96/sqrt(N), at least 5,
-    at most N/4."""
-    n = v.size
-    r = _autocorr(v, n // 4)
-    inside = np.nonzero(np.abs(r[1:] / r[0]) < 1.96 / np.sqrt(n))[0]
-    first = int(inside[0]) + 1 if inside.size else n // 4
-    return int(min(max(3 * first, 5), n // 4))
-
-
-def _autocorr(v: np.ndarray, max_lag: int) -> np.ndarray:
-    n = v.size
-    nfft = 1 << int(np.ceil(np.log2(2 * n)))
-    fv = np.fft.rfft(v, nfft)
-    r = np.fft.irfft(fv * np.conj(fv), nfft)[: max_lag + 1] / n
-    return r
+def block_correlation(regs: Mapping[str, RegressionResult]) -> tuple[list[str], np.ndarray]:
+    """Parameter names and the block-diagonal correlation matrix of independently fitted
+    equations (``regs``: fit per equation)."""
+    names = [n for r in regs.values() for n in r.names]
+    m = np.zeros((len(names), len(names)))
+    k = 0
+    for r in regs.values():
+        p = len(r.names)
+        m[k : k + p, k : k + p] = r.correlation()
+        k += p
+    return names, m
 
 
 def colored_covariance(
     x: np.ndarray, v: np.ndarray, xtx_inv: np.ndarray, segments: Sequence[int], max_lag: int | None
 ) -> tuple[np.ndarray, int]:
-    """Morelli's coloured-residual covariance, summed within segments (maneuver lengths)."""
-    p = x.shape[1]
-    mid = np.zeros((p, p))
-    start = 0
-    lags = []
-    for length in segments:
-        xs, vs = x[start : start + length], v[start : start + length]
-        start += length
-        lag = auto_max_lag(vs) if max_lag is None else int(min(max_lag, length - 1))
-        lags.append(lag)
-        r = _autocorr(vs, lag)  # Rvv(k) = 1/L sum v(i) v(i+k) within the segment
-        mid += r[0] * (xs.T @ xs)
-        for k in range(1, lag + 1):
-            a = xs[:-k].T @ xs[k:]
-            mid += r[k] * (a + a.T)
-    cov = xtx_inv @ mid @ xtx_inv
-    return cov, int(max(lags))
+    """Morelli's coloured-residual covariance, summed within segments (maneuver lengths): the
+    one-output case of ``analysis.estimation.colored.corrected_covariance`` (S = X, R = 1,
+    M^-1 = (X'X)^-1)."""
+    bounds = np.cumsum([0, *segments])
+    sens = [x[a:b, None, :] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    res = [v[a:b, None] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    cols = [range(x.shape[1])] * len(sens)
+    return corrected_covariance(xtx_inv, sens, res, cols, np.ones((1, 1)), max_lag)
 
 
 def least_squares(
@@ -175,4 +174,5 @@ def least_squares(
         fitted=fitted,
         max_lag=lag,
         colored=colored,
+        covariance_white=cov_white,
     )

@@ -27,13 +27,9 @@ class _Estimate:
 
 def _correlation_blocks(regs: Mapping[str, Any]) -> dict[str, Any]:
     """Block-diagonal correlation of independently fitted equations."""
-    names = [n for r in regs.values() for n in r.names]
-    m = np.zeros((len(names), len(names)))
-    k = 0
-    for r in regs.values():
-        p = len(r.names)
-        m[k : k + p, k : k + p] = r.correlation()
-        k += p
+    from analysis.estimation.regression import block_correlation
+
+    names, m = block_correlation(regs)
     return {"names": names, "matrix": m.tolist()}
 
 

@@ -12,7 +12,7 @@ app = typer.Typer(help="List and show analysis runs; accept or reject them.")
 @app.command("list")
 def list_(
     kind: str = typer.Option(None, "--kind", "-k", help="derivatives, polar, ..."),
-    status: str = typer.Option(None, "--status", help="running, done or failed."),
+    status: str = typer.Option(None, "--status", help="running, done, warn or failed."),
     limit: int = typer.Option(200, "--limit", help="At most this many (newest first)."),
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -38,14 +38,44 @@ def list_(
 
 @app.command("show")
 def show(run_id: int = typer.Argument(..., help="Run id."), as_json: bool = JSON_OPTION) -> None:
-    """Show a run: settings, code version, input maneuvers with data hashes, estimates."""
+    """Show a run: settings, code version, input maneuvers with data hashes, estimates with
+    both standard errors (plain Cramer-Rao and coloured-residual corrected), fit diagnostics
+    and the warnings of a 'warn' run."""
     from ftdb.runs import run_summary
 
     data = run_summary(open_catalog(), run_id)
     emit_mapping(data, as_json, title=f"run {run_id}")
     if not as_json:
         emit(data["inputs"], False, title="inputs")
-        emit(data["estimates"], False, ["parameter", "value", "std_error", "unit"], "estimates")
+        result = data.get("result") or {}
+        rows = [
+            {
+                **e,
+                "se_plain (CRB)": e.get("std_error_plain"),
+                "se_corrected": e.get("std_error_corrected"),
+            }
+            for e in data["estimates"]
+        ]
+        cols = [
+            "parameter",
+            "value",
+            "std_error",
+            "std_error_is",
+            "se_plain (CRB)",
+            "se_corrected",
+            "unit",
+        ]
+        emit(rows, False, cols, "estimates (std_error: the reported bound, std_error_is)")
+        checks = (result.get("diagnostics") or {}).get("checks") or {}
+        if checks:
+            emit(
+                [{"check": k, **c} for k, c in checks.items()],
+                False,
+                ["check", "status", "reason"],
+                "fit diagnostics",
+            )
+        for w in result.get("warnings") or []:
+            typer.echo(f"warning: {w}")
 
 
 @app.command("review")

@@ -81,7 +81,7 @@ def _one_run() -> None:
             st.info("This run has no estimates.")
         else:
             st.dataframe(
-                est.rename(columns={"std_error": "CR bound (1σ)", "relative_pct": "CR bound %"}),
+                _with_bounds(est, result),
                 hide_index=True,
                 width="stretch",
                 column_config={"id": None},
@@ -93,10 +93,38 @@ def _one_run() -> None:
             st.info("No correlation matrix stored with this run.")
         else:
             st.plotly_chart(plots.correlation(names, corr), width="stretch", key="es_corr")
+    _diagnostics(result)
     _fit_metrics(result)
     _modes(result)
     _series(run)
     _review_form(run)
+
+
+def _with_bounds(est: pd.DataFrame, result: dict[str, Any]) -> pd.DataFrame:
+    """Estimates with both 1-sigma bounds where the run stored them: plain (Cramer-Rao /
+    white residuals) and corrected for coloured residuals; ``std_error`` is the reported one."""
+    kind = result.get("std_error_reported")
+    out = est.rename(columns={"std_error": f"reported bound (1σ, {kind or 'CR'})",
+                              "relative_pct": "reported bound %"})  # fmt: skip
+    for key, label in (("std_errors_plain", "plain CR bound (1σ)"),
+                       ("std_errors_corrected", "coloured-corrected bound (1σ)")):  # fmt: skip
+        values = result.get(key)
+        if isinstance(values, dict) and values:
+            out[label] = est["parameter"].map(values)
+    return out
+
+
+def _diagnostics(result: dict[str, Any]) -> None:
+    """Fit diagnostics (pass / warn with the reason) and a warn run's warnings."""
+    checks = (result.get("diagnostics") or {}).get("checks") or {}
+    if not checks:
+        return
+    st.subheader("Fit diagnostics")
+    for w in result.get("warnings") or []:
+        st.warning(w)
+    rows = [{"check": k, "status": c.get("status"), "reason": c.get("reason")}
+            for k, c in checks.items()]  # fmt: skip
+    st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
 
 
 def _run_header(run: dict[str, Any]) -> None:
