@@ -184,7 +184,7 @@ def _lost(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], message: st
              .where(AnalysisRun.kind == "derivatives").order_by(AnalysisRun.id.desc()))  # fmt: skip
         run = next((r for r in s.scalars(q) if (r.parameters or {}).get("batch") == batch_id),
                    None)  # fmt: skip
-        if run is not None and run.status == "done":
+        if run is not None and run.status in ("done", "warn"):  # finished
             est = {e.parameter: e.value for e in run.estimates}
             sd = {e.parameter: e.std_error for e in run.estimates if e.std_error is not None}
             return BatchItem(maneuver_id, "done", run.id, None, est, sd, worker=worker)
