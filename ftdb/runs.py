@@ -151,6 +151,9 @@ def maneuver_data(
             "altitude": m.altitude,
         }
         rec_id, t0, t1 = m.record_id, m.t_start - pad, m.t_end + pad
+        from ftdb.store import session_segments  # the record's stretches between time jumps
+
+        info["segments"] = session_segments(s, rec_id, t0, t1)
     if channels is not None:
         absent = [c for c in channels if c not in units]
         if absent:

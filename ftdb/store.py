@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import math
 import os
 import uuid
 from collections.abc import Iterable, Mapping
@@ -516,3 +517,50 @@ class TimeHistoryStore:
             for key in orphans:
                 self.delete(key)
         return orphans
+
+
+# ------------------------------------------------------------------------------ segments
+
+Segment = tuple[float, float]
+"""(t_first, t_last) of a segment [s since the record start]."""
+
+
+def segments_of(meta: Mapping[str, Any] | None, duration: float | None) -> list[Segment]:
+    """A record's segments from its ``meta`` (``segments``: stretches of its fastest group
+    between time jumps, written at ingest; one segment for a continuous record). A record
+    without that key (ingested before segments were kept) is one segment ``[0, duration]``."""
+    raw = (meta or {}).get("segments")
+    if raw:
+        return [(float(a), float(b)) for a, b in raw]
+    return [(0.0, float(duration or 0.0))]
+
+
+def segments_within(segments: Iterable[Segment], t0: float, t1: float) -> list[Segment]:
+    """The parts of ``segments`` inside [t0, t1] s (a maneuver's window), in order."""
+    return [(max(a, t0), min(b, t1)) for a, b in segments if a <= t1 and b >= t0]
+
+
+def session_segments(
+    session: Any, record_id: int, t0: float | None = None, t1: float | None = None
+) -> list[Segment]:
+    """The segments of a stored record (:func:`segments_of`), in an open session; with
+    ``t0``/``t1`` [s] only their parts inside that window (:func:`segments_within`).
+    CatalogError for an unknown record."""
+    from ftdb.catalog import CatalogError
+    from ftdb.models import Record
+
+    rec = session.get(Record, record_id)
+    if rec is None:
+        raise CatalogError(f"no record {record_id}")
+    segs = segments_of(rec.meta, rec.duration)
+    if t0 is None and t1 is None:
+        return segs
+    return segments_within(segs, -math.inf if t0 is None else t0, math.inf if t1 is None else t1)
+
+
+def record_segments(
+    catalog: Any, record_id: int, t0: float | None = None, t1: float | None = None
+) -> list[Segment]:
+    """:func:`session_segments` in a session of its own."""
+    with catalog.session() as s:
+        return session_segments(s, record_id, t0, t1)

@@ -356,6 +356,7 @@ def _ingest(
             for _n, (_cp, acc) in out.channels.items():
                 results.extend(acc.results(dt))
     duration = max(((o.stored.t_last_ns - o.stored.t_first_ns) * 1e-9 for o in outs), default=0.0)
+    segments = _segments(outs)
     notes = [c.note for c in plan.channels if c.note]
     if plan.missing_optional:
         notes.append(f"optional channels absent: {', '.join(plan.missing_optional)}")
@@ -432,6 +433,7 @@ def _ingest(
                         "configuration_id": cfg_row.id if cfg_row is not None else None,
                         "sidecar": str(sc_path) if sc_path else None,
                         "notes": notes,
+                        "segments": segments,
                     }
                 ),
                 ingested_by=catalog.user,
@@ -549,6 +551,15 @@ def _ingest(
         notes=tuple(notes),
         check_results=tuple(results),
     )
+
+
+def _segments(outs: list[GroupOut]) -> list[list[float]]:
+    """The record's segments [[t_first, t_last] s], between the time jumps of its fastest
+    group (``ftdb.store.record_segments`` reads them back)."""
+    if not outs:
+        return []
+    host = max(outs, key=lambda o: (o.rate_hz or 0.0, o.stored.n_rows))
+    return [[a / 1e9, b / 1e9] for a, b in host.time_checks.segments_ns()]
 
 
 def _unit_of(name: str) -> str:

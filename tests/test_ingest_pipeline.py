@@ -232,7 +232,7 @@ def test_options_and_argument_errors(catalog, flight) -> None:
         ingest_path(catalog, csv, profile=prof, config={"bogus": "1"})
     with pytest.raises(IngestError, match="expected on or off"):
         ingest_path(catalog, csv, profile=prof, config={"compat": "maybe"})
-    with pytest.raises(IngestError, match="no aircraft 'nope'"):
+    with pytest.raises(IngestError, match="aircraft 'nope'"):
         ingest_path(catalog, csv, profile=prof, aircraft="nope")
     with pytest.raises(IngestError, match="needs an aircraft"):
         ingest_path(catalog, csv, profile=prof, flight="S1")

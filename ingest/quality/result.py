@@ -54,7 +54,8 @@ class Thresholds:
     jitter_warn: float = 0.01  # std(dt)/dt_nominal
     jitter_fail: float = 0.10
     gap_factor: float = 1.5  # a step > gap_factor * dt_nominal is a gap
-    gap_fail_fraction: float = 0.01  # time lost in gaps / duration
+    gap_fail_fraction: float = 0.01  # time lost in gaps within segments / their duration
+    segment_gap_s: float = 1.0  # a gap longer than this is a time jump: a new segment starts
     nan_warn_fraction: float = 0.0  # missing samples above this: warn
     nan_fail_fraction: float = 0.05
     frozen_s: float = 2.0  # longest run of identical values

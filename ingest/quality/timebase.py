@@ -4,7 +4,8 @@
 the named results at ``results()``; :func:`check_time` does both for a whole array.
 Checks: ``time_monotonic`` (fail on any decrease), ``time_unique`` (fail on repeated stamps),
 ``sample_jitter`` (std of the regular steps over the nominal step), ``gaps`` (steps longer than
-``gap_factor`` nominal steps: count, longest, time lost).
+``gap_factor`` nominal steps: count, longest, time lost; gaps longer than ``segment_gap_s``
+are time jumps that split the group into segments, listed with their times).
 """
 
 from __future__ import annotations
@@ -13,7 +14,10 @@ import numpy as np
 
 from ingest.quality.result import CheckResult, Thresholds
 
-__all__ = ["TimeChecks", "check_time"]
+__all__ = ["MAX_JUMPS", "TimeChecks", "check_time"]
+
+MAX_JUMPS = 10_000  # time jumps kept (their segments); more fail the gaps check
+MAX_SHOWN = 100  # segments listed in the gaps check's figures
 
 
 class TimeChecks:
@@ -36,6 +40,10 @@ class TimeChecks:
         self.n_gaps = 0
         self.gap_max = 0.0
         self.gap_lost = 0.0
+        self.gap_max_within = 0.0  # longest gap that is not a time jump [ns]
+        self.n_jumps = 0
+        self.jump_time = 0.0  # ns between segments
+        self.jumps: list[tuple[int, int]] = []  # (last time before, first time after) [ns]
 
     def update(self, t: np.ndarray) -> None:
         """Add the next chunk of times [int64 ns]."""
@@ -53,6 +61,7 @@ class TimeChecks:
             pos = d[d > 0]
             if pos.size:
                 self.dt_nominal = float(np.median(pos))
+        prev_last = self.last
         self.n += int(t.size)
         self.last = int(t[-1])
         if d.size == 0:
@@ -74,7 +83,12 @@ class TimeChecks:
             g = df[gap]
             self.n_gaps += n_gap
             self.gap_max = max(self.gap_max, float(g.max()))
-            self.gap_lost += float((g - nom).sum())
+            jump = g > max(self.th.segment_gap_s * 1e9, self.th.gap_factor * nom)
+            if not jump.all():
+                self.gap_lost += float((g[~jump] - nom).sum())
+                self.gap_max_within = max(self.gap_max_within, float(g[~jump].max()))
+            if jump.any():
+                self._add_jumps(t, np.flatnonzero(gap)[jump], g[jump], prev_last)
             reg = df[(df > 0) & ~gap] - nom
         else:
             reg = df[df > 0] - nom if self.n_duplicate or n_neg else df - nom
@@ -83,6 +97,29 @@ class TimeChecks:
             self.dev_sum += float(reg.sum())
             self.dev_sq += float(np.einsum("i,i->", reg, reg))
             self.dev_max = max(self.dev_max, float(np.abs(reg).max()))
+
+    def _add_jumps(
+        self, t: np.ndarray, idx: np.ndarray, steps: np.ndarray, prev_last: int | None
+    ) -> None:
+        """Record the jumps of a chunk: ``idx`` into its steps (step k ends at t[k + 1] for
+        a first chunk, at t[k] after a previous one whose last time is ``prev_last``)."""
+        self.n_jumps += int(idx.size)
+        self.jump_time += float(steps.sum())
+        room = MAX_JUMPS - len(self.jumps)
+        if room <= 0:
+            return
+        idx = idx[:room]
+        after = t[idx] if prev_last is not None else t[idx + 1]
+        before = after - steps[: idx.size].astype(np.int64)
+        self.jumps.extend(zip(before.tolist(), after.tolist(), strict=True))
+
+    def segments_ns(self) -> list[tuple[int, int]]:
+        """(first, last) time [ns] of each segment between the time jumps, in order."""
+        if self.first is None or self.last is None:
+            return []
+        starts = [self.first] + [b for _a, b in self.jumps]
+        ends = [a for a, _b in self.jumps] + [self.last]
+        return list(zip(starts, ends, strict=True))
 
     @property
     def duration_s(self) -> float:
@@ -143,28 +180,46 @@ class TimeChecks:
                 group=g,
             )
         )
-        lost_frac = self.gap_lost * 1e-9 / self.duration_s if self.duration_s > 0 else 0.0
-        verdict = (
-            "pass" if not self.n_gaps else "fail" if lost_frac > th.gap_fail_fraction else "warn"
-        )
-        out.append(
-            CheckResult(
-                "gaps",
-                verdict,
-                {
-                    "n_gaps": self.n_gaps,
-                    "longest_gap_s": self.gap_max * 1e-9,
-                    "time_lost_s": self.gap_lost * 1e-9,
-                    "time_lost_fraction": lost_frac,
-                },
-                f"{self.n_gaps} gaps, longest {self.gap_max * 1e-9:.3g} s, "
-                f"{lost_frac:.2%} of the time lost"
-                if self.n_gaps
-                else "no gaps",
-                group=g,
-            )
-        )
+        out.append(self._gaps_result())
         return out
+
+    def _gaps_result(self) -> CheckResult:
+        """``gaps``: fail when more than ``gap_fail_fraction`` of the segments' time is lost
+        in gaps (or past ``MAX_JUMPS`` jumps); time jumps alone warn, with their segments."""
+        th = self.th
+        covered = self.duration_s - self.jump_time * 1e-9
+        lost_frac = self.gap_lost * 1e-9 / covered if covered > 0 else 0.0
+        n_inner = self.n_gaps - self.n_jumps
+        segs = [(a / 1e9, b / 1e9) for a, b in self.segments_ns()]
+        figures = {
+            "n_gaps": self.n_gaps,
+            "longest_gap_s": self.gap_max * 1e-9,
+            "longest_gap_within_segments_s": self.gap_max_within * 1e-9,
+            "time_lost_s": self.gap_lost * 1e-9,
+            "time_lost_fraction": lost_frac,
+            "n_segments": self.n_jumps + 1,
+            "time_between_segments_s": self.jump_time * 1e-9,
+            "segments_s": [[a, b] for a, b in segs[:MAX_SHOWN]],
+        }
+        fail = lost_frac > th.gap_fail_fraction or self.n_jumps > MAX_JUMPS
+        verdict = "pass" if not self.n_gaps else "fail" if fail else "warn"
+        parts = []
+        if self.n_jumps:
+            shown = ", ".join(f"{a:.6g}-{b:.6g} s" for a, b in segs[:5])
+            more = f" and {len(segs) - 5} more" if len(segs) > 5 else ""
+            parts.append(
+                f"{self.n_jumps + 1} segments between time jumps over {th.segment_gap_s:g} s: "
+                f"{shown}{more}"
+            )
+        if n_inner:
+            parts.append(
+                f"{n_inner} gaps{' within the segments' if self.n_jumps else ''}, longest "
+                f"{self.gap_max_within * 1e-9:.3g} s, {lost_frac:.2%} of the time lost"
+            )
+        msg = "; ".join(parts) if parts else "no gaps"
+        if self.n_jumps > MAX_JUMPS:
+            msg = f"time base jumps {self.n_jumps} times (more than {MAX_JUMPS}); " + msg
+        return CheckResult("gaps", verdict, figures, msg, group=self.group)
 
 
 def check_time(

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ingest.quality.result import Thresholds
 from ingest.segmentation.classify import Classification, classify
 from ingest.segmentation.condition import flight_condition
 from ingest.segmentation.configuration import (
@@ -26,6 +27,7 @@ __all__ = ["DetectedManeuver", "Segmentation", "TrimSegment", "segment"]
 
 TRIM_WINDOW = 5.0  # s of trim before the input used for the flight condition
 TRIM_GUARD = 0.5  # s left out just before the input onset
+JUMP_S = Thresholds().segment_gap_s  # s: a longer time step starts a new segment
 
 
 @dataclass(frozen=True)
@@ -82,15 +84,67 @@ def segment(
     limits: Mapping[str, tuple[float, float]] | None = None,
     events: EventConfig | None = None,
     thresholds: QualityThresholds | None = None,
+    segments: Sequence[tuple[float, float]] | None = None,
 ) -> Segmentation:
     """Find, classify and rate the maneuvers of a record.
 
-    t [s] (uniform), channels: canonical name -> SI array on t. ``configurations``: the
-    aircraft's configurations, ``preferred``: names the sidecar/record gives. ``declared``:
-    (t_start, t_end) of maneuvers already declared (sidecar/manual); detected maneuvers
-    overlapping them are dropped. ``limits``: control name -> (min, max) for saturation.
+    t [s] (uniform within each segment), channels: canonical name -> SI array on t.
+    ``configurations``: the aircraft's configurations, ``preferred``: names the sidecar/record
+    gives. ``declared``: (t_start, t_end) of maneuvers already declared (sidecar/manual);
+    detected maneuvers overlapping them are dropped. ``limits``: control name -> (min, max)
+    for saturation. ``segments``: (t_first, t_last) [s] of the record's stretches between time
+    jumps (``ftdb.store.record_segments``); ``t`` is also split where it jumps by more than
+    ``JUMP_S`` (and 1.5 median steps). Each segment is segmented alone, so no maneuver spans
+    a time jump.
     """
     t = np.asarray(t, dtype=np.float64)
+    pieces = _pieces(t, segments)
+    if len(pieces) <= 1:
+        return _segment_piece(t, channels, configurations, preferred, declared, limits,
+                              events, thresholds)  # fmt: skip
+    parts = [
+        _segment_piece(t[a:b], {c: np.asarray(v)[a:b] for c, v in channels.items()},
+                       configurations, preferred, declared, limits, events, thresholds)
+        for a, b in pieces
+    ]  # fmt: skip
+    first = ", ".join(f"{t[a]:.6g}-{t[b - 1]:.6g} s" for a, b in pieces[:5])
+    more = f" and {len(pieces) - 5} more" if len(pieces) > 5 else ""
+    note = f"{len(pieces)} segments between time jumps, each segmented alone: {first}{more}"
+    return Segmentation(
+        tuple(m for p in parts for m in p.maneuvers),
+        tuple(m for p in parts for m in p.trims),
+        tuple(r for p in parts for r in p.rejected),
+        tuple(dict.fromkeys([note, *(n for p in parts for n in p.notes)])),
+    )
+
+
+def _pieces(t: np.ndarray, segments: Sequence[tuple[float, float]] | None) -> list[tuple[int, int]]:
+    """[start, stop) sample ranges of the segments of ``t``: split at the given segments'
+    starts and where ``t`` jumps (steps over ``JUMP_S`` and 1.5 median steps)."""
+    n = len(t)
+    if n < 3:
+        return [(0, n)]
+    d = np.diff(t)
+    cuts = set((np.flatnonzero(d > max(JUMP_S, 1.5 * float(np.median(d)))) + 1).tolist())
+    for a, _b in segments or ():
+        i = int(np.searchsorted(t, a - 1e-9))
+        if 0 < i < n:
+            cuts.add(i)
+    edges = [0, *sorted(cuts), n]
+    return [(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True) if b > a]
+
+
+def _segment_piece(
+    t: np.ndarray,
+    channels: Mapping[str, np.ndarray],
+    configurations: Sequence[ConfigurationInfo],
+    preferred: Sequence[str],
+    declared: Sequence[tuple[float, float]],
+    limits: Mapping[str, tuple[float, float]] | None,
+    events: EventConfig | None,
+    thresholds: QualityThresholds | None,
+) -> Segmentation:
+    """:func:`segment` of one stretch of ``t`` without time jumps."""
     n = len(t)
     if n < 10:
         return Segmentation((), (), (), ("record too short to segment",))

@@ -1,7 +1,8 @@
 """The catalog side of segmentation: the post-ingest step and ``detect_record``.
 
 Both read the record's channels onto the time base of its fastest rate group, run
-:func:`ingest.segmentation.segment.segment`, and store the maneuvers through
+:func:`ingest.segmentation.segment.segment` (each of the record's segments alone,
+``ftdb.store.segments_of``), and store the maneuvers through
 ``ftdb.maneuvers.add_maneuvers`` with source ``auto``. Maneuvers declared in the sidecar or
 labelled by a person (source ``sidecar``/``manual``) take precedence: a detected maneuver
 overlapping one of them is not stored.
@@ -117,10 +118,14 @@ def _segment(
     aircraft: Any,
     preferred: Sequence[str],
     declared: Sequence[tuple[float, float]],
+    record: Any,
 ) -> Segmentation:
+    from ftdb.store import segments_of
+
     cfgs = _configurations(session, aircraft.id if aircraft is not None else None)
     return segment(t, ch, configurations=cfgs, preferred=preferred, declared=declared,
-                   limits=_limits(aircraft))  # fmt: skip
+                   limits=_limits(aircraft),
+                   segments=segments_of(record.meta, record.duration))  # fmt: skip
 
 
 def _preferred(configuration: Any, sidecar: Any) -> list[str]:
@@ -161,7 +166,7 @@ def _post_ingest(ctx: Any) -> None:
         return
     declared = [(float(m.t_start), float(m.t_end)) for m in ctx.maneuvers]
     seg = _segment(t, ch, ctx.session, ctx.aircraft, _preferred(ctx.configuration, ctx.sidecar),
-                   declared)  # fmt: skip
+                   declared, ctx.record)  # fmt: skip
     specs = [to_spec(m, i) for i, m in enumerate(seg.maneuvers)]
     rows = add_maneuvers(ctx.session, ctx.record, specs, replace_auto=False)
     ctx.maneuvers.extend(rows)
@@ -248,7 +253,7 @@ def detect_record(catalog: Any, record_id: int, *, replace: bool = False) -> Det
     t, ch = _read_record(catalog, record_id, [c for c in READ_CHANNELS if c in have])
     with catalog.session() as s:
         rec = s.get(Record, record_id)
-        seg = _segment(t, ch, s, aircraft, _preferred(cfg, sidecar), declared)
+        seg = _segment(t, ch, s, aircraft, _preferred(cfg, sidecar), declared, rec)
         specs = [to_spec(m, i) for i, m in enumerate(seg.maneuvers)]
         rows = add_maneuvers(s, rec, specs, replace_auto=True)
         stored = tuple(
