@@ -51,7 +51,7 @@ def test_ingest_usage_errors(catalog, tmp_path: Path, capsys) -> None:
     assert code == 1 and "no such file or folder" in err and len(err.strip().splitlines()) == 1
     csv, prof, _ = write_flight(tmp_path / "d", duration=1.0)
     code, _out, err = _run(["ingest", str(csv), "--config", "novalue"], capsys)
-    assert code == 1 and "KEY=VALUE" in err
+    assert code == 2 and "KEY=VALUE" in err  # a usage error
 
 
 def test_profiles_check_list_show(catalog, tmp_path: Path, capsys) -> None:
