@@ -35,7 +35,7 @@ CONFIG_NUMBERS: dict[str, tuple[str, float | None, float | None]] = {
 }
 _POSITIVE = {"mass", "ix", "iy", "iz", "gravity"}
 # two-state fields: a boolean or one of the two words
-_STATES = {"gear": ("up", "down"), "speed_brake": ("retracted", "extended")}
+STATE_WORDS = {"gear": ("up", "down"), "speed_brake": ("retracted", "extended")}
 _TEXT = ("slats", "stores", "control_law")
 
 # values a sidecar may give for its record (beside a configuration): numbers as above, plus
@@ -68,7 +68,7 @@ def check_configuration(cfg: Mapping[str, Any]) -> None:
     for key, (unit, lo, hi) in CONFIG_NUMBERS.items():
         if key in cfg and cfg[key] is not None:
             check_number(key, cfg[key], unit, lo, hi)
-    for key, words in _STATES.items():
+    for key, words in STATE_WORDS.items():
         v = cfg.get(key)
         if v is not None and not isinstance(v, bool) and v not in words:
             raise ValueError(f"{key}: must be true/false or {' or '.join(map(repr, words))}")
@@ -101,5 +101,6 @@ def check_sign_conventions(conv: Any) -> dict[str, str]:
         try:
             out[surface] = sign_convention(surface, value)[0]
         except ValueError as exc:
-            raise ValueError(f"sign_convention.{exc}") from None
+            sep = "." if str(exc).startswith(f"{surface} =") else ": "
+            raise ValueError(f"sign_convention{sep}{exc}") from None
     return out

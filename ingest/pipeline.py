@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from ingest import post_steps
+from ingest.conventions import aircraft_sign_convention, apply_sign_conventions
 from ingest.identity import Duplicate, Identity, hash_file
 from ingest.options import (
     CHUNK_ROWS,
@@ -251,8 +252,15 @@ def _ingest(
         )
     if not plan.channels:
         raise IngestError(p, "no channels besides time")
+    ac_ref = aircraft if aircraft is not None else (sidecar.aircraft if sidecar else None)
+    try:
+        plan, signs = apply_sign_conventions(plan, prof, aircraft_sign_convention(catalog, ac_ref))
+    except ValueError as exc:
+        raise IngestError(p, str(exc)) from None
 
-    derivations = plan_derived(plan, prof) if options.derive else []
+    calm_air = sidecar is not None and sidecar.calm_air
+    derivations = plan_derived(plan, prof, calm_air=calm_air) if options.derive else []
+    labels = {n: d.label for d in derivations for n in d.outputs}
     derived_names = {n for d in derivations for n in d.outputs}
     produced_in = source_groups(plan, derivations)
     # groups supplying another group's derivation inputs first, then the hosts (flow angles
@@ -367,7 +375,6 @@ def _ingest(
             ac = None
             fl = None
             cfg_row = None
-            ac_ref = aircraft if aircraft is not None else (sidecar.aircraft if sidecar else None)
             sortie = flight if flight is not None else (sidecar.sortie if sidecar else None)
             if ac_ref is not None:
                 ac = catalog.aircraft(s, ac_ref)
@@ -434,6 +441,8 @@ def _ingest(
                         "sidecar": str(sc_path) if sc_path else None,
                         "notes": notes,
                         "segments": segments,
+                        "sign_convention": signs,
+                        "values": sidecar.values if sidecar else {},
                     }
                 ),
                 ingested_by=catalog.user,
@@ -468,7 +477,7 @@ def _ingest(
                             "record_id": rec.id,
                             "file_id": files[out.name].id,
                             "name": name,
-                            "source_name": cp.source if cp else "",
+                            "source_name": cp.source if cp else labels.get(name, ""),
                             "unit": cp.unit if cp else _unit_of(name),
                             "source_unit": (cp.source_unit or "") if cp else "",
                             "sample_rate": rate,

@@ -4,8 +4,13 @@ Keys (all optional): ``aircraft`` (name), ``sortie`` (or ``flight``), ``date`` (
 ``crew`` (text or list), ``notes``, ``configuration`` (a configuration name, a list of the
 names flown in the sortie, or a table with ``name`` and configuration fields), ``profile``
 (channel profile name or path, relative to the sidecar), ``maneuvers`` (list of
-``{t_start, t_end, type, input_type, axis, name}`` in s since the record start, labelled
-``source = "sidecar"``). Other keys are kept as flight metadata.
+``{t_start, t_end, type, input_type, axis, name}`` in s since the record start, t_start
+before t_end, labelled ``source = "sidecar"``); the record's values ``mass`` [kg],
+``cg_mac`` [fraction of the MAC], ``ix``, ``iy``, ``iz``, ``ixz`` [kg m^2], ``gravity``
+[m/s^2] (numbers in SI) and ``calm_air`` (true/false), checked by
+:func:`ftdb.validation.check_record_values`. Other keys are kept as flight metadata.
+
+A bad value is a :class:`SidecarError` of one line naming the file and the key.
 """
 
 from __future__ import annotations
@@ -15,6 +20,14 @@ from dataclasses import dataclass, field
 from datetime import date
 from pathlib import Path
 from typing import Any
+
+from ftdb.validation import (
+    RECORD_FLAGS,
+    RECORD_VALUES,
+    STATE_WORDS,
+    check_configuration,
+    check_record_values,
+)
 
 __all__ = ["Sidecar", "SidecarError", "find_sidecar", "read_sidecar"]
 
@@ -28,6 +41,8 @@ _KNOWN = {
     "configuration",
     "profile",
     "maneuvers",
+    *RECORD_VALUES,
+    *RECORD_FLAGS,
 }
 
 
@@ -48,7 +63,13 @@ class Sidecar:
     configuration: str | list[str] | dict[str, Any] | None = None
     profile: str | None = None
     maneuvers: tuple[dict[str, Any], ...] = ()
+    values: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def calm_air(self) -> bool:
+        """True when the sidecar declares calm air (no wind: ground velocity = airspeed)."""
+        return bool(self.values.get("calm_air", False))
 
     @property
     def configuration_name(self) -> str | None:
@@ -92,13 +113,27 @@ def read_sidecar(path: str | Path) -> Sidecar:
     cfg = data.get("configuration")
     if isinstance(cfg, list):
         cfg = [str(c) for c in cfg]
-    elif cfg is not None and not isinstance(cfg, str | dict):
+    elif isinstance(cfg, dict):
+        try:
+            check_configuration(cfg)
+        except ValueError as exc:
+            raise SidecarError(f"{p}: configuration.{exc}") from None
+        # gear and speed brake stored as their words, as aircraft definitions store them
+        cfg = {k: STATE_WORDS[k][v] if isinstance(v, bool) and k in STATE_WORDS else v
+               for k, v in cfg.items()}  # fmt: skip
+    elif cfg is not None and not isinstance(cfg, str):
         raise SidecarError(f"{p}: 'configuration' must be a name, a list of names or an object")
     mans = data.get("maneuvers", [])
     if not isinstance(mans, list) or not all(
         isinstance(m, dict) and "t_start" in m and "t_end" in m for m in mans
     ):
         raise SidecarError(f"{p}: 'maneuvers' must be a list of objects with t_start and t_end")
+    for i, m in enumerate(mans):
+        _check_maneuver(p, i, m)
+    try:
+        values = check_record_values(data)
+    except ValueError as exc:
+        raise SidecarError(f"{p}: {exc}") from None
     sortie = data.get("sortie", data.get("flight"))
     prof = data.get("profile")
     if prof is not None and not Path(str(prof)).is_absolute() and (p.parent / str(prof)).is_file():
@@ -113,6 +148,23 @@ def read_sidecar(path: str | Path) -> Sidecar:
         configuration=cfg,
         profile=None if prof is None else str(prof),
         maneuvers=tuple(mans),
+        values=values,
         extra={k: v for k, v in data.items() if k not in _KNOWN}
         | ({"configurations": cfg} if isinstance(cfg, list) else {}),
     )
+
+
+def _check_maneuver(p: Path, i: int, m: dict[str, Any]) -> None:
+    """A sidecar maneuver: numeric times [s], t_start >= 0 and before t_end, text labels."""
+    where = f"{p}: maneuvers[{i}]"
+    for key in ("t_start", "t_end"):
+        v = m[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or v != v:
+            raise SidecarError(f"{where}.{key}: must be a number of seconds, got {v!r}")
+    if m["t_start"] < 0:
+        raise SidecarError(f"{where}.t_start: {m['t_start']} s is before the record start")
+    if m["t_start"] >= m["t_end"]:
+        raise SidecarError(f"{where}: t_start {m['t_start']} s is not before t_end {m['t_end']} s")
+    for key in ("type", "input_type", "axis", "name"):
+        if m.get(key) is not None and not isinstance(m[key], str):
+            raise SidecarError(f"{where}.{key}: must be text, got {m[key]!r}")

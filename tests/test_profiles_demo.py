@@ -13,7 +13,9 @@ import pytest
 from ftdb.sim import demo
 from ftdb.sim.fleet import get_aircraft
 from ftdb.sim.sensors import SENSOR_POSITIONS
+from ftdb.vocab import SIGN_CONVENTIONS, sign_convention
 from ingest import units
+from ingest.conventions import apply_sign_conventions
 from ingest.profiles import load_profile
 from ingest.profiles.mapping import plan_mapping
 from ingest.record import RateGroup, RecordData, SourceChannel
@@ -31,9 +33,12 @@ def test_demo_profile_maps_every_demo_column(aircraft: str) -> None:
         a = units.conversion(m.unit, None)
         b = units.conversion(col.unit, None)
         assert (a.scale, a.offset) == pytest.approx((b.scale, b.offset))
-        if col.canonical in demo.CONTROL_SURFACE:
-            conv = ac.sign_convention[demo.CONTROL_SURFACE[col.canonical]]
-            assert m.sign == demo.SIGN[conv], col.source
+        if col.canonical in demo.CONTROL_SURFACE:  # the profile states the file's convention
+            surface = demo.CONTROL_SURFACE[col.canonical]
+            conv = ac.sign_convention[surface]
+            mine = prof.sign_convention.get(surface, next(iter(SIGN_CONVENTIONS[surface])))
+            assert sign_convention(surface, mine) == sign_convention(surface, conv), col.source
+            assert m.sign == 1.0, col.source
     pos = SENSOR_POSITIONS[aircraft]
     assert prof.position("alpha_vane") == pos["alpha_vane_position"]
     assert prof.position("beta_vane") == pos["beta_vane_position"]
@@ -45,7 +50,8 @@ def test_demo_column_values_round_trip_to_si() -> None:
     prof = load_profile("ftdb-jet")
     chans = {c.source: SourceChannel(c.source, np.zeros(2), c.unit) for c in demo.COLUMNS}
     rec = RecordData([RateGroup("main", chans, time=np.arange(2))], {}, None, "csv", "t", "0")
-    plan = {p.source: p for p in plan_mapping(prof, rec).channels}
+    mapped, _ = apply_sign_conventions(plan_mapping(prof, rec), prof, {})
+    plan = {p.source: p for p in mapped.channels}
     ac = get_aircraft("ftdb-jet")
     si = 0.123
     for col in demo.COLUMNS:
