@@ -12,6 +12,7 @@ import pytest
 
 from app.cli import main
 from ingest.pipeline import IngestError, ingest_path
+from tests.corrupt_samples import CORRUPT
 from tests.ingest_fixtures import snapshot, write_flight
 
 GOOD = "time,q,de\ns,rad/s,rad\n0,0.01,0.001\n0.01,0.02,0.002\n0.02,0.03,0.003\n"
@@ -88,6 +89,10 @@ CORPUS: list[tuple[str, Callable[[Path], None], str | None, tuple[str, ...]]] = 
         ("is not a canonical channel",),
     ),
 ]
+
+
+# library failures (zlib, asammdf) in one line of our own (tests/corrupt_samples.py)
+CORPUS += [(name, writer, None, fragments) for name, writer, fragments in CORRUPT]
 
 
 @pytest.mark.parametrize(

@@ -15,6 +15,7 @@ import pytest
 from ingest.readers import read
 from ingest.record import ReaderError
 from tests import readers_samples as rs
+from tests.corrupt_samples import CORRUPT
 
 # asammdf's MDF4.__del__ complains about half-built objects after a failed open
 pytestmark = pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
@@ -261,3 +262,22 @@ def test_ch10_bad_interface(good):
                 "interface": {"parameters": [{"name": "x", "rt": 1, "subaddress": 2, "wrd": 1}]}
             },
         )
+
+
+@pytest.mark.parametrize(("name", "writer", "fragments"), CORRUPT, ids=[c[0] for c in CORRUPT])
+def test_library_failures_in_one_line_and_nothing_on_stderr(
+    tmp_path, capfd, name, writer, fragments
+):
+    import gc
+
+    p = tmp_path / name
+    writer(p)
+    capfd.readouterr()
+    with pytest.raises(ReaderError) as exc:
+        read(p)
+    gc.collect()  # a half-built library object's __del__ must not print either
+    msg = str(exc.value)
+    assert "\n" not in msg and msg.startswith(str(p))
+    for frag in fragments:
+        assert frag in msg, msg
+    assert capfd.readouterr() == ("", "")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import warnings
 from pathlib import Path
 
 import typer
@@ -17,7 +18,7 @@ app = typer.Typer(
     context_settings={"allow_interspersed_args": True},
 )
 
-COLUMNS = ["file", "status", "record", "channels", "duration_s", "checks", "error"]
+COLUMNS = ["file", "status", "record", "channels", "duration_s", "checks"]
 
 
 @app.callback(invoke_without_command=True)
@@ -47,8 +48,9 @@ def ingest(
     ),
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Ingest PATH... and print a summary (file, status, channels, duration, checks, error).
+    """Ingest PATH... and print a summary (file, status, channels, duration, checks).
 
+    Each failed file is one line `error: FILE...` on stderr (no table when every file failed).
     Exit status 1 when any file failed; failed files leave catalog and store unchanged.
     """
     from ingest.pipeline import ingest_paths, iter_files
@@ -61,6 +63,9 @@ def ingest(
     files = iter_files(paths)
     if not files:
         raise CliError("no files to ingest under " + ", ".join(str(p) for p in paths))
+    # numpy's RuntimeWarnings (NaN in a statistic) are no message for the user: the quality
+    # checks report NaN samples; readers keep library messages in the record's warnings
+    warnings.simplefilter("ignore", RuntimeWarning)
     show_bar = not as_json and sys.stderr.isatty()
     kwargs = dict(aircraft=aircraft, flight=flight, profile=profile, config=options, force=force)
     if show_bar:
@@ -94,7 +99,8 @@ def ingest(
                 "failed": len(failed),
             }
         )
-    else:
+    elif len(failed) < len(results):
+        # a table only when something was ingested or skipped; each error is one stderr line
         from app.cli.common import print_table
 
         rows = [
@@ -105,7 +111,6 @@ def ingest(
                 "channels": r.channels or None,
                 "duration_s": round(r.duration_s, 3) if r.duration_s else None,
                 "checks": _checks_text(r.checks) if r.checks else None,
-                "error": r.error,
             }
             for r in results
         ]

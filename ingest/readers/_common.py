@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import re
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import replace
 from importlib import metadata as importlib_metadata
@@ -259,3 +262,32 @@ def _renamed_loader(loader: Callable[[int], Iterator[Chunk]], new: dict[str, str
             yield replace(c, values={new.get(k, k): v for k, v in c.values.items()})
 
     return load
+
+
+@contextlib.contextmanager
+def library_messages(*loggers: str) -> Iterator[list[str]]:
+    """Collect what a library would print to stderr while the block runs: records of the
+    named loggers (``asammdf - ERROR ...``), Python warnings (numpy RuntimeWarnings) and
+    numpy floating-point notices (ignored). Yields the list of one-line messages."""
+    messages: list[str] = []
+
+    class _Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            messages.append(" ".join(record.getMessage().split()))
+
+    handler = _Collect(logging.WARNING)
+    saved = []
+    for name in loggers:
+        log = logging.getLogger(name)
+        saved.append((log, log.handlers[:], log.propagate))
+        log.handlers[:] = [handler]
+        log.propagate = False
+    try:
+        with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
+            warnings.simplefilter("always")
+            yield messages
+        messages.extend(" ".join(str(w.message).split()) for w in caught)
+    finally:
+        for log, handlers, propagate in saved:
+            log.handlers[:] = handlers
+            log.propagate = propagate

@@ -4,10 +4,14 @@ Variables become channels, or the columns of one 2-D matrix named by the profile
 variable (SIDPAC ``fdata``/``varlab``); see ``ingest.readers._matlab``. Scalar numeric and text
 variables go to ``metadata["scalars"]``/``metadata["strings"]``. scipy loads whole variables,
 so memory grows with the file (v5 files are at most 2 GB). v7.3 files are read by ``mat73``.
+Compressed (v7) data that do not decompress are an error naming the variable and the byte
+offset of its element.
 """
 
 from __future__ import annotations
 
+import zlib
+from collections.abc import Iterator
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -94,33 +98,92 @@ def _collect(
                 matrices[name] = v
 
 
+def _elements(data: bytes, order: str) -> Iterator[tuple[int, int, int]]:
+    """``(offset, type, byte count)`` of each top-level data element after the 128-byte header;
+    a last element cut by the end of the data is yielded too (its end lies past the data)."""
+    size = len(data)
+    off = 128
+    while off < size:
+        tag = data[off : off + 8]
+        if len(tag) < 8:
+            yield off, -1, 0
+            return
+        mtype = int.from_bytes(tag[:4], order)
+        if mtype >> 16:  # small data element: 4-byte payload inside the tag
+            off += 8
+            continue
+        nbytes = int.from_bytes(tag[4:], order)
+        yield off, mtype, nbytes
+        end = off + 8 + nbytes
+        if mtype != 15:  # miCOMPRESSED is not padded
+            end += (-nbytes) % 8
+        off = end
+
+
+def _byte_order(data: bytes) -> str:
+    return "little" if data[126:128] == b"IM" else "big"
+
+
 def truncation_offset(path: Path) -> int | None:
     """Byte offset of a top-level data element cut by the end of file, ``None`` if complete.
 
     Walks the 8-byte element tags (type, byte count) after the 128-byte header; uncompressed
     elements are padded to 8 bytes.
     """
-    size = path.stat().st_size
-    with open(path, "rb") as f:
-        head = f.read(128)
-        order = "little" if head[126:128] == b"IM" else "big"
-        off = 128
-        while off < size:
-            f.seek(off)
-            tag = f.read(8)
-            if len(tag) < 8:
-                return off
-            mtype = int.from_bytes(tag[:4], order)
-            if mtype >> 16:  # small data element: 4-byte payload inside the tag
-                off += 8
-                continue
-            nbytes = int.from_bytes(tag[4:], order)
-            end = off + 8 + nbytes
-            if mtype != 15:  # miCOMPRESSED is not padded
-                end += (-nbytes) % 8
-            if off + 8 + nbytes > size:
-                return off
-            off = end
+    data = path.read_bytes()
+    for off, mtype, nbytes in _elements(data, _byte_order(data)):
+        if mtype < 0 or off + 8 + nbytes > len(data):
+            return off
+    return None
+
+
+def corrupt_compressed(path: Path) -> tuple[int, str | None, str] | None:
+    """``(byte offset, variable name or None, zlib's reason)`` of the first compressed
+    variable whose data do not decompress; ``None`` when all do."""
+    data = path.read_bytes()
+    order = _byte_order(data)
+    for off, mtype, nbytes in _elements(data, order):
+        if mtype != 15:
+            continue
+        payload = data[off + 8 : off + 8 + nbytes]
+        try:
+            zlib.decompress(payload)
+        except zlib.error as e:
+            return off, _matrix_name(_head(payload), order), str(e).split(": ", 1)[-1]
+    return None
+
+
+def _head(payload: bytes, want: int = 256) -> bytes:
+    """The first ``want`` decompressed bytes, or what precedes a zlib error before them."""
+    z = zlib.decompressobj()
+    out = b""
+    try:
+        for i in range(0, len(payload), 16):  # small pieces: keep what precedes an error
+            out += z.decompress(payload[i : i + 16])
+            if len(out) >= want:
+                break
+    except zlib.error:
+        pass
+    return out
+
+
+def _matrix_name(buf: bytes, order: str) -> str | None:
+    """The array name of a decompressed miMATRIX element's start (None when cut before it)."""
+    pos = 8 + 16  # miMATRIX tag, array flags sub-element
+    for _ in range(2):  # dimensions, then the name
+        tag = buf[pos : pos + 8]
+        if len(tag) < 8:
+            return None
+        mtype = int.from_bytes(tag[:4], order)
+        if mtype >> 16:  # small sub-element: up to 4 bytes inside the tag
+            n, start, nxt = mtype >> 16, pos + 4, pos + 8
+        else:
+            n = int.from_bytes(tag[4:], order)
+            start, nxt = pos + 8, pos + 8 + n + (-n) % 8
+        if _ == 1:
+            name = buf[start : start + n]
+            return name.decode("ascii", "replace") if len(name) == n and n else None
+        pos = nxt
     return None
 
 
@@ -169,6 +232,14 @@ def read(
             d = sio.loadmat(str(p), squeeze_me=True, struct_as_record=False)
             vectors, matrices, labels, scalars = {}, {}, {}, {}
             _collect(d, "", vectors, matrices, labels, scalars)
+    except zlib.error as e:
+        bad = corrupt_compressed(p)
+        if bad is None:
+            raise ReaderError(p, f"corrupt compressed data (zlib: {e})") from None
+        off, var, reason = bad
+        raise ReaderError(
+            p, f"corrupt compressed data (zlib: {reason})", channel=var, offset=off
+        ) from None
     except (ValueError, TypeError, OSError, EOFError, NotImplementedError) as e:
         raise ReaderError(p, f"corrupt or truncated MAT-file: {type(e).__name__}: {e}") from None
     groups, meta = assemble_groups(

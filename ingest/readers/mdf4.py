@@ -15,7 +15,10 @@ groups stay lazy and ``iter_chunks`` reads ``max_rows`` records at a time (asamm
 
 from __future__ import annotations
 
+import gc
 import re
+import sys
+import zlib
 from collections.abc import Iterator
 from datetime import UTC, datetime
 from os import PathLike
@@ -24,13 +27,19 @@ from typing import Any
 
 import numpy as np
 
-from ingest.readers._common import ensure_file, package_version, qualify_collisions
+from ingest.readers._common import (
+    ensure_file,
+    library_messages,
+    package_version,
+    qualify_collisions,
+)
 from ingest.readers._magic import is_mdf
 from ingest.record import Chunk, RateGroup, ReaderError, RecordData, SourceChannel
 
 NAME = "mdf4"
 _TX = re.compile(r"<TX>(.*?)</TX>", re.S)
 MASTER_TYPES = (2, 3)  # MDF4 cn_type master / virtual master
+CORRUPT = "corrupt or truncated MDF file"
 LOAD_LIMIT_VALUES = 50_000_000  # above this many values the groups stay lazy (streamed)
 
 
@@ -68,6 +77,68 @@ def _conversion_table(conv: Any) -> dict[str, str]:
     return out
 
 
+_BLOCK_AT = re.compile(r'Expected "(##\w\w)" block @0x([0-9a-fA-F]+)')
+
+
+_DEFLATE = re.compile(r"^(?:Error -?\d+:?\s*)+(?:while decompressing data:\s*)?(.*)$")
+
+
+def _library_error(p: Path, e: Exception, what: str, channel: str | None = None) -> ReaderError:
+    """One line for a library exception: zlib's (``Error -3 ...``) and asammdf's block errors
+    in plain words, with the byte offset when asammdf gives one."""
+    text = " ".join(str(e).split())
+    deflate = _DEFLATE.match(text)
+    if isinstance(e, zlib.error) or deflate:
+        reason = deflate.group(1) if deflate else text
+        return ReaderError(
+            p,
+            f"{what}: corrupt compressed data block ({reason or 'deflate error'})",
+            channel=channel,
+        )
+    m = _BLOCK_AT.search(text)
+    if m:
+        return ReaderError(
+            p,
+            f"{what}: corrupt block (expected {m.group(1)})",
+            channel=channel,
+            offset=int(m.group(2), 16),
+        )
+    return ReaderError(p, f"{what}: {type(e).__name__}: {text}", channel=channel)
+
+
+def _select_error(p: Path, mdf: Any, gname: str, select: list, kw: dict, e: Exception):
+    """The error of the first channel that fails when read alone (``select`` hides it behind
+    a KeyError), else ``e`` in one line."""
+    what = f"cannot read channel group {gname!r}"
+    for name, gi, ci, txt in select:
+        try:
+            with library_messages("asammdf"):
+                mdf.get(group=gi, index=ci, raw=txt, **kw)
+        except Exception as err:  # noqa: BLE001 - asammdf raises many types
+            return _library_error(p, err, what, name)
+    return _library_error(p, e, what)
+
+
+def _open(p: Path, mdf_class: Any) -> tuple[Any, list[str]]:
+    """``MDF(p)`` and the library's messages; ReaderError when it fails. The half-built
+    object of a failed open is collected here, its ``__del__`` error kept off stderr."""
+    err = None
+    hook = sys.unraisablehook
+    sys.unraisablehook = lambda _info: None
+    try:
+        try:
+            with library_messages("asammdf") as noise:
+                mdf = mdf_class(p)
+        except Exception as e:  # noqa: BLE001 - asammdf raises many types on bad files
+            err = _library_error(p, e, CORRUPT)
+        if err is not None:
+            gc.collect()
+            raise err
+    finally:
+        sys.unraisablehook = hook
+    return mdf, noise
+
+
 def _start_time(mdf: Any) -> datetime | None:
     st = getattr(mdf.header, "start_time", None)
     if not isinstance(st, datetime):
@@ -84,10 +155,7 @@ def read(
     p = ensure_file(path)
     if not is_mdf(p):
         raise ReaderError(p, "not an MDF file (identification block missing)", offset=0)
-    try:
-        mdf = MDF(p)
-    except Exception as e:  # noqa: BLE001 - asammdf raises many types on bad files
-        raise ReaderError(p, f"corrupt or truncated MDF file: {type(e).__name__}: {e}") from None
+    mdf, noise = _open(p, MDF)
     version = package_version("asammdf")
     groups: list[RateGroup] = []
     used: set[str] = set()
@@ -155,7 +223,9 @@ def read(
     except ReaderError:
         raise
     except Exception as e:  # noqa: BLE001
-        raise ReaderError(p, f"corrupt or truncated MDF file: {type(e).__name__}: {e}") from None
+        raise _library_error(p, e, CORRUPT) from None
+    if noise:
+        meta["warnings"] = [f"asammdf: {m}" for m in dict.fromkeys(noise)]
     return RecordData(groups, meta, start, NAME, __name__, version, Path(p))
 
 
@@ -182,10 +252,11 @@ def _loader(p: Path, mdf: Any, gname: str, select: list[tuple[str, int, int, boo
         while True:
             try:
                 kw = {"record_offset": start, "record_count": step}
-                sig_phys = mdf.select(phys, **kw) if phys else []
-                sig_raw = mdf.select(raw, raw=True, **kw) if raw else []
+                with library_messages("asammdf"):
+                    sig_phys = mdf.select(phys, **kw) if phys else []
+                    sig_raw = mdf.select(raw, raw=True, **kw) if raw else []
             except Exception as e:  # noqa: BLE001
-                raise ReaderError(p, f"cannot read channel group {gname!r}: {e}") from None
+                raise _select_error(p, mdf, gname, select, kw, e) from None
             it_p, it_r = iter(sig_phys), iter(sig_raw)
             values: dict[str, np.ndarray] = {}
             ts = None

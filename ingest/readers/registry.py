@@ -6,20 +6,32 @@ a file is detected or read; whether a package is installed is checked with
 ``detect`` asks each reader's ``can_read`` (after its magic bytes, ``_magic.SIGNATURES``,
 which need no import): specific magic bytes first (MATLAB v7.3 before
 HDF5, since a v7.3 ``.mat`` file is an HDF5 file), text last. ``--format`` (a name) always
-overrides detection: ``read(path, format="csv")``.
+overrides detection: ``read(path, format="csv")``. While a reader reads or streams, the
+format libraries' log records and Python warnings are collected instead of printed; those
+of ``read`` are appended to ``metadata["warnings"]``.
 """
 
 from __future__ import annotations
 
 import importlib
 import importlib.util
+from collections.abc import Iterator
+from dataclasses import replace
 from functools import cache
 from os import PathLike
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ingest.record import MissingPackageError, ReaderError, RecordData, UnknownFormatError
+from ingest.readers._common import library_messages
+from ingest.record import (
+    Chunk,
+    ChunkLoader,
+    MissingPackageError,
+    ReaderError,
+    RecordData,
+    UnknownFormatError,
+)
 
 __all__ = [
     "DETECTION_ORDER",
@@ -42,6 +54,9 @@ READERS: dict[str, tuple[str | None, str]] = {
     "hdf5": ("h5py", "ingest.readers.hdf5"),
     "csv": ("pyarrow", "ingest.readers.text"),
 }
+
+# Loggers of the format libraries: their records are collected, never printed (see read()).
+LIBRARY_LOGGERS = ("asammdf", "pyulog", "chapter10", "pymavlink", "h5py", "scipy")
 
 # Pip names of packages whose import name differs.
 PIP_NAMES: dict[str, str] = {"chapter10": "pychapter10"}
@@ -153,4 +168,26 @@ def read(
 ) -> RecordData:
     """Read ``path`` with the reader ``format`` (detected when ``None``)."""
     name = format if format is not None else detect(path)
-    return get_reader(name, path).read(path, profile=profile, header_only=header_only)
+    reader = get_reader(name, path)
+    with library_messages(*LIBRARY_LOGGERS) as noise:
+        rec = reader.read(path, profile=profile, header_only=header_only)
+    groups = [g if g.loader is None else replace(g, loader=_quiet(g.loader)) for g in rec.groups]
+    meta = dict(rec.metadata)
+    if noise:
+        meta["warnings"] = [*meta.get("warnings", []), *dict.fromkeys(noise)]
+    return replace(rec, groups=groups, metadata=meta)
+
+
+def _quiet(loader: ChunkLoader) -> ChunkLoader:
+    """``loader`` with library log lines and warnings kept off stderr while it streams."""
+
+    def load(max_rows: int) -> Iterator[Chunk]:
+        it = loader(max_rows)
+        while True:
+            with library_messages(*LIBRARY_LOGGERS):
+                chunk = next(it, None)
+            if chunk is None:
+                return
+            yield chunk
+
+    return load
