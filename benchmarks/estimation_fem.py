@@ -34,7 +34,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from analysis.estimation import output_error  # noqa: E402
+from analysis.estimation import EstimationError, output_error  # noqa: E402
 from analysis.estimation.filter_error import filter_error, measurement_noise  # noqa: E402
 from analysis.estimation.simulation import constants_dict, prepare  # noqa: E402
 from analysis.estimation.synthetic import (  # noqa: E402
@@ -51,7 +51,7 @@ NOISE_TARGET = {"alpha": (0.7, 1.3), "q": (0.7, 1.3), "az": (0.5, 1.6)}
 
 
 def _runs(runs: int, duration: float) -> dict:
-    out: dict = {"fe": [], "oe": [], "hf": [], "t_fe": [], "t_oe": [], "truth": None}
+    out: dict = {"fe": [], "oe": [], "hf": [], "t_fe": [], "t_oe": [], "failed": []}
     c = constants_dict(AIRCRAFT)
     for s in range(runs):
         man, model, truth = turbulent_short_period_maneuver(
@@ -60,10 +60,16 @@ def _runs(runs: int, duration: float) -> dict:
         )  # fmt: skip
         out["truth"], out["outputs"] = truth, model.outputs
         t0 = time.perf_counter()
-        out["fe"].append(filter_error(model, man, AIRCRAFT, bias_free=BIAS, max_iter=40))
+        try:
+            out["fe"].append(filter_error(model, man, AIRCRAFT, bias_free=BIAS, max_iter=40))
+        except EstimationError as exc:
+            out["failed"].append(f"seed {100 + s}: {exc}")
+            continue
         out["t_fe"].append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        out["oe"].append(output_error(model, man, AIRCRAFT, bias_free=BIAS))
+        # the baseline may stall in turbulence: its last iterate counts, flagged
+        out["oe"].append(output_error(model, man, AIRCRAFT, bias_free=BIAS,
+                                      raise_on_max_iter=False))  # fmt: skip
         out["t_oe"].append(time.perf_counter() - t0)
         out["hf"].append(np.sqrt(np.diag(measurement_noise([prepare(model, man, constants=c)]))))
     return out
@@ -81,6 +87,7 @@ def fem_figures(quick: bool) -> list[dict]:
     """The filter-error figures (quick: 4 runs of 10 s; else 20 runs of 20 s)."""
     runs, duration = (4, 10.0) if quick else (20, 20.0)
     mc = _runs(runs, duration)
+    runs = len(mc["fe"])  # the runs that gave an estimate (failures listed on the last figure)
     truth, figs = mc["truth"], []
     for k in NAMES:
         b_fe, r_fe, bias, scatter = _bias_scatter(mc["fe"], truth[k], k)
@@ -113,9 +120,11 @@ def fem_figures(quick: bool) -> list[dict]:
     )  # fmt: skip
     t_fe, t_oe = statistics.median(mc["t_fe"]), statistics.median(mc["t_oe"])
     conv = sum(r.converged for r in mc["fe"])
+    oe_conv = sum(r.converged for r in mc["oe"])
     figs.append(
         figure(f"filter error wall time, short period {duration:g} s 50 Hz", t_fe, "s", t_oe,
-               "-", conv == runs, converged=conv, runs=runs, baseline_method="output error",
+               "-", conv == runs, converged=conv, runs=runs, failed=mc["failed"],
+               baseline_method="output error", baseline_converged=oe_conv,
                iterations=statistics.median(r.iterations for r in mc["fe"]))
     )  # fmt: skip
     return figs
