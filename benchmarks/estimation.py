@@ -10,7 +10,10 @@
 (c) batch throughput of 200 maneuvers (quick: 40), 1 worker vs 2 processes (target >= 1.6x):
     ``benchmarks/estimation_batch.batch_figures``;
 (fe) filter error in turbulence: Monte Carlo bias, CRB, noise estimates beside output error
-    (``benchmarks/estimation_fem.fem_figures``).
+    (``benchmarks/estimation_fem.fem_figures``);
+(cb) coloured-residual corrected bounds: Monte-Carlo scatter of output error in turbulence
+    over the corrected and the plain standard errors, and the CPU they add
+    (``benchmarks/estimation_colored.colored_figures``).
 
     python benchmarks/estimation.py [--quick]
 
@@ -45,6 +48,7 @@ from analysis.estimation.synthetic import (  # noqa: E402
     short_period_maneuver,
 )
 from benchmarks._common import figure, write_results  # noqa: E402
+from benchmarks.estimation_colored import colored_figures  # noqa: E402
 from benchmarks.estimation_fem import fem_figures  # noqa: E402
 
 SP_PRIMARY = ("CLa", "Cma", "Cmq", "Cmde")
@@ -210,9 +214,11 @@ def main() -> None:
     if args.quick:
         figs = accuracy(runs=10, duration=12.0) + speed(repeat=1) + throughput(True)
         figs += fem_figures(True)
+        figs += colored_figures(runs=10, duration=8.0)
     else:
         figs = accuracy(runs=30, duration=30.0) + speed(repeat=5) + throughput(False)
         figs += fem_figures(False)
+        figs += colored_figures(runs=40, duration=12.0)
     name = "estimation_quick" if args.quick else "estimation"
     write_results(
         name,
