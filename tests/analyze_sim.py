@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from analysis.estimation import Maneuver, get_model
-from analysis.estimation.simulation import simulate
+from analysis.estimation.simulation import prepare, simulate
 from tests.catalog_fill import sim_aircraft_definition
 
 TRUTH = {"CL0": 0.35, "CLa": 5.2, "CLde": 0.4, "Cm0": 0.02, "Cma": -0.6, "Cmq": -12.0,
@@ -41,7 +41,8 @@ def fly(
     noise: float = NOISE,
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """A 3211 elevator input of ``step`` s from t = 1 s: time [s] from 0 and the channels
-    (alpha, q with white noise of ``noise``; qdot the exact derivative of the true q)."""
+    (alpha, q with white noise of ``noise``; qdot the model's q derivative with
+    white noise of 5 ``noise`` per s)."""
     mdl = get_model("short_period", outputs=("alpha", "q"))
     t = np.arange(0.0, duration, 1.0 / rate)
     de = np.full_like(t, -0.05)
@@ -52,12 +53,15 @@ def fly(
     vtas = 60.0 - 0.5 * t  # a slow deceleration: qbar varies, so CL0 and Cm0 are not biases
     sig = {"de": de, "qbar": 0.5 * 1.058 * vtas**2, "vtas": vtas, "theta": 0.05 + 0.005 * t,
            "alpha": np.zeros_like(t), "q": np.zeros_like(t)}  # fmt: skip
-    _, y = simulate(mdl, Maneuver(t, sig, "sim"), constants(definition()), values=truth, x0=x0)
+    man, c = Maneuver(t, sig, "sim"), constants(definition())
+    x, y = simulate(mdl, man, c, values=truth, x0=x0)
+    u = prepare(mdl, man, need_outputs=False, constants=c).inputs
+    xdot = mdl.state_fn(x, u, mdl.values() | truth, c)  # the exact state derivatives
     rng = np.random.default_rng(seed)
     ch = dict(sig)
     ch["alpha"] = y[:, 0] + noise * rng.standard_normal(t.size)
     ch["q"] = y[:, 1] + noise * rng.standard_normal(t.size)
-    ch["qdot"] = np.gradient(y[:, 1], t, edge_order=2)
+    ch["qdot"] = np.asarray(xdot[:, 1], dtype=float) + 5 * noise * rng.standard_normal(t.size)
     return t, ch
 
 

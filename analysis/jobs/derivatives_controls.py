@@ -159,7 +159,7 @@ def check_controls(method: str, given: Mapping[str, Any]) -> None:
     noise = given.get("noise")
     if isinstance(noise, str) and method == "fem" and noise in NOISE_MODES:
         raise EstimationError("fem estimates its noise; to fix it give a 1-sigma per output")
-    if method in ("oe", "soe") and noise is not None and not isinstance(noise, str):
+    if method in ("oe", "soe") and noise is not None and noise not in NOISE_MODES:
         raise EstimationError(f"{method} estimates R: noise must be 'diagonal' or 'full'")
     for k in ("max_iter", "tol"):
         v = given.get(k)

@@ -1,8 +1,8 @@
 """Job: drag polars of catalog maneuvers, written back as an analysis run with its polars.
 
 Reads each maneuver's time histories through ``ftdb.runs.maneuver_data`` (on the fastest
-rate group's time base), takes geometry, thrust table and configuration mass from the
-catalog, computes thrust from the aircraft's ``[thrust]`` table when the record has no
+rate group's time base, split where it jumps: one ``PolarManeuver`` per segment), takes
+geometry, thrust table and configuration mass from the catalog, computes thrust from the aircraft's ``[thrust]`` table when the record has no
 ``thrust`` channel, runs ``analysis.polar.direct_polar`` or ``model_polar`` and records, via
 ``ftdb.runs.RunRecorder``: estimates CD0, k, e (per Mach band), one ``DragPolar`` row per band
 and the per-sample CL-CD points as one store file (``AnalysisRun.store_path`` and each
@@ -74,8 +74,10 @@ def _load(
     *,
     corrections: Mapping[str, float] | None,
     use_compatibility: bool,
-) -> tuple[PolarManeuver, Any, AircraftInfo, dict[str, float]]:
-    from ftdb.runs import maneuver_data
+) -> tuple[list[PolarManeuver], Any, AircraftInfo, dict[str, float]]:
+    """The maneuver as one ``PolarManeuver`` per stretch between time-base jumps
+    (``ftdb.runs.time_segments``), the raw data, the aircraft and the corrections applied."""
+    from ftdb.runs import maneuver_data, time_segments
 
     raw = maneuver_data(catalog, maneuver_id)
     info = maneuver_aircraft(
@@ -111,9 +113,17 @@ def _load(
         mass = info.mass
     for s in SETTINGS:
         ch.pop(s, None)
-    data = PolarManeuver.from_arrays(
-        f"maneuver {maneuver_id}", time=frame.index.to_numpy(dtype=float), mass=mass, **ch
-    )
+    time = frame.index.to_numpy(dtype=float)
+    parts = time_segments(time)
+    data = [
+        PolarManeuver.from_arrays(
+            f"maneuver {maneuver_id}" + (f" segment {k + 1}" if len(parts) > 1 else ""),
+            time=time[sl],
+            mass=mass if np.ndim(mass) == 0 else np.asarray(mass)[sl],
+            **{n: v[sl] for n, v in ch.items()},
+        )  # fmt: skip
+        for k, sl in enumerate(parts)
+    ]
     return data, raw, info, corr
 
 
@@ -190,7 +200,11 @@ def run_polar(
         "configurations": sorted({str(i.configuration) for i in infos}),
         "corrections": {str(k): v for k, v in loaded[0][3].items()},
     }
-    data = [x[0] for x in loaded]
+    data = [m for x in loaded for m in x[0]]
+    data_ids = [i for i, x in zip(ids, loaded, strict=True) for _ in x[0]]
+    split = {str(i): len(x[0]) for i, x in zip(ids, loaded, strict=True) if len(x[0]) > 1}
+    if split:
+        params["segments"] = split  # maneuvers whose time base jumps: segments each
     with RunRecorder(
         catalog, kind="polar", method=method, model="CD = CD0 + k CL^2", parameters=params,
         inputs=[x[1] for x in loaded],
@@ -202,7 +216,7 @@ def run_polar(
         else:
             res = model_polar(data, **kw)
             points = polar_points(data, s=geo["s"], tilt=tilt, criteria=criteria)
-        points_path = catalog.store.write(_points_table(points, ids)).path
+        points_path = catalog.store.write(_points_table(points, data_ids)).path
         run.store_path = points_path
         band_dicts = tuple(_band_dict(f) for f in res.bands)
         for j, f in enumerate(res.bands):
