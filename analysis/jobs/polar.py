@@ -2,7 +2,8 @@
 
 Reads each maneuver's time histories through ``ftdb.runs.maneuver_data`` (on the fastest
 rate group's time base, split where it jumps: one ``PolarManeuver`` per segment), takes
-geometry, thrust table and configuration mass from the catalog, computes thrust from the aircraft's ``[thrust]`` table when the record has no
+geometry, thrust table and configuration mass from the catalog, computes thrust from the
+aircraft's ``[thrust]`` table when the record has no
 ``thrust`` channel, runs ``analysis.polar.direct_polar`` or ``model_polar`` and records, via
 ``ftdb.runs.RunRecorder``: estimates CD0, k, e (per Mach band), one ``DragPolar`` row per band
 and the per-sample CL-CD points as one store file (``AnalysisRun.store_path`` and each
