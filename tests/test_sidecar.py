@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ftdb.models import Configuration, Record
@@ -94,3 +95,32 @@ def test_bad_sidecar_writes_nothing(catalog, flight) -> None:
         ingest_path(catalog, csv, profile=prof)
     assert "flight.flight.json: maneuvers[0]" in str(exc.value)
     assert snapshot(catalog) == before
+
+
+def test_calm_air_turns_ground_velocity_into_air_data(catalog, tmp_path: Path) -> None:
+    """GNSS velocity and pressure altitude only: with calm_air the air data are derived and
+    say so; without it the file has no qbar (and the hint says how to get it)."""
+    from ftdb.derivations import derivation_hint
+
+    t = np.arange(0.0, 5.0, 0.1)
+    vn, ve = 60.0 + 0.5 * t, np.full(t.size, -20.0)
+    for name, calm in (("calm", True), ("windy", False)):
+        rows = ["time,vn,ve,vd,h", "s,m/s,m/s,m/s,m"]
+        rows += [f"{a:.1f},{b:.4f},{c:.4f},0,1000" for a, b, c in zip(t, vn, ve, strict=True)]
+        csv = tmp_path / f"{name}.csv"
+        csv.write_text("\n".join(rows) + "\n", encoding="utf-8")
+        (tmp_path / f"{name}.flight.json").write_text(json.dumps({"calm_air": calm}))
+        res = ingest_path(catalog, csv, force=True)  # same samples, other sidecar
+        chans = {c["name"]: c for c in catalog.record_detail(res.record_id)["channel_list"]}
+        if calm:
+            assert chans["vtas"]["source_name"] == (
+                "vn, ve, vd, h; calm air (sidecar calm_air); ISA temperature at h"
+            )
+            (df,) = catalog.read_channels(res.record_id, ["vtas", "qbar"]).values()
+            v = np.hypot(vn, ve)
+            np.testing.assert_allclose(df["vtas"].to_numpy(), v, rtol=1e-6)
+            rho = 1.111642  # ICAO standard atmosphere at 1000 m
+            np.testing.assert_allclose(df["qbar"].to_numpy(), 0.5 * rho * v**2, rtol=1e-5)
+        else:
+            assert "vtas" not in chans and "qbar" not in chans
+            assert "calm_air in the sidecar" in derivation_hint("qbar")
