@@ -1,0 +1,64 @@
+"""Diagnostics and both error bounds on a derivatives run: a clean 6-DOF short-period fit ends
+``done``; the same data with a deliberately wrong model ends ``warn`` with the reasons, both
+bounds per estimate and the checks in ``ftdb runs show``, and is listed by
+``ftdb runs list --status warn``."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+sim = pytest.importorskip("ftdb.sim")
+
+from analysis.jobs.derivatives import run_derivatives  # noqa: E402
+from ftdb.runs import list_runs, run_summary  # noqa: E402
+from tests.catalog_fill import add_maneuver_record  # noqa: E402
+from tests.cli_run import run_cli  # noqa: E402
+from tests.test_estimation_job import UNITS, _definition, noisy_short_period  # noqa: E402
+
+
+@pytest.fixture
+def one_maneuver(catalog):
+    catalog.add_aircraft(_definition())
+    ac = sim.get_aircraft("ftdb-light")
+    tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
+    t, ch = noisy_short_period(ac, tp, t0=1.0, dt=0.5, duration=8.0, seed=0, noise_seed=3)
+    add_maneuver_record(catalog, "ftdb-light", "S0", t, ch, UNITS, "short_period")
+    return catalog, ac.aero_for("clean")
+
+
+def test_clean_fit_is_done_and_a_wrong_model_warns(one_maneuver, capsys):
+    catalog, aero = one_maneuver
+    fixed = {"CLq": aero.CLq, "Cmadot": aero.Cmadot}
+    good = run_summary(catalog, run_derivatives(catalog, [1], fixed=fixed).run_id)
+    checks = good["result"]["diagnostics"]["checks"]
+    assert good["status"] == "done", good["result"].get("warnings")
+    assert {"whiteness", "tic", "std_error_ratio", "stability"} <= set(checks)
+    assert good["result"]["std_error_reported"] == "plain"
+    for e in good["estimates"]:
+        assert e["std_error_is"] == "plain" and e["std_error_plain"] == e["std_error"]
+        assert e["std_error_corrected"] > 0
+    # Cmq a third of its value: the fit converges, but residuals are coloured
+    bad_id = run_derivatives(catalog, [1], fixed={**fixed, "Cmq": aero.Cmq / 3}).run_id
+    bad = run_summary(catalog, bad_id)
+    assert bad["status"] == "warn"
+    assert any(w.startswith("whiteness:") for w in bad["result"]["warnings"])
+    assert bad["estimates"] and all(e["std_error_corrected"] for e in bad["estimates"])
+    assert [r["id"] for r in list_runs(catalog, status="warn")] == [bad_id]
+    code, out, err = run_cli(capsys, "runs", "show", str(bad_id))
+    assert code == 0, err
+    assert "fit diagnostics" in out and "warning: whiteness" in out and "se_corrected" in out
+    code, out, err = run_cli(capsys, "runs", "list", "--status", "warn", "--json")
+    assert code == 0, err
+    assert [r["id"] for r in json.loads(out)] == [bad_id]
+
+
+def test_equation_error_run_reports_corrected_bounds(one_maneuver):
+    catalog, _ = one_maneuver
+    run = run_summary(catalog, run_derivatives(catalog, [1], method="ee").run_id)
+    assert run["result"]["std_error_reported"] == "corrected"
+    for e in run["estimates"]:
+        assert e["std_error_is"] == "corrected" and e["std_error_corrected"] == e["std_error"]
+        assert e["std_error_plain"] > 0
+    assert "whiteness" in run["result"]["diagnostics"]["checks"]
