@@ -112,3 +112,118 @@ def test_longitudinal_file_matches_python_model(old):
     for pn in old_m.parameters:
         q = new_m.parameter(pn.name)
         assert (q.value, q.status, q.unit) == (pn.value, pn.status, pn.unit), pn.name
+
+
+_GOOD_SP = """
+name = "sp"
+structure = "short_period"
+inputs = ["de"]
+[coefficients]
+CL = { CL0 = "1", CLa = "alpha", CLde = "de" }
+Cm = { Cm0 = "1", Cma = "alpha", Cmq = "qhat", Cmde = "de" }
+"""
+_GOOD_LIN = """
+name = "lin"
+structure = "linear"
+states = ["alpha", "q"]
+inputs = ["de"]
+[matrices]
+A = [["Za", "1 + Zq"], ["Ma", "Mq"]]
+B = [["Zde"], ["Mde"]]
+"""
+
+
+@pytest.mark.parametrize(
+    ("base", "old", "new", "key"),
+    [
+        (_GOOD_SP, 'name = "sp"', 'name = "sp"\ncolour = "red"', "colour"),
+        (_GOOD_SP, 'structure = "short_period"', 'structure = "phugoid"', "structure"),
+        (
+            _GOOD_SP,
+            "[coefficients]",
+            '[normalization]\nrates = "c/2V"\n[coefficients]',
+            "normalization.rates",
+        ),
+        (
+            _GOOD_SP,
+            "[coefficients]",
+            '[normalization]\nrates = "b/2V"\n[coefficients]',
+            "normalization.rates",
+        ),
+        (
+            _GOOD_SP,
+            "[coefficients]",
+            '[normalization]\nspeed = "M"\n[coefficients]',
+            "normalization.speed",
+        ),
+        (
+            _GOOD_SP,
+            "[coefficients]",
+            '[dynamic_pressure]\nsource = "constant"\n[coefficients]',
+            "dynamic_pressure.density",
+        ),
+        (
+            _GOOD_SP,
+            "[coefficients]",
+            '[dynamic_pressure]\nsource = "radar"\n[coefficients]',
+            "dynamic_pressure.source",
+        ),
+        (_GOOD_SP, 'inputs = ["de"]', 'inputs = ["de"]\noutputs = ["alpha", "ny"]', "outputs"),
+        (_GOOD_SP, 'CLde = "de"', 'CLde = "de", CLq = "qbar_hat"', "coefficients.CL.CLq"),
+        (_GOOD_SP, 'CLde = "de"', 'CLde = "dr"', "coefficients.CL.CLde"),
+        (_GOOD_SP, "Cm = {", 'CX = { CX0 = "1" }\nCm = {', "coefficients.CX"),
+        (
+            _GOOD_SP,
+            'Cmde = "de" }',
+            'Cmde = "de" }\n[parameters]\nCmq = "frozen"',
+            "parameters.Cmq",
+        ),
+        (
+            _GOOD_SP,
+            'Cmde = "de" }',
+            'Cmde = "de" }\n[parameters]\nCmq = { statu = "free" }',
+            "parameters.Cmq.statu",
+        ),
+        (_GOOD_SP, 'Cmde = "de" }', 'Cmde = "de" }\n[parameters]\nCnr = "free"', "parameters.Cnr"),
+        (_GOOD_SP, 'Cmde = "de" }', 'Cmde = "de" }\n[parameters]\nCmq = "fixed"', "parameters.Cmq"),
+        (_GOOD_LIN, '"1 + Zq"', '"__import__(1)"', "matrices.A[0][1]"),
+        (_GOOD_LIN, '"1 + Zq"', '"Zq ** 2"', "matrices.A[0][1]"),
+        (_GOOD_LIN, '"1 + Zq"', '"1 +"', "matrices.A[0][1]"),
+        (_GOOD_LIN, 'B = [["Zde"], ["Mde"]]', 'B = [["Zde", "Mde"]]', "matrices.B"),
+        (_GOOD_LIN, "[matrices]", '[parameters]\nZw = "free"\n[matrices]', "parameters.Zw"),
+        (_GOOD_LIN, 'B = [["Zde"], ["Mde"]]', 'B = [["Zde"], ["Mde"]]\nE = [[1]]', "matrices.E"),
+        (_GOOD_LIN, "A = [", "A = [[", "not valid TOML"),
+    ],
+)
+def test_bad_model_file_is_one_line_naming_file_and_key(tmp_path, base, old, new, key):
+    from analysis.estimation import EstimationError, load_model_file
+
+    assert old in base
+    path = tmp_path / "bad_model.toml"
+    path.write_text(base.replace(old, new, 1), encoding="utf-8")
+    with pytest.raises(EstimationError) as exc:
+        load_model_file(path)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert str(path) in msg and key in msg, msg
+
+
+def test_good_model_files_load_and_hash(tmp_path):
+    import hashlib
+
+    from analysis.estimation import get_model, load_model_file
+    from analysis.estimation.models import available_models, builtin_file
+
+    path = tmp_path / "sp.toml"
+    path.write_text(_GOOD_SP, encoding="utf-8")
+    mf = load_model_file(path)
+    assert mf.sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert mf.record() == {"path": str(path), "sha256": mf.sha256, "text": _GOOD_SP}
+    assert mf.model.free == ("CL0", "CLa", "CLde", "Cm0", "Cma", "Cmq", "Cmde")
+    # inertias: the short period uses Iy only, the lateral model all of them
+    assert "ix" not in mf.model.constants and "iy" in mf.model.constants
+    assert {"ix", "iz", "ixz"} <= set(get_model("lateral").constants)
+    for name in ("short_period", "longitudinal", "lateral"):
+        assert name in available_models()
+        assert builtin_file(name).model.parameter_names == get_model(name).parameter_names
+    assert get_model("short_period").predicted == ("Cmadot",)

@@ -35,7 +35,6 @@ from analysis.estimation.models.spec import OUTPUTS, ModelSpec
 
 G0 = 9.80665
 _LONG = ("short_period", "longitudinal")
-_SPECIAL = ("1", "alpha", "beta", "qhat", "phat", "rhat", "Vhat", "alphadot_hat")
 _STATES = {
     "short_period": (("alpha", "q"), ("alpha", "q")),
     "longitudinal": (("V", "alpha", "theta", "q"), ("vtas", "alpha", "theta", "q")),
@@ -95,9 +94,11 @@ class _Setup:
             k: tuple((n, r) for n, r in spec.coefficients.get(k, {}).items() if r != "alphadot_hat")
             for k in (("CY", "Cl", "Cn") if self.lateral else ("CL", "CD", "Cm"))
         }
-        self.adot_terms = tuple(
-            n for n, r in spec.coefficients.get("Cm", {}).items() if r == "alphadot_hat"
-        )
+        self.adot = {
+            k: tuple(n for n, r in spec.coefficients.get(k, {}).items() if r == "alphadot_hat")
+            for k in ("CL", "CD", "Cm")
+        }
+        self.adot_terms = self.adot["Cm"]
         regs = {r for t in spec.coefficients.values() for r in t.values()}
         self.channel_regs = tuple(r for r in spec.inputs if r in regs)
         self.uses_v0 = self.over_v0 or "Vhat" in regs
@@ -196,6 +197,25 @@ def build_aero_model(spec: ModelSpec) -> Model:
     )
 
 
+def _adot_sum(p: Mapping[str, object], names: tuple[str, ...]):
+    """Sum of the alpha-dot derivatives ``names`` (0.0 when all are absent)."""
+    acc = 0.0
+    for n in names:
+        if not _is_zero(p[n]):
+            acc = acc + p[n]
+    return acc
+
+
+def _with_adot(p, s: _Setup, cl, cd, adot_hat):
+    """CL and CD with their alpha-dot terms (output equations)."""
+    cla, cda = _adot_sum(p, s.adot["CL"]), _adot_sum(p, s.adot["CD"])
+    if not _is_zero(cla):
+        cl = cl + cla * adot_hat
+    if not _is_zero(cda):
+        cd = cd + cda * adot_hat
+    return cl, cd
+
+
 def _control_regs(s: _Setup, u: Mapping[str, object], r: dict[str, object]) -> dict[str, object]:
     for k in s.channel_regs:
         r[k] = u[k]
@@ -253,6 +273,9 @@ def _short_period(s: _Setup):
             tmv = u["_m_tmv"]
             if not _is_zero(tmv):
                 adot = adot - tmv * np.sin(alpha + c["thrust_tilt"])
+        cla = _adot_sum(p, s.adot["CL"])
+        if not _is_zero(cla):  # CL holds alpha': solve the implicit equation
+            adot = adot / (1.0 + u["_m_k1"] * u["_m_kr"] * cla)
         cmo = _coef(p, mom, r)
         for n in adot_terms:
             if not _is_zero(p[n]):
@@ -280,6 +303,7 @@ def _short_period(s: _Setup):
                 cols.append(xdot[..., 1])
             else:
                 cl, cd = _coef(p, lift, r), _coef(p, drag, r)
+                cl, cd = _with_adot(p, s, cl, cd, xdot[..., 0] * u["_m_kr"])
                 fz = -u["_m_qbar"] * c["s"] * (cl * np.cos(alpha) + cd * np.sin(alpha))
                 if tf:
                     fz = fz - u["thrust"] * np.sin(c["thrust_tilt"])
@@ -325,9 +349,15 @@ def _longitudinal(s: _Setup):
         theta = x[..., 2]
         m, sw, g, t = c["mass"], c["s"], c["g"], thrust(u)
         sig = c["thrust_tilt"] if tf else 0.0
-        vdot = (-qbar * sw * cd + t * np.cos(alpha + sig)) / m - g * np.sin(theta - alpha)
         adot = (-qbar * sw * cl - t * np.sin(alpha + sig)) / (m * v) + q
         adot = adot + g / v * np.cos(theta - alpha)
+        cla = _adot_sum(p, s.adot["CL"])
+        if not _is_zero(cla):  # CL holds alpha': solve the implicit equation
+            adot = adot / (1.0 + qbar * sw / (m * v) * kr * cla)
+        cda = _adot_sum(p, s.adot["CD"])
+        if not _is_zero(cda):
+            cd = cd + cda * adot * kr
+        vdot = (-qbar * sw * cd + t * np.cos(alpha + sig)) / m - g * np.sin(theta - alpha)
         for n in adot_terms:
             cmo = cmo + p[n] * adot * kr
         qdot = qbar * sw * c["cbar"] / c["iy"] * cmo
@@ -338,6 +368,7 @@ def _longitudinal(s: _Setup):
     def h(x, xdot, u, p, c):
         c = s.consts(c)
         u, v, alpha, q, qbar, kr, cl, cd, _ = aero(x, u, p, c)
+        cl, cd = _with_adot(p, s, cl, cd, xdot[..., 1] * kr)
         cols = []
         t, sig = thrust(u), (c["thrust_tilt"] if tf else 0.0)
         for o in outputs:

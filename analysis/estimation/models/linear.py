@@ -25,7 +25,7 @@ def _entries(mat, rows: int, cols: int, label: str, where: str) -> list[_Entry]:
     if mat is None:
         return []
     if len(mat) != rows or any(not isinstance(r, list | tuple) or len(r) != cols for r in mat):
-        raise EstimationError(f"{where}: matrix {label} must be {rows} x {cols}")
+        raise EstimationError(f"{where}: {label}: must be a {rows} x {cols} matrix")
     out: list[_Entry] = []
     for i, row in enumerate(mat):
         for j, e in enumerate(row):
@@ -42,7 +42,7 @@ def _vector(vec, n: int, label: str, where: str) -> list[_Entry]:
     if vec is None:
         return []
     if not isinstance(vec, list | tuple) or len(vec) != n:
-        raise EstimationError(f"{where}: {label} must list {n} entries")
+        raise EstimationError(f"{where}: {label}: must list {n} entries")
     return _entries([[e] for e in vec], n, 1, label, where)
 
 
@@ -66,12 +66,13 @@ def linear_model(
     units: Mapping[str, str] | None = None,
     parameters: Mapping[str, Parameter] | None = None,
     where: str = "linear model",
+    key_prefix: str = "",
 ) -> Model:
     """A linear model; ``states`` are also the channels giving initial values; ``outputs``
     default to the states (C = identity). Parameters are the names in the entries, free with
     start value from ``values`` (default 0) and unit from ``units`` (default '1') unless
     ``parameters`` gives them (status, value, bounds). ``where`` names the source in
-    messages."""
+    messages, ``key_prefix`` is put before the matrix names there."""
     states, inputs = tuple(states), tuple(inputs)
     outputs = tuple(outputs) if outputs is not None else states
     nx, nu, ny = len(states), len(inputs), len(outputs)
@@ -79,12 +80,13 @@ def linear_model(
         if outputs != states:
             raise EstimationError(f"{where}: give C when the outputs are not the states")
         C = np.eye(nx).tolist()
-    ea = _entries(A, nx, nx, "A", where)
-    eb = _entries(B, nx, nu, "B", where)
-    ec = _entries(C, ny, nx, "C", where)
-    ed = _entries(D, ny, nu, "D", where)
-    ef = _vector(F0, nx, "F0", where)
-    ey = _vector(Y0, ny, "Y0", where)
+    k = key_prefix
+    ea = _entries(A, nx, nx, k + "A", where)
+    eb = _entries(B, nx, nu, k + "B", where)
+    ec = _entries(C, ny, nx, k + "C", where)
+    ed = _entries(D, ny, nu, k + "D", where)
+    ef = _vector(F0, nx, k + "F0", where)
+    ey = _vector(Y0, ny, k + "Y0", where)
     names: list[str] = []
     for _, _, e in ea + eb + ef + ec + ed + ey:
         if isinstance(e, Expression):

@@ -55,7 +55,7 @@ def build_model(spec: ModelSpec) -> Model:
     model = linear_model(
         spec.name, states=spec.states, inputs=spec.inputs, outputs=spec.outputs or None,
         A=m["A"], B=m.get("B"), C=m.get("C"), D=m.get("D"), F0=m.get("F0"), Y0=m.get("Y0"),
-        parameters=params, where=spec.source,
+        parameters=params, where=spec.source, key_prefix="matrices.",
     )  # fmt: skip
     if spec.description:
         from dataclasses import replace

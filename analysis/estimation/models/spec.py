@@ -141,7 +141,7 @@ def _table(source: str, key: str, v: Any, allowed: tuple[str, ...]) -> dict[str,
         raise _fail(source, key, "must be a table")
     for k in v:
         if k not in allowed:
-            raise _unknown(source, f"{key}.{k}", k, allowed)
+            raise _fail(source, f"{key}.{k}", f"unknown key (allowed: {', '.join(allowed)})")
     return v
 
 
@@ -185,7 +185,7 @@ def parse_spec(data: Mapping[str, Any], source: str) -> ModelSpec:
     allowed = _TOP_BY_STRUCTURE.get(structure, _TOP - {"states", "matrices"})
     for k in data:
         if k not in allowed:
-            raise _unknown(source, k, k, sorted(allowed))
+            raise _fail(source, k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
     name = data.get("name")
     if not isinstance(name, str) or not name:
         raise _fail(source, "name", 'a model file needs name = "..."')
@@ -282,8 +282,6 @@ def _coefficients(source: str, structure: str, table: Any, kw: Mapping[str, Any]
             if not isinstance(reg, str) or reg not in allowed_regs:
                 raise _unknown(source, f"{key}.{pname}", reg,
                                [*allowed_regs, "(or a channel listed in inputs)"])  # fmt: skip
-            if reg == "alphadot_hat" and coef != "Cm":
-                raise _fail(source, f"{key}.{pname}", "alphadot_hat is a Cm term only")
         out[coef] = dict(terms)
     return out
 
