@@ -158,11 +158,11 @@ def plan_derivations(
 
 
 def derivation_hint(channel: str) -> str:
-    """How to get ``channel`` from a file, e.g. ``"qbar: map ps and qc (or pt), or vtas (or
-    vcas, veas, mach) with h (pressure altitude), or ... in the profile"``."""
+    """How to get ``channel`` from a file, e.g. ``"qbar: in the profile map qbar itself, or ps
+    and qc (or pt), or vtas (or vcas, veas, mach) with h (pressure altitude), or ..."``."""
     hints = [r.hint for r in ROUTES if channel in r.outputs]
     if hints:
-        return f"{channel}: map {channel} itself, or {', or '.join(hints)} in the profile"
+        return f"{channel}: in the profile map {channel} itself, or {', or '.join(hints)}"
     what = _SOURCE.get(channel)
     if what:
         return f"{channel}: not derived at ingest; map the {what} channel to {channel}"

@@ -134,5 +134,6 @@ def test_hints_name_the_profile_entries() -> None:
     t = derivation_hint("theta")
     assert t.startswith("theta: not derived") and "pitch attitude" in t
     line = missing_channels_hint(["qbar", "theta", "qbar"])
-    assert line.startswith("lacks channel(s) qbar, theta (qbar: map") and "\n" not in line
+    assert line.startswith("lacks channel(s) qbar, theta (qbar: in the profile map qbar")
+    assert "\n" not in line
     assert missing_channels_hint([]) == ""
