@@ -6,6 +6,7 @@ bounds per estimate and the checks in ``ftdb runs show``, and is listed by
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
 import pytest
 
@@ -62,3 +63,25 @@ def test_equation_error_run_reports_corrected_bounds(one_maneuver):
         assert e["std_error_is"] == "corrected" and e["std_error_corrected"] == e["std_error"]
         assert e["std_error_plain"] > 0
     assert "whiteness" in run["result"]["diagnostics"]["checks"]
+
+
+def test_filter_error_diagnostics_without_corrected_bounds():
+    """Filter error (no corrected bound): innovations' whiteness and TIC, correlation and
+    bounds are checked; the bound ratio is skipped, and the reported bound is the plain one."""
+    import numpy as np
+
+    from analysis.estimation.fit_quality import fit_quality
+    from analysis.jobs.derivatives_checks import bounds_and_diagnostics, estimate_extra
+
+    rng = np.random.default_rng(0)
+    z = np.sin(np.linspace(0, 20, 500))[:, None]
+    quality = (fit_quality(z, z + 0.01 * rng.standard_normal(z.shape)),)
+    sd = {"a": 1.0, "b": 2.0}
+    res = SimpleNamespace(names=("a", "b"), correlation=np.eye(2), std_errors=sd, quality=quality)
+    out = bounds_and_diagnostics("fem", res=res, model=SimpleNamespace(outputs=("x",)))
+    checks = out["diagnostics"]["checks"]
+    assert out["std_errors_corrected"] == {} and out["std_error_reported"] == "plain"
+    assert checks["std_error_ratio"]["status"] == "skipped"
+    assert checks["whiteness"]["status"] == "pass" and checks["correlation"]["status"] == "pass"
+    assert estimate_extra(out, "a") == {"std_error_plain": 1.0, "std_error_corrected": None,
+                                        "std_error_is": "plain"}  # fmt: skip
