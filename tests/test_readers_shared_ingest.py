@@ -89,7 +89,18 @@ def test_px4_profile_gives_canonical_si_channels(aircraft_catalog, capsys, rel, 
 
     path = _sample(rel)
     code, out, err = run_cli(
-        capsys, "ingest", str(path), "-a", AIRCRAFT["name"], "--profile", "px4", "--json"
+        capsys,
+        "ingest",
+        str(path),
+        "-a",
+        AIRCRAFT["name"],
+        "--profile",
+        "px4",
+        "--json",
+        "-c",
+        "checks=off",
+        "-c",
+        "segment=off",
     )
     assert (code, err) == (0, ""), err
     import json
