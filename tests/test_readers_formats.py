@@ -597,3 +597,16 @@ def test_ch10_pcm_unpacked_minor_frames(tmp_path):
     np.testing.assert_array_equal(g.channels["sfid"].values, np.arange(n))
     np.testing.assert_array_equal(g.time, stamps * 100)
     assert g.nominal_rate_hz() == pytest.approx(200.0)
+
+
+def test_names_in_two_groups_are_qualified_when_streamed_too(samples, monkeypatch):
+    from ingest.readers import hdf5
+
+    path, _, truth = samples["channels.h5"]
+    monkeypatch.setattr(hdf5, "LOAD_LIMIT_VALUES", 0)  # lazy groups, read in chunks
+    g = read(path).group("table")
+    assert not g.is_loaded and list(g.channels) == ["table/h", "flag"]
+    chunks = list(g.iter_chunks(7))
+    assert all(set(c.values) == {"table/h", "flag"} for c in chunks)
+    h = np.concatenate([c.values["table/h"] for c in chunks])
+    np.testing.assert_array_equal(h, truth.groups["table"][1]["table/h"])
