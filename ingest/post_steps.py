@@ -131,8 +131,17 @@ def _sidecar_maneuvers(ctx: IngestContext) -> None:
         return
     from ftdb.models import Maneuver
     from ftdb.vocab import AXES, INPUT_TYPES, MANEUVER_TYPES
+    from ingest.options import IngestError
 
+    end = float(ctx.record.duration or 0.0)
     for i, m in enumerate(ctx.sidecar.maneuvers):
+        where = f"{ctx.sidecar.path}: maneuvers[{i}]"
+        if end > 0 and float(m["t_start"]) >= end:
+            raise IngestError(
+                ctx.path, f"{where}: t_start {m['t_start']} s is after the record's end ({end:g} s)"
+            )
+        if end > 0 and float(m["t_end"]) > end + 1e-6:
+            ctx.notes.append(f"{where}: t_end {m['t_end']} s is after the record's end ({end:g} s)")
         mtype = str(m.get("type", "other"))
         if mtype not in MANEUVER_TYPES:
             ctx.notes.append(f"sidecar maneuver {i}: type {mtype!r} unknown, stored as 'other'")

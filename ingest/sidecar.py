@@ -114,6 +114,12 @@ def read_sidecar(path: str | Path) -> Sidecar:
     if isinstance(cfg, list):
         cfg = [str(c) for c in cfg]
     elif isinstance(cfg, dict):
+        from ftdb.guards import CONFIGURATION_KEYS
+
+        bad = [k for k in cfg if k not in CONFIGURATION_KEYS]
+        if bad:
+            known = ", ".join(CONFIGURATION_KEYS)
+            raise SidecarError(f"{p}: configuration.{bad[0]}: unknown key; known: {known}")
         try:
             check_configuration(cfg)
         except ValueError as exc:

@@ -55,6 +55,7 @@ def test_values_are_parsed_in_si(tmp_path: Path) -> None:
         ({"iy": True}, "iy: must be a number in kg m^2"),
         ({"configuration": {"name": "c", "flaps_deg": "abc"}}, "configuration.flaps_deg:"),
         ({"configuration": {"name": "c", "gear": "maybe"}}, "configuration.gear:"),
+        ({"configuration": {"name": "c", "flap": 10}}, "configuration.flap: unknown key"),
         ({"maneuvers": [{"t_start": 5.0, "t_end": 2.0}]}, "maneuvers[0]: t_start 5.0 s is not"),
         ({"maneuvers": [{"t_start": "a", "t_end": 2.0}]}, "maneuvers[0].t_start: must be a"),
         ({"maneuvers": [{"t_start": 1, "t_end": 2, "type": 3}]}, "maneuvers[0].type: must be"),
@@ -94,6 +95,12 @@ def test_bad_sidecar_writes_nothing(catalog, flight) -> None:
     with pytest.raises(IngestError) as exc:
         ingest_path(catalog, csv, profile=prof)
     assert "flight.flight.json: maneuvers[0]" in str(exc.value)
+    assert snapshot(catalog) == before
+    # a maneuver after the record's end (10 s) is refused in the transaction: nothing kept
+    late = {**GOOD, "maneuvers": [{"t_start": 12.0, "t_end": 20.0, "type": "short_period"}]}
+    csv.with_name(csv.stem + ".flight.json").write_text(json.dumps(late))
+    with pytest.raises(IngestError, match=r"maneuvers\[0\]: t_start 12.0 s is after the record"):
+        ingest_path(catalog, csv, profile=prof)
     assert snapshot(catalog) == before
 
 
