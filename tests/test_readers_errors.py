@@ -281,3 +281,21 @@ def test_library_failures_in_one_line_and_nothing_on_stderr(
     for frag in fragments:
         assert frag in msg, msg
     assert capfd.readouterr() == ("", "")
+
+
+def test_library_messages_are_collected_not_printed(capfd):
+    import logging
+    import warnings
+
+    from ingest.readers._common import library_messages
+
+    log = logging.getLogger("asammdf")
+    before = (log.handlers[:], log.propagate)
+    with library_messages("asammdf") as got:
+        logging.getLogger("asammdf").error("Expected block @0x10")
+        warnings.warn("Mean of empty slice", RuntimeWarning, stacklevel=1)
+        warnings.warn("old API", DeprecationWarning, stacklevel=1)
+        _ = np.zeros(2) / 0.0  # a floating-point notice: ignored
+    assert got == ["Expected block @0x10", "Mean of empty slice"]
+    assert capfd.readouterr() == ("", "")
+    assert (log.handlers, log.propagate) == before  # the logger as it was

@@ -267,8 +267,9 @@ def _renamed_loader(loader: Callable[[int], Iterator[Chunk]], new: dict[str, str
 @contextlib.contextmanager
 def library_messages(*loggers: str) -> Iterator[list[str]]:
     """Collect what a library would print to stderr while the block runs: records of the
-    named loggers (``asammdf - ERROR ...``), Python warnings (numpy RuntimeWarnings) and
-    numpy floating-point notices (ignored). Yields the list of one-line messages."""
+    named loggers (``asammdf - ERROR ...``), Python warnings (numpy RuntimeWarnings; the
+    deprecation kinds are dropped) and numpy floating-point notices (ignored). Yields the list
+    of one-line messages."""
     messages: list[str] = []
 
     class _Collect(logging.Handler):
@@ -286,7 +287,10 @@ def library_messages(*loggers: str) -> Iterator[list[str]]:
         with warnings.catch_warnings(record=True) as caught, np.errstate(all="ignore"):
             warnings.simplefilter("always")
             yield messages
-        messages.extend(" ".join(str(w.message).split()) for w in caught)
+        dev = (DeprecationWarning, PendingDeprecationWarning, FutureWarning)  # not for users
+        messages.extend(
+            " ".join(str(w.message).split()) for w in caught if not issubclass(w.category, dev)
+        )
     finally:
         for log, handlers, propagate in saved:
             log.handlers[:] = handlers
