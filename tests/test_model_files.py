@@ -122,6 +122,15 @@ inputs = ["de"]
 CL = { CL0 = "1", CLa = "alpha", CLde = "de" }
 Cm = { Cm0 = "1", Cma = "alpha", Cmq = "qhat", Cmde = "de" }
 """
+_GOOD_LAT = """
+name = "lat"
+structure = "lateral"
+inputs = ["da", "dr"]
+[coefficients]
+CY = { CYb = "beta", CYr = "rhat", CYdr = "dr" }
+Cl = { Clb = "beta", Clp = "phat", Clr = "rhat", Clda = "da", Cldr = "dr" }
+Cn = { Cnb = "beta", Cnp = "phat", Cnr = "rhat", Cnda = "da", Cndr = "dr" }
+"""
 _GOOD_LIN = """
 name = "lin"
 structure = "linear"
@@ -227,3 +236,33 @@ def test_good_model_files_load_and_hash(tmp_path):
         assert name in available_models()
         assert builtin_file(name).model.parameter_names == get_model(name).parameter_names
     assert get_model("short_period").predicted == ("Cmadot",)
+
+
+@pytest.mark.parametrize("structure", ["short_period", "lateral"])
+def test_isa_density_equals_constant_density_at_that_altitude(tmp_path, structure):
+    """qbar from ISA(h) V^2/2 (ftdb.atmosphere) against a constant density file at rho(h)."""
+    from analysis.estimation import load_model_file
+    from ftdb.atmosphere import density
+
+    base = _GOOD_SP if structure == "short_period" else _GOOD_LAT
+    h = 2500.0
+    files = {}
+    for tag, dp in (("isa", 'source = "isa"'), ("rho", f"source = \"constant\"\ndensity = "
+                                                       f"{float(density(h))!r}")):  # fmt: skip
+        path = tmp_path / f"{tag}.toml"
+        path.write_text(base.replace("[coefficients]", f"[dynamic_pressure]\n{dp}\n"
+                                     "[coefficients]"), encoding="utf-8")  # fmt: skip
+        files[tag] = load_model_file(path).model
+    assert "h" in files["isa"].inputs and "qbar" not in files["isa"].inputs
+    rng = np.random.default_rng(2)
+    nx = len(files["isa"].states)
+    x = rng.normal(size=(3, 5, nx)) * 0.1
+    u = {k: rng.normal(size=5) * 0.05 for k in ("de", "da", "dr", "alpha", "theta", "q")}
+    u |= {"vtas": np.full(5, 70.0), "h": np.full(5, h)}
+    c = AIRCRAFT.as_dict()
+    m_isa, m_rho = files["isa"], files["rho"]
+    p = {k: v + 0.1 for k, v in m_isa.values().items()}
+    ui = m_isa.input_signals(u) | m_isa.input_fn(m_isa.input_signals(u), c)
+    ur = m_rho.input_signals(u) | m_rho.input_fn(m_rho.input_signals(u), c)
+    np.testing.assert_allclose(m_isa.state_fn(x, ui, p, c), m_rho.state_fn(x, ur, p, c),
+                               rtol=1e-12)  # fmt: skip

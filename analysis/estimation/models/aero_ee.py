@@ -14,7 +14,6 @@ from analysis.estimation.models.base import Regression, SignalView
 if TYPE_CHECKING:
     from analysis.estimation.models.aero import _Setup
 
-# ------------------------------------------------------------------------------------------
 Fn = Callable[[SignalView, Mapping[str, float]], np.ndarray]
 
 
