@@ -110,3 +110,33 @@ def test_duplicate_labels_still_fail_in_one_line(tmp_path: Path) -> None:
     with pytest.raises(ReaderError, match="duplicate channel name") as exc:
         read(p)
     assert exc.value.channel == "alpha" and "\n" not in str(exc.value)
+
+
+def test_v73_file_in_the_same_layout(tmp_path: Path) -> None:
+    import struct
+
+    import h5py
+
+    from tests.readers_samples import MAT73_HEADER
+
+    p = tmp_path / "sidpac73.mat"
+    t = np.arange(N) * DT
+    fdata = np.zeros((N, len(LABELS)))
+    fdata[:, 0], fdata[:, 2] = t, np.sin(t)
+    labels = ["time (sec)", "", "alpha (deg) *", *[""] * (len(LABELS) - 3)]
+    width = max(len(s) for s in labels) + 2
+    with h5py.File(p, "w", userblock_size=512) as f:
+        d = f.create_dataset("fdata", data=fdata.T)  # MATLAB order: HDF5 (k, N)
+        d.attrs["MATLAB_class"] = np.bytes_("double")
+        chars = np.array([[ord(c) for c in s.ljust(width)] for s in labels], dtype=np.uint16)
+        v = f.create_dataset("varlab", data=chars.T)
+        v.attrs["MATLAB_class"] = np.bytes_("char")
+    header = MAT73_HEADER.ljust(116) + b"\0" * 8 + struct.pack("<H", 0x0200) + b"IM"
+    with open(p, "r+b") as f:
+        f.write(header.ljust(512, b"\0"))
+    rec = read(p)
+    assert rec.format == "mat73"
+    (g,) = rec.groups
+    assert {n: c.unit for n, c in g.channels.items()} == {"alpha": "deg"}
+    assert rec.metadata["skipped_columns"] == [2, 4, 5, 6, 7, 8]
+    np.testing.assert_array_equal(g.channels["alpha"].values, np.sin(t))
