@@ -225,6 +225,14 @@ def test_ulog_truncated(tmp_path):
     (warning,) = rec.metadata["warnings"]
     assert warning.startswith("truncated: incomplete last message at byte offset")
     assert len(rec.groups) > 10
+    bad = bytearray(data)
+    for k in range(400_000, 400_200):
+        bad[k] ^= 0x5A
+    p = tmp_path / "corrupt.ulg"
+    p.write_bytes(bytes(bad))
+    with pytest.raises(ReaderError, match="unknown message type") as exc:
+        read(p)  # the first message header inside the damaged bytes
+    assert exc.value.offset is not None and 400_000 <= exc.value.offset < 400_200
 
 
 def test_ch10_corrupt_and_truncated(tmp_path, good):

@@ -45,26 +45,34 @@ def can_read(path: str | PathLike[str]) -> bool:
         return False
 
 
-def truncation_offset(path: Path) -> int | None:
-    """Byte offset of a message cut by the end of file, ``None`` if the file ends cleanly.
-
-    Walks the message headers (uint16 size, uint8 type) after the 16-byte file header; stops
-    without a verdict at an unknown message type (e.g. padding before appended data).
-    """
+def _walk(path: Path) -> tuple[str, int]:
+    """Walk the message headers (uint16 size, uint8 type) after the 16-byte file header:
+    ``("end", n)`` for a clean end, ``("cut", offset)`` for a message cut by the end of file,
+    ``("unknown", offset)`` at a byte that is no message type (padding before appended
+    data, or corruption)."""
     data = path.read_bytes()
     n = len(data)
     if n < 16:
-        return 0
+        return "cut", 0
     off = 16
     unpack = struct.Struct("<HB").unpack_from
     while off + 3 <= n:
         size, mtype = unpack(data, off)
         if mtype not in _MSG_TYPES:
-            return None
+            return "unknown", off
         if off + 3 + size > n:
-            return off
+            return "cut", off
         off += 3 + size
-    return off if off != n else None
+    return ("end", n) if off == n else ("cut", off)
+
+
+def truncation_offset(path: Path) -> int | None:
+    """Byte offset of a message cut by the end of file, ``None`` if the file ends cleanly.
+
+    Stops without a verdict at an unknown message type (e.g. padding before appended data).
+    """
+    kind, off = _walk(path)
+    return off if kind == "cut" else None
 
 
 def _gps_start(ulog: Any) -> datetime | None:
@@ -97,8 +105,12 @@ def read(
         raise ReaderError(p, f"corrupt ULog file: {type(e).__name__}: {e}") from None
     if ulog.file_corruption:
         note = " ".join(out.getvalue().split())[:200]
+        kind, off = _walk(p)
+        where = {"offset": off} if kind != "end" else {}
+        if kind == "unknown":
+            note = note or f"unknown message type {p.read_bytes()[off + 2]:#04x}"
         raise ReaderError(
-            p, f"corrupt or truncated ULog file ({note or 'pyulog flagged corruption'})"
+            p, f"corrupt or truncated ULog file ({note or 'pyulog flagged corruption'})", **where
         )
     warnings: list[str] = []
     if not header_only and not ulog.data_list:
