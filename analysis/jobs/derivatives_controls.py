@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from analysis.estimation import EstimationError, Maneuver, Model
+from analysis.jobs.derivatives_fit import type_mismatch
 
 X0_MODES = ("estimate", "first", "smoothed")
 START_KINDS = ("ee", "predicted")
@@ -31,17 +32,6 @@ TAKES = {
     "ee": set(),
     "swr": set(),
 }
-# the axes a maneuver type excites; a model fits a maneuver that excites one of its axes
-TYPE_AXES = {
-    "short_period": ("pitch",), "phugoid": ("pitch",), "roller_coaster": ("pitch",),
-    "windup_turn": ("pitch",), "thrust_input": ("pitch", "thrust"), "flap_input": ("pitch",),
-    "aileron_roll": ("roll",), "bank_to_bank": ("roll",), "rudder_input": ("yaw",),
-    "dutch_roll": ("yaw", "roll"), "steady_heading_sideslip": ("yaw", "roll"),
-}  # fmt: skip
-MODEL_AXES = {"short_period": ("pitch",), "longitudinal": ("pitch", "thrust"),
-              "lateral": ("roll", "yaw")}  # fmt: skip
-MODEL_FOR_AXIS = {"pitch": "short_period", "thrust": "longitudinal", "roll": "lateral",
-                  "yaw": "lateral"}  # fmt: skip
 CONTROLS = ("de", "da", "dr", "df", "throttle")
 MIN_EXCITATION = np.radians(0.1)  # peak-to-peak control motion below this is no input [rad]
 
@@ -284,16 +274,9 @@ def check_model_fits(
     """Refuse (one line) a model on maneuvers that do not excite it: a built-in model on a
     maneuver type or axis of the other axes, or any model whose control inputs do not move
     on a maneuver. ``infos``: (maneuver id, ``ManeuverData.info``)."""
-    axes = MODEL_AXES.get(model)
-    for mid, info in infos:
-        typ, axis = info.get("type") or "", info.get("axis") or "none"
-        have = TYPE_AXES.get(typ) or ((axis,) if axis in MODEL_FOR_AXIS else ())
-        if axes is not None and have and not set(have) & set(axes):
-            fits = MODEL_FOR_AXIS[have[0]]
-            raise EstimationError(
-                f"model {model} does not fit maneuver {mid} ({typ}, {'/'.join(have)} axis): "
-                f"use --model {fits}, or --force to run it anyway"
-            )
+    msg = type_mismatch(model, infos)
+    if msg:
+        raise EstimationError(msg)
     controls = [u for u in mdl.inputs if u in CONTROLS]
     for m in mans:
         still = [u for u in controls if m.has(u) and np.ptp(m[u]) < MIN_EXCITATION]

@@ -173,6 +173,16 @@ FORCE_OPTION = typer.Option(
 )
 
 
+def _model_fits(cat, maneuvers: str, model: str) -> None:
+    """Refuse a built-in model on maneuvers of another axis before the estimators load."""
+    from analysis.jobs.derivatives_fit import maneuver_labels, type_mismatch
+    from analysis.jobs.lookup import resolve_maneuvers
+
+    msg = type_mismatch(model, maneuver_labels(cat, resolve_maneuvers(cat, maneuvers)))
+    if msg:
+        raise CliError(msg)
+
+
 def _controls(start, x0, max_iter, tol, gain, interpolation, noise, force) -> dict:
     """Run-control keywords of the job; values checked before the heavy imports."""
     if interpolation is not None and interpolation not in ("linear", "hold"):
@@ -253,6 +263,9 @@ def derivatives(
     fit quality, modal characteristics (MIL-F-8785C levels) and, in the store, the measured and
     model time histories with residuals."""
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
+    cat = open_catalog()
+    if not force:
+        _model_fits(cat, maneuvers, model)
     from analysis.estimation import EstimationError
     from analysis.jobs.derivatives import METHODS, check_derivatives, run_derivatives
 
@@ -262,7 +275,7 @@ def derivatives(
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     job = run_derivatives if not check else check_derivatives
     try:
-        res = job(open_catalog(), maneuvers, model=model, method=method, validate=validate,
+        res = job(cat, maneuvers, model=model, method=method, validate=validate,
                   **opts, **ctl)  # fmt: skip
     except EstimationError as exc:
         raise CliError(str(exc)) from exc
@@ -333,6 +346,9 @@ def batch(
     import sys
 
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
+    cat = open_catalog()
+    if not force:
+        _model_fits(cat, maneuvers, model)
     from analysis.estimation import EstimationError
     from analysis.jobs.batch import run_batch
     from analysis.jobs.derivatives import METHODS
@@ -341,7 +357,6 @@ def batch(
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
     plugins = _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
-    cat = open_catalog()
     kw = dict(model=model, method=method, workers=workers, plugins=plugins, **opts, **ctl)
     try:
         if as_json or not sys.stderr.isatty():
