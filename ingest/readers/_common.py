@@ -242,7 +242,7 @@ def qualify_collisions(groups: list[RateGroup], sep: str = "/") -> list[RateGrou
     for g in groups:
         for name in g.channels:
             count[name] = count.get(name, 0) + 1
-    out = []
+    out: list[RateGroup] = []
     for g in groups:
         new = {k: f"{g.name}{sep}{k}" for k in g.channels if count[k] > 1}
         if not new:
@@ -256,7 +256,11 @@ def qualify_collisions(groups: list[RateGroup], sep: str = "/") -> list[RateGrou
     return out
 
 
-def _renamed_loader(loader: Callable[[int], Iterator[Chunk]], new: dict[str, str]):
+def _renamed_loader(
+    loader: Callable[[int], Iterator[Chunk]], new: dict[str, str]
+) -> Callable[[int], Iterator[Chunk]]:
+    """``loader`` whose chunks carry the channels' new names."""
+
     def load(max_rows: int) -> Iterator[Chunk]:
         for c in loader(max_rows):
             yield replace(c, values={new.get(k, k): v for k, v in c.values.items()})
