@@ -610,3 +610,22 @@ def test_names_in_two_groups_are_qualified_when_streamed_too(samples, monkeypatc
     assert all(set(c.values) == {"table/h", "flag"} for c in chunks)
     h = np.concatenate([c.values["table/h"] for c in chunks])
     np.testing.assert_array_equal(h, truth.groups["table"][1]["table/h"])
+
+
+def test_mdf4_name_in_two_groups_is_qualified(tmp_path):
+    from asammdf import MDF, Signal
+
+    p = tmp_path / "twice.mf4"
+    t1, t2 = np.arange(50) * 0.02, np.arange(10) * 0.1
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(np.sin(t1), t1, name="alpha", unit="deg")], acq_name="fast")
+    mdf.append(
+        [Signal(np.cos(t2), t2, name="alpha", unit="deg"), Signal(t2, t2, name="h", unit="ft")],
+        acq_name="slow",
+    )
+    mdf.save(p, overwrite=True)
+    mdf.close()
+    rec = read(p)
+    assert list(rec.group("fast").channels) == ["fast/alpha"]
+    assert list(rec.group("slow").channels) == ["slow/alpha", "h"]
+    np.testing.assert_allclose(rec.group("slow").channels["slow/alpha"].values, np.cos(t2))
