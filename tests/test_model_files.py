@@ -220,7 +220,7 @@ def test_bad_model_file_is_one_line_naming_file_and_key(tmp_path, base, old, new
 def test_good_model_files_load_and_hash(tmp_path):
     import hashlib
 
-    from analysis.estimation import get_model, load_model_file
+    from analysis.estimation import EstimationError, get_model, load_model_file
     from analysis.estimation.models import available_models, builtin_file
 
     path = tmp_path / "sp.toml"
@@ -236,6 +236,10 @@ def test_good_model_files_load_and_hash(tmp_path):
         assert name in available_models()
         assert builtin_file(name).model.parameter_names == get_model(name).parameter_names
     assert get_model("short_period").predicted == ("Cmadot",)
+    # outputs chosen at load time (the job's --outputs), checked against the structure
+    assert load_model_file(path, outputs=("alpha", "q", "nz")).model.outputs == ("alpha", "q", "nz")
+    with pytest.raises(EstimationError, match=r"sp\.toml: outputs: unknown output\(s\) \['ay'\]"):
+        load_model_file(path, outputs=("alpha", "ay"))
 
 
 @pytest.mark.parametrize("structure", ["short_period", "lateral"])

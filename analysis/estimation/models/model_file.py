@@ -7,7 +7,7 @@ import copy
 import hashlib
 import tomllib
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from importlib import resources
 from pathlib import Path
@@ -17,7 +17,7 @@ from analysis.estimation.errors import EstimationError
 from analysis.estimation.models.aero import build_aero_model
 from analysis.estimation.models.base import Model, Parameter
 from analysis.estimation.models.linear import linear_model
-from analysis.estimation.models.spec import ModelSpec, parse_spec, read_spec
+from analysis.estimation.models.spec import OUTPUTS, ModelSpec, parse_spec, read_spec
 
 BUILTIN = ("short_period", "longitudinal", "lateral")
 
@@ -58,14 +58,13 @@ def build_model(spec: ModelSpec) -> Model:
         parameters=params, where=spec.source, key_prefix="matrices.",
     )  # fmt: skip
     if spec.description:
-        from dataclasses import replace
-
         model = replace(model, description=spec.description)
     return model
 
 
-def load_model_file(path: str | Path) -> ModelFile:
-    """Read, validate and build the model file at ``path``."""
+def load_model_file(path: str | Path, *, outputs: Sequence[str] | None = None) -> ModelFile:
+    """Read, validate and build the model file at ``path``; ``outputs`` (when given) replace
+    the file's outputs (nondimensional structures; a linear model's are set by its C)."""
     p = Path(path)
     try:
         raw = p.read_bytes()
@@ -76,7 +75,25 @@ def load_model_file(path: str | Path) -> ModelFile:
     except UnicodeDecodeError:
         raise EstimationError(f"{p}: a model file must be UTF-8 text") from None
     spec = read_spec(text, str(p))
+    if outputs and tuple(outputs) != spec.outputs:
+        spec = _with_outputs(spec, tuple(outputs))
     return ModelFile(build_model(spec), text, hashlib.sha256(raw).hexdigest(), str(p), spec)
+
+
+def _with_outputs(spec: ModelSpec, outputs: tuple[str, ...]) -> ModelSpec:
+    if spec.structure == "linear":
+        raise EstimationError(
+            f"{spec.where('outputs')}: a linear model's outputs are set by the file "
+            f"({list(spec.outputs or spec.states)}); change them there, not with outputs"
+        )
+    allowed = OUTPUTS[spec.structure]
+    bad = [o for o in outputs if o not in allowed]
+    if bad:
+        raise EstimationError(
+            f"{spec.where('outputs')}: unknown output(s) {bad} for structure "
+            f"{spec.structure!r} (allowed: {', '.join(allowed)})"
+        )
+    return replace(spec, outputs=outputs)
 
 
 def is_model_file(name: str) -> bool:
