@@ -149,14 +149,22 @@ def tas_from_eas(veas: ArrayLike, rho: ArrayLike) -> np.ndarray:
 CP_AIR = GAMMA * R_AIR / (GAMMA - 1.0)  # J/(kg K)
 
 
-def _from_mach(ps: np.ndarray, mach: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
-    """Every air-data quantity from static pressure [Pa], Mach and static temperature [K]."""
+def _from_mach(
+    ps: np.ndarray,
+    mach: np.ndarray,
+    t: np.ndarray,
+    *,
+    h: np.ndarray | None = None,
+    qc: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Every air-data quantity from static pressure [Pa], Mach and static temperature [K]
+    (``h`` and ``qc`` when the caller has them already)."""
     vtas = mach * speed_of_sound(t)
     rho = density_from(ps, t)
-    qc = impact_pressure(mach, ps)
+    qc = impact_pressure(mach, ps) if qc is None else np.asarray(qc, dtype=float)
     return {
         "ps": ps,
-        "h": pressure_altitude(ps),
+        "h": pressure_altitude(ps) if h is None else np.asarray(h, dtype=float),
         "qc": qc,
         "mach": mach,
         "vcas": cas_from_qc(qc),
@@ -174,8 +182,9 @@ def air_data(ps: ArrayLike, qc: ArrayLike, tt: ArrayLike | None = None) -> dict[
     is the ISA temperature at the pressure altitude."""
     ps = np.asarray(ps, dtype=float)
     mach = mach_from_pressures(qc, ps)
-    t = temperature(pressure_altitude(ps)) if tt is None else static_temperature(tt, mach)
-    return _from_mach(ps, mach, t)
+    h = pressure_altitude(ps)
+    t = temperature(h) if tt is None else static_temperature(tt, mach)
+    return _from_mach(ps, mach, t, h=h, qc=qc)
 
 
 def air_data_from_airspeed(
@@ -202,10 +211,12 @@ def air_data_from_airspeed(
         ps = pressure(h)
     ps = np.asarray(ps, dtype=float)
     t_isa = temperature(pressure_altitude(ps) if h is None else h)
+    qc = None
     if mach is not None:
         m = np.asarray(mach, dtype=float)
     elif vcas is not None:
-        m = mach_from_pressures(qc_from_cas(vcas), ps)
+        qc = qc_from_cas(vcas)
+        m = mach_from_pressures(qc, ps)
     elif veas is not None:
         m = np.asarray(veas, dtype=float) * np.sqrt(RHO0 / (GAMMA * ps))
     elif vtas is not None:
@@ -216,7 +227,7 @@ def air_data_from_airspeed(
             t = np.asarray(tt, dtype=float) - v * v / (2.0 * CP_AIR)
         else:
             t = t_isa
-        return _from_mach(ps, v / speed_of_sound(t), t)
+        return _from_mach(ps, v / speed_of_sound(t), t, h=h)
     else:
         raise ValueError("air data from an airspeed need mach, vcas, veas or vtas")
     if sat is not None:
@@ -225,4 +236,4 @@ def air_data_from_airspeed(
         t = static_temperature(tt, m)
     else:
         t = t_isa
-    return _from_mach(ps, m, t)
+    return _from_mach(ps, m, t, h=h, qc=qc)
