@@ -125,6 +125,14 @@ def test_invalid_values_are_one_line_naming_file_and_key(catalog, tmp_path: Path
     msg = str(exc.value)
     assert "bad.toml" in msg and "sign_convention.elevator" in msg and "\n" not in msg
     assert "trailing_edge_down_positive" in msg  # says what is allowed
+    heavy = tmp_path / "heavy.toml"
+    heavy.write_text(
+        'name = "heavy"\n[geometry]\ns = 1.0\nb = 1.0\ncbar = 1.0\n'
+        '[[configurations]]\nname = "clean"\nmass = "1100 kg"\n',
+        encoding="utf-8",
+    )
+    with pytest.raises(RequestError, match=r"heavy.toml: .*mass: must be a number in kg"):
+        catalog.add_aircraft_file(heavy)
     prof = tmp_path / "p.toml"
     prof.write_text(PROFILE + '[sign_convention]\nrudder = "left"\n', encoding="utf-8")
     with pytest.raises(ProfileError) as pexc:
