@@ -190,3 +190,15 @@ def test_model_without_equation_error_starts_from_predicted(catalog, capsys, mon
     with catalog.session() as s:
         run = s.query(AnalysisRun).one()
         assert run.parameters["controls"]["start"] == "predicted"
+
+
+def test_only_the_inertias_the_model_uses_are_needed(catalog, capsys):
+    d = definition()
+    cfg = d["configurations"][0]
+    for k in ("ix", "iz", "ixz"):
+        cfg.pop(k)
+    catalog.add_aircraft(d)
+    t, ch = fly(TRUTH, seed=16)
+    _add(catalog, "I1", t, ch, "short_period", "pitch")
+    code, out, err = run_cli(capsys, "analyze", "derivatives", "-m", "1", "--check")
+    assert code == 0 and out.startswith("ok:"), err  # the short period uses iy only

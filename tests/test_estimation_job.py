@@ -123,7 +123,7 @@ def test_maneuver_without_configuration_gets_none_of_several(catalog):
     info = maneuver_aircraft(catalog, 1, aircraft_id, None)
     assert info.configuration is None and info.mass is None and info.iy is None
     with pytest.raises(EstimationError, match=r"maneuver 1 .*no configuration.*'clean', "
-                       r"'gear_down'.*lacks mass, ix, iy, iz"):  # fmt: skip
+                       r"'gear_down'.*lacks mass, iy \("):  # fmt: skip
         run_derivatives(catalog, [1])
     with catalog.session() as s:
         assert s.query(AnalysisRun).count() == 0

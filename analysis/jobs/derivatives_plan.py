@@ -23,7 +23,6 @@ from analysis.jobs.derivatives_controls import (
     x0_options,
 )
 from analysis.jobs.derivatives_setup import (
-    BUILTIN_MODELS,
     DEFAULT_ABSENT,
     DEFAULT_ABSENT_REGRESSION,
     DEFAULT_BIASES,
@@ -160,7 +159,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     val = [(raw.maneuver_id, accelerations_at_cg(m, acc_pos))
            for segs, raw, _ in val_loaded for m in segs]  # fmt: skip
     mass = np.concatenate([m["mass"] for m in mans]) if all(m.has("mass") for m in mans) else None
-    required = INERTIAL if model in BUILTIN_MODELS else tuple(mdl.constants)
+    required = tuple(k for k in INERTIAL if k in mdl.constants)  # only those the model uses
     consts = _constants(infos, mass, required)
     if not job["force"]:
         check_model_fits(model, base_mdl, [(r.maneuver_id, r.info) for r in raws], mans)
