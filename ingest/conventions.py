@@ -44,7 +44,7 @@ def apply_sign_conventions(
 
     ValueError (one line naming the key) for an unknown convention or a double conversion.
     """
-    own = dict(getattr(profile, "sign_convention", None) or {})
+    own = dict(profile.sign_convention) if profile is not None else {}
     by_target = {c.target: c for c in plan.mapped}
     applied: dict[str, dict[str, Any]] = {}
     flip: set[str] = set()
