@@ -120,14 +120,23 @@ CONFIG_FIELDS = (
 
 def superseded_records() -> Any:
     """SELECT of the ids of records a newer version (same SHA-256, higher version: `ingest
-    --force`) supersedes; queries, coverage and listings leave them out unless asked."""
-    from sqlalchemy import exists
-    from sqlalchemy.orm import aliased
+    --force`) supersedes; queries, coverage and listings leave them out unless asked. Built
+    once (Core tables), so that the statements using it keep their compiled-cache entry."""
+    global _SUPERSEDED
+    if _SUPERSEDED is None:
+        from sqlalchemy import exists
 
-    newer = aliased(Record)
-    return select(Record.id).where(
-        exists().where(newer.sha256 == Record.sha256, newer.version > Record.version)
-    )
+        r = Record.__table__
+        newer = r.alias("newer_version")
+        forced = r.alias("forced")  # hashes with a version 2 or more: few, looked up once
+        _SUPERSEDED = select(r.c.id).where(
+            r.c.sha256.in_(select(forced.c.sha256).where(forced.c.version > 1)),
+            exists().where(newer.c.sha256 == r.c.sha256, newer.c.version > r.c.version),
+        )
+    return _SUPERSEDED
+
+
+_SUPERSEDED: Any = None
 
 
 class Catalog:
