@@ -168,5 +168,6 @@ def _analyses(catalog: Catalog, *, quick: bool, say: Say) -> list[dict[str, Any]
             continue
         new = job.demo_runs(catalog, quick=quick)
         runs += new
-        say(f"{what}: {len(new)} run(s), {sum(r.get('status') == 'done' for r in new)} done")
+        n_done, n_warn = (sum(r.get("status") == k for r in new) for k in ("done", "warn"))
+        say(f"{what}: {len(new)} run(s), {n_done} done, {n_warn} warn (fit diagnostics)")
     return runs

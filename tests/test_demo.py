@@ -29,7 +29,8 @@ def test_demo_quick_builds_a_catalog(demo_catalog: DemoCatalog) -> None:
     for counts in summary["coverage"].values():
         assert counts["planned"] >= 1 and counts["flown"] + counts["accepted"] >= 1
     # analyses wrote their runs back
-    assert summary["runs"] and all(r["status"] == "done" for r in summary["runs"])
+    assert summary["runs"] and all(r["status"] in ("done", "warn") for r in summary["runs"])
+    assert all(r["warnings"] for r in summary["runs"] if r["status"] == "warn")
     cat.close()
 
 

@@ -73,6 +73,7 @@ class DerivativesJobResult:
     stepwise: dict[str, Any] = field(default_factory=dict)
     store_path: str | None = None
     maneuver_constants: dict[str, dict[str, float]] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()  # fit diagnostics that warn: the run's status is 'warn'
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON view."""
@@ -90,6 +91,7 @@ class DerivativesJobResult:
             "stepwise": self.stepwise,
             "store_path": self.store_path,
             "maneuver_constants": self.maneuver_constants,
+            "warnings": list(self.warnings),
         }
 
 
@@ -215,6 +217,7 @@ def run_derivatives(
         validation=finite(validation), stepwise=finite(e.result.get("stepwise", {})),
         store_path=run.store_path,
         maneuver_constants=finite(e.result.get("maneuver_constants", {})),
+        warnings=tuple(run.warnings),
     )  # fmt: skip
 
 
@@ -279,7 +282,9 @@ def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
             except (EstimationError, CatalogError) as exc:
                 summary.update(status="failed", error=str(exc))
             else:
-                summary.update(status="done", run_id=res.run_id, estimates=res.estimates,
+                summary.update(status="warn" if res.warnings else "done",
+                               warnings=list(res.warnings), run_id=res.run_id,
+                               estimates=res.estimates,
                                levels=res.modes.get("levels"),
                                poorly_identified=list(res.poorly_identified))  # fmt: skip
             out.append(summary)
