@@ -202,3 +202,23 @@ def test_only_the_inertias_the_model_uses_are_needed(catalog, capsys):
     _add(catalog, "I1", t, ch, "short_period", "pitch")
     code, out, err = run_cli(capsys, "analyze", "derivatives", "-m", "1", "--check")
     assert code == 0 and out.startswith("ok:"), err  # the short period uses iy only
+
+
+def test_batch_shares_the_controls(one, capsys):
+    catalog = one[0]
+    t, ch = fly(TRUTH, seed=17, step=0.5)
+    _add(catalog, "C2", t, ch, "short_period", "pitch")
+    code, _, err = run_cli(capsys, "analyze", "batch", "-m", "1,2", "--method", "ee",
+                           "--max-iter", "5")  # fmt: skip
+    assert code != 0 and "method ee does not take max_iter" in err
+    assert _runs(catalog) == 0
+    code, out, err = run_cli(capsys, "analyze", "batch", "-m", "1,2", "--x0", "smoothed",
+                             "--max-iter", "40", "--interpolation", "hold", "--json")  # fmt: skip
+    assert code == 0, err
+    with catalog.session() as s:
+        runs = s.query(AnalysisRun).all()
+        assert len(runs) == 2
+        for run in runs:
+            c = run.parameters["controls"]
+            assert (c["x0"], c["max_iter"], c["interpolation"]) == (
+                {"alpha": "smoothed", "q": "smoothed"}, 40, "hold")  # fmt: skip
