@@ -428,23 +428,27 @@ def _lateral(s: _Setup):
             d["_m_lp"], d["_m_nr"] = qsb / ix, qsb / iz
         return d
 
+    special = {r: cols.index(r) for r in ("1", "beta", "phat", "rhat", "Vhat") if r in cols}
+    j1, jb, jp, jr, jv = (special.get(r) for r in ("1", "beta", "phat", "rhat", "Vhat"))
+    channels = tuple((j, r) for j, r in enumerate(cols) if r not in special)
+    ncol = len(cols)
+
     def coefficients(x, u, p):
         th = p["_theta"] if "_theta" in p else transform(p)["_theta"]
         k = u["_m_kr"]
-        reg = np.empty(x.shape[:-1] + (len(cols),))
-        for j, name in enumerate(cols):
-            if name == "1":
-                reg[..., j] = 1.0
-            elif name == "beta":
-                reg[..., j] = x[..., 0]
-            elif name == "phat":
-                reg[..., j] = k * x[..., 1]
-            elif name == "rhat":
-                reg[..., j] = k * x[..., 2]
-            elif name == "Vhat":
-                reg[..., j] = u["_m_vhat"]
-            else:
-                reg[..., j] = u[name]
+        reg = np.empty(x.shape[:-1] + (ncol,))
+        if j1 is not None:
+            reg[..., j1] = 1.0
+        if jb is not None:
+            reg[..., jb] = x[..., 0]
+        if jp is not None:
+            reg[..., jp] = k * x[..., 1]
+        if jr is not None:
+            reg[..., jr] = k * x[..., 2]
+        if jv is not None:
+            reg[..., jv] = u["_m_vhat"]
+        for j, name in channels:
+            reg[..., j] = u[name]
         co = (reg[:, None, :] @ th)[:, 0, :] if reg.ndim == 2 else reg @ th
         return co[..., 0], co[..., 1], co[..., 2]
 
@@ -454,7 +458,7 @@ def _lateral(s: _Setup):
         pr, r, phi = x[..., 1], x[..., 2], x[..., 3]
         cy, cl, cn = coefficients(x, u, p)
         q = u["q"]
-        q_on = not _is_zero(q)
+        q_on = not (q.__class__ is float and q == 0.0)
         bdot = u["_m_ky"] * cy + u["_m_sa"] * pr - u["_m_ca"] * r + u["_m_gct"] * np.sin(phi)
         ix, iy, iz, ixz = c["ix"], c["iy"], c["iz"], c["ixz"]
         if ixz == 0.0 and not q_on:
