@@ -23,13 +23,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ftdb import atmosphere
-from ftdb.derivations import AIR_DATA, plan_derivations
+from ftdb.derivations import AIR_DATA, CALM_AIR, ISA_TEMPERATURE, plan_derivations
+from ingest.quality import CheckResult
 
 __all__ = [
     "AIR_DATA_OUTPUTS",
     "MIN_AIRSPEED",
     "Derivation",
     "air_data_channels",
+    "assumption_checks",
     "compute",
     "flow_angles_at_cg",
     "flow_angles_at_sensor",
@@ -252,4 +254,48 @@ def flow_angles_at_cg(
             with np.errstate(invalid="ignore", divide="ignore"):
                 b = np.arcsin(np.clip(v / np.sqrt(u * u + v * v + w * w), -1.0, 1.0))
             out["beta"] = np.where(slow, bv, b)
+    return out
+
+
+# outputs that depend on the static temperature, by the airspeed the route starts from
+_T_DEPENDENT = {
+    "vtas": ("qc", "mach", "vcas", "veas", "qbar", "rho"),  # rho = ps / (R T)
+    "other": ("vtas", "rho"),  # CAS, EAS, Mach give qbar and Mach without T
+}
+
+
+def assumption_checks(derivations: list[Derivation]) -> list[CheckResult]:
+    """``warn`` results for air data derived from an airspeed on assumptions: the ISA
+    temperature (no sat or tt mapped) and calm air (no wind)."""
+    out: list[CheckResult] = []
+    for d in derivations:
+        if d.kind not in ("airspeed", "ground_velocity"):
+            continue
+        base = "vtas" if d.kind == "ground_velocity" or "vtas" in d.inputs else "other"
+        hit = [o for o in d.outputs if o in _T_DEPENDENT[base]]
+        if ISA_TEMPERATURE in d.assumptions and hit:
+            per = "3.5 % (qbar)" if base == "vtas" else "1.7 % (vtas)"
+            out.append(
+                CheckResult(
+                    "air_data_temperature",
+                    "warn",
+                    {"route": d.kind, "inputs": list(d.inputs), "channels": hit},
+                    f"{', '.join(hit)} use the ISA temperature at h (no sat or tt mapped): "
+                    f"about {per} off per 10 K from standard; map sat or tt in the profile",
+                    channel=hit[0],
+                    group=d.host,
+                )
+            )
+        if CALM_AIR in d.assumptions:
+            out.append(
+                CheckResult(
+                    "air_data_wind",
+                    "warn",
+                    {"route": d.kind, "inputs": list(d.inputs)},
+                    "vtas is the ground speed (calm air declared in the sidecar): any wind "
+                    "goes into the air data; map wind_n, wind_e where a wind estimate exists",
+                    channel="vtas",
+                    group=d.host,
+                )
+            )
     return out

@@ -37,6 +37,7 @@ from typing import Any
 
 from ingest import post_steps
 from ingest.conventions import aircraft_sign_convention, apply_sign_conventions
+from ingest.derived import assumption_checks
 from ingest.identity import Duplicate, Identity, hash_file
 from ingest.options import (
     CHUNK_ROWS,
@@ -358,6 +359,7 @@ def _ingest(
     # ---- results
     results: list[CheckResult] = []
     if options.checks:
+        results.extend(assumption_checks(derivations))
         for out in outs:
             results.extend(out.time_checks.results())
             dt = 1.0 / out.rate_hz if out.rate_hz else None

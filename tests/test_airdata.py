@@ -12,7 +12,13 @@ import pytest
 
 from ftdb import atmosphere as isa
 from ftdb.derivations import derivation_hint, missing_channels_hint, plan_derivations
-from ingest.derived import Derivation, air_data_from_velocity, compute, plan_for_groups
+from ingest.derived import (
+    Derivation,
+    air_data_from_velocity,
+    assumption_checks,
+    compute,
+    plan_for_groups,
+)
 
 KT = 0.514444  # m/s
 
@@ -137,3 +143,17 @@ def test_hints_name_the_profile_entries() -> None:
     assert line.startswith("lacks channel(s) qbar, theta (qbar: in the profile map qbar")
     assert "\n" not in line
     assert missing_channels_hint([]) == ""
+
+
+def test_assumptions_are_warnings() -> None:
+    tas = plan_for_groups({"vtas": "g", "h": "g"})
+    (w,) = assumption_checks(tas)
+    assert (w.name, w.verdict, w.channel) == ("air_data_temperature", "warn", "qc")
+    assert "qbar" in w.figures["channels"] and "3.5 %" in w.message
+    (c,) = assumption_checks(plan_for_groups({"vcas": "g", "h": "g"}))
+    assert c.figures["channels"] == ["vtas", "rho"] and "1.7 %" in c.message
+    assert assumption_checks(plan_for_groups({"vtas": "g", "h": "g", "sat": "g"})) == []
+    assert assumption_checks(plan_for_groups({"ps": "g", "qc": "g"})) == []
+    calm = assumption_checks(plan_for_groups({"vn": "g", "ve": "g", "vd": "g", "h": "g",
+                                              "tt": "g"}, calm_air=True))  # fmt: skip
+    assert [r.name for r in calm] == ["air_data_wind"]

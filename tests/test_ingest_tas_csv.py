@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sqlalchemy import select
 
+from ftdb.models import CheckResult
 from ftdb.sim.definition import dumps_toml
 from tests.catalog_fill import sim_aircraft_definition
 from tests.cli_run import run_cli
@@ -144,6 +146,13 @@ def test_tas_altitude_csv_through_ingest_and_both_analyses(catalog, files, capsy
         assert chans[name]["derived"] is True, name
         assert chans[name]["source_name"] == "vtas, h; ISA temperature at h", name
     assert "sat" not in chans and chans["theta"]["derived"] is False
+    with catalog.session() as s:
+        warns = s.scalars(
+            select(CheckResult).where(
+                CheckResult.record_id == rec, CheckResult.name == "air_data_temperature"
+            )
+        ).all()
+        assert [w.verdict for w in warns] == ["warn"]  # the ISA day is an assumption
     (df,) = catalog.read_channels(rec, ["qbar", "de"]).values()
     np.testing.assert_allclose(df["qbar"].to_numpy(), sp_res.true["qbar"], rtol=1e-3)
     np.testing.assert_allclose(df["de"].to_numpy(), sp_res.true["de"], atol=1e-5)  # canonical
