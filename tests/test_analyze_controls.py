@@ -127,6 +127,10 @@ def test_model_that_does_not_fit_is_refused(catalog, capsys):
     _add(catalog, "R2", t2, ch2, "short_period", "pitch")
     code, _, err = run_cli(capsys, "analyze", "derivatives", "-m", "2", "--check")
     assert code != 0 and "de do not move" in err
+    # missing channels: named with how to get them (ftdb.derivations.derivation_hint)
+    code, _, err = run_cli(capsys, "analyze", "derivatives", "-m", "1", "--model", "lateral",
+                           "--force", "--check")  # fmt: skip
+    assert code != 0 and "lacks channel(s) da, dr" in err and "(da: " in err
 
 
 def test_measured_qdot_is_used_by_equation_error(catalog, capsys):

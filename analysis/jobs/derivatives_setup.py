@@ -136,7 +136,9 @@ def _load(
         chans[chans.index("beta")] = "beta_vane"
     absent = [c for c in chans if c not in units]
     if absent:
-        raise EstimationError(f"maneuver {maneuver_id} lacks channel(s) {', '.join(absent)}")
+        from ftdb.derivations import missing_channels_hint
+
+        raise EstimationError(f"maneuver {maneuver_id} {missing_channels_hint(absent)}")
     extra = [c for c in dict.fromkeys(optional) if c in units and c not in chans]
     frames = raw.segments(chans + extra)
     corr = sensor_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}

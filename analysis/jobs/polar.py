@@ -90,7 +90,9 @@ def _load(
     )
     absent = [c for c in REQUIRED if c not in raw.units]
     if absent:
-        raise PolarError(f"maneuver {maneuver_id} lacks channel(s) {', '.join(absent)}")
+        from ftdb.derivations import missing_channels_hint
+
+        raise PolarError(f"maneuver {maneuver_id} {missing_channels_hint(absent)}")
     names = [c for c in (*REQUIRED, *OPTIONAL, *SETTINGS) if c in raw.units]
     frame = raw.on_time_base(names)
     ch = {n: frame[n].to_numpy(dtype=float) for n in names}
