@@ -36,7 +36,7 @@ def turbulent():
     )
     fe = filter_error(model, man, AIRCRAFT, bias_free=BIAS)
     oe = output_error(model, man, AIRCRAFT, bias_free=BIAS)
-    return fe, oe, truth
+    return fe, oe, truth, man, model
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +58,7 @@ def test_steady_gain_of_a_measured_random_walk():
 
 @pytest.mark.slow
 def test_moment_derivatives_within_two_standard_errors_in_turbulence(turbulent):
-    fe, oe, truth = turbulent
+    fe, oe, truth = turbulent[:3]
     assert fe.converged
     for k in MOMENT:
         assert abs(fe.estimates[k] - truth[k]) < 2.0 * fe.std_errors[k], k
@@ -95,6 +95,21 @@ def test_calm_air_gives_no_process_noise_and_the_output_error_estimates(calm, tu
         assert abs(fe.estimates[k] - oe.estimates[k]) < oe.std_errors[k], k
     for out in ("alpha", "q", "az"):
         assert fe.measurement_noise_std[out] == pytest.approx(SP_NOISE[out], rel=0.15), out
+
+
+@pytest.mark.slow
+def test_known_measurement_noise(turbulent):
+    """G G' given: the gain from the discrete Riccati equation, f and the parameters by Fisher
+    scoring on L with B(theta) = C P C' + G G'."""
+    truth, man, model = turbulent[2:]
+    gg = np.diag([SP_NOISE[o] ** 2 for o in model.outputs])
+    fe = filter_error(model, man, AIRCRAFT, bias_free=BIAS, measurement_noise_cov=gg)
+    assert fe.converged
+    for k in MOMENT:
+        assert abs(fe.estimates[k] - truth[k]) < 2.0 * fe.std_errors[k], k
+    assert fe.process_noise["alpha"] == pytest.approx(GUST_INTENSITY, rel=0.2)
+    assert np.array_equal(fe.measurement_noise, gg)
+    assert np.all(np.diag(fe.innovation_covariance) > np.diag(gg))
 
 
 def test_bad_noise_arguments_are_refused_in_one_line():

@@ -14,8 +14,9 @@ the process-noise distribution matrix F = diag(f) [state unit / sqrt(s)]. Each i
    the step is halved until J = 1/2 sum v' R^-1 v falls; f >= 0 (a state at f = 0 with a
    negative step is held there); the linearised constraint diag(K C) <= 1 is imposed on the
    step by projection (J ch. 5, constrained Gauss-Newton).
-2. When the step has converged with R held (or after a few steps), R = 1/N sum v v' from the
-   innovations of the last pass (gain held), followed by the F-compensation heuristic
+2. When the step has converged with R held, J fell by less than 0.1 % or after ``R_EVERY``
+   steps: R = 1/N sum v v' from the innovations of the last pass (gain held), followed by
+   the F-compensation heuristic
    f_j <- f_j sqrt(sum_k C_kj^2 / R_kk,old / sum_k C_kj^2 / R_kk,new), which keeps K about
    unchanged; an f that makes a diagonal element of K C exceed 1 is shrunk until it does not.
 
@@ -99,8 +100,9 @@ class _Problem:
     """Unknowns theta = [model parameters | biases per maneuver | f per state] and the batched
     filter passes at theta with the innovation covariance R held."""
 
-    def __init__(self, model: Model, preps: list[Prepared], c, vals, bidx, fd_step, f_scale):
+    def __init__(self, model: Model, preps: list[Prepared], c, vals, bidx, fd_step, f_scale, gg):
         self.model, self.preps, self.vals, self.bidx = model, preps, vals, bidx
+        self.gg = gg  # G G' when given (gain from the discrete Riccati equation)
         self.free = list(model.free)
         self.ng, self.nbi, self.nx = len(self.free), len(bidx), len(model.states)
         self.ny, self.nm = len(model.outputs), len(preps)
@@ -157,13 +159,15 @@ class _Problem:
     def evaluate(self, theta: np.ndarray, r: np.ndarray, sens: bool) -> dict:
         """One batched filter pass: per maneuver the innovations ``v``, with ``sens`` the
         output sensitivities ``s`` (n, ny, n_unk) and the derivative of diag(K C) ``dkc``
-        (nx, n_unk); J = 1/2 sum v' R^-1 v (``cost``, inf when the filter diverged)."""
+        (nx, n_unk); J = 1/2 sum v' R^-1 v (``cost``, inf when the filter diverged). With
+        G G' given (``self.gg``): per maneuver its innovation covariance ``b`` and, with
+        ``sens``, its derivative ``db`` (ny, ny, n_unk); the cost is then L itself."""
         rows, diffs = self.rows(theta, sens)
-        w = np.linalg.inv(r)
         out: dict = {"v": [None] * self.nm, "s": [None] * self.nm, "kc": [None] * self.nm,
-                     "dkc": [None] * self.nm, "cost": 0.0, "theta": theta, "r": r}  # fmt: skip
+                     "dkc": [None] * self.nm, "b": [r] * self.nm, "db": [None] * self.nm,
+                     "cost": 0.0, "theta": theta, "r": r}  # fmt: skip
         for group in self.groups.values():
-            ks, bias_rows, th_rows, kcs = [], [], [], []
+            ks, bias_rows, th_rows, kcs, bs = [], [], [], [], []
             for i in group:
                 cache: dict[bytes, Gain] = {}
                 cols = self.columns(i)
@@ -172,9 +176,10 @@ class _Problem:
                 for th in used:
                     key = th[: self.ng].tobytes() + th[self.jf :].tobytes()
                     if key not in cache:
-                        cache[key] = self.flt.gain(i, self.params(th), th[self.jf :], r)
+                        cache[key] = self.flt.gain(i, self.params(th), th[self.jf :], r, self.gg)
                     g = cache[key]
                     ks.append(g.k)
+                    bs.append(r if g.b is None else g.b)
                     kcs.append(g.kc_diag)
                     bias_rows.append(self.biases(th, i))
                     th_rows.append(th)
@@ -186,11 +191,15 @@ class _Problem:
             vs = self.flt.run(group, [nper] * len(group), p, np.array(ks), np.array(bias_rows))
             for gi, (i, v) in enumerate(zip(group, vs, strict=True)):
                 kc = np.array(kcs[gi * nper : (gi + 1) * nper])
-                out["v"][i], out["kc"][i] = v[0], kc[0]
+                b = np.array(bs[gi * nper : (gi + 1) * nper])
+                out["v"][i], out["kc"][i], out["b"][i] = v[0], kc[0], b[0]
                 if not np.all(np.isfinite(v[0])):
                     out["cost"] = np.inf
                     continue
+                w = np.linalg.inv(b[0])
                 out["cost"] += 0.5 * float(np.einsum("ky,yz,kz->", v[0], w, v[0]))
+                if self.gg is not None:
+                    out["cost"] += 0.5 * v.shape[1] * float(np.linalg.slogdet(b[0])[1])
                 if sens:
                     cols = self.columns(i)
                     dd = diffs[cols][:, None, None]
@@ -201,22 +210,34 @@ class _Problem:
                     dkc = np.zeros((self.nx, self.n_unk))
                     dkc[:, cols] = ((kc[1::2] - kc[2::2]) / diffs[cols][:, None]).T
                     out["dkc"][i] = dkc
+                    db = np.zeros((self.ny, self.ny, self.n_unk))
+                    db[:, :, cols] = np.moveaxis((b[1::2] - b[2::2]) / dd, 0, -1)
+                    out["db"][i] = db
         return out
 
     def information(self, ev: dict) -> tuple[np.ndarray, np.ndarray]:
-        """Gauss-Newton information matrix M and gradient g with R held."""
-        w = np.linalg.inv(ev["r"])
+        """Gauss-Newton information matrix M and gradient g with R held; with G G' given,
+        the Fisher scoring terms of B(theta) added (n/2 tr(B^-1 dB_p B^-1 dB_q) to M, the
+        ln det B and B-weighting derivatives to g)."""
         m_info = np.zeros((self.n_unk, self.n_unk))
         g = np.zeros(self.n_unk)
-        for v, s in zip(ev["v"], ev["s"], strict=True):
+        for v, s, b, db in zip(ev["v"], ev["s"], ev["b"], ev["db"], strict=True):
+            w = np.linalg.inv(b)
             sw = np.einsum("kyp,yz->kzp", s, w)
             m_info += np.einsum("kzp,kzq->pq", sw, s)
             g += np.einsum("kzp,kz->p", sw, v)
+            if self.gg is not None:
+                n = v.shape[0]
+                wdb = np.einsum("yz,zxp->yxp", w, db)  # B^-1 dB_p
+                m_info += 0.5 * n * np.einsum("yxp,xyq->pq", wdb, wdb)
+                vv_w = w @ (v.T @ v) / n  # B^-1 (1/n sum v v')
+                g -= 0.5 * n * (np.einsum("yyp->p", wdb) - np.einsum("yxp,xy->p", wdb, vv_w))
         return m_info, g
 
     def step(self, ev: dict, m_info: np.ndarray, g: np.ndarray) -> np.ndarray:
-        """Gauss-Newton step with f >= 0 held at its bound and diag(K C) <= KC_MAX imposed
-        on the linearised step (projection in the metric M)."""
+        """Gauss-Newton step with f >= 0 held at its bound, diag(K C) <= KC_MAX imposed on the
+        linearised step (projection in the metric M) and no f moving by more than
+        max(3 f, 0.5 state std)."""
         theta = ev["theta"]
         act = np.ones(self.n_unk, dtype=bool)
         act[self.jf :] = np.diag(m_info)[self.jf :] > 0
@@ -241,7 +262,11 @@ class _Problem:
             if not np.any(low):
                 break
             act[self.jf :][low] = False
-        return delta
+        # trust region on f: a state whose f has almost no influence (f near 0 where P goes
+        # with f^2) would otherwise take a huge step; the whole step is scaled, direction kept
+        cap = np.maximum(3.0 * theta[self.jf :], 50.0 * self.f_scale)
+        big = np.max(np.abs(delta[self.jf :]) / cap)
+        return delta / big if big > 1.0 else delta
 
 
 def _inverse(m: np.ndarray) -> np.ndarray:
@@ -250,21 +275,18 @@ def _inverse(m: np.ndarray) -> np.ndarray:
     return np.linalg.pinv(m / np.outer(d, d), rcond=1e-13, hermitian=True) / np.outer(d, d)
 
 
-def _update_r(
-    prob: _Problem, ev: dict, r: np.ndarray, gg_given: np.ndarray | None
-) -> tuple[np.ndarray, np.ndarray]:
-    """New innovation covariance R (gain held) and the compensated, constrained f."""
+def _update_r(prob: _Problem, ev: dict, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """New innovation covariance R from the innovations (gain held), the F-compensation, and
+    f shrunk where diag(K C) would exceed 1."""
     theta = ev["theta"]
     gains = prob.gains(theta, r)
-    if gg_given is None:
-        vv = np.concatenate(ev["v"])
-        r_new = vv.T @ vv / vv.shape[0]
-    else:
-        r_new = np.mean([g.c @ g.p @ g.c.T for g in gains], axis=0) + gg_given
+    f = theta[prob.jf :]
+    vv = np.concatenate(ev["v"])
+    r_new = vv.T @ vv / vv.shape[0]
     r_new = 0.5 * (r_new + r_new.T)
     c2 = gains[0].c ** 2  # (ny, nx)
     old, new = c2.T @ (1.0 / np.diag(r)), c2.T @ (1.0 / np.diag(r_new))
-    f = theta[prob.jf :] * np.sqrt(np.where(new > 0, old / np.where(new > 0, new, 1.0), 1.0))
+    f = f * np.sqrt(np.where(new > 0, old / np.where(new > 0, new, 1.0), 1.0))
     th = theta.copy()
     for _ in range(40):
         th[prob.jf :] = f
@@ -332,13 +354,6 @@ def filter_error(
         [(process_noise_start or {}).get(s, 0.01 * sd_states[i] + 1e-6)
          for i, s in enumerate(model.states)]
     )  # fmt: skip
-    prob = _Problem(model, preps, c, vals, bidx, fd_step, 1e-2 * sd_states + 1e-9)
-    labels = prob.free + [
-        f"bias[{model.outputs[j]}]@{p.maneuver.name or i}"
-        for i, p in enumerate(preps)
-        for j in bidx
-    ] + [f"f[{s}]" for s in model.states]  # fmt: skip
-    jf = prob.jf
     gg_given = None
     if measurement_noise_cov is not None:
         gg_given = np.asarray(measurement_noise_cov, dtype=float)
@@ -347,6 +362,13 @@ def filter_error(
                 f"filter error: measurement_noise_cov has shape {gg_given.shape}, the model "
                 f"has {ny} outputs {list(model.outputs)}: give a ({ny}, {ny}) matrix"
             )
+    prob = _Problem(model, preps, c, vals, bidx, fd_step, 1e-2 * sd_states + 1e-9, gg_given)
+    labels = prob.free + [
+        f"bias[{model.outputs[j]}]@{p.maneuver.name or i}"
+        for i, p in enumerate(preps)
+        for j in bidx
+    ] + [f"f[{s}]" for s in model.states]  # fmt: skip
+    jf = prob.jf
     r = measurement_noise(preps) if gg_given is None else gg_given.copy()
     th = np.concatenate([[vals[n] for n in prob.free], np.zeros(prob.nbi * prob.nm), f0])
     ev = prob.evaluate(th, r, False)
@@ -355,16 +377,19 @@ def filter_error(
     for i, v in enumerate(ev["v"]):  # biases start at the mean innovation
         th[prob.ng + i * prob.nbi : prob.ng + (i + 1) * prob.nbi] = np.mean(v[:, bidx], axis=0)
     ev = prob.evaluate(th, r, False)
-    r, th[jf:] = _update_r(prob, ev, r, gg_given)
+    if gg_given is None:
+        r, th[jf:] = _update_r(prob, ev, r)
     ev = prob.evaluate(th, r, True)
     if not np.isfinite(ev["cost"]):
         raise EstimationError("filter error: the filter diverged with the start values")
     n_total = sum(p.n for p in preps)
 
     def nll(e: dict) -> float:
+        if gg_given is not None:
+            return e["cost"]  # ln det B included
         return e["cost"] + 0.5 * n_total * float(np.linalg.slogdet(e["r"])[1])
 
-    cost, converged, it, since_r = ev["cost"], False, 0, 0
+    cost, converged, stalled, it, since_r = ev["cost"], False, False, 0, 0
     history: list[tuple] = []
     for it in range(1, max_iter + 1):
         m_info, g = prob.information(ev)
@@ -385,9 +410,17 @@ def filter_error(
             rel = (cost - new["cost"]) / max(abs(cost), 1e-300)
             th, ev, cost = new["theta"].copy(), new, new["cost"]
         since_r += 1
+        # no descent along a step of under one standard error: at the optimum to the
+        # precision of J; along a larger step: stalled (not converged)
+        small = float(np.max(np.abs(delta) / np.maximum(sd, 1e-300))) < 1.0
+        if new is None and not small:
+            stalled = True
+            break
         inner_done = new is None or (rel < tol_cost and step_sd < tol_sd)
-        if inner_done or since_r >= R_EVERY or rel < 1e-3:
-            r_new, th[jf:] = _update_r(prob, ev, r, gg_given)
+        if gg_given is not None:
+            converged = inner_done
+        elif inner_done or since_r >= R_EVERY or rel < 1e-3:
+            r_new, th[jf:] = _update_r(prob, ev, r)
             dr = float(np.max(np.abs(np.diag(r_new) / np.diag(r) - 1.0)))
             r, since_r = r_new, 0
             ev = prob.evaluate(th, r, True)
@@ -399,6 +432,11 @@ def filter_error(
         history.append((nll(ev), step_sd, tuple(th[jf:]), tuple(np.sqrt(np.diag(r)))))
         if converged:
             break
+    if stalled and raise_on_max_iter:
+        raise EstimationError(
+            f"filter error stalled at iteration {it}: no step lowers the cost (check the "
+            "model and start values, or pass raise_on_max_iter=False to take the last iterate)"
+        )
     if not converged and raise_on_max_iter:
         raise EstimationError(
             f"filter error did not converge in {max_iter} iterations (raise max_iter, or pass "
@@ -415,7 +453,10 @@ def filter_error(
     corr = cov[:ng, :ng] / np.outer(d[:ng], d[:ng])
     est = prob.params(th)
     gains = prob.gains(th, r)
-    gg = r - np.mean([g.c @ g.p @ g.c.T for g in gains], axis=0) if gg_given is None else gg_given
+    if gg_given is None:
+        gg = r - np.mean([g.c @ g.p @ g.c.T for g in gains], axis=0)
+    else:
+        gg, r = gg_given, ev["b"][0]
     quality = tuple(fit_quality(p.z, p.z - v) for p, v in zip(preps, ev["v"], strict=True))
     return FilterErrorResult(
         model_name=model.name,

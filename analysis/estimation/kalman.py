@@ -7,7 +7,8 @@ Riccati equation in the form that uses R, not the measurement-noise covariance,
 
     A P + P A' - P C' R^-1 C P / dt + F F' = 0,    K = P C' R^-1,
 
-(J eq. 5.31) and the measurement-noise covariance follows as G G' = R - C P C'. The filter
+(J eq. 5.31) and the measurement-noise covariance follows as G G' = R - C P C'; with G G'
+known, P from the discrete Riccati equation instead and R = C P C' + G G'. The filter
 pass integrates the nonlinear model (RK4 at the data rate) from the corrected state
 x^_k = x~_k + K v_k, v_k = z_k - y~_k - bias, for a batch of parameter rows at once.
 """
@@ -18,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_continuous_are
+from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.models.base import Model
@@ -27,11 +28,13 @@ from analysis.estimation.simulation import Prepared, Stacked, stack_prepared
 
 @dataclass(frozen=True)
 class Gain:
-    """Steady-state gain K (nx, ny), prediction-error covariance P (nx, nx) and C (ny, nx)."""
+    """Steady-state gain K (nx, ny), prediction-error covariance P (nx, nx), C (ny, nx) and,
+    from ``steady_gain_known``, the innovation covariance B (ny, ny)."""
 
     k: np.ndarray
     p: np.ndarray
     c: np.ndarray
+    b: np.ndarray | None = None  # innovation covariance C P C' + G G' (G G' given)
 
     @property
     def kc_diag(self) -> np.ndarray:
@@ -75,6 +78,24 @@ def steady_gain(a: np.ndarray, cm: np.ndarray, f: np.ndarray, r: np.ndarray, dt:
     return Gain(p @ cm.T @ np.linalg.inv(r), p, cm)
 
 
+def steady_gain_known(
+    a: np.ndarray, cm: np.ndarray, f: np.ndarray, gg: np.ndarray, dt: float
+) -> Gain:
+    """Steady-state gain for a known measurement-noise covariance gg = G G': P from the
+    discrete Riccati equation with Phi = expm(A dt), Qd = F F' dt; B = C P C' + G G',
+    K = P C' B^-1."""
+    nx = a.shape[0]
+    q = np.diag(np.asarray(f, dtype=float) ** 2) * dt
+    q += 1e-14 * max(float(np.max(np.diag(q))), 1e-12) * np.eye(nx)
+    try:
+        p = solve_discrete_are(expm(a * dt).T, cm.T, q, gg)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise EstimationError(f"filter error: Riccati equation has no solution ({exc})") from exc
+    p = 0.5 * (p + p.T)
+    b = cm @ p @ cm.T + gg
+    return Gain(p @ cm.T @ np.linalg.inv(b), p, cm, b)
+
+
 class Filter:
     """Batched steady-state filter passes of one model over prepared maneuvers."""
 
@@ -82,9 +103,19 @@ class Filter:
         self.model, self.preps, self.c = model, preps, c
         self._stacks: dict[tuple, tuple[Stacked, np.ndarray, np.ndarray]] = {}
 
-    def gain(self, i: int, p_row: Mapping[str, float], f: np.ndarray, r: np.ndarray) -> Gain:
-        """Gain of maneuver ``i`` for one parameter set, process noise f and innovation cov r."""
+    def gain(
+        self,
+        i: int,
+        p_row: Mapping[str, float],
+        f: np.ndarray,
+        r: np.ndarray,
+        gg: np.ndarray | None = None,
+    ) -> Gain:
+        """Gain of maneuver ``i`` for one parameter set, process noise f and innovation
+        covariance r (or, given, the measurement-noise covariance gg, r unused)."""
         a, cm = linearise(self.model, self.preps[i], p_row, self.c)
+        if gg is not None:
+            return steady_gain_known(a, cm, f, gg, self.preps[i].dt)
         return steady_gain(a, cm, f, r, self.preps[i].dt)
 
     def run(
