@@ -144,6 +144,7 @@ def relabel(
     """
     validate_labels(type, input_type, axis)
     with catalog.session() as s:
+        catalog.require_editor(s, user)
         m = s.get(Maneuver, maneuver_id)
         if m is None:
             raise RequestError(f"no maneuver {maneuver_id}")

@@ -24,21 +24,24 @@ class UsageError(CliError):
 
 
 USAGE_EXIT = 2
+# Exceptions of these packages carry a message for people: shown without their class name.
+_PACKAGES = ("ftdb", "ingest", "analysis", "app")
 
 
 def error_line(exc: BaseException) -> tuple[str, int]:
     """The one line (without 'error: ') and exit code the CLI shows for an exception.
 
     Requests that cannot be right (ftdb.catalog.RequestError, ftdb.settings.SettingsError,
-    UsageError) exit 2; other failures exit 1. Database errors are translated: a violated
-    constraint names the table and what to do, a value the database cannot store names it,
-    instead of the driver's text.
+    UsageError) exit 2; other failures exit 1. The project's own exceptions show their
+    message alone; any other keeps its class name (a bug). Database errors are translated
+    into what the catalog refused and what to do, instead of the driver's text.
     """
     from ftdb.catalog import CatalogError, RequestError
     from ftdb.settings import SettingsError
 
     code = USAGE_EXIT if isinstance(exc, RequestError | SettingsError | UsageError) else 1
-    if isinstance(exc, CliError | CatalogError | SettingsError):
+    own = type(exc).__module__.split(".")[0] in _PACKAGES  # IngestError, ReaderError, ...
+    if isinstance(exc, CliError | CatalogError | SettingsError) or own:
         return _first_line(exc), code
     db = _database_error(exc)
     if db is not None:

@@ -7,7 +7,14 @@ from dataclasses import replace as replace_result
 
 import typer
 
-from app.cli.common import JSON_OPTION, CliError, emit, open_catalog, parse_key_values, print_json
+from app.cli.common import (
+    JSON_OPTION,
+    UsageError,
+    emit,
+    open_catalog,
+    parse_key_values,
+    print_json,
+)
 
 app = typer.Typer(help="Query, show, relabel and detect maneuvers.")
 
@@ -102,7 +109,7 @@ def show(
 
     df = query_maneuvers(open_catalog(), ids=[maneuver_id])
     if df.empty:
-        raise CliError(f"no maneuver {maneuver_id}")
+        raise UsageError(f"no maneuver {maneuver_id} (see `ftdb maneuvers query`)")
     row = df.iloc[0].to_dict()
     if as_json:
         print_json(row)
