@@ -50,9 +50,10 @@ def test_demo_column_values_round_trip_to_si() -> None:
     prof = load_profile("ftdb-jet")
     chans = {c.source: SourceChannel(c.source, np.zeros(2), c.unit) for c in demo.COLUMNS}
     rec = RecordData([RateGroup("main", chans, time=np.arange(2))], {}, None, "csv", "t", "0")
-    mapped, _ = apply_sign_conventions(plan_mapping(prof, rec), prof, {})
-    plan = {p.source: p for p in mapped.channels}
     ac = get_aircraft("ftdb-jet")
+    # the aircraft states the same convention as the profile: converted once, not twice
+    mapped, _ = apply_sign_conventions(plan_mapping(prof, rec), prof, ac.sign_convention)
+    plan = {p.source: p for p in mapped.channels}
     si = 0.123
     for col in demo.COLUMNS:
         sign = 1.0
