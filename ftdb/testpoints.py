@@ -37,7 +37,7 @@ from sqlalchemy import (
 )
 
 from ftdb.catalog import Catalog, RequestError, superseded_records
-from ftdb.guards import unknown
+from ftdb.guards import CONFIG_VALUES, unknown
 from ftdb.models import (
     Aircraft,
     Campaign,
@@ -114,9 +114,11 @@ def _point_from(raw: Mapping[str, Any], where: str) -> dict[str, Any]:
     if out.get("mach") is None and out.get("vcas") is None:
         raise RequestError(f"{where}: test point {out['name']!r} needs mach or vcas")
     out["configuration"] = {str(k): str(v) for k, v in dict(raw.get("config", {})).items()}
-    for key in out["configuration"]:
+    for key, value in out["configuration"].items():
         if key not in CONFIG_COLUMNS:
             raise RequestError(f"{where}: " + unknown("configuration key", key, CONFIG_COLUMNS))
+        if key in CONFIG_VALUES and value not in CONFIG_VALUES[key]:
+            raise RequestError(f"{where}: " + unknown(f"{key}", value, CONFIG_VALUES[key]))
     if raw.get("priority") not in (None, ""):
         out["priority"] = int(raw["priority"])
     if raw.get("notes"):

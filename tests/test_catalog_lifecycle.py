@@ -148,6 +148,8 @@ def test_delete_record_refuses_runs_then_orphans_them(light: Catalog, capsys) ->
         assert ri.maneuver_id is None and ri.record_id is None and ri.data_hash == "ab" * 32
         assert f"maneuver {mids[0]}" in ri.removed and f"record {rid}" in ri.removed
         assert "by tester" in ri.removed
+    code, out, _ = run_cli(capsys, "runs", "show", str(run_id), "--json")
+    assert code == 0 and f"maneuver {mids[0]}" in json.loads(out)["inputs"][0]["removed"]
     (entry,) = _audit(light, "delete")
     assert (entry.entity, entry.entity_id, entry.user_name) == ("record", rid, "tester")
     assert entry.changes["maneuvers"] == 2 and entry.changes["runs_marked"] == [run_id]

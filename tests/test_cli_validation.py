@@ -43,7 +43,15 @@ CASES: list[tuple[tuple[str, ...], tuple[str, ...]]] = [
     (("flights", "delete", "999", "--yes"), ("no flight 999",)),
     (("flights", "list", "--aircraft", "nosuch"), ("unknown aircraft 'nosuch'",)),
     (("testpoints", "coverage", "nosuch"), ("no campaign 'nosuch'",)),
+    (("testpoints", "import", "c", "matrix.csv", "-a", "nosuch"), ("unknown aircraft",)),
+    (("testpoints", "import", "c", "bad_gear.csv"), ("bad_gear.csv", "unknown gear 'maybe'")),
+    (("testpoints", "import", "c", "bad_type.csv"), ("did you mean 'short_period'?",)),
 ]
+MATRICES = {
+    "matrix.csv": "name,maneuver_type,altitude,mach\nA,short_period,3000,0.4\n",
+    "bad_gear.csv": "name,maneuver_type,altitude,mach,config.gear\nA,short_period,3000,0.4,maybe\n",
+    "bad_type.csv": "name,maneuver_type,altitude,mach\nA,shortperiod,3000,0.4\n",
+}
 
 GOOD_AIRCRAFT = """name = "new-ac"
 [geometry]
@@ -90,6 +98,8 @@ def _one_line_usage_error(code: int, out: str, err: str, fragments: tuple[str, .
 
 
 def test_bad_requests_fail_in_one_line_and_change_nothing(filled: Catalog, capsys) -> None:
+    for name, text in MATRICES.items():  # test matrices, in the working folder
+        Path(name).write_text(text, encoding="utf-8")
     before = _state(filled)
     for argv, fragments in CASES:
         code, out, err = run_cli(capsys, *argv)
