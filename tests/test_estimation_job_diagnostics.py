@@ -53,6 +53,10 @@ def test_clean_fit_is_done_and_a_wrong_model_warns(one_maneuver, capsys):
     code, out, err = run_cli(capsys, "runs", "list", "--status", "warn", "--json")
     assert code == 0, err
     assert [r["id"] for r in json.loads(out)] == [bad_id]
+    fix = f"CLq={aero.CLq},Cmadot={aero.Cmadot},Cmq={aero.Cmq / 3}"
+    code, out, err = run_cli(capsys, "analyze", "derivatives", "-m", "1", "--fix", fix)
+    assert code == 0, err
+    assert "corrected sd" in out and "warning (run status warn): whiteness" in out
 
 
 def test_equation_error_run_reports_corrected_bounds(one_maneuver):

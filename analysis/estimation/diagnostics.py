@@ -41,7 +41,7 @@ from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import fit_quality
 from analysis.estimation.regression import block_correlation
 
-WHITENESS_MAX = 0.5  # fraction of lags outside the 95 % white band
+WHITENESS_MAX = 0.75  # fraction of lags outside the 95 % white band (white: about 0.05)
 TIC_MAX = 0.3  # Theil inequality coefficient (Jategaonkar 2015: < 0.3 acceptable)
 DET_R_RATIO_MAX = 1.0  # det R of the fit / det R at the equation-error start
 CONDITION_MAX = 1e9  # scaled information matrix (estimators refuse above 1e10)

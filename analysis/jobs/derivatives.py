@@ -74,6 +74,7 @@ class DerivativesJobResult:
     store_path: str | None = None
     maneuver_constants: dict[str, dict[str, float]] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()  # fit diagnostics that warn: the run's status is 'warn'
+    std_errors_corrected: dict[str, float] = field(default_factory=dict)  # coloured residuals
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON view."""
@@ -92,6 +93,7 @@ class DerivativesJobResult:
             "store_path": self.store_path,
             "maneuver_constants": self.maneuver_constants,
             "warnings": list(self.warnings),
+            "std_errors_corrected": dict(self.std_errors_corrected),
         }
 
 
@@ -218,6 +220,7 @@ def run_derivatives(
         store_path=run.store_path,
         maneuver_constants=finite(e.result.get("maneuver_constants", {})),
         warnings=tuple(run.warnings),
+        std_errors_corrected=finite(dict(e.result.get("std_errors_corrected") or {})),
     )  # fmt: skip
 
 

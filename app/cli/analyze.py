@@ -295,15 +295,18 @@ def derivatives(
             "estimate": v,
             "std error": res.std_errors.get(k),
             "rel. sd %": (100 * res.std_errors[k] / abs(v)) if v and k in res.std_errors else None,
+            "corrected sd": res.std_errors_corrected.get(k),
         }
         for k, v in res.estimates.items()
     ]
     emit(rows, False, title=f"run {res.run_id}: {model} derivatives ({method}), maneuvers "
                             f"{', '.join(map(str, res.maneuver_ids))}")  # fmt: skip
     typer.echo(
-        "std error: Cramer-Rao bound (oe, fem, soe) or coloured-residual (ee, swr); units as "
-        "stored (per rad for the built-in models)"
+        "std error: Cramer-Rao bound (oe, fem, soe) or coloured-residual (ee, swr); corrected "
+        "sd: corrected for coloured residuals; units as stored (per rad for the built-in models)"
     )
+    for w in res.warnings:
+        typer.echo(f"warning (run status warn): {w}")
     for eq, info in res.stepwise.items():
         stats = f"R^2 {info['r_squared']:.4f}, F {info['f']:.4g}, PSE {info['pse']:.4g}"
         typer.echo(f"stepwise {eq}: entered {', '.join(info['selected'])}; {stats}")
