@@ -435,6 +435,7 @@ class Catalog:
             if r is None:
                 raise RequestError(f"no record {record_id}")
             out = self._record_row(r)
+            out["superseded"] = r.id in set(s.scalars(superseded_records()))
             out["files"] = [
                 {
                     "id": f.id,

@@ -234,7 +234,8 @@ def set_record(
     the record's aircraft, created when new) or aircraft, or give it another configuration
     (a name of its aircraft's configurations); its maneuvers follow, and ``derive`` re-derives
     their configuration, mass and CG. Returns ``{"record": {field: [old, new]}, "maneuvers":
-    {id: {field: [old, new]}}, "runs": [...]}`` (the runs that used the maneuvers)."""
+    {id: {field: [old, new]}}, "runs": [...], "notes": [...]}`` (the runs that used the
+    maneuvers; a former flight left without records)."""
     if aircraft is None and flight is None and configuration is None:
         raise RequestError("give --aircraft, --flight or --configuration")
     with catalog.session() as s:
@@ -280,7 +281,14 @@ def set_record(
         runs = sorted(set(s.scalars(
             select(RunInput.run_id).where(RunInput.maneuver_id.in_([m.id for m in mans]))
         )))  # fmt: skip
-        result = {"record": changes, "maneuvers": m_changes, "runs": runs}
+        notes = []
+        old_flight = changes.get("flight_id", [None])[0]
+        if old_flight is not None:
+            s.flush()
+            left = s.scalar(select(func.count()).where(Record.flight_id == old_flight))
+            if not left:
+                notes.append(f"flight {old_flight} has no record now (`ftdb flights delete`)")
+        result = {"record": changes, "maneuvers": m_changes, "runs": runs, "notes": notes}
         if changes or m_changes:
             catalog.audit(s, "record", rec.id, "set", {
                 **changes, "maneuvers": {str(k): v for k, v in m_changes.items()},

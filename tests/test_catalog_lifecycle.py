@@ -112,6 +112,7 @@ def test_new_version_supersedes_in_queries_listings_and_coverage(light: Catalog)
     assert sorted(query_maneuvers(light)["id"]) == new_ids
     assert sorted(query_maneuvers(light, all_versions=True)["id"]) == old_ids + new_ids
     assert sorted(query_maneuvers(light, record=old)["id"]) == old_ids  # named: shown
+    assert light.record_detail(old)["superseded"] and not light.record_detail(new)["superseded"]
     assert [r["id"] for r in light.list_records()] == [new]
     assert [r["id"] for r in light.list_records(all_versions=True)] == [old, new]
     (fl,) = light.list_flights()
@@ -182,7 +183,9 @@ def test_set_record_moves_and_rederives(light: Catalog, capsys) -> None:
     code, out, err = run_cli(capsys, "records", "set", str(rid), "--aircraft", "heavy", "--json")
     assert code == 0, err
     res = json.loads(out)
-    assert res["runs"] == [run_id]
+    assert res["runs"] == [run_id] and res["notes"] == [
+        f"flight {res['record']['flight_id'][0]} has no record now (`ftdb flights delete`)"
+    ]
     with light.session() as s:
         heavy = light.aircraft(s, "heavy")
         approach = light.find_configuration(s, heavy.id, "approach")

@@ -87,6 +87,8 @@ def set_(
     if res["runs"]:
         ids = ", ".join(map(str, res["runs"]))
         typer.echo(f"note: runs {ids} used these maneuvers with their former values")
+    for note in res["notes"]:
+        typer.echo(f"note: {note}")
 
 
 @app.command("show")
