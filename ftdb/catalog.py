@@ -240,6 +240,26 @@ class Catalog:
         s.add(entry)
         return entry
 
+    def audit_entries(
+        self,
+        entities: tuple[str, ...] | None = None,
+        entity_id: int | None = None,
+        *,
+        limit: int = 100,
+    ) -> list[dict[str, Any]]:
+        """The newest audit-log entries (of those entities, of that id): who, when, what."""
+        with self.session() as s:
+            q = select(AuditEntry).order_by(AuditEntry.id.desc()).limit(limit)
+            if entities:
+                q = q.where(AuditEntry.entity.in_(entities))
+            if entity_id is not None:
+                q = q.where(AuditEntry.entity_id == entity_id)
+            return [
+                {"id": e.id, "at": e.at, "user": e.user_name, "entity": e.entity,
+                 "entity_id": e.entity_id, "action": e.action, "changes": e.changes}
+                for e in s.scalars(q)
+            ]  # fmt: skip
+
     # -- aircraft -----------------------------------------------------------------------
     def add_aircraft(self, definition: dict[str, Any], *, replace: bool = False) -> int:
         """Add an aircraft from its definition (docs/aircraft.md); returns its id. Unknown

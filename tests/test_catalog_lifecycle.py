@@ -175,6 +175,9 @@ def test_delete_flight_and_permissions(light: Catalog, capsys) -> None:
     assert [f["sortie"] for f in light.list_flights()] == ["S2"]
     entries = {(e.entity, e.entity_id) for e in _audit(light, "delete")}
     assert entries == {("record", rid), ("flight", fid)}
+    code, out, _ = run_cli(capsys, "records", "audit", "--json")
+    shown = [(e["entity"], e["entity_id"], e["action"], e["user"]) for e in json.loads(out)]
+    assert shown[:2] == [("flight", fid, "delete", "tester"), ("record", rid, "delete", "tester")]
 
 
 def test_set_record_moves_and_rederives(light: Catalog, capsys) -> None:

@@ -57,6 +57,26 @@ def delete(
     typer.echo(delete_records(cat, record_ids, orphan_runs=orphan_runs).summary())
 
 
+@app.command("audit")
+def audit(
+    record_id: int | None = typer.Argument(None, help="Only this record (default: all)."),
+    limit: int = typer.Option(50, "--limit", help="At most this many entries (newest first)."),
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Who ingested, detected, moved or deleted records and flights, when, and what changed
+    (the audit log)."""
+    import json
+
+    from ftdb.guards import check_limit
+
+    check_limit(limit, "--limit")
+    entities = ("record",) if record_id is not None else ("record", "flight")
+    rows = open_catalog().audit_entries(entities, record_id, limit=limit)
+    if not as_json:
+        rows = [{**r, "changes": json.dumps(r["changes"], default=str)[:120]} for r in rows]
+    emit(rows, as_json, ["at", "user", "entity", "entity_id", "action", "changes"], "audit log")
+
+
 @app.command("set")
 def set_(
     record_id: int = typer.Argument(..., help="Record id."),
