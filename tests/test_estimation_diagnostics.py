@@ -49,7 +49,7 @@ def test_clean_fit_passes(clean):
         "std_error_ratio",
         "stability",
     }
-    assert d["cost"].status == "skipped"  # started from equation error: nothing to compare
+    assert d["cost"].status == "pass" and d["cost"].value["ratio"] < 1.0  # from its EE start
     assert d["stability"].value[man.name] < 0
     assert d.to_dict()["status"] == "pass"
 

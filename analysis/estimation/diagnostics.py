@@ -7,9 +7,10 @@ and aircraft). Checks and their thresholds (module constants):
   95 % white band +-1.96/sqrt(N) (``FitQuality.whiteness``); warn above ``WHITENESS_MAX``
   (white residuals put about 5 % outside);
 - ``tic``: per output Theil inequality coefficient; warn above ``TIC_MAX``;
-- ``cost``: det(R) of the fit against det(R) at the equation-error start (output error started
-  elsewhere); warn when the fit's is larger by more than ``DET_R_RATIO_MAX`` (a start from
-  equation error begins at a lower cost: the fit is in a worse local minimum);
+- ``cost``: det(R) of the fit against det(R) at the equation-error start (computed by output
+  error when it started elsewhere, else its start); warn when the fit's is larger by more
+  than ``DET_R_RATIO_MAX`` (a start from equation error begins at a lower cost: the fit is in
+  a worse local minimum);
 - ``conditioning``: condition number of the information matrix scaled to unit diagonal;
   warn above ``CONDITION_MAX``;
 - ``correlation``: pairs of model parameters with |correlation| above ``CORRELATION_MAX``
@@ -254,7 +255,10 @@ def diagnose_output_error(
     """Diagnostics of an ``OutputErrorResult`` (plain or stabilised). The stability check runs
     for plain output error when ``model`` and the fitted ``maneuvers`` are given."""
     checks = _fit_checks(res.outputs, [m.quality for m in res.maneuvers])
-    checks.append(cost_check(res.det_r, res.reference_det_r))
+    reference = res.reference_det_r
+    if not np.isfinite(reference) and res.start_method == "equation error":
+        reference = res.start_det_r  # started there: det R at the start values
+    checks.append(cost_check(res.det_r, reference))
     full = res.extra.get("full_covariance")
     if full is not None:
         checks.append(conditioning_check(np.linalg.inv(np.asarray(full))))
