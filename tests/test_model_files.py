@@ -49,8 +49,14 @@ def old():
     return ns
 
 
+# the Python short period carried speed terms its equations never used (always 0); the file
+# leaves them out
+_DROPPED = {"CLV", "CDV", "CmV"}
+
+
 def _close(a: dict[str, float], b: dict[str, float], rel: float) -> None:
-    assert a.keys() == b.keys()
+    assert set(a) <= set(b) and set(b) - set(a) <= _DROPPED
+    assert all(b[k] == 0.0 for k in set(b) - set(a))
     for k in a:
         assert a[k] == pytest.approx(b[k], rel=rel, abs=1e-12), k
 

@@ -163,7 +163,9 @@ def textbook(tmp_path_factory):
     step of +400 N at 20 s; simulated from the file itself, noise TEXTBOOK_NOISE, no biases."""
     tmp = tmp_path_factory.mktemp("textbook")
     mf = _file(tmp, "textbook", TEXTBOOK.format(moment="true"))
-    consts = AIRCRAFT.as_dict() | {"thrust_arm": 0.3, "thrust_tilt": 0.03}
+    # no g among the constants: the file's local g (9.79) applies
+    consts = {k: v for k, v in AIRCRAFT.as_dict().items() if k != "g"}
+    consts |= {"thrust_arm": 0.3, "thrust_tilt": 0.03}
     x0, de0, t0 = _trim(mf.model, consts, 55.0)
     t = np.arange(0.0, 40.0, 0.04)
     cmd = multistep(t, 2.0, 0.6, np.radians(2.0)) + multistep(t, 24.0, 3.0, np.radians(1.5),
@@ -180,7 +182,8 @@ def textbook(tmp_path_factory):
 def test_textbook_longitudinal_within_two_standard_errors(textbook):
     man, consts, tmp = textbook
     mf = _file(tmp, "textbook", TEXTBOOK.format(moment="true"))
-    assert {"thrust_arm", "thrust_tilt"} <= set(mf.model.constants)
+    assert {"thrust_arm", "thrust_tilt", "g"} <= set(mf.model.constants)
+    assert mf.model.constant_defaults["g"] == 9.79
     res = output_error(mf.model, man, consts, bias_free=False)
     assert set(mf.model.free) == set(TEXTBOOK_TRUTH)
     for k, v in TEXTBOOK_TRUTH.items():

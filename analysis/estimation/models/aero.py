@@ -52,16 +52,17 @@ def _is_zero(v: object) -> bool:
     return v.__class__ is float and v == 0.0
 
 
-def _coef(p: Mapping[str, object], terms: tuple[tuple[str, str], ...], r: Mapping[str, object]):
-    """sum p[name] * r[reg] over the terms (reg "1": the parameter alone); terms whose
+def _coef(p: Mapping[str, object], terms: tuple[tuple[str, str | None], ...], r):
+    """sum p[name] * r[reg] over the terms (reg None: the parameter alone); terms whose
     parameter is the float 0.0 (absent) are skipped."""
-    acc = 0.0
+    acc = None
     for name, reg in terms:
         v = p[name]
-        if _is_zero(v):
+        if v.__class__ is float and v == 0.0:
             continue
-        acc = acc + (v if reg == "1" else v * r[reg])
-    return acc
+        t = v if reg is None else v * r[reg]
+        acc = t if acc is None else acc + t
+    return 0.0 if acc is None else acc
 
 
 def _parameters(spec: ModelSpec) -> tuple[tuple[Parameter, ...], tuple[str, ...]]:
@@ -94,6 +95,9 @@ class _Setup:
         self.terms = {
             k: tuple((n, r) for n, r in spec.coefficients.get(k, {}).items() if r != "alphadot_hat")
             for k in (("CY", "Cl", "Cn") if self.lateral else ("CL", "CD", "Cm"))
+        }
+        self.sums = {  # for _coef: the constant term's regressor is None
+            k: tuple((n, None if r == "1" else r) for n, r in t) for k, t in self.terms.items()
         }
         self.adot = {
             k: tuple(n for n, r in spec.coefficients.get(k, {}).items() if r == "alphadot_hat")
@@ -136,12 +140,16 @@ class _Setup:
                 consts.append("thrust_arm")
         self.constants = tuple(consts)
         self.defaults = {"g": G0, **spec.constants}
+        self._last: tuple[object, Mapping[str, float]] = (None, {})
 
     def consts(self, c: Mapping[str, float]) -> Mapping[str, float]:
-        """``c`` with the model's constant defaults filled in."""
-        if all(k in c for k in self.defaults):
-            return c
-        return {**self.defaults, **c}
+        """``c`` with the model's constant defaults filled in (the last result is kept: the
+        estimators pass the same mapping at every step)."""
+        if c is self._last[0]:
+            return self._last[1]
+        merged = c if all(k in c for k in self.defaults) else {**self.defaults, **c}
+        self._last = (c, merged)
+        return merged
 
     def rho(self, u: Mapping[str, object]):
         """Air density [kg/m^3] per sample."""
@@ -226,8 +234,9 @@ def _control_regs(s: _Setup, u: Mapping[str, object], r: dict[str, object]) -> d
 def _short_period(s: _Setup):
     att = s.spec.gravity == "attitude"
     tf, tmom = s.spec.thrust_force, s.spec.thrust_moment
-    lift, drag, mom = s.terms["CL"], s.terms["CD"], s.terms["Cm"]
-    adot_terms, outputs = s.adot_terms, s.spec.outputs
+    lift, drag, mom = s.sums["CL"], s.sums["CD"], s.sums["Cm"]
+    adot_terms, outputs, cl_adot = s.adot_terms, s.spec.outputs, s.adot["CL"]
+    chans, uses_v0 = s.channel_regs, s.uses_v0
 
     def derived(u, c):
         """Input-only factors of the state equations (per sample; see Model.input_fn)."""
@@ -255,15 +264,23 @@ def _short_period(s: _Setup):
 
     def aero(x, u, p):
         alpha, q = x[..., 0], x[..., 1]
-        r = _control_regs(s, u, {"alpha": alpha, "qhat": q * u["_m_kr"]})
-        if s.uses_v0:
+        r = {"alpha": alpha, "qhat": q * u["_m_kr"]}
+        for k in chans:
+            r[k] = u[k]
+        if uses_v0:
             r["Vhat"] = u["_m_vhat"]
         return alpha, q, r
 
     def f(x, u, p, c):
+        c = s.consts(c)
         if "_m_k1" not in u:
             u = {**u, **derived(u, c)}
-        alpha, q, r = aero(x, u, p)
+        alpha, q = x[..., 0], x[..., 1]
+        r = {"alpha": alpha, "qhat": q * u["_m_kr"]}
+        for k in chans:
+            r[k] = u[k]
+        if uses_v0:
+            r["Vhat"] = u["_m_vhat"]
         adot = q - u["_m_k1"] * _coef(p, lift, r)
         gv = u["_m_gv"]
         if att:
@@ -272,15 +289,17 @@ def _short_period(s: _Setup):
             adot = adot + gv
         if tf:
             tmv = u["_m_tmv"]
-            if not _is_zero(tmv):
+            if not (tmv.__class__ is float and tmv == 0.0):
                 adot = adot - tmv * np.sin(alpha + c["thrust_tilt"])
-        cla = _adot_sum(p, s.adot["CL"])
-        if not _is_zero(cla):  # CL holds alpha': solve the implicit equation
-            adot = adot / (1.0 + u["_m_k1"] * u["_m_kr"] * cla)
+        if cl_adot:
+            cla = _adot_sum(p, cl_adot)
+            if not _is_zero(cla):  # CL holds alpha': solve the implicit equation
+                adot = adot / (1.0 + u["_m_k1"] * u["_m_kr"] * cla)
         cmo = _coef(p, mom, r)
         for n in adot_terms:
-            if not _is_zero(p[n]):
-                cmo = cmo + p[n] * u["_m_kr"] * adot
+            v = p[n]
+            if not (v.__class__ is float and v == 0.0):
+                cmo = cmo + v * u["_m_kr"] * adot
         qdot = cmo * u["_m_k2"]
         if tmom:
             qdot = qdot + u["_m_tm"]
@@ -317,8 +336,8 @@ def _short_period(s: _Setup):
 
 def _longitudinal(s: _Setup):
     tf, tmom = s.spec.thrust_force, s.spec.thrust_moment
-    lift, drag, mom = s.terms["CL"], s.terms["CD"], s.terms["Cm"]
-    adot_terms, outputs = s.adot_terms, s.spec.outputs
+    lift, drag, mom = s.sums["CL"], s.sums["CD"], s.sums["Cm"]
+    adot_terms, outputs, cl_adot = s.adot_terms, s.spec.outputs, s.adot["CL"]
 
     def derived(u, c):
         """Input-only factors (per sample; see Model.input_fn)."""
@@ -346,16 +365,17 @@ def _longitudinal(s: _Setup):
         return u["thrust"] if tf else 0.0
 
     def f(x, u, p, c):
+        c = s.consts(c)
         u, v, alpha, q, qbar, kr, cl, cd, cmo = aero(x, u, p, c)
         theta = x[..., 2]
         m, sw, g, t = c["mass"], c["s"], c["g"], thrust(u)
         sig = c["thrust_tilt"] if tf else 0.0
         adot = (-qbar * sw * cl - t * np.sin(alpha + sig)) / (m * v) + q
         adot = adot + g / v * np.cos(theta - alpha)
-        cla = _adot_sum(p, s.adot["CL"])
+        cla = _adot_sum(p, cl_adot) if cl_adot else 0.0
         if not _is_zero(cla):  # CL holds alpha': solve the implicit equation
             adot = adot / (1.0 + qbar * sw / (m * v) * kr * cla)
-        cda = _adot_sum(p, s.adot["CD"])
+        cda = _adot_sum(p, s.adot["CD"]) if s.adot["CD"] else 0.0
         if not _is_zero(cda):
             cd = cd + cda * adot * kr
         vdot = (-qbar * sw * cd + t * np.cos(alpha + sig)) / m - g * np.sin(theta - alpha)
@@ -453,6 +473,7 @@ def _lateral(s: _Setup):
         return co[..., 0], co[..., 1], co[..., 2]
 
     def f(x, u, p, c):
+        c = s.consts(c)
         if "_m_kr" not in u:
             u = {**u, **derived(u, c)}
         pr, r, phi = x[..., 1], x[..., 2], x[..., 3]
