@@ -408,6 +408,8 @@ def _ingest(
                         notes.append(f"configuration {cfg_name!r} created from the sidecar")
                     elif cfg_row is None:
                         notes.append(f"configuration {cfg_name!r} not defined for {ac.name}")
+                elif len(ac.configurations) == 1:  # the aircraft's only configuration
+                    cfg_row = ac.configurations[0]
             elif sortie is not None:
                 raise IngestError(p, "a flight (sortie) needs an aircraft (--aircraft)")
             version = 1

@@ -96,3 +96,21 @@ def test_replace_force_delete_and_move(catalog: Catalog, sortie, tmp_path: Path,
         rows = s.scalars(select(Maneuver).where(Maneuver.record_id == rid)).all()
         assert rows and all(m.configuration_id == only.id for m in rows)
         assert all(m.mass is not None and abs(m.mass - 7000.0) < 700.0 for m in rows)
+
+
+def test_one_configuration_aircraft_gives_it_at_ingest(catalog: Catalog, tmp_path: Path) -> None:
+    from ingest.pipeline import ingest_path
+    from tests.ingest_fixtures import AIRCRAFT, write_flight
+
+    catalog.add_aircraft(AIRCRAFT)  # one configuration, 'clean'
+    csv, prof, _ = write_flight(tmp_path, duration=20.0)
+    side = {"aircraft": "test-ac", "sortie": "ONE", "maneuvers": [
+        {"t_start": 2.0, "t_end": 8.0, "type": "short_period", "name": "SP-1"}]}  # fmt: skip
+    csv.with_suffix(".flight.json").write_text(json.dumps(side), encoding="utf-8")
+    res = ingest_path(catalog, csv, profile=str(prof))
+    assert res.status == "ingested", res
+    with catalog.session() as s:
+        clean = catalog.find_configuration(s, catalog.aircraft(s, "test-ac").id, "clean")
+        rows = s.scalars(select(Maneuver).where(Maneuver.record_id == res.record_id)).all()
+        assert rows and all(m.configuration_id == clean.id for m in rows)
+        assert any(m.source == "sidecar" for m in rows)
