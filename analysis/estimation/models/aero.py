@@ -32,7 +32,7 @@ import numpy as np
 from analysis.estimation.models import _common as cm
 from analysis.estimation.models.aero_ee import regressions
 from analysis.estimation.models.base import Model, Parameter
-from analysis.estimation.models.spec import OUTPUTS, ModelSpec
+from analysis.estimation.models.spec import OUTPUTS, REGRESSORS, ModelSpec
 
 G0 = 9.80665
 _LONG = ("short_period", "longitudinal")
@@ -105,7 +105,8 @@ class _Setup:
         }
         self.adot_terms = self.adot["Cm"]
         regs = {r for t in spec.coefficients.values() for r in t.values()}
-        self.channel_regs = tuple(r for r in spec.inputs if r in regs)
+        special = REGRESSORS[st]  # a listed input of the same name stays the state
+        self.channel_regs = tuple(r for r in spec.inputs if r in regs and r not in special)
         self.uses_v0 = self.over_v0 or "Vhat" in regs
         self.thrust = not self.lateral and (spec.thrust_force or spec.thrust_moment)
         inputs = list(spec.inputs)
