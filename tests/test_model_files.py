@@ -276,3 +276,17 @@ def test_isa_density_equals_constant_density_at_that_altitude(tmp_path, structur
     ur = m_rho.input_signals(u) | m_rho.input_fn(m_rho.input_signals(u), c)
     np.testing.assert_allclose(m_isa.state_fn(x, ui, p, c), m_rho.state_fn(x, ur, p, c),
                                rtol=1e-12)  # fmt: skip
+
+
+def test_examples_in_docs_load(tmp_path):
+    """Every TOML example of docs/models.md is a valid model file."""
+    import re
+
+    from analysis.estimation import load_model_file
+
+    blocks = re.findall(r"```toml\n(.*?)```", (ROOT / "docs" / "models.md").read_text(), re.S)
+    assert len(blocks) >= 2
+    for i, text in enumerate(blocks):
+        path = tmp_path / f"example{i}.toml"
+        path.write_text(text, encoding="utf-8")
+        assert load_model_file(path).model.free
