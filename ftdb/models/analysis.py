@@ -12,7 +12,7 @@ from ftdb.models.base import Base, JsonDict, utcnow
 
 class AnalysisRun(Base):
     """One analysis: kind (derivatives, polar, compatibility, ...), method, model, settings,
-    code version, status (running, done, failed), timings [s] and error."""
+    code version, status (running, done, warn, failed), timings [s] and error."""
 
     __tablename__ = "analysis_runs"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
