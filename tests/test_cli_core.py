@@ -206,6 +206,7 @@ def test_lazy_root_builds_the_commands_add_typer_builds() -> None:
         pretty_exceptions_enable=False,
         add_completion=False,
         rich_markup_mode=None,
+        context_settings=app.info.context_settings,
     )
     eager.callback()(app.registered_callback.callback)
     eager.command()(init)

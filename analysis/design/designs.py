@@ -34,6 +34,7 @@ __all__ = [
     "DOUBLET_OMEGA_DT",
     "OMEGA_DT",
     "SURFACE_FOR_AXIS",
+    "allowed_axes",
     "Design",
     "default_band",
     "design_3211",
@@ -73,7 +74,17 @@ def default_band(omega_n: float) -> tuple[float, float]:
 
 
 def _surface(axis: str) -> str:
-    return SURFACE_FOR_AXIS.get(axis, axis)
+    """The surface channel of a control axis or surface name; an unknown name is a ValueError."""
+    if axis in SURFACE_FOR_AXIS:
+        return SURFACE_FOR_AXIS[axis]
+    if axis not in SURFACE_FOR_AXIS.values():
+        raise ValueError(f"unknown axis {axis!r}: use one of {', '.join(allowed_axes())}")
+    return axis
+
+
+def allowed_axes() -> tuple[str, ...]:
+    """Control axes and surface channels a design accepts (pitch, ..., de, ...)."""
+    return (*SURFACE_FOR_AXIS, *SURFACE_FOR_AXIS.values())
 
 
 @dataclass(frozen=True, eq=False)

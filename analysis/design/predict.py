@@ -36,8 +36,9 @@ __all__ = [
 
 _DEG = np.pi / 180.0
 
-#: Assumed 1-sigma measurement noise per output [rad, rad/s, or load factor 1].
+#: Assumed 1-sigma measurement noise per output [m/s, rad, rad/s, or load factor 1].
 DEFAULT_NOISE: dict[str, float] = {
+    "vtas": 0.5,
     "alpha": 0.1 * _DEG,
     "q": 0.1 * _DEG,
     "theta": 0.1 * _DEG,
@@ -222,6 +223,9 @@ def cramer_rao_bounds(
     outs = tuple(outputs or lin.outputs)
     rows = [lin.outputs.index(o) for o in outs]
     sig = {**DEFAULT_NOISE, **(noise or {})}
+    missing = [o for o in outs if o not in sig]
+    if missing:
+        raise ValueError(f"no measurement noise for output(s) {', '.join(missing)}: pass noise=")
     w = np.array([1.0 / sig[o] ** 2 for o in outs])
     d = design.padded(trail=trail) if trail else design
     u, _ = _inputs_for(d, lin)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import atexit
 import gc
 import sys
+from typing import Any
 
 # No collections while the imports below (Typer, SQLAlchemy, numpy, pyarrow, the models)
 # build their ~90,000 long-lived objects, and those objects then moved to the permanent
@@ -80,12 +81,28 @@ app = typer.Typer(
     add_completion=False,
     rich_markup_mode=None,
     cls=lazy_group("app.cli", SUBCOMMANDS, lambda: app),
+    context_settings={"help_option_names": ["-h", "--help"]},  # inherited by every command
 )
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        from ftdb import __version__
+
+        typer.echo(f"ftdb {__version__}")
+        raise typer.Exit()
 
 
 @app.callback()
 def _root(
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks on errors."),
+    version: bool = typer.Option(
+        False,
+        "--version",
+        help="Print the version and exit.",
+        is_eager=True,
+        callback=_print_version,
+    ),
 ) -> None:
     """ftdb: flight-test database and maneuver management."""
 
@@ -125,16 +142,30 @@ _CLICK_EXCEPTION = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point: one-line errors on stderr, tracebacks only with --debug."""
+    """Entry point: one-line errors on stderr, tracebacks only with --debug.
+
+    With ``--json`` on the command line an error is ``{"error": "..."}`` on stdout instead
+    (the same exit code: 2 for a request that cannot be right, 1 for a failure).
+    """
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
     try:
-        _run(args, debug)
+        _run(args, debug, as_json="--json" in args)
     finally:
         close_catalogs()
 
 
-def _run(args: list[str], debug: bool) -> None:
+def _error(msg: str, as_json: bool) -> None:
+    """Show one error line: ``error: MSG`` on stderr, or ``{"error": MSG}`` on stdout."""
+    if as_json:
+        import json
+
+        sys.stdout.write(json.dumps({"error": msg}) + "\n")
+    else:
+        sys.stderr.write(f"error: {msg}\n")
+
+
+def _run(args: list[str], debug: bool, as_json: bool = False) -> None:
     try:
         rc = app(args=args, prog_name="ftdb", standalone_mode=False)
         if isinstance(rc, int) and rc:  # typer.Exit(code) comes back as a return value here
@@ -145,7 +176,10 @@ def _run(args: list[str], debug: bool) -> None:
         sys.stderr.write("aborted\n")
         sys.exit(130)
     except _CLICK_EXCEPTION as exc:
-        exc.show()
+        if not as_json:
+            exc.show()
+        else:
+            _error(_click_message(exc), True)
         sys.exit(exc.exit_code)
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
@@ -156,5 +190,12 @@ def _run(args: list[str], debug: bool) -> None:
         from app.cli.common import error_line
 
         msg, code = error_line(exc)
-        sys.stderr.write(f"error: {msg}\n")
+        _error(msg, as_json)
         sys.exit(code)
+
+
+def _click_message(exc: Any) -> str:
+    """A Click usage error as one line: the message and the command it is about."""
+    ctx = getattr(exc, "ctx", None)
+    where = f" ({ctx.command_path})" if ctx is not None else ""
+    return f"{exc.format_message()}{where}"

@@ -5,6 +5,8 @@ sample rate [Hz]. ``--json`` prints the design (without its spectrum); ``--out``
 CSV for an excitation system; ``--figure`` an HTML plot; ``--save`` stores it in the catalog
 (``--test-point`` attaches it); ``--aircraft`` with ``--vtas``/``--altitude`` predicts the
 response and the expected Cramer-Rao bounds from the aircraft's predicted derivatives.
+``--aircraft`` without them is refused unless ``--save`` (then the design is stored for the
+aircraft without a prediction); an unknown ``--axis`` is refused (exit 2).
 """
 
 from __future__ import annotations
@@ -16,7 +18,14 @@ from typing import Any
 
 import typer
 
-from app.cli.common import JSON_OPTION, CliError, parse_key_values, print_json, print_table
+from app.cli.common import (
+    JSON_OPTION,
+    CliError,
+    UsageError,
+    parse_key_values,
+    print_json,
+    print_table,
+)
 
 app = typer.Typer(help="Design input signals (SI units: rad, rad/s, s, Hz).", no_args_is_help=True)
 
@@ -51,15 +60,49 @@ def _band(text: str | None) -> tuple[float, float] | None:
     return (lo, hi)
 
 
+def _predicts(opts: dict[str, Any]) -> bool:
+    """Whether the options ask for a prediction; inconsistent prediction options are a
+    UsageError (``--aircraft`` alone is allowed only with ``--save``, which stores the design
+    for the aircraft without predicting)."""
+    has_ac, vtas, alt = opts["aircraft"] is not None, opts["vtas"], opts["altitude"]
+    if (vtas is None) != (alt is None):
+        raise UsageError("prediction needs both --vtas [m/s] and --altitude [m] (with --aircraft)")
+    if vtas is not None and not has_ac:
+        raise UsageError("--vtas/--altitude predict the response of --aircraft NAME: add it")
+    if vtas is not None and vtas <= 0:
+        raise UsageError(f"--vtas must be > 0 m/s, got {vtas:g}")
+    if has_ac and vtas is None and opts["save"] is None:
+        raise UsageError(
+            "--aircraft predicts the response: add --vtas [m/s] and --altitude [m] "
+            "(or --save NAME to store the design for the aircraft without a prediction)"
+        )
+    if vtas is None and (opts["limit"] or opts["configuration"] is not None):
+        raise UsageError("--limit and --configuration apply to a prediction: add --aircraft, "
+                         "--vtas and --altitude")  # fmt: skip
+    return vtas is not None
+
+
+def _check_axes(kw: dict[str, Any]) -> None:
+    """An unknown --axis/--axes value is a UsageError listing the allowed names."""
+    from analysis.design import allowed_axes
+
+    if "axis" in kw:
+        names = [kw["axis"]]
+    else:
+        names = [a.strip() for a in str(kw.get("axes", "")).split(",")]
+    bad = [a for a in names if a and a not in allowed_axes()]
+    if bad:
+        opt = "--axis" if "axis" in kw else "--axes"
+        raise UsageError(f"{opt} {bad[0]!r} is not an axis: use one of {', '.join(allowed_axes())}")
+
+
 def _output(design: Any, opts: dict[str, Any]) -> None:
     """Apply the output options to one design: predict, write CSV and figure, save, print."""
     from analysis.design import assess, model_from_aircraft, to_csv
 
     assessment = None
     cat = None
-    if opts["aircraft"] is not None and (opts["vtas"] is None) != (opts["altitude"] is None):
-        raise CliError("prediction needs both --vtas and --altitude")
-    if opts["aircraft"] is not None and opts["vtas"] is not None:
+    if _predicts(opts):
         from analysis.jobs.design import aircraft_definition
         from app.cli.common import open_catalog
 
@@ -164,6 +207,8 @@ def _command(
 
         def command(**kw: Any) -> None:
             opts = {p.name: kw.pop(p.name) for p in _OUTPUT_PARAMS}
+            _check_axes(kw)
+            _predicts(opts)
             try:
                 design = build(**bound, **kw)
             except ValueError as exc:
