@@ -89,3 +89,13 @@ def test_filter_error_diagnostics_without_corrected_bounds():
     assert checks["whiteness"]["status"] == "pass" and checks["correlation"]["status"] == "pass"
     assert estimate_extra(out, "a") == {"std_error_plain": 1.0, "std_error_corrected": None,
                                         "std_error_is": "plain"}  # fmt: skip
+
+
+def test_batch_counts_done_runs_that_warn():
+    from analysis.jobs.batch import BatchItem, BatchResult
+
+    items = (BatchItem(1, "done", 1), BatchItem(2, "done", 2, warnings=("tic: TIC 0.4",)),
+             BatchItem(3, "failed", 3, "EstimationError: no de"))  # fmt: skip
+    res = BatchResult(items, "short_period", "oe", 1, 1.0)
+    assert (res.n_done, res.n_warn, res.n_failed) == (2, 1, 1)
+    assert res.to_dict()["warn"] == 1

@@ -65,6 +65,7 @@ class BatchItem:
     cpu_s: float = 0.0
     worker: int = 0
     process_cpu_s: float = 0.0  # CPU time of the process that ran it, when it finished
+    warnings: tuple[str, ...] = ()  # a done run's fit diagnostics that warn (run status warn)
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,11 @@ class BatchResult:
     @property
     def n_done(self) -> int:
         return sum(i.status == "done" for i in self.items)
+
+    @property
+    def n_warn(self) -> int:
+        """Done runs whose fit diagnostics warn (their run status is 'warn')."""
+        return sum(i.status == "done" and bool(i.warnings) for i in self.items)
 
     @property
     def n_failed(self) -> int:
@@ -111,6 +117,7 @@ class BatchResult:
             "wall_s": self.wall_s,
             "n": len(self.items),
             "done": self.n_done,
+            "warn": self.n_warn,
             "failed": self.n_failed,
             "throughput_per_s": self.throughput,
             "items": [asdict(i) for i in self.items],
@@ -165,6 +172,7 @@ def _one(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], worker: int)
     return BatchItem(
         maneuver_id, "done", res.run_id, None, dict(res.estimates), dict(res.std_errors),
         time.perf_counter() - t0, time.process_time() - c0, worker, time.process_time(),
+        warnings=tuple(res.warnings),
     )  # fmt: skip
 
 
@@ -187,7 +195,9 @@ def _lost(catalog: Catalog, maneuver_id: int, kw: Mapping[str, Any], message: st
         if run is not None and run.status in ("done", "warn"):  # finished
             est = {e.parameter: e.value for e in run.estimates}
             sd = {e.parameter: e.std_error for e in run.estimates if e.std_error is not None}
-            return BatchItem(maneuver_id, "done", run.id, None, est, sd, worker=worker)
+            warns = tuple((run.result or {}).get("warnings") or ())
+            return BatchItem(maneuver_id, "done", run.id, None, est, sd, worker=worker,
+                             warnings=warns)  # fmt: skip
         if run is not None and run.status == "failed":
             return BatchItem(maneuver_id, "failed", run.id, run.error, worker=worker)
         if run is not None:  # 'running': the worker ended inside the run

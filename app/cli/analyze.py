@@ -7,6 +7,7 @@ import typer
 from app.cli.common import (
     JSON_OPTION,
     CliError,
+    UsageError,
     emit,
     open_catalog,
     parse_fixed_values,
@@ -56,15 +57,35 @@ def polar(
     no_compat: bool = typer.Option(
         False, "--no-compat", help="Do not apply the record's compatibility corrections."
     ),
+    min_qbar: float = typer.Option(None, "--min-qbar", help="Least qbar [Pa] (default 1000)."),
+    max_beta: float = typer.Option(None, "--max-beta", help="Largest |beta| [rad] (0.0524)."),
+    max_p: float = typer.Option(None, "--max-p", help="Largest |p| [rad/s] (0.349)."),
+    max_q: float = typer.Option(None, "--max-q", help="Largest |q| [rad/s] (0.262)."),
+    max_r: float = typer.Option(None, "--max-r", help="Largest |r| [rad/s] (0.262)."),
+    outlier_sigma: float = typer.Option(
+        None, "--outlier-sigma", help="CD residual outlier limit [robust sigmas] (4)."
+    ),
+    min_samples: int = typer.Option(None, "--min-samples", help="Usable samples per band (50)."),
+    min_cl_range: float = typer.Option(None, "--min-cl-range", help="CL spread per band (0.15)."),
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """Drag polar CD = CD0 + k CL^2 per Mach band; records a run, its polars, CL-CD points."""
+    """Drag polar CD = CD0 + k CL^2 per Mach band; records a run, its polars, CL-CD points.
+
+    The sample criteria (--min-qbar ...) reject samples; the result counts them per reason."""
     from analysis.jobs.polar import METHODS, run_polar
+    from analysis.polar import FilterCriteria
 
     if method not in METHODS:
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
+    try:
+        criteria = FilterCriteria().replace(
+            min_qbar=min_qbar, max_beta=max_beta, max_p=max_p, max_q=max_q, max_r=max_r,
+            outlier_sigma=outlier_sigma, min_samples=min_samples, min_cl_range=min_cl_range,
+        )  # fmt: skip
+    except ValueError as exc:
+        raise UsageError(f"{exc} (option --{str(exc).split()[2].replace('_', '-')})") from None
     res = run_polar(
-        open_catalog(), maneuvers, method=method, bands=_bands(bands),
+        open_catalog(), maneuvers, method=method, bands=_bands(bands), criteria=criteria,
         thrust_uncertainty=thrust_uncertainty, use_compatibility=not no_compat,
     )  # fmt: skip
     if as_json:
@@ -89,6 +110,9 @@ def polar(
     emit(rows, False, title=f"run {res.run_id}: drag polar ({method}), maneuvers "
                             f"{', '.join(map(str, res.maneuver_ids))}")  # fmt: skip
     typer.echo("sd: 1-sigma, statistical and thrust uncertainty combined")
+    rej = res.rejections
+    why = ", ".join(f"{k} {v}" for k, v in rej.get("by_reason", {}).items() if v) or "none"
+    typer.echo(f"samples: {rej.get('samples')}, rejected {rej.get('rejected')} ({why})")
     for msg in res.skipped:
         typer.echo(f"skipped: {msg}")
 
@@ -398,7 +422,8 @@ def batch(
             raise typer.Exit(1)
         return
     emit(
-        [{"maneuvers": len(res.items), "done": res.n_done, "failed": res.n_failed,
+        [{"maneuvers": len(res.items), "done": res.n_done, "of them warn": res.n_warn,
+          "failed": res.n_failed,
           "workers": res.workers, "wall s": res.wall_s, "per s": res.throughput}],
         False, title=f"batch: {model} ({method})",
     )  # fmt: skip
