@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,7 @@ from analysis.jobs.jsonable import finite
 from analysis.jobs.lookup import AircraftInfo, maneuver_aircraft, resolve_maneuvers
 from analysis.polar import FilterCriteria, PolarError, PolarManeuver, direct_polar, polar_points
 from analysis.polar.direct import PolarPoints
+from analysis.polar.filtering import rejection_summary
 from analysis.polar.model_based import model_polar
 from analysis.polar.result import PolarFit
 from analysis.thrust import ThrustTable, ThrustTableError
@@ -56,6 +57,8 @@ class PolarJobResult:
     skipped: tuple[str, ...]
     points_path: str | None
     maneuver_ids: tuple[int, ...]
+    #: all samples and why they were not used (``analysis.polar.filtering.rejection_summary``)
+    rejections: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON view."""
@@ -66,6 +69,7 @@ class PolarJobResult:
             "skipped": list(self.skipped),
             "points_path": self.points_path,
             "maneuver_ids": list(self.maneuver_ids),
+            "rejections": self.rejections,
         }
 
 
@@ -228,7 +232,9 @@ def run_polar(
             run.add_estimate("k", f.k, f.k_total_se, "1", **band, stat_se=f.k_se)
             if math.isfinite(f.e):
                 run.add_estimate("e", f.e, f.e_total_se, "1", **band, stat_se=f.e_se)
-        run.result = {"bands": list(band_dicts), "skipped": list(res.skipped)}
+        rejections = rejection_summary(points.flags)
+        run.result = {"bands": list(band_dicts), "skipped": list(res.skipped),
+                      "rejections": rejections}  # fmt: skip
         with catalog.session() as s:
             for f, d in zip(res.bands, band_dicts, strict=True):
                 s.add(
@@ -248,6 +254,7 @@ def run_polar(
         skipped=tuple(res.skipped),
         points_path=points_path,
         maneuver_ids=tuple(ids),
+        rejections=rejections,
     )
 
 

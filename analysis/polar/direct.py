@@ -31,6 +31,7 @@ from analysis.polar.filtering import (
     mach_bands,
     narrow_cl_range,
     reason_counts,
+    rejection_summary,
 )
 from analysis.polar.regression import LsqResult, least_squares
 from analysis.polar.result import PolarFit, derived_figures, thrust_spread
@@ -282,6 +283,7 @@ def direct_polar(
                 thrust_uncertainty=float(thrust_uncertainty),
                 **thrust_spread(hi_fit, lo_fit, fit.cov, aspect_ratio),
                 maneuvers=used,
+                rejections=rejection_summary(flags[in_band]),
             )
         )
     if not fits:

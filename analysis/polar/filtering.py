@@ -3,11 +3,13 @@
 A sample is unusable when any channel it needs is not finite, |beta| exceeds ``max_beta``,
 qbar is below ``min_qbar``, a body rate exceeds its limit, or (after a first fit) its CD
 residual is an outlier beyond ``outlier_sigma`` robust standard deviations (1.4826 x median
-absolute deviation). Each rejected sample carries a bit naming its first reasons.
+absolute deviation). Each rejected sample carries a bit naming its first reasons; results
+report the counts per reason (``rejection_summary``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -19,6 +21,7 @@ __all__ = [
     "FilterCriteria",
     "mach_bands",
     "reason_counts",
+    "rejection_summary",
 ]
 
 # Bit flags of the rejection reasons.
@@ -50,6 +53,22 @@ class FilterCriteria:
     min_samples: int = 50
     min_cl_range: float = 0.15
 
+    def __post_init__(self) -> None:
+        for name, value in self.__dict__.items():
+            if not value >= 0 or (name == "outlier_sigma" and value == 0):
+                least = "> 0" if name == "outlier_sigma" else ">= 0"
+                raise ValueError(f"polar criterion {name} must be {least}, got {value!r}")
+        if self.min_samples < 1:
+            raise ValueError(f"polar criterion min_samples must be >= 1, got {self.min_samples}")
+
+    def replace(self, **overrides: float | int | None) -> FilterCriteria:
+        """A copy with the given thresholds changed (None keeps the current one)."""
+        given = {k: v for k, v in overrides.items() if v is not None}
+        unknown = sorted(set(given) - set(self.__dict__))
+        if unknown:
+            raise ValueError(f"unknown polar criteria {', '.join(unknown)}")
+        return dataclasses.replace(self, **given)
+
 
 def basic_reasons(
     *,
@@ -80,6 +99,16 @@ def basic_reasons(
 def reason_counts(flags: np.ndarray) -> dict[str, int]:
     """Number of samples rejected for each reason (a sample may count under several)."""
     return {name: int(np.count_nonzero(flags & bit)) for name, bit in REASONS.items()}
+
+
+def rejection_summary(flags: np.ndarray) -> dict[str, object]:
+    """``samples``, ``rejected`` (samples with any reason) and ``by_reason`` (reason -> count,
+    a sample may count under several) of a set of rejection flags."""
+    return {
+        "samples": int(flags.size),
+        "rejected": int(np.count_nonzero(flags)),
+        "by_reason": reason_counts(flags),
+    }
 
 
 def mach_bands(

@@ -1,6 +1,6 @@
 """Result types shared by the direct and the model-based polar methods, and derived figures.
 
-For CD = CD0 + k CL^2 (DOMAIN.md section 8):
+For CD = CD0 + k CL^2 (docs/domain.md, drag polar):
     e = 1 / (pi k AR),  (L/D)max = 1 / (2 sqrt(CD0 k)),  CL at (L/D)max = sqrt(CD0 / k).
 Standard errors of the derived figures follow by the delta method from cov(CD0, k).
 """
@@ -78,6 +78,9 @@ class PolarFit:
     thrust_de: float = 0.0
     maneuvers: tuple[str, ...] = ()
     model: ModelFitDetail | None = field(default=None, compare=False)
+    #: Samples of the band and why they were not used (``filtering.rejection_summary``);
+    #: empty when the method does not screen samples one by one.
+    rejections: dict[str, object] = field(default_factory=dict, compare=False)
 
     @property
     def cd0_total_se(self) -> float:
@@ -106,6 +109,8 @@ class PolarFit:
         for key, value in self.__dict__.items():
             if key == "model":
                 out[key] = None if value is None else dict(value.__dict__)
+            elif key == "rejections":
+                out[key] = dict(value)
             elif isinstance(value, tuple):
                 out[key] = list(value)
             else:
