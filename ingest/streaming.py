@@ -242,7 +242,7 @@ def stream_group(
                     aux.capture(n, t, cols[n])
             tchk.update(t)
             if options.checks:
-                block.update([cols[n] for n in checks])
+                block.update([cols[n] for n in checks], t)
             on_rows(int(t.shape[0]))
             identity.poll()
         if pending is not None:

@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 
 from ingest.quality import ChannelChecks, Thresholds
-from ingest.quality.block import BlockChecks, _wrap_fast
-from ingest.quality.channel import _wrap
+from ingest.quality.block import BlockChecks
 
 DT = 0.01
 N = 14_000
@@ -170,18 +169,6 @@ def test_block_needs_one_column_per_channel() -> None:
     block = BlockChecks([ChannelChecks("a"), ChannelChecks("b")])
     with pytest.raises(ValueError, match="2 channels"):
         block.update([np.zeros(10)])
-
-
-def test_wrapped_steps_bit_for_bit() -> None:
-    rng = np.random.default_rng(3)
-    pi = math.pi
-    edges = [0.0, -0.0, pi, -pi, 2 * pi, -2 * pi, 3 * pi, 1e300, -1e300, np.inf, -np.inf]
-    edges += [np.nextafter(pi, 0), np.nextafter(-pi, 0), np.nextafter(-pi, -4), 1e-310]
-    d = np.concatenate([rng.uniform(-8, 8, 5000), rng.standard_normal(500) * 1e-3, edges])
-    with np.errstate(invalid="ignore"):
-        a, b = _wrap(d), _wrap_fast(d.copy())
-    assert np.array_equal(a, b, equal_nan=True)
-    assert np.array_equal(np.signbit(a), np.signbit(b))
 
 
 @pytest.mark.parametrize("chunk", [1000, 1001, 999])

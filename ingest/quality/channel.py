@@ -10,10 +10,10 @@ Named checks (each a :class:`CheckResult` with figures):
     Longest run of identical consecutive values [s]; warn above ``frozen_s`` (or when the
     whole record is constant) for channels that are not discrete.
 ``spikes``
-    Isolated outliers (steps of wrapping angles such as psi taken modulo 2 pi): a sample
-    whose steps to both neighbours exceed ``spike_k`` robust step scales (1.4826 MAD of every
-    32nd step, per chunk of at least 64 steps, i.e. 65 valid samples; smaller chunks reuse the
-    last scale) with opposite signs. Spikes across chunk borders are found too.
+    Isolated outliers against a local robust model of the signal (``ingest.quality.spikes``:
+    residual from a local line through the neighbours' medians over ``spike_k`` local robust
+    scales, the channel's noise and resolution floor; wrapping angles such as psi unwrapped).
+    Spikes across chunk borders are found too; figures list their rows and times.
 ``range``
     Samples outside the physical range of the canonical channel (``limits.RANGES``, or the
     profile's ``range``).
@@ -37,6 +37,7 @@ import numpy as np
 
 from ingest.quality.limits import DISCRETE, RANGES, UNIT_MIXUPS, WRAPPED
 from ingest.quality.result import CheckResult, Thresholds
+from ingest.quality.spikes import MIN_SAMPLES_FAIL, SpikeFinder
 
 __all__ = ["ChannelChecks", "check_channel"]
 
@@ -88,11 +89,7 @@ class ChannelChecks:
         self.longest_run = 0  # identical-value steps in the longest run
         self.run = 0  # current trailing run
         self.prev: float | None = None
-        self.n_spikes = 0
-        self.first_spike: int | None = None
-        self.scale = 0.0  # robust step scale of the last chunk with >= 64 steps
-        self.tail = np.empty(0)  # last two valid samples, for spikes across chunk borders
-        self.tail_idx: list[int] = []
+        self.spikes = SpikeFinder(unit, wrap=self.wrap, thresholds=self.th)
 
     # -- accumulation ---------------------------------------------------------------------
     def add_counts(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, int] | None:
@@ -150,12 +147,13 @@ class ChannelChecks:
         self.n_valid = tot
         return v, gidx, offset
 
-    def update(self, x: np.ndarray) -> None:
-        """Add the next chunk of samples (1-D float array; NaN = no sample)."""
+    def update(self, x: np.ndarray, t_ns: np.ndarray | None = None) -> None:
+        """Add the next chunk of samples (1-D float array; NaN = no sample), with the
+        chunk's times [int64 ns] when known (spike times)."""
         with np.errstate(over="ignore", invalid="ignore"):  # as BlockChecks.update
-            self._update(np.asarray(x, dtype=np.float64))
+            self._update(np.asarray(x, dtype=np.float64), t_ns)
 
-    def _update(self, x: np.ndarray) -> None:
+    def _update(self, x: np.ndarray, t_ns: np.ndarray | None = None) -> None:
         valid = self.add_counts(x)
         if valid is None:
             return
@@ -173,12 +171,10 @@ class ChannelChecks:
             self.vmin = cmin
         self.add_range(v, cmin, cmax, gidx, offset)
         self.add_robust_extremes(v)
-        # steps: frozen runs and spikes
+        # steps: frozen runs; spikes
         d = np.diff(v)
         self._runs(v, d)
-        if self.wrap:
-            d = _wrap(d)
-        self._spikes(v, d, gidx, offset)
+        self.spikes.update(v, gidx, offset, t_ns, d)
         self.prev = float(v[-1])
 
     def add_range(
@@ -231,49 +227,6 @@ class ChannelChecks:
         self.run = trail if trail else 0
         if n_steps == 0 and not eq_first:
             self.run = 0
-
-    def _spikes(self, v: np.ndarray, d: np.ndarray, gidx: np.ndarray | None, offset: int) -> None:
-        ad = np.abs(d)
-        if ad.size >= 64:  # robust step scale from this chunk, else the last one
-            sample = ad[::_DECIMATE] if ad.size >= 16 * _DECIMATE else ad
-            scale = 1.4826 * _median(sample)
-            if scale == 0.0:
-                nz = sample[sample > 0]
-                scale = _median(nz) if nz.size else 0.0
-            self.scale = scale
-        thr = self.th.spike_k * self.scale if self.scale else None
-        hits: list[int] = []
-        # across the chunk boundary: the last two samples before it and the first two after
-        if thr is not None and self.tail.size:
-            w = np.concatenate((self.tail, v[:2]))
-            wd = _wrap(np.diff(w)) if self.wrap else np.diff(w)
-            for j in range(1, w.size - 1):
-                if j < self.tail.size - 1:
-                    continue  # already judged in the previous chunk
-                a, b = wd[j - 1], wd[j]
-                if abs(a) > thr and abs(b) > thr and np.sign(a) != np.sign(b):
-                    k = j - self.tail.size  # index in v (negative: before this chunk)
-                    hits.append(k)
-        if thr is not None and d.size >= 2:
-            big = np.flatnonzero(ad > thr)
-            if big.size >= 2:
-                pair = big[:-1][np.diff(big) == 1]  # steps i and i+1 both large
-                if pair.size:
-                    opposite = np.sign(d[pair]) != np.sign(d[pair + 1])
-                    hits.extend((pair[opposite] + 1).tolist())
-        for k in sorted(hits):
-            self.n_spikes += 1
-            if self.first_spike is None:
-                if k < 0:
-                    self.first_spike = self.tail_idx[k]
-                else:
-                    self.first_spike = int(gidx[k]) if gidx is not None else offset + k
-        self.tail = np.concatenate((self.tail, v[-2:]))[-2:]
-        if gidx is not None:
-            idx_new = gidx[-2:].tolist()
-        else:
-            idx_new = list(range(max(offset, offset + v.size - 2), offset + v.size))
-        self.tail_idx = (self.tail_idx + idx_new)[-2:]
 
     # -- results --------------------------------------------------------------------------
     @property
@@ -353,25 +306,7 @@ class ChannelChecks:
                 **kw,
             )
         )
-        sfrac = self.n_spikes / self.n_valid
-        verdict = (
-            "pass"
-            if not self.n_spikes
-            else "fail"
-            if sfrac > th.spike_fail_fraction and not self.discrete
-            else "warn"
-        )
-        out.append(
-            CheckResult(
-                "spikes",
-                verdict,
-                {"n_spikes": self.n_spikes, "fraction": sfrac, "first_row": self.first_spike},
-                f"{self.n_spikes} spikes (first at row {self.first_spike})"
-                if self.n_spikes
-                else "no spikes",
-                **kw,
-            )
-        )
+        out.append(self._spikes_result(kw))
         if self.range is not None:
             ofrac = self.n_out / self.n_valid
             verdict = (
@@ -420,6 +355,32 @@ class ChannelChecks:
         )
         return out
 
+    def _spikes_result(self, kw: dict) -> CheckResult:
+        """``spikes``: warn naming the first spikes' times; fail above ``spike_fail_fraction``
+        of the samples (not for discrete channels)."""
+        n, rows, times = self.spikes.finish()
+        frac = n / self.n_valid
+        fail = frac > self.th.spike_fail_fraction and not self.discrete
+        few = fail and self.n_valid < MIN_SAMPLES_FAIL  # a fraction of a few samples: doubtful
+        verdict = "pass" if not n else "fail" if fail and not few else "warn"
+        known = [x for x in times[:5] if math.isfinite(x)]
+        at = f"at {', '.join(f'{x:.6g}' for x in known)} s" if known else f"rows {rows[:5]}"
+        more = f" and {n - 5} more" if n > 5 else ""
+        return CheckResult(
+            "spikes",
+            verdict,
+            {
+                "n_spikes": n,
+                "fraction": frac,
+                "first_row": rows[0] if rows else None,
+                "rows": rows,
+                "times_s": [x if math.isfinite(x) else None for x in times],
+            },
+            (f"{n} spikes {at}{more}" if n else "no spikes")
+            + (f" (only {self.n_valid} samples: not failed)" if few else ""),
+            **kw,
+        )
+
     def _plausibility(self, ofrac: float, kw: dict) -> CheckResult:
         assert self.range is not None
         lo, hi = self.range
@@ -446,17 +407,6 @@ class ChannelChecks:
             f"(1-99% span {self.p_lo:.4g}..{self.p_hi:.4g} {self.unit})",
             **kw,
         )
-
-
-def _wrap(d: np.ndarray) -> np.ndarray:
-    """Steps of a wrapping angle [rad] taken into (-pi, pi]."""
-    return np.remainder(d + math.pi, 2 * math.pi) - math.pi
-
-
-def _median(x: np.ndarray) -> float:
-    """Median (upper middle for even sizes) by partition: cheaper than np.median."""
-    k = x.size // 2
-    return float(np.partition(x, k)[k])
 
 
 def _flat_count(v: np.ndarray, ext: float) -> int:
