@@ -42,6 +42,9 @@ from ftdb.models import (
     RunInput,
     utcnow,
 )
+from ftdb.reviews import REVIEW_VERDICTS as REVIEW_VERDICTS  # re-exported
+from ftdb.reviews import add_review as add_review  # re-exported
+from ftdb.reviews import list_reviews, review_status
 
 
 @cache
@@ -287,7 +290,7 @@ ESTIMATE_BOUNDS = ("std_error_plain", "std_error_corrected", "std_error_is")
 
 
 def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
-    """A run with its inputs and estimates, as plain data."""
+    """A run with its inputs, estimates, review status and reviews, as plain data."""
     with catalog.session() as s:
         run = s.get(AnalysisRun, run_id)
         if run is None:
@@ -323,62 +326,16 @@ def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
                 for e in run.estimates
             ],
             "result": run.result,
+            "review": review_status(s, [run.id]).get(run.id),
+            "reviews": list_reviews(s, run.id),
         }
-
-
-REVIEW_VERDICTS = ("accepted", "rejected", "repeat")
-
-
-def add_review(
-    catalog: Catalog,
-    run_id: int,
-    verdict: str,
-    comment: str = "",
-    *,
-    estimate_id: int | None = None,
-    user: str | None = None,
-) -> int:
-    """Record a reviewer's verdict on a run (or one of its estimates), audited; returns its id."""
-    from ftdb.models import Review
-
-    if verdict not in REVIEW_VERDICTS:
-        raise CatalogError(f"verdict must be one of {', '.join(REVIEW_VERDICTS)}, not {verdict!r}")
-    with catalog.session() as s:
-        run = s.get(AnalysisRun, run_id)
-        if run is None:
-            raise CatalogError(f"no analysis run {run_id}")
-        if estimate_id is not None:
-            est = s.get(Estimate, estimate_id)
-            if est is None or est.run_id != run_id:
-                raise CatalogError(f"run {run_id} has no estimate {estimate_id}")
-        reviewer = catalog.get_user(s, user)
-        review = Review(
-            run_id=run_id,
-            estimate_id=estimate_id,
-            verdict=verdict,
-            reviewer_id=reviewer.id,
-            comment=comment,
-        )
-        s.add(review)
-        s.flush()
-        catalog.audit(
-            s,
-            "review",
-            review.id,
-            "create",
-            {"run_id": run_id, "estimate_id": estimate_id, "verdict": verdict, "comment": comment},
-            user=user,
-        )
-        return review.id
 
 
 def list_runs(
     catalog: Catalog, *, kind: str | None = None, status: str | None = None, limit: int = 200
 ) -> list[dict[str, Any]]:
-    """Recent analysis runs with their input count and latest run-level verdict."""
+    """Recent analysis runs with their input count and review status (ftdb.reviews.rollup)."""
     from sqlalchemy import func
-
-    from ftdb.models import Review
 
     with catalog.session() as s:
         q = select(AnalysisRun).order_by(AnalysisRun.id.desc()).limit(limit)
@@ -397,16 +354,7 @@ def list_runs(
             .tuples()
             .all()
         )
-        latest = (
-            select(func.max(Review.id))
-            .where(Review.run_id.in_(ids), Review.estimate_id.is_(None))
-            .group_by(Review.run_id)
-        )
-        verdict = dict(
-            s.execute(select(Review.run_id, Review.verdict).where(Review.id.in_(latest)))
-            .tuples()
-            .all()
-        )
+        verdict = review_status(s, ids)
         return [
             {
                 "id": r.id,

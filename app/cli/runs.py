@@ -16,7 +16,8 @@ def list_(
     limit: int = typer.Option(200, "--limit", help="At most this many (newest first)."),
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """List analysis runs: kind, method, model, status, maneuvers, review verdict."""
+    """List analysis runs: kind, method, model, status, maneuvers, review status (the run's
+    verdict and its estimates' other verdicts, e.g. 'accepted, 1 estimate rejected')."""
     from sqlalchemy import select
 
     from ftdb.guards import RUN_KINDS, RUN_STATUSES, check_choice, check_limit
@@ -76,16 +77,21 @@ def show(run_id: int = typer.Argument(..., help="Run id."), as_json: bool = JSON
             )
         for w in result.get("warnings") or []:
             typer.echo(f"warning: {w}")
+        reviews_cols = ["id", "verdict", "applies_to", "reviewer", "created_at", "comment"]
+        emit(data["reviews"], False, reviews_cols, "reviews")
 
 
 @app.command("review")
 def review(
     run_id: int = typer.Argument(..., help="Run id."),
     verdict: str = typer.Argument(..., help="accepted, rejected or repeat."),
-    comment: str = typer.Option("", "--comment", "-m", help="Why."),
+    comment: str = typer.Option(
+        "", "--comment", "-m", help="Why (needed to reject or repeat; at most 2000 characters)."
+    ),
     estimate: int = typer.Option(None, "--estimate", help="Review one estimate of the run."),
 ) -> None:
-    """Accept or reject a run (or one estimate) with a comment; audited."""
+    """Accept or reject a run (or one estimate) with a comment; audited. Only a done or warn
+    run can be accepted."""
     from ftdb.runs import add_review
 
     rid = add_review(open_catalog(), run_id, verdict, comment, estimate_id=estimate)
