@@ -223,7 +223,7 @@ def test_accept_an_estimate(server, browser_page) -> None:
     page.locator('[data-testid="stRadio"]').get_by_text("accepted", exact=True).click()
     page.get_by_label("Comment").fill("fits well, bounds tight")
     page.get_by_role("button", name="Submit review").click()
-    page.get_by_text("saved: run").first.wait_for()
+    page.get_by_text("saved: accepted, the whole run").first.wait_for()
     _no_errors(page)
     _shot(page, "estimates-accepted")
     with cat.session() as s:

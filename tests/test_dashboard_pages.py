@@ -161,8 +161,8 @@ def test_review_writes_a_review_row_and_audit_entry(catalog: Catalog) -> None:
     at = page("estimates").run()
     at.selectbox(key="es_run").set_value(run_id).run()
     assert not problems(at)
-    at.radio(key="es_verdict").set_value("rejected")
-    at.text_area(key="es_comment").set_value("Cma bound too wide")
+    at.radio(key=f"es_verdict_{run_id}_0").set_value("rejected")
+    at.text_area(key=f"es_comment_{run_id}_0").set_value("Cma bound too wide")
     submit = [b for b in at.button if b.label == "Submit review"][0]
     submit.click().run()
     assert not problems(at), problems(at)

@@ -36,7 +36,7 @@ PAGE_LIST = (
 
 
 def main() -> None:
-    st.set_page_config(page_title="ftdb review", page_icon=":material/flight:", layout="wide")
+    st.set_page_config(page_title="ftdb review", page_icon="✈️", layout="wide")
     pages = []
     for key, module, title, icon in PAGE_LIST:
         page = st.Page(

@@ -388,14 +388,23 @@ def design_spectrum(
     return _layout(fig, height=320)
 
 
+#: Display unit and factor from SI of each predicted-response output (angles in deg).
+RESPONSE_UNITS = {"nz": ("-", 1.0), "ny": ("-", 1.0), "vtas": ("m/s", 1.0),
+                  "p": ("deg/s", DEG), "q": ("deg/s", DEG), "r": ("deg/s", DEG)}  # fmt: skip
+
+
+def response_unit(name: str) -> tuple[str, float]:
+    """The unit a predicted output is shown in and its factor from SI (other outputs: deg)."""
+    return RESPONSE_UNITS.get(name, ("deg", DEG))
+
+
 def response(time: np.ndarray, outputs: Mapping[str, np.ndarray]) -> go.Figure:
-    """Predicted response: one subplot per output, angles in deg."""
+    """Predicted response: one subplot per output, angles in deg, speed in m/s."""
     names = list(outputs)
     n = max(len(names), 1)
     fig = make_subplots(rows=n, cols=1, shared_xaxes=True, vertical_spacing=0.03)
     for i, name in enumerate(names, start=1):
-        is_load = name in ("nz", "ny")
-        unit, k = ("-", 1.0) if is_load else (("deg/s", DEG) if name in "pqr" else ("deg", DEG))
+        unit, k = response_unit(name)
         fig.add_trace(
             go.Scatter(x=time, y=np.asarray(outputs[name]) * k, mode="lines", name=name),
             row=i,

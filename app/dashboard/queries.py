@@ -35,10 +35,13 @@ from ftdb.models import (
     RunInput,
     TestPoint,
 )
+from ftdb.reviews import REVIEW_VERDICTS, list_reviews, review_status
+from ftdb.reviews import add_review as add_review  # the dashboard's one review write
 
 from .downsample import DEFAULT_POINTS, minmax
 
-VERDICTS = ("accepted", "rejected", "repeat")
+VERDICTS = REVIEW_VERDICTS
+REVIEW_COLUMNS = ["id", "verdict", "applies_to", "comment", "reviewer", "created_at"]
 
 # Tables whose max id and row count make up the catalog version (audit log covers edits).
 _VERSION_TABLES = (
@@ -400,19 +403,8 @@ def maneuver_record_ids(cat: Catalog, maneuver_ids: Sequence[int]) -> list[int]:
 
 
 # -- analysis runs and estimates --------------------------------------------------------------
-def _latest_run_verdicts(s: Any, run_ids: Sequence[int] | None = None) -> dict[int, str]:
-    latest = select(Review.run_id, func.max(Review.id).label("rid")).where(
-        Review.estimate_id.is_(None)
-    )
-    if run_ids is not None:
-        latest = latest.where(Review.run_id.in_(list(run_ids)))
-    sub = latest.group_by(Review.run_id).subquery()
-    q = select(Review.run_id, Review.verdict).join(sub, sub.c.rid == Review.id)
-    return dict(s.execute(q).tuples().all())
-
-
 def runs(cat: Catalog, *, kind: str | None = None, limit: int | None = 5000) -> pd.DataFrame:
-    """Analysis runs with aircraft, estimate count and the latest review verdict."""
+    """Analysis runs with aircraft, estimate count and review status (ftdb.reviews)."""
     n_est = select(Estimate.run_id, func.count().label("n")).group_by(Estimate.run_id).subquery()
     q = (
         select(
@@ -436,7 +428,7 @@ def runs(cat: Catalog, *, kind: str | None = None, limit: int | None = 5000) -> 
         q = q.limit(limit)
     df = _frame(cat, q)
     with cat.session() as s:
-        verdict = _latest_run_verdicts(s, df["id"].tolist() if len(df) else [])
+        verdict = review_status(s, df["id"].tolist() if len(df) else [])
     df["review"] = [verdict.get(i, "") for i in df["id"]] if len(df) else []
     return df
 
@@ -481,18 +473,6 @@ def run_detail(cat: Catalog, run_id: int) -> dict[str, Any]:
         )
         if est.empty:
             est = pd.DataFrame(columns=base_cols)
-        reviews = s.execute(
-            select(
-                Review.id,
-                Review.verdict,
-                Review.estimate_id,
-                Review.comment,
-                Review.created_at,
-                Review.reviewer_id,
-            )
-            .where(Review.run_id == run_id)
-            .order_by(Review.id.desc())
-        ).all()
         return {
             "id": run.id,
             "kind": run.kind,
@@ -511,10 +491,8 @@ def run_detail(cat: Catalog, run_id: int) -> dict[str, Any]:
             "store_path": run.store_path,
             "estimates": est,
             "inputs": [i.maneuver_id for i in run.inputs if i.maneuver_id is not None],
-            "reviews": pd.DataFrame(
-                reviews,
-                columns=["id", "verdict", "estimate_id", "comment", "created_at", "reviewer_id"],
-            ),
+            "review": review_status(s, [run.id]).get(run.id, ""),
+            "reviews": pd.DataFrame(list_reviews(s, run.id), columns=REVIEW_COLUMNS),
         }
 
 
@@ -665,7 +643,7 @@ def estimates_across(
     df = df.merge(cond, on="maneuver_id", how="left")
     df["configuration"] = df["configuration"].fillna("unknown")
     with cat.session() as s:
-        verdict = _latest_run_verdicts(s, df["run_id"].unique().tolist())
+        verdict = review_status(s, df["run_id"].unique().tolist())
     df["review"] = [verdict.get(int(r), "") for r in df["run_id"]]
     return df
 
@@ -716,21 +694,6 @@ def faired_curve(
     return xs, np.polyval(coef, xs)
 
 
-def add_review(
-    cat: Catalog,
-    run_id: int,
-    verdict: str,
-    comment: str = "",
-    *,
-    estimate_id: int | None = None,
-    user: str | None = None,
-) -> int:
-    """Record a reviewer's verdict on a run (or one estimate), audited (ftdb.runs.add_review)."""
-    from ftdb.runs import add_review as core_add_review
-
-    return core_add_review(cat, run_id, verdict, comment, estimate_id=estimate_id, user=user)
-
-
 # -- drag polars ------------------------------------------------------------------------------
 def polars(cat: Catalog) -> pd.DataFrame:
     """Drag polars with their run, aircraft and figures (CD0, k, e, (L/D)max)."""
@@ -738,6 +701,7 @@ def polars(cat: Catalog) -> pd.DataFrame:
         select(
             DragPolar.id,
             DragPolar.run_id,
+            AnalysisRun.method,
             Aircraft.name.label("aircraft"),
             DragPolar.mach_low,
             DragPolar.mach_high,
@@ -770,24 +734,29 @@ def polar_points(
     band: int | None = None,
     mach_range: tuple[float, float] | None = None,
 ) -> pd.DataFrame | None:
-    """The CL–CD points of one polar band (columns CL, CD and, when stored, mach), or None.
+    """The CL–CD points of one polar band (columns CL, CD and, when stored, mach), or None
+    when the run stored none for it.
 
     A points file of the polar job holds every band of the run: the points used in band
-    ``band`` are those with ``band == band`` and ``flags == 0``; without those columns the
-    points inside ``mach_range`` are taken.
+    ``band`` are those with ``band == band`` and ``flags == 0``. A model-based run assigns
+    no points to bands; then (as without a ``band`` column) the unflagged points inside
+    ``mach_range`` are taken.
     """
     if not points_path or not cat.store.exists(points_path):
         return None
     df = cat.store.read_frame(points_path)
     df = df.rename(columns={c: c.upper() for c in df.columns if c.lower() in ("cl", "cd")})
-    if band is not None and "band" in df.columns:
-        keep = df["band"] == band
-        if "flags" in df.columns:
-            keep &= df["flags"] == 0
-        df = df[keep]
+    if "flags" in df.columns:
+        df = df[df["flags"] == 0]
+    in_band = df["band"] == band if band is not None and "band" in df.columns else None
+    if in_band is not None and in_band.any():
+        df = df[in_band]
     elif mach_range is not None and "mach" in df.columns:
         df = df[(df["mach"] >= mach_range[0]) & (df["mach"] <= mach_range[1])]
-    return df
+    elif in_band is not None:
+        df = df[in_band]
+    ok = np.isfinite(df["CL"]) & np.isfinite(df["CD"]) if {"CL", "CD"} <= set(df) else None
+    return df[ok] if ok is not None and ok.any() else None
 
 
 def polar_curve(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -33,13 +34,13 @@ def run_page(title: str, body: Callable[[], None], *, caption: str | None = None
     try:
         body()
     except CatalogError as exc:
-        st.error(f"Catalog: {exc}")
+        st.error(f"Catalog: {plain(exc)}")
     except ImportError as exc:
-        st.error(f"A part of ftdb this page needs is not available: {exc}")
+        st.error(f"A part of ftdb this page needs is not available: {plain(exc)}")
     except Exception as exc:  # noqa: BLE001 - the page's last line of defence
         log.exception("page %s failed", title)
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-        st.error(f"This page could not be drawn: {type(exc).__name__}: {first}")
+        st.error(f"This page could not be drawn: {type(exc).__name__}: {plain(first)}")
 
 
 def goto(page: str, **state: Any) -> None:
@@ -61,6 +62,24 @@ def pop_state(key: str, default: Any = None) -> Any:
 def empty(what: str, hint: str = "") -> None:
     """A short note that there is nothing to show yet."""
     st.info(f"No {what} in the catalog yet. {hint}".strip())
+
+
+# Characters that start Markdown, HTML, LaTeX or Streamlit syntax anywhere in a line; a leading
+# list, heading or quote marker; the "://" and "www." that make a bare URL a link.
+_MD_ANYWHERE = re.compile(r"([\\`*{}\[\]<>!|~$]|(?<!\w)_|_(?!\w))")  # a_b stays as is
+_MD_LEADING = re.compile(r"^(\s*\d*)([#+\-.)])")
+_MD_AUTOLINK = re.compile(r"(?<=[A-Za-z])(:)(?=//)|(?i:(?<=www)(\.))")
+
+
+def plain(value: Any) -> str:
+    """Untrusted text (notes, comments, labels, file names) made safe for st.markdown, st.success
+    and the like: Markdown-active characters are backslash-escaped, so a link, an image, a bare
+    URL, an HTML tag, LaTeX or a Streamlit colour directive shows literally; line breaks become
+    spaces."""
+    text = " ".join(str(value).split()) if value is not None else ""
+    text = _MD_ANYWHERE.sub(r"\\\1", text)
+    text = _MD_AUTOLINK.sub(lambda m: "\\" + (m.group(1) or m.group(2)), text)
+    return _MD_LEADING.sub(lambda m: m.group(1) + "\\" + m.group(2), text)
 
 
 def fmt_num(value: Any, digits: int = 4) -> str:

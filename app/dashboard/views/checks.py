@@ -65,9 +65,9 @@ def _compatibility() -> None:
     res = data.check_figures(int(cid))
     fig = res["figures"]
     st.subheader(f"Check {cid}")
-    st.markdown(f"**Verdict: {res['verdict']}** — {res['message']}")
+    st.markdown(f"**Verdict: {ui.plain(res['verdict'])}** — {ui.plain(res['message'])}")
     if fig.get("error"):
-        st.warning(f"The check could not run: {fig['error']}")
+        st.warning(f"The check could not run: {ui.plain(fig['error'])}")
     frame = _stored_frame(res)
     _method(fig, frame)
     _provenance(fig)
@@ -101,7 +101,7 @@ def _method(fig: dict, frame: pd.DataFrame | CatalogError | None) -> None:
     """How the check was made: method, why, and for filter error the turbulence estimates."""
     st.markdown(f"**Method: {compat.method_name(fig)}**")
     if fig.get("method_reason"):
-        st.caption(f"Why: {fig['method_reason']}")
+        st.caption(f"Why: {ui.plain(fig['method_reason'])}")
     v_mean = None
     if isinstance(frame, pd.DataFrame) and "vtas" in frame.columns:
         v_mean = float(frame["vtas"].mean())
@@ -141,7 +141,7 @@ def _provenance(fig: dict) -> None:
         st.caption("; ".join(parts) + ".")
     if fig.get("warnings"):
         with st.expander("Fit warnings"):
-            st.write("\n".join(f"- {w}" for w in fig["warnings"]))
+            st.write("\n".join(f"- {ui.plain(w)}" for w in fig["warnings"]))
 
 
 # Shown first when the stored signals hold them (flow angles, airspeed, attitude).

@@ -177,15 +177,24 @@ def _prediction(design: Any, params: dict[str, Any]) -> None:
         st.warning(f"No prediction for this aircraft: {exc}")
         return
     st.plotly_chart(plots.response(resp.time, dict(resp.outputs)), width="stretch", key="ds_resp")
-    peaks = {k: (np.degrees(v) if k not in ("nz", "ny") else v) for k, v in resp.peak.items()}
-    st.caption(
-        "Peak |excursion| (deg, deg/s, load factor): "
-        + ", ".join(f"{k} {v:.2f}" for k, v in peaks.items())
-    )
+    peaks = ", ".join(f"{k} {_in_units(k, v)}" for k, v in resp.peak.items())
+    st.caption(f"Peak |excursion|: {peaks}")
+    for k in resp.exceeded:  # the limit check in the page's units
+        st.warning(
+            f"predicted |{k}| {_in_units(k, resp.peak[k])} exceeds the limit "
+            f"{_in_units(k, resp.limits[k])}"
+        )
     for w in resp.warnings:
-        st.warning(w)
+        if not w.startswith("predicted |"):  # those are the limit checks above, in SI
+            st.warning(w)
     if resp.amplitude_scale is not None:
         st.caption(f"Amplitude scale reaching the tightest limit: {resp.amplitude_scale:.2f}")
+
+
+def _in_units(name: str, value: float) -> str:
+    """A predicted output's value in the page's units, with the unit (none for a load factor)."""
+    unit, k = plots.response_unit(name)
+    return f"{value * k:.3g}" + ("" if unit == "-" else f" {unit}")
 
 
 def _key(params: dict[str, Any]) -> tuple:

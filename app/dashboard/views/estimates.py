@@ -12,6 +12,8 @@ import pandas as pd
 import streamlit as st
 
 from app.dashboard import data, plots, queries, ui
+from ftdb.catalog import CatalogError
+from ftdb.reviews import MAX_COMMENT
 
 VIEWS = ("One run", "Across runs")
 MAX_RUNS = 500
@@ -55,21 +57,19 @@ def _one_run() -> None:
         st.info(f"No {kind} runs.")
         return
     ids = [int(i) for i in runs["id"]]
-    labels = {
-        int(r.id): f"{r.id}: {r.model or r.kind} {r.method} ({r.aircraft}) {r.status}"
-        + (f" — {r.review}" if r.review else "")
-        for r in runs.itertuples()
-    }
-    wanted = st.session_state.get("es_run")
+    labels = {int(r.id): run_label(r) for r in runs.itertuples()}
+    # The run in view is kept apart from the widget: a review changes the labels (and so the
+    # widget's identity), which must not move the page to another run.
+    wanted = st.session_state.get("es_run", st.session_state.get("es_current"))
     if isinstance(wanted, int) and wanted not in ids:
         # An older run opened from the trend view: offer it beside the newest ones.
         ids.insert(0, wanted)
         labels[wanted] = f"{wanted}: (opened from the trend view)"
-    if st.session_state.get("es_run") not in ids:
-        st.session_state["es_run"] = ids[0]
+    st.session_state["es_run"] = wanted if wanted in ids else ids[0]
     if len(runs) >= MAX_RUNS:
         st.caption(f"The newest {MAX_RUNS} runs of this kind; open older ones from the trend.")
     run_id = st.selectbox("Run", ids, format_func=labels.get, key="es_run")
+    st.session_state["es_current"] = int(run_id)
     run = data.run_detail(int(run_id))
     _run_header(run)
     est = run["estimates"]
@@ -121,23 +121,31 @@ def _diagnostics(result: dict[str, Any]) -> None:
         return
     st.subheader("Fit diagnostics")
     for w in result.get("warnings") or []:
-        st.warning(w)
+        st.warning(ui.plain(w))
     rows = [{"check": k, "status": c.get("status"), "reason": c.get("reason")}
             for k, c in checks.items()]  # fmt: skip
     st.dataframe(pd.DataFrame(rows), hide_index=True, width="stretch")
 
 
+def run_label(r: Any) -> str:
+    """A run in the run picker: id, model, method, aircraft, status and review status."""
+    text = f"{r.id}: {r.model or r.kind} {r.method} ({r.aircraft}) {r.status}"
+    return text + (f" — {r.review}" if r.review else "")
+
+
 def _run_header(run: dict[str, Any]) -> None:
+    p = ui.plain
+    review = f" · review **{p(run['review'])}**" if run.get("review") else ""
     st.markdown(
-        f"**{run['kind']}** run **{run['id']}** · method **{run['method'] or '-'}** · model "
-        f"**{run['model'] or '-'}** · status **{run['status']}** · "
+        f"**{p(run['kind'])}** run **{run['id']}** · method **{p(run['method'] or '-')}** · "
+        f"model **{p(run['model'] or '-')}** · status **{p(run['status'])}**{review} · "
         f"{len(run['inputs'])} maneuver(s)"
     )
     if run["error"]:
-        st.error(f"Run failed: {run['error']}")
+        st.error(f"Run failed: {p(run['error'])}")
     st.caption(
-        f"aircraft {run['aircraft']} · code {run['code_version'] or '?'} · by "
-        f"{run['created_by'] or '?'} · started {run['started_at']} · "
+        f"aircraft {p(run['aircraft'])} · code {p(run['code_version'] or '?')} · by "
+        f"{p(run['created_by'] or '?')} · started {run['started_at']} · "
         f"{ui.fmt_num(run['duration_s'], 3)} s"
     )
 
@@ -224,7 +232,7 @@ def _modes(result: dict[str, Any]) -> None:
     if not isinstance(modes, dict):
         modes = {}
     if modes.get("error"):
-        st.warning(f"Modes not computed: {modes['error']}")
+        st.warning(f"Modes not computed: {ui.plain(modes['error'])}")
     rows = [
         {"mode": k, **{MODE_COLUMNS[c]: v.get(c) for c in MODE_COLUMNS if c in v}}
         for k, v in modes.items()
@@ -287,25 +295,50 @@ def _unit(name: str) -> str:
 
 
 def _review_form(run: dict[str, Any]) -> None:
+    """Review of the run in view. The form names the run and the target; its widgets are keyed
+    on the run and on a counter bumped after each saved review, so every review starts from an
+    empty form (no verdict picked, no comment) and nothing carries over to another run."""
     st.subheader("Review")
     if (msg := ui.pop_state("es_saved")) is not None:
         st.success(msg)
     reviews = run["reviews"]
     if not reviews.empty:
-        st.dataframe(reviews, hide_index=True, width="stretch")
-    est = run["estimates"]
-    targets = {0: "the whole run"} | {
-        int(r.id): f"estimate {r.parameter}" for r in est.itertuples()
+        st.dataframe(reviews, hide_index=True, width="stretch", column_config={"id": "review"})
+    rid = int(run["id"])
+    what = f"run {rid} ({run['kind']}, {run['model'] or run['method'] or '-'}, {run['aircraft']})"
+    targets = {0: f"the whole {what}"} | {
+        int(r.id): f"estimate {r.parameter} of {what}" for r in run["estimates"].itertuples()
     }
-    with st.form(f"es_review_{run['id']}", clear_on_submit=True):
+    n = st.session_state.get(f"es_review_n_{rid}", 0)
+    with st.form(f"es_review_{rid}_{n}"):
+        st.markdown(f"Reviewing **{ui.plain(what)}** · status **{ui.plain(run['status'])}**")
         c1, c2 = st.columns([1, 2])
-        verdict = c1.radio("Verdict", queries.VERDICTS, horizontal=True, key="es_verdict")
-        target = c2.selectbox("Applies to", list(targets), format_func=targets.get, key="es_target")
-        comment = st.text_area("Comment", key="es_comment")
-        if st.form_submit_button("Submit review"):
-            rid = data.add_review(int(run["id"]), verdict, comment, estimate_id=int(target) or None)
-            st.session_state["es_saved"] = f"Review {rid} saved: run {run['id']} {verdict}."
-            st.rerun()
+        verdict = c1.radio(
+            "Verdict", queries.VERDICTS, index=None, horizontal=True, key=f"es_verdict_{rid}_{n}"
+        )
+        target = c2.selectbox(
+            "Applies to", list(targets), format_func=targets.get, key=f"es_target_{rid}_{n}"
+        )
+        # No max_chars: Streamlit would cut a longer text silently; the core refuses it.
+        comment = st.text_area(
+            f"Comment (needed to reject or repeat; at most {MAX_COMMENT:,} characters)",
+            key=f"es_comment_{rid}_{n}",
+        )
+        if not st.form_submit_button("Submit review"):
+            return
+    if verdict is None:
+        st.error("Pick a verdict (accepted, rejected or repeat) before submitting.")
+        return
+    try:
+        review_id = data.add_review(rid, verdict, comment, estimate_id=int(target) or None)
+    except CatalogError as exc:
+        st.error(f"Review not saved: {ui.plain(exc)}")
+        return
+    st.session_state[f"es_review_n_{rid}"] = n + 1
+    st.session_state["es_saved"] = ui.plain(
+        f"Review {review_id} saved: {verdict}, {targets[target]}."
+    )
+    st.rerun()
 
 
 # -- across runs ------------------------------------------------------------------------------

@@ -94,7 +94,7 @@ def _body() -> None:
             paths = []
             for f in files:
                 if f.size > MAX_MB * 1e6:
-                    st.error(f"{f.name}: larger than {MAX_MB} MB; use `ftdb ingest`.")
+                    st.error(f"{ui.plain(f.name)}: larger than {MAX_MB} MB; use `ftdb ingest`.")
                     continue
                 p = Path(tmp) / Path(f.name).name
                 p.write_bytes(f.getvalue())

@@ -185,7 +185,7 @@ def _edit_labels(df: Any, candidates: list[int]) -> None:
             if changes:
                 st.success(
                     f"Maneuver {mid} relabelled: "
-                    + ", ".join(f"{k} {v[0]} → {v[1]}" for k, v in changes.items())
+                    + ui.plain(", ".join(f"{k} {v[0]} → {v[1]}" for k, v in changes.items()))
                 )
             else:
                 st.info("Nothing changed.")

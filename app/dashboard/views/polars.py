@@ -3,7 +3,10 @@ bands; a table of CD0, k, Oswald e and (L/D)max."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import pandas as pd
 import streamlit as st
 
 from app.dashboard import data, plots, queries, ui
@@ -30,6 +33,17 @@ def render() -> None:
     ui.run_page("Drag polars", _body, caption="CD = CD0 + k CL²; bands are 95 % confidence.")
 
 
+def _cl_span(details: dict[str, Any], pts: pd.DataFrame | None) -> tuple[float, float]:
+    """The CL range a band's curve is drawn over: the fit's, else its points', else 0–1.2."""
+    lo, hi = details.get("cl_min"), details.get("cl_max")
+    if pts is not None and len(pts):
+        lo = float(pts["CL"].min()) if lo is None else lo
+        hi = float(pts["CL"].max()) if hi is None else hi
+    lo = 0.0 if lo is None or not np.isfinite(lo) else float(lo)
+    hi = 1.2 if hi is None or not np.isfinite(hi) or hi <= lo else float(hi)
+    return lo, hi
+
+
 def _body() -> None:
     df = data.polars()
     if df.empty:
@@ -39,7 +53,14 @@ def _body() -> None:
     aircraft = c1.selectbox("Aircraft", sorted(df["aircraft"].dropna().unique()), key="dp_ac")
     sub = df[df["aircraft"] == aircraft]
     runs = sorted(int(r) for r in sub["run_id"].unique())
-    run = c2.selectbox("Polar run", runs, index=len(runs) - 1, key="dp_run")
+    method = dict(zip(sub["run_id"], sub["method"], strict=True))
+    run = c2.selectbox(
+        "Polar run",
+        runs,
+        index=len(runs) - 1,
+        format_func=lambda i: f"{i}: {method.get(i) or '?'}",
+        key="dp_run",
+    )
     sub = sub[sub["run_id"] == run]
     show_points = st.toggle("Show CL–CD points", value=True, key="dp_points")
     bands = []
@@ -50,8 +71,7 @@ def _body() -> None:
             else None
         )
         details = r.details or {}
-        cl_lo = details.get("cl_min", 0.0 if pts is None else float(np.nanmin(pts["CL"])))
-        cl_hi = details.get("cl_max", 1.2 if pts is None else float(np.nanmax(pts["CL"])))
+        cl_lo, cl_hi = _cl_span(details, pts)
         cl = np.linspace(min(cl_lo, 0.0), cl_hi, 60)
         cd, lo, hi = queries.polar_curve(
             r.cd0,
