@@ -8,7 +8,7 @@ Monte Carlo over seeds of the short-period 3211 flown through a first-order gust
 - scatter / mean Cramer-Rao bound (target 0.7-1.5), baseline output error's;
 - median measurement-noise std estimate / simulated sensor noise per output (target 0.7-1.3;
   az 0.5-1.6: its innovation is mostly turbulence response), baseline the high-frequency
-  (Savitzky-Golay residual) estimate that the previous filter error used as its R;
+  (Savitzky-Golay residual) estimate that starts R (``measurement_noise``);
 - median process-noise f[alpha] / the gust's white intensity sigma_g sqrt(2/T) (0.8-1.2);
 - median wall time, baseline output error's.
 
@@ -109,7 +109,7 @@ def fem_figures(quick: bool) -> list[dict]:
         figs.append(
             figure(f"filter error measurement-noise std / true, {out}", ratio, "1", base,
                    f"{lo}-{hi}", lo <= ratio <= hi, runs=runs,
-                   baseline_method="high-frequency residual (the previous filter error's R)")
+                   baseline_method="high-frequency residual (the start value of R)")
         )  # fmt: skip
     intensity = GUST * np.sqrt(2.0 / CORR_TIME)
     f_ratio = statistics.median(r.process_noise["alpha"] / intensity for r in mc["fe"])
