@@ -4,7 +4,7 @@ The model's state equations are linearised numerically (central differences) at 
 the eigenvalues of A give the modes: short period and phugoid (longitudinal), Dutch roll, roll
 and spiral (lateral-directional). Natural frequency omega_n [rad/s], damping ratio zeta, time
 constant tau = -1/lambda [s], time to half / double amplitude ln 2 / |Re lambda| [s].
-CAP = omega_sp^2 / (n/alpha) with n/alpha = qbar S CLa / (m g) [1/rad] (DOMAIN.md section 11).
+CAP = omega_sp^2 / (n/alpha) with n/alpha = qbar S CLa / (m g) [1/rad] (docs/domain.md section 11).
 
 Levels are those of MIL-F-8785C (1980) for the aircraft class (I, II, II-C, II-L, III, IV) and
 flight-phase category (A, B, C):

@@ -1,6 +1,6 @@
 """Controlled vocabularies: canonical channels (SI units), maneuver types, input shapes, axes.
 
-Every canonical channel is stored in the SI unit given here. Sources: DOMAIN.md sections 2-6.
+Every canonical channel is stored in the SI unit given here. Sources: docs/domain.md sections 2-6.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ CANONICAL_CHANNELS: tuple[CanonicalChannel, ...] = (
 
 CHANNELS_BY_NAME: dict[str, CanonicalChannel] = {c.name: c for c in CANONICAL_CHANNELS}
 
-# Maneuver types (DOMAIN.md section 2).
+# Maneuver types (docs/domain.md section 2).
 MANEUVER_TYPES: dict[str, str] = {
     "trim": "steady trimmed flight",
     "short_period": "elevator doublet / 3211 / pulse exciting the short-period mode",

@@ -1,7 +1,7 @@
 """Test data for the ingest tests: a simulated flight written as a demo-style CSV.
 
 Kinematics from ``ingest.compatibility.synthetic.kinematic_flight`` (known sensor errors,
-seeded noise), air data from the ISA (DOMAIN.md sec. 3), written in flight-test units
+seeded noise), air data from the ISA (docs/domain.md sec. 3), written in flight-test units
 (hPa, degC, deg, deg/s, g) with a units row; the total temperature is a 10 Hz channel in a
 100 Hz file (blank between its samples). ``PROFILE`` maps it to canonical names.
 """

@@ -1,6 +1,6 @@
 """Kinematic model of the flight-path reconstruction against an independent integration.
 
-Truth: the Euler-angle and altitude equations of DOMAIN.md section 4 integrated by scipy's
+Truth: the Euler-angle and altitude equations of docs/domain.md section 4 integrated by scipy's
 DOP853 with analytic body rates and velocities (``ingest.compatibility.synthetic``); the model
 integrates the same equations from the sampled inputs by quaternion increments and trapezoidal
 quadrature (Klein & Morelli 2006, ch. 10; Jategaonkar 2015, ch. 10).

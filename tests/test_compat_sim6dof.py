@@ -113,7 +113,7 @@ def test_full_model_recovers_every_injected_error(flight):
 def test_attitude_biases_left_out_are_absorbed_by_the_accelerometer_biases(flight):
     """Without attitude biases in the model, a pitch-attitude bias b_theta looks like an ax
     bias of -g cos(theta) b_theta and a bank bias b_phi like an ay bias of +g cos(theta) b_phi
-    (from the u' and v' equations, DOMAIN.md section 4)."""
+    (from the u' and v' equations, docs/domain.md section 4)."""
     t, channels, geometry, sensors = flight
     result = reconstruct(t, channels, config=CompatibilityConfig(geometry=geometry))
     g, theta = 9.80665, float(np.nanmean(channels["theta"]))

@@ -124,6 +124,6 @@ def test_stepwise_needs_consistent_thresholds():
 
 
 def test_truth_table_is_stable_short_period():
-    # guard against a silently wrong truth table: Cma < 0, Cmq < 0, Cmde < 0 (DOMAIN.md s. 6)
+    # guard against a silently wrong truth table: Cma < 0, Cmq < 0, Cmde < 0 (docs/domain.md s. 6)
     assert SHORT_PERIOD_TRUTH["Cma"] < 0 < SHORT_PERIOD_TRUTH["CLa"]
     assert SHORT_PERIOD_TRUTH["Cmq"] < 0 and SHORT_PERIOD_TRUTH["Cmde"] < 0

@@ -1,6 +1,6 @@
 """Derived channels: air data from ISA truth, CG flow angles from simulated vanes.
 
-References: ISA and air-data relations as in DOMAIN.md sec. 3 (standard atmosphere, subsonic
+References: ISA and air-data relations as in docs/domain.md sec. 3 (standard atmosphere, subsonic
 compressible flow); vane lever-arm kinematics in Klein & Morelli, *Aircraft System
 Identification* (AIAA 2006), sec. 10.2 (alpha_v = alpha - x_v q / V + y_v p / V, first order).
 """

@@ -1,7 +1,7 @@
 """The ingest pipeline end to end on a simulated flight (truth known, seeded).
 
 Truth: kinematics from ingest.compatibility.synthetic (Klein & Morelli 2006, ch. 10 flight-path
-reconstruction model), ISA air data (DOMAIN.md sec. 3). Tolerances follow from the CSV
+reconstruction model), ISA air data (docs/domain.md sec. 3). Tolerances follow from the CSV
 rounding (10 significant digits) and the sensor noise of the simulation.
 """
 

@@ -1,4 +1,4 @@
-"""Configuration and flight condition of a maneuver from its trim window (DOMAIN.md §2-3)."""
+"""Configuration and flight condition of a maneuver from its trim window (docs/domain.md §2-3)."""
 
 from __future__ import annotations
 

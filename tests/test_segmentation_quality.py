@@ -1,7 +1,7 @@
 """Quality flags of segmentation on purpose-made maneuvers flown in the 6-DOF simulation.
 
 Each case is a short ``ftdb.sim.simulate`` record (demo sensor errors, seeded noise) holding one
-maneuver; a good case must raise no flag, each bad case the flag made for it (DOMAIN.md §10;
+maneuver; a good case must raise no flag, each bad case the flag made for it (docs/domain.md §10;
 Klein & Morelli 2006, ch. 9 on input design and data quality).
 """
 
@@ -52,7 +52,7 @@ def test_good_short_period_raises_no_flag(good) -> None:
     assert m.type == "short_period" and m.input_type == "3211" and m.axis == "pitch"
     assert m.quality_flags == () and m.quality == 1.0
     assert abs(m.t_input_start - 6.0) < 0.15
-    # flight condition at trim (DOMAIN.md §3) against the trim point; sensor biases of the
+    # flight condition at trim (docs/domain.md §3) against the trim point; sensor biases of the
     # demo model are 6 m on h, 0.4 m/s + 1 % on TAS
     assert m.condition["altitude"] == pytest.approx(TP.altitude, abs=10.0)
     assert m.condition["vtas"] == pytest.approx(TP.vtas, rel=0.02)

@@ -1,4 +1,4 @@
-"""Input-shape recognition on the designed signals of ftdb.sim.inputs (DOMAIN.md §9),
+"""Input-shape recognition on the designed signals of ftdb.sim.inputs (docs/domain.md §9),
 passed through a first-order actuator (tau 0.05 s) with white measurement noise."""
 
 from __future__ import annotations

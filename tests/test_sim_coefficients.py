@@ -1,6 +1,6 @@
 """Aerodynamic coefficients recomputed from simulated outputs match the model.
 
-Forces and moments from DOMAIN.md section 5 (Klein & Morelli 2006, sec. 5.1 and eq. 3.33-3.35)
+Forces and moments from docs/domain.md section 5 (Klein & Morelli 2006, sec. 5.1 and eq. 3.33-3.35)
 with mass, thrust, tilt and inertias from the truth; the recorded angular accelerations, and
 alpha-dot from numerical differentiation of the noise-free alpha. Then an equation-error
 least-squares fit of the pitching moment recovers Cm_alpha, Cm_q, Cm_de

@@ -1,7 +1,7 @@
 """Input signals: exact shapes, energy placement and multisine properties.
 
 Definitions after Klein & Morelli 2006, ch. 9 (multisteps, sweeps, Schroeder-phased
-orthogonal multisines) and DOMAIN.md section 9.
+orthogonal multisines) and docs/domain.md section 9.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def test_doublet_pulse_step_ramp():
 
 
 def test_doublet_spectrum_peaks_near_omega_dt_2_3():
-    # |U(w)| of a doublet ~ sin^2(w dt/2)/(w/2): maximum at w dt ~ 2.33 (DOMAIN.md section 9)
+    # |U(w)| of a doublet ~ sin^2(w dt/2)/(w/2): maximum at w dt ~ 2.33 (docs/domain.md section 9)
     t = np.arange(0.0, 2.0, DT / 10)  # the doublet is zero after 2 dt = 1.6 s
     dt = 0.8
     u = inputs.doublet(t, t0=0.0, dt=dt, amplitude=1.0)

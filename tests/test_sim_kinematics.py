@@ -1,4 +1,4 @@
-"""Kinematic consistency of the simulated true signals (DOMAIN.md section 4).
+"""Kinematic consistency of the simulated true signals (docs/domain.md section 4).
 
 The numerical time derivatives of the integrated states must satisfy the flight-path
 reconstruction equations with the output specific forces and rates (Klein & Morelli 2006,

@@ -5,7 +5,7 @@ Each ``design_*`` function takes what a flight-test engineer knows (target mode 
 axes) and returns a frozen :class:`Design` with the sampled command, its energy spectrum, the
 half-power band it covers, the relative peak factor, the correlation between axes, the
 rate-limit check and warnings (for example when the band misses the mode).
-Time steps of multisteps come from the energy spectrum (DOMAIN.md section 9; Klein & Morelli,
+Time steps of multisteps come from the energy spectrum (docs/domain.md section 9; Klein & Morelli,
 *Aircraft System Identification*, AIAA 2006, ch. 9): a doublet's spectrum peaks at
 omega dt = 2.33, so dt = 2.33 / omega_n; a 3211 covers 0.3/dt .. 2.6/dt, dt = 1.6 / omega_n.
 """
@@ -51,7 +51,7 @@ __all__ = [
 #: 16 A^2 sin^4(omega dt / 2) / omega^2).
 DOUBLET_OMEGA_DT = 2.331122370414423
 
-#: Conventional omega_n dt of named multisteps (DOMAIN.md section 9; Klein & Morelli 2006 ch. 9).
+#: Conventional omega_n dt of named multisteps (docs/domain.md sec. 9; Klein & Morelli 2006 ch. 9).
 #: A pulse's spectrum peaks at zero frequency and stays above half power up to omega dt = 2.78;
 #: its mode is placed at half that edge, omega_n dt = 1.39.
 OMEGA_DT: dict[str, float] = {"11": DOUBLET_OMEGA_DT, "3211": 1.6, "1": 1.39}

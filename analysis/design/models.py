@@ -1,7 +1,7 @@
 """Small linear aircraft models for predicting a design's response (perturbations about trim).
 
 Two models, both in body axes, SI units, angles in rad, built from nondimensional derivatives
-per rad (DOMAIN.md section 6; rates nondimensionalised q cbar/(2V), p b/(2V), r b/(2V)):
+per rad (docs/domain.md section 6; rates nondimensionalised q cbar/(2V), p b/(2V), r b/(2V)):
 
 * longitudinal short period with pitch attitude, states (alpha, q, theta), input de;
   alpha' = q - qbar S/(m V) dCL + g/V sin(gamma0) (dtheta - dalpha) (speed held constant),

@@ -1,4 +1,4 @@
-"""Smoothed numerical differentiation (DOMAIN.md section 5): local polynomial fits.
+"""Smoothed numerical differentiation (docs/domain.md section 5): local polynomial fits.
 
 Savitzky-Golay filtering = a least-squares polynomial fitted in a sliding window and
 differentiated analytically (Klein & Morelli 2006, section 11.4, "smoothed numerical

@@ -1,7 +1,7 @@
 """Equation-error estimation of a model's parameters (Klein & Morelli 2006, ch. 5).
 
 Each of the model's ``Regression`` equations (e.g. CL, Cm from measured accelerations and
-smoothed angular accelerations, DOMAIN.md section 5) is fitted by least squares over all
+smoothed angular accelerations, docs/domain.md section 5) is fitted by least squares over all
 maneuvers together; fixed parameters move to the measured side, absent ones are dropped.
 Standard errors are corrected for coloured residuals (``analysis.estimation.regression``).
 """

@@ -1,6 +1,6 @@
 """Lift and drag coefficients per sample from accelerometers, air data and thrust.
 
-DOMAIN.md section 5: body-axis force coefficients with the thrust removed (thrust line tilted
+docs/domain.md section 5: body-axis force coefficients with the thrust removed (thrust line tilted
 ``tilt`` [rad] above the body x axis), rotated into wind axes:
 
     CX = (m ax - T cos(tilt)) / (qbar S),  CY = m ay / (qbar S)

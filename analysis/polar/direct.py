@@ -1,7 +1,7 @@
 """Direct (non-model) drag polar: CL and CD per sample, then a least-squares polar per Mach band.
 
 Per sample, CL and CD follow from the accelerometers, alpha, beta, thrust, mass and qbar
-(``coefficients.lift_drag_coefficients``, DOMAIN.md sections 5 and 8). Usable samples
+(``coefficients.lift_drag_coefficients``, docs/domain.md sections 5 and 8). Usable samples
 (``filtering.FilterCriteria``) of each Mach band are fitted with
 
     CD = CD0 + k CL^2                         (regressors 1, CL^2)

@@ -1,7 +1,7 @@
 """Aircraft models for the demo simulation: geometry, mass, aerodynamics, thrust, actuators.
 
 All quantities SI (m, kg, kg m^2, N, rad, s). Aerodynamic derivatives are nondimensional and
-per rad, with rates nondimensionalised as p b/(2V), q cbar/(2V), r b/(2V) (DOMAIN.md section 6).
+per rad, with rates nondimensionalised as p b/(2V), q cbar/(2V), r b/(2V) (docs/domain.md sec. 6).
 Control sign conventions are the ftdb canonical ones (ftdb/vocab.py): elevator trailing edge
 down positive, aileron right trailing edge down positive, rudder trailing edge left positive.
 """
@@ -32,7 +32,7 @@ class AeroModel:
     CL = CL0 + CLa a + CLq qhat + CLadot adot cbar/(2V) + CLde de;  CD = CD0 + k CL^2;
     Cm = Cm0 + Cma a + Cmq qhat + Cmadot adot cbar/(2V) + Cmde de;
     CY, Cl, Cn = X0 + Xb b + Xp phat + Xr rhat + Xda da + Xdr dr.
-    Force coefficients are resolved to body axes with alpha only (DOMAIN.md section 5):
+    Force coefficients are resolved to body axes with alpha only (docs/domain.md section 5):
     CX = CL sin a - CD cos a, CZ = -CL cos a - CD sin a.
     """
 

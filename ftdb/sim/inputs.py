@@ -1,7 +1,7 @@
 """Pure input-signal generators: each returns samples on a given time vector [s].
 
 Shapes follow Klein & Morelli, *Aircraft System Identification* (AIAA 2006), ch. 9, and
-DOMAIN.md section 9. Every signal is zero before its start time ``t0`` and (except step and
+docs/domain.md section 9. Every signal is zero before its start time ``t0`` and (except step and
 ramp) after its end. Amplitudes are in the unit of the axis (rad for surfaces, fraction for
 throttle). Levels switch at the sample where ``t >= edge - 1e-9`` (right-continuous steps,
 with a nanosecond tolerance so that edges on the sample grid are not lost to rounding).

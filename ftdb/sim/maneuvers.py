@@ -1,8 +1,8 @@
-"""Maneuver designs: how the pilot/autopilot flies each maneuver of DOMAIN.md section 2.
+"""Maneuver designs: how the pilot/autopilot flies each maneuver of docs/domain.md section 2.
 
 A design is a sequence of phases, each a set of autopilot modes (ftdb.sim.autopilot) plus
 open-loop command deviations on the free axes, all functions of the time since the phase
-start. Input timing follows DOMAIN.md section 9 from the modes of the linearised model at the
+start. Input timing follows docs/domain.md section 9 from the modes of the linearised model at the
 maneuver's trim: 3211 step dt = 1.6/omega_sp, doublet dt = 2.3/omega (Klein & Morelli 2006,
 ch. 9). Amplitudes aim at a few degrees of alpha, beta or bank (linear range).
 """

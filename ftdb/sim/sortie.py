@@ -125,7 +125,7 @@ def _jsonable(obj: Any) -> Any:
 
 
 def flight_condition(tp: TrimPoint, cfg: Configuration) -> dict[str, float]:
-    """Flight-condition keys of DOMAIN.md section 2 at a trim point (SI)."""
+    """Flight-condition keys of docs/domain.md section 2 at a trim point (SI)."""
     return {
         "altitude": tp.altitude, "vtas": tp.vtas, "vcas": tp.vcas, "veas": tp.veas,
         "mach": tp.mach, "qbar": tp.qbar, "alpha": tp.alpha, "theta": tp.theta, "nz": tp.nz,

@@ -1,6 +1,6 @@
 """Kinematic model of the flight-path reconstruction, batched over parameter sets.
 
-The state equations are those of DOMAIN.md section 4 (u v w, phi theta psi, h, flat
+The state equations are those of docs/domain.md section 4 (u v w, phi theta psi, h, flat
 non-rotating earth, constant gravity), integrated in an equivalent form that vectorises well:
 
 * attitude: the body-to-NED quaternion is propagated by exact rotation increments, with the

@@ -2,7 +2,7 @@
 
 The truth is built independently of the reconstruction model: body rates and inertial body
 velocities are smooth analytic functions of time; the attitude and altitude come from
-integrating the Euler-angle and altitude equations of DOMAIN.md section 4 with
+integrating the Euler-angle and altitude equations of docs/domain.md section 4 with
 ``scipy.integrate.solve_ivp`` (DOP853, tight tolerances); the specific force follows from the
 velocity equations, ``ax = u' - r v + q w + g sin(theta)`` etc. Sensor readings are then
 ``K * true + b + noise`` (vanes and accelerometers at their lever arms, vane angles those

@@ -1,4 +1,4 @@
-"""Maneuver classification from input axis, input shape and aircraft response (DOMAIN.md §2).
+"""Maneuver classification from input axis, input shape and aircraft response (docs/domain.md §2).
 
 Rules, first match wins (angles in rad, load factor nz = -az/g0, speed vtas [m/s]):
 

@@ -1,4 +1,4 @@
-"""Flight condition of a maneuver from its trim segment (DOMAIN.md §3), SI units.
+"""Flight condition of a maneuver from its trim segment (docs/domain.md §3), SI units.
 
 Means over the trim window before the input of: pressure altitude h [m], mach, vcas, vtas,
 veas [m/s], qbar [Pa], trim alpha [rad] (alpha at the CG, else the vane), load factor

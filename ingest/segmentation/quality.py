@@ -1,4 +1,4 @@
-"""Quality rating of a maneuver (DOMAIN.md §10): a score in [0, 1] and named flags.
+"""Quality rating of a maneuver (docs/domain.md §10): a score in [0, 1] and named flags.
 
 Each flag has a stated threshold (``QualityThresholds``) and a penalty (``PENALTY``); the
 score is 1 minus the sum of the penalties of the flags raised, at least 0. Rates in rad/s,

@@ -3,7 +3,7 @@ multisine, ramp (vocabulary ``ftdb.vocab.INPUT_TYPES``).
 
 The deviation of the control from its trim value over the input window is quantised to
 -1/0/+1 at 35 % of its peak; the runs of non-zero levels (sign, duration) name the
-piecewise-constant shapes (DOMAIN.md section 9). Inputs that are in motion most of the time
+piecewise-constant shapes (docs/domain.md section 9). Inputs that are in motion most of the time
 (less than 30 % of the window still) or that a piecewise-constant fit does not describe
 (mean error over the still samples above 12 % of the peak) are sweeps (zero-crossing intervals
 shrinking or growing steadily: rank correlation with time above 0.8), multisines (many
