@@ -26,9 +26,9 @@ def render() -> str:
         "`tests/test_docs.py` fails when a command or option is missing here.",
         "Every listing command takes `--json` (machine-readable on stdout). Errors are one line",
         "on stderr with a non-zero exit (2: a request that cannot be right; 1: a failure);",
-        'with `--json` on the command line the error is `{"error": "..."}` on stdout instead,',
-        "with the same exit code. `ftdb --debug ...` shows the traceback; `-h` is `--help`",
-        "everywhere; `ftdb --version` prints the version.",
+        'with `--json` on the command line that line is `{"error": "..."}` (still on stderr,',
+        "so stdout holds only the command's JSON), with the same exit code. `ftdb --debug ...`",
+        "shows the traceback; `-h` is `--help` everywhere; `ftdb --version` prints the version.",
         "",
     ]
     for path, cmd in iter_commands(root):

@@ -82,10 +82,10 @@ def test_version_and_short_help(capsys):
 def test_errors_under_json_are_json_with_the_same_exit_code(capsys):
     code_text, _, err_text = run_cli(capsys, *DESIGN, "--axis", "bogus")
     code, out, err = run_cli(capsys, *DESIGN, "--axis", "bogus", "--json")
-    assert code == code_text == 2 and err == ""
-    assert json.loads(out) == {"error": err_text.removeprefix("error: ").strip()}
+    assert code == code_text == 2 and out == "" and err.count("\n") == 1
+    assert json.loads(err) == {"error": err_text.removeprefix("error: ").strip()}
     # a Click usage error (missing option) and a failure (exit 1) alike
-    code, out, _ = run_cli(capsys, "design", "3211", "--omega-n", "3", "--json")
-    assert code == 2 and "--amplitude" in json.loads(out)["error"]
-    code, out, _ = run_cli(capsys, *DESIGN, "--band", "1,x", "--json")
-    assert code == 1 and json.loads(out) == {"error": "--band expects LO,HI in rad/s, got '1,x'"}
+    code, _, err = run_cli(capsys, "design", "3211", "--omega-n", "3", "--json")
+    assert code == 2 and "--amplitude" in json.loads(err)["error"]
+    code, _, err = run_cli(capsys, *DESIGN, "--band", "1,x", "--json")
+    assert code == 1 and json.loads(err) == {"error": "--band expects LO,HI in rad/s, got '1,x'"}

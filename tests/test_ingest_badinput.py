@@ -3,6 +3,7 @@ byte offset, and leaves catalog and store exactly as they were."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -156,5 +157,5 @@ def test_cli_bad_input_exit_code_and_one_line(catalog, tmp_path: Path, capsys) -
     assert info.value.code == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
-    assert err[0].startswith("error: ") and "channel 'q', row 4" in err[0]
+    assert "channel 'q', row 4" in json.loads(err[0])["error"]  # --json: a JSON error line
     assert snapshot(catalog) == before

@@ -144,8 +144,9 @@ _CLICK_EXCEPTION = next(c for c in typer.BadParameter.__mro__ if c.__name__ == "
 def main(argv: list[str] | None = None) -> None:
     """Entry point: one-line errors on stderr, tracebacks only with --debug.
 
-    With ``--json`` on the command line an error is ``{"error": "..."}`` on stdout instead
-    (the same exit code: 2 for a request that cannot be right, 1 for a failure).
+    With ``--json`` on the command line the error line is ``{"error": "..."}`` instead (same
+    exit code: 2 for a request that cannot be right, 1 for a failure), still on stderr: stdout
+    keeps only the command's own JSON, parseable even when it printed a partial result.
     """
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
@@ -156,11 +157,11 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def _error(msg: str, as_json: bool) -> None:
-    """Show one error line: ``error: MSG`` on stderr, or ``{"error": MSG}`` on stdout."""
+    """Show one error line on stderr: ``error: MSG``, or ``{"error": MSG}`` with ``--json``."""
     if as_json:
         import json
 
-        sys.stdout.write(json.dumps({"error": msg}) + "\n")
+        sys.stderr.write(json.dumps({"error": msg}) + "\n")
     else:
         sys.stderr.write(f"error: {msg}\n")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 import warnings
 from pathlib import Path
@@ -115,8 +116,9 @@ def ingest(
             for r in results
         ]
         print_table(rows, COLUMNS, title="ingest")
-    for r in failed:
-        sys.stderr.write(f"error: {r.error}\n")
+    for r in failed:  # with --json a JSON error line, as app.cli.main writes one
+        line = json.dumps({"error": r.error}) if as_json else f"error: {r.error}"
+        sys.stderr.write(line + "\n")
     if failed:
         # sys.exit, not typer.Exit: under main()'s standalone_mode=False click would turn
         # typer.Exit into a return value and the exit status would be lost
