@@ -18,7 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 CHROMIUM = Path("/usr/bin/chromium")
 REPO = Path(__file__).resolve().parents[1]
@@ -215,7 +215,7 @@ def test_query_and_maneuver_plot(server, browser_page) -> None:
 
 
 def test_accept_an_estimate(server, browser_page) -> None:
-    from ftdb.models import AuditEntry, Review
+    from ftdb.models import AnalysisRun, AuditEntry, Estimate, Review
 
     base, cat = server
     page = browser_page
@@ -233,6 +233,79 @@ def test_accept_an_estimate(server, browser_page) -> None:
         ).one()
     assert rev.verdict == "accepted" and rev.comment == "fits well, bounds tight"
     assert audit.user_name == "browser-tester"
+    # Two more reviews in the same session, on older runs: each lands where it is meant to.
+    with cat.session() as s:
+        older = s.execute(
+            select(Estimate.run_id, func.min(Estimate.id))
+            .join(AnalysisRun, AnalysisRun.id == Estimate.run_id)
+            .where(Estimate.parameter == "Cma", AnalysisRun.kind == "derivatives",
+                   AnalysisRun.status.in_(("done", "warn")), AnalysisRun.id < rev.run_id)
+            .group_by(Estimate.run_id)
+            .order_by(Estimate.run_id.desc())
+            .limit(2)
+        ).all()  # fmt: skip
+    for (run_id, cma_id), (verdict, target, comment) in zip(
+        older,
+        [("rejected", "estimate Cma of run {} (", "Cma bound too wide"),
+         ("repeat", "the whole run {} (", "turbulence")],
+        strict=True,
+    ):  # fmt: skip
+        box = page.locator('[data-testid="stSelectbox"]').filter(
+            has=page.get_by_text("Run", exact=True)
+        )
+        box.first.locator("input").first.click()
+        page.keyboard.type(f"{run_id}: ")  # the list is long and drawn lazily: filter it
+        page.get_by_role("option", name=re.compile(rf"^{run_id}: ")).first.click()
+        _settle(page)
+        page.locator('[data-testid="stRadio"]').get_by_text(verdict, exact=True).click()
+        if target.startswith("estimate"):
+            _pick(page, "Applies to", _option(page, "Applies to", target.format(run_id)))
+        page.get_by_label("Comment").fill(comment)
+        page.get_by_role("button", name="Submit review").click()
+        page.get_by_text(f"saved: {verdict}, {target.format(run_id)}").first.wait_for()
+        _settle(page)
+        _no_errors(page)
+        # still on the run just reviewed: its header and the new form name it
+        assert page.get_by_text(re.compile(rf"^Reviewing run {run_id} \(")).count() == 1
+        assert page.get_by_label("Comment").input_value() == ""  # the next form is empty
+        with cat.session() as s:
+            last = s.scalars(select(Review).order_by(Review.id.desc())).first()
+        assert (last.run_id, last.verdict, last.comment) == (run_id, verdict, comment)
+        assert last.estimate_id == (cma_id if target.startswith("estimate") else None)
+    _shot(page, "estimates-three-reviews")
+
+
+def _option(page, label: str, prefix: str) -> str:
+    """The full text of the first option of the selectbox ``label`` that starts with prefix."""
+    box = page.locator('[data-testid="stSelectbox"]').filter(
+        has=page.get_by_text(label, exact=True)
+    )
+    box.first.locator("input").first.click()
+    name = page.get_by_role("option", name=re.compile("^" + re.escape(prefix))).first.inner_text()
+    page.keyboard.press("Escape")
+    return name.strip()
+
+
+def test_polars_open_for_every_aircraft_and_run(server, browser_page) -> None:
+    from ftdb.models import Aircraft, AnalysisRun, DragPolar
+
+    base, cat = server
+    page = browser_page
+    with cat.session() as s:
+        runs = s.execute(
+            select(Aircraft.name, AnalysisRun.id, AnalysisRun.method)
+            .join(AnalysisRun, AnalysisRun.aircraft_id == Aircraft.id)
+            .where(AnalysisRun.id.in_(select(DragPolar.run_id)))
+            .order_by(Aircraft.name, AnalysisRun.id)
+        ).all()
+    # the quick demo makes direct polars of both aircraft (model-based ones: test_dashboard_reviews)
+    assert len({n for n, _, _ in runs}) == 2 and "direct" in {m for _, _, m in runs}
+    _open(page, base, "polars")
+    for name, run_id, method in runs:
+        _pick(page, "Aircraft", name)
+        _pick(page, "Polar run", f"{run_id}: {method}")
+        _no_errors(page)
+        page.locator(".js-plotly-plot >> visible=true").first.wait_for()
 
 
 def test_test_point_click_through_to_maneuvers(server, browser_page) -> None:

@@ -109,7 +109,7 @@ def _polar_run(catalog: Catalog, aircraft_id: int, *, with_points: bool) -> int:
                 "band": np.full(mach.size, -1.0)}  # fmt: skip
         path = catalog.store.write(make_table(seconds_to_ns(np.arange(mach.size) * 0.1), cols)).path
     with catalog.session() as s:
-        run = AnalysisRun(kind="polar", method="model_based", model="CD = CD0 + k CL^2",
+        run = AnalysisRun(kind="polar", method="model", model="CD = CD0 + k CL^2",
                           aircraft_id=aircraft_id, status="done", store_path=path)  # fmt: skip
         s.add(run)
         s.flush()
