@@ -151,7 +151,7 @@ SHOWN = ("alpha_vane", "alpha", "beta_vane", "beta", "vtas", "phi", "theta")
 def _signals(res: dict, frame: pd.DataFrame | CatalogError | None) -> None:
     st.subheader("Measured and reconstructed signals")
     if isinstance(frame, CatalogError):
-        st.warning(f"{frame}; the measured signals are shown alone.")
+        st.warning(f"{ui.plain(frame)}; the measured signals are shown alone.")
         _measured_only(res)
         return
     if frame is None:

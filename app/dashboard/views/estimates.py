@@ -253,7 +253,7 @@ def _modes(result: dict[str, Any]) -> None:
         hq = hq if hq is not None else worst
     if info:
         c2.markdown(
-            " · ".join(f"**{k}** {ui.fmt_num(v) if not isinstance(v, str) else v}"
+            " · ".join(f"**{ui.plain(k)}** {ui.plain(v) if isinstance(v, str) else ui.fmt_num(v)}"
                        for k, v in info.items())
         )  # fmt: skip
     if hq is not None:
