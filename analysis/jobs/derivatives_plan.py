@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from analysis.estimation import AircraftConstants, EstimationError, Maneuver, Model
+from analysis.estimation.models import load_if_model_file
 from analysis.jobs.derivatives_controls import (
     check_controls,
     check_model_fits,
@@ -101,7 +102,8 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     if both:
         raise EstimationError(f"maneuver(s) {both} cannot be both estimated and validated")
     absent, fixed, moment_biases = job["absent"], job["fixed"], job["moment_biases"]
-    mdl = _build_model(catalog, ids[0], model, job["outputs"])
+    mfile = load_if_model_file(model, job["outputs"])  # a .toml model: file, text, hash
+    mdl = mfile.model if mfile else _build_model(catalog, ids[0], model, job["outputs"])
     regression = method in ("ee", "swr")
     if absent is not None:
         ab = tuple(absent)
@@ -142,7 +144,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
         raise EstimationError("maneuvers of different aircraft cannot share one estimate")
     info = infos[0]
     pf_names = job["predicted_fixed"]
-    pf_names = PREDICTED_FIXED.get(model, ()) if pf_names is None else pf_names
+    pf_names = PREDICTED_FIXED.get(model, mdl.predicted) if pf_names is None else pf_names
     pf = _predicted_fixes(base_mdl, pf_names, info.predicted, [*(absent or ()), *(fixed or {})])
     if pf:
         base_mdl = base_mdl.with_parameters(fixed=pf)
@@ -181,6 +183,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     params = {
         "maneuvers": ids,
         "model": model,
+        **({"model_file": mfile.record()} if mfile else {}),
         "outputs": list(mdl.outputs),
         "bias_free": list(biases),
         "absent": list(ab),

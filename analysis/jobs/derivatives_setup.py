@@ -192,13 +192,16 @@ def _outputs(catalog: Catalog, maneuver_id: int, model: str) -> tuple[str, ...]:
 
 def check_request(*, method: str | None = None, model: str | None = None) -> None:
     """Raise EstimationError unless ``method`` (when given) is one of ``METHODS`` and
-    ``model`` (when given) a registered model."""
+    ``model`` (when given) a registered model or a model file (``.toml``)."""
+    from analysis.estimation.models import is_model_file
+
     if method is not None and method not in METHODS:
         raise EstimationError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
-    if model is not None and model not in available_models():
+    if model is not None and not is_model_file(model) and model not in available_models():
         raise EstimationError(
-            f"model must be one of {', '.join(available_models())} (or register one with "
-            f"analysis.estimation.register_model), not {model!r}"
+            f"model must be one of {', '.join(available_models())}, a model file (.toml, "
+            f"docs/models.md) or one registered with analysis.estimation.register_model, "
+            f"not {model!r}"
         )
 
 

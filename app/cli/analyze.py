@@ -130,8 +130,9 @@ MANEUVERS_OPTION = typer.Option(
 MODEL_OPTION = typer.Option(
     "short_period",
     "--model",
-    help="Any registered model: short_period, lateral, longitudinal, or one registered with "
-    "analysis.estimation.register_model (see --plugin).",
+    help="A model file FILE.toml (docs/models.md) or a registered model: short_period, "
+    "lateral, longitudinal, or one registered with analysis.estimation.register_model "
+    "(see --plugin).",
 )
 METHOD_HELP = (
     "oe (output error), ee (equation error), swr (stepwise regression), fem (filter error), "
@@ -230,9 +231,13 @@ def _job_options(
     model, biases, absent, fix, outputs, corrected, no_compat, moment_biases=None
 ) -> dict:
     from analysis.estimation import available_models
+    from analysis.estimation.models import is_model_file
 
-    if model not in available_models():
-        raise CliError(f"--model must be one of {', '.join(available_models())} (or --plugin)")
+    if not is_model_file(model) and model not in available_models():
+        raise CliError(
+            f"--model must be one of {', '.join(available_models())}, a model file FILE.toml "
+            f"(docs/models.md) or a model of --plugin"
+        )
     return {
         "bias_free": split_names(biases), "absent": split_names(absent), "fixed": _fixed(fix),
         "outputs": split_names(outputs), "use_compatibility": corrected and not no_compat,

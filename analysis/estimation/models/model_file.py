@@ -101,6 +101,11 @@ def is_model_file(name: str) -> bool:
     return str(name).lower().endswith(".toml")
 
 
+def load_if_model_file(model: str, outputs: Sequence[str] | None = None) -> ModelFile | None:
+    """The loaded model file when ``model`` names one (``is_model_file``), else None."""
+    return load_model_file(model, outputs=outputs) if is_model_file(model) else None
+
+
 @cache
 def _builtin_text(name: str) -> str:
     return (resources.files("analysis.estimation.models") / "builtin" / f"{name}.toml").read_text(
