@@ -180,6 +180,13 @@ def _pick(page, label: str, option: str) -> None:
 
 def test_every_page_in_a_real_browser(server, browser_page) -> None:
     base, _ = server
+    outside: list[str] = []  # requests to any other host (fonts, icons, trackers)
+
+    def _note(request) -> None:
+        if not request.url.startswith((base, "data:", "blob:", "about:")):
+            outside.append(request.url)
+
+    browser_page.on("request", _note)
     for key in PAGES:
         # By URL for the first pages (a direct link must work: a folder named pages/ once
         # made them blank), through the sidebar for the others (no full reload: faster).
@@ -192,6 +199,8 @@ def test_every_page_in_a_real_browser(server, browser_page) -> None:
             browser_page.get_by_role("tab", name="Compatibility").click()
             browser_page.locator(".js-plotly-plot >> visible=true").first.wait_for()
             _shot(browser_page, "checks-compatibility")
+    browser_page.remove_listener("request", _note)
+    assert outside == [], outside
 
 
 def test_query_and_maneuver_plot(server, browser_page) -> None:
