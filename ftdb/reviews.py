@@ -11,6 +11,7 @@ Rules (all enforced here, so the CLI and the dashboard refuse the same requests)
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from typing import Any
@@ -128,9 +129,9 @@ def review_status(s: Session, run_ids: Sequence[int]) -> dict[int, str]:
 
 def list_reviews(s: Session, run_id: int) -> list[dict[str, Any]]:
     """The reviews of a run, newest first, with the reviewer's name and what they apply to
-    (``"run"`` or ``"estimate Cma"``)."""
+    (``"run"`` or :func:`estimate_name`)."""
     rows = s.execute(
-        select(Review, User.name, Estimate.parameter)
+        select(Review, User.name, Estimate.parameter, Estimate.extra)
         .join(User, User.id == Review.reviewer_id)
         .outerjoin(Estimate, Estimate.id == Review.estimate_id)
         .where(Review.run_id == run_id)
@@ -140,10 +141,19 @@ def list_reviews(s: Session, run_id: int) -> list[dict[str, Any]]:
         {
             "id": r.id,
             "verdict": r.verdict,
-            "applies_to": "run" if r.estimate_id is None else f"estimate {parameter}",
+            "applies_to": "run" if r.estimate_id is None else estimate_name(parameter, extra),
             "comment": r.comment,
             "reviewer": name,
             "created_at": r.created_at,
         }
-        for r, name, parameter in rows
+        for r, name, parameter, extra in rows
     ]
+
+
+def estimate_name(parameter: str, extra: dict[str, Any] | None = None) -> str:
+    """An estimate as a reviewer reads it: ``"estimate Cma"``, or with the Mach band a polar
+    estimate belongs to, ``"estimate CD0 (M 0.30-0.40)"``."""
+    lo, hi = (extra or {}).get("mach_lo"), (extra or {}).get("mach_hi")
+    known = all(isinstance(v, int | float) and math.isfinite(v) for v in (lo, hi))
+    band = f" (M {lo:.2f}-{hi:.2f})" if known else ""
+    return f"estimate {parameter}{band}"

@@ -9,7 +9,7 @@ from sqlalchemy import select
 
 from ftdb.catalog import Catalog, RequestError
 from ftdb.models import AnalysisRun, Estimate, Review
-from ftdb.reviews import MAX_COMMENT, add_review, list_reviews, rollup
+from ftdb.reviews import MAX_COMMENT, add_review, estimate_name, list_reviews, rollup
 from ftdb.runs import list_runs, run_summary
 from tests.cli_run import run_cli
 
@@ -58,6 +58,12 @@ def test_limits_are_inclusive_and_failed_runs_can_be_rejected(catalog: Catalog) 
     ok_id, _ = _run(catalog, "warn")
     add_review(catalog, ok_id, "accepted")  # a warn run finished: it can be accepted
     assert _count(catalog) == 2
+
+
+def test_estimate_names_carry_the_mach_band_of_a_polar() -> None:
+    assert estimate_name("Cma") == "estimate Cma"
+    assert estimate_name("CD0", {"mach_lo": 0.3, "mach_hi": 0.4}) == "estimate CD0 (M 0.30-0.40)"
+    assert estimate_name("Cma", {"mach_lo": float("nan"), "mach_hi": None}) == "estimate Cma"
 
 
 def test_rollup_words() -> None:

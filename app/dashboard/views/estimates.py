@@ -13,7 +13,7 @@ import streamlit as st
 
 from app.dashboard import data, plots, queries, ui
 from ftdb.catalog import CatalogError
-from ftdb.reviews import MAX_COMMENT
+from ftdb.reviews import MAX_COMMENT, estimate_name
 
 VIEWS = ("One run", "Across runs")
 MAX_RUNS = 500
@@ -307,7 +307,8 @@ def _review_form(run: dict[str, Any]) -> None:
     rid = int(run["id"])
     what = f"run {rid} ({run['kind']}, {run['model'] or run['method'] or '-'}, {run['aircraft']})"
     targets = {0: f"the whole {what}"} | {
-        int(r.id): f"estimate {r.parameter} of {what}" for r in run["estimates"].itertuples()
+        int(r["id"]): f"{estimate_name(r['parameter'], r)} of {what}"
+        for r in run["estimates"].to_dict("records")
     }
     n = st.session_state.get(f"es_review_n_{rid}", 0)
     with st.form(f"es_review_{rid}_{n}"):
