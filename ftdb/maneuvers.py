@@ -143,6 +143,10 @@ def relabel(
     Returns the changes as ``{field: [old, new]}``. The maneuver's source becomes ``manual``.
     """
     validate_labels(type, input_type, axis)
+    if notes is not None:
+        from ftdb.reviews import MAX_NOTES, check_text
+
+        notes = check_text("notes", notes, MAX_NOTES)
     with catalog.session() as s:
         catalog.require_editor(s, user)
         m = s.get(Maneuver, maneuver_id)

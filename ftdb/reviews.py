@@ -29,6 +29,8 @@ NEEDS_COMMENT = ("rejected", "repeat")
 ACCEPTABLE = ("done", "warn")
 #: Longest comment stored [characters].
 MAX_COMMENT = 2000
+#: Longest maneuver notes stored by ftdb.maneuvers.relabel [characters].
+MAX_NOTES = 2000
 
 
 def check_text(field: str, value: str | None, limit: int) -> str:

@@ -102,3 +102,17 @@ def test_estimate_verdicts_roll_up_in_runs_list_and_show(catalog: Catalog, capsy
     assert "ann" in out
     code, out, _ = run_cli(capsys, "runs", "review", str(run_id), "rejected")
     assert code == 2 and "needs a comment" in out + _
+
+
+def test_maneuver_notes_longer_than_the_limit_are_refused(catalog: Catalog) -> None:
+    from ftdb.maneuvers import relabel
+    from ftdb.models import Maneuver
+    from ftdb.reviews import MAX_NOTES
+    from tests.test_runs import _setup
+
+    mid = _setup(catalog)
+    with pytest.raises(RequestError, match="notes has 50,000 characters; shorten it"):
+        relabel(catalog, mid, notes="n" * 50_000)
+    assert relabel(catalog, mid, notes="n" * MAX_NOTES)["notes"][1] == "n" * MAX_NOTES
+    with catalog.session() as s:
+        assert len(s.get(Maneuver, mid).notes) == MAX_NOTES
