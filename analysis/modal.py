@@ -265,7 +265,7 @@ def longitudinal_modes(
             ph = _pair_from_reals("phugoid", reals[2], reals[3])
     else:
         raise EstimationError(f"longitudinal_modes: expected 2 or 4 states, got {lam.size}")
-    n_alpha = qbar * aircraft.s * cla / (aircraft.mass * aircraft.g)
+    n_alpha = qbar * aircraft.s * cla / (aircraft.mass * (aircraft.g or G0))
     cap = sp.omega_n**2 / n_alpha if n_alpha > 0 else math.nan
     levels = {
         "short_period_damping": short_period_damping_level(sp.zeta, category),

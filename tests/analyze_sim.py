@@ -39,10 +39,11 @@ def fly(
     amplitude: float = 0.03,
     x0: tuple[float, float] = (0.06, 0.0),
     noise: float = NOISE,
+    consts: dict[str, float] | None = None,
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """A 3211 elevator input of ``step`` s from t = 1 s: time [s] from 0 and the channels
     (alpha, q with white noise of ``noise``; qdot the model's q derivative with
-    white noise of 5 ``noise`` per s)."""
+    white noise of 5 ``noise`` per s); ``consts`` replace the aircraft's constants."""
     mdl = get_model("short_period", outputs=("alpha", "q"))
     t = np.arange(0.0, duration, 1.0 / rate)
     de = np.full_like(t, -0.05)
@@ -53,7 +54,7 @@ def fly(
     vtas = 60.0 - 0.5 * t  # a slow deceleration: qbar varies, so CL0 and Cm0 are not biases
     sig = {"de": de, "qbar": 0.5 * 1.058 * vtas**2, "vtas": vtas, "theta": 0.05 + 0.005 * t,
            "alpha": np.zeros_like(t), "q": np.zeros_like(t)}  # fmt: skip
-    man, c = Maneuver(t, sig, "sim"), constants(definition())
+    man, c = Maneuver(t, sig, "sim"), consts or constants(definition())
     x, y = simulate(mdl, man, c, values=truth, x0=x0)
     u = prepare(mdl, man, need_outputs=False, constants=c).inputs
     xdot = mdl.state_fn(x, u, mdl.values() | truth, c)  # the exact state derivatives

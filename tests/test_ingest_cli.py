@@ -72,7 +72,9 @@ def test_profiles_check_list_show(catalog, tmp_path: Path, capsys) -> None:
     code, out, _ = _run(["profiles", "show", "ftdb-jet", "--json"], capsys)
     shown = json.loads(out)
     assert code == 0 and shown["positions"]["alpha_vane"] == [7.2, 0.0, 0.35]
-    assert {c["source"]: c["sign"] for c in shown["channels"]}["ELEV_POS"] == -1
+    # the jet records its elevator trailing edge up positive: a convention, not a sign flip
+    assert shown["sign_convention"]["elevator"] == "trailing_edge_up_positive"
+    assert {c["source"]: c["sign"] for c in shown["channels"]}["ELEV_POS"] == 1
 
 
 @pytest.mark.parametrize("args", [["ingest", "--help"], ["profiles", "--help"]])

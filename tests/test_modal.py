@@ -32,7 +32,7 @@ def test_second_order_modes_recovered():
     m = longitudinal_modes(_second_order(3.0, 0.5), qbar=QBAR, cla=4.6, aircraft=AIRCRAFT)
     assert m.short_period.omega_n == pytest.approx(3.0)
     assert m.short_period.zeta == pytest.approx(0.5)
-    n_alpha = QBAR * AIRCRAFT.s * 4.6 / (AIRCRAFT.mass * AIRCRAFT.g)
+    n_alpha = QBAR * AIRCRAFT.s * 4.6 / (AIRCRAFT.mass * 9.80665)
     assert m.n_alpha == pytest.approx(n_alpha)
     assert m.cap == pytest.approx(9.0 / n_alpha)
     # overdamped: two real roots

@@ -14,7 +14,9 @@ G0 = 9.80665  # m/s^2, standard gravity
 
 @dataclass(frozen=True)
 class AircraftConstants:
-    """Geometry [m, m^2], mass [kg], inertias [kg m^2] and thrust-line tilt [rad]."""
+    """Geometry [m, m^2], mass [kg], inertias [kg m^2], thrust-line tilt [rad] and
+    pitching-moment arm [m], local gravity [m/s^2]. ``thrust_arm`` and ``g`` None leave them
+    to the model (a model file's ``[constants]``; gravity else standard gravity)."""
 
     s: float
     b: float
@@ -25,11 +27,13 @@ class AircraftConstants:
     iz: float
     ixz: float = 0.0
     thrust_tilt: float = 0.0
-    g: float = G0
+    thrust_arm: float | None = None
+    g: float | None = None
 
     def as_dict(self) -> dict[str, float]:
-        """All constants by name (the ``c`` argument of model equations)."""
-        return {
+        """All constants by name (the ``c`` argument of model equations); ``thrust_arm`` and
+        ``g`` only when given."""
+        out = {
             "s": self.s,
             "b": self.b,
             "cbar": self.cbar,
@@ -39,8 +43,11 @@ class AircraftConstants:
             "iz": self.iz,
             "ixz": self.ixz,
             "thrust_tilt": self.thrust_tilt,
-            "g": self.g,
         }
+        out.update(
+            {k: v for k, v in (("thrust_arm", self.thrust_arm), ("g", self.g)) if v is not None}
+        )
+        return out
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from analysis.estimation.data import AircraftConstants, Maneuver
+from analysis.estimation.data import G0, AircraftConstants, Maneuver
 from analysis.estimation.models.base import Model
 from analysis.estimation.models.model_file import lateral, short_period
 from analysis.estimation.simulation import simulate
@@ -134,7 +134,7 @@ def short_period_maneuver(
     model = short_period(outputs=outputs, gravity="level")
     qbar = 0.5 * rho * v**2
     a = AIRCRAFT
-    cl_trim = a.mass * a.g / (qbar * a.s)
+    cl_trim = a.mass * (a.g or G0) / (qbar * a.s)
     # trim: CL0 + CLa a + CLde de = cl_trim, Cm0 + Cma a + Cmde de = 0
     mat = np.array([[truth["CLa"], truth["CLde"]], [truth["Cma"], truth["Cmde"]]])
     alpha0, de0 = np.linalg.solve(mat, [cl_trim - truth["CL0"], -truth["Cm0"]])

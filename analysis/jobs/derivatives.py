@@ -190,7 +190,7 @@ def run_derivatives(
             if p.val:
                 validation, val_series = _validate(mdl, full, consts, p.val, p.biases)
             modes = _modes(mdl_modes, full, consts, mans[0], p.info.hq_class,
-                           category or FLIGHT_PHASE.get(model, "A"))  # fmt: skip
+                           category or FLIGHT_PHASE.get(p.params["structure"], "A"))  # fmt: skip
             for k, v in e.est.items():
                 run.add_estimate(k, v, e.sd.get(k), mdl.parameter(k).unit,
                                  **estimate_extra(e.result, k))  # fmt: skip

@@ -104,6 +104,9 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     absent, fixed, moment_biases = job["absent"], job["fixed"], job["moment_biases"]
     mfile = load_if_model_file(model, job["outputs"])  # a .toml model: file, text, hash
     mdl = mfile.model if mfile else _build_model(catalog, ids[0], model, job["outputs"])
+    # a model file gets the job defaults (biases, moment biases, fit check) of its structure;
+    # its absent terms are its own
+    kind = mfile.spec.structure if mfile else model
     regression = method in ("ee", "swr")
     if absent is not None:
         ab = tuple(absent)
@@ -114,7 +117,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     if fixed:
         mdl = mdl.with_parameters(fixed=dict(fixed))
     if moment_biases is None:
-        mb = MOMENT_BIASES.get(model, ()) if method == "oe" else ()
+        mb = MOMENT_BIASES.get(kind, ()) if method == "oe" else ()
         mb = tuple(n for n in mb if n in mdl.free)
     else:
         mb = tuple(moment_biases)
@@ -129,7 +132,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     base_mdl = mdl
     mdl = with_maneuver_constants(base_mdl, mb)
     bias_free = job["bias_free"]
-    biases = DEFAULT_BIASES.get(model, ()) if bias_free is None else tuple(bias_free)
+    biases = DEFAULT_BIASES.get(kind, ()) if bias_free is None else tuple(bias_free)
     biases = tuple(b for b in biases if b in mdl.outputs)
     needed = list(dict.fromkeys([*mdl.inputs, *mdl.outputs, *base_mdl.state_channels]))
     optional = [*OPTIONAL, *mdl.optional_inputs]
@@ -138,7 +141,8 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     val_loaded = [_load(catalog, i, needed, use_compat, optional) for i in val_ids]
     raws = [x[1] for x in loaded]
     infos = [maneuver_aircraft(catalog, r.maneuver_id, r.info.get("aircraft_id"),
-                               r.info.get("configuration_id"), job="estimator")
+                               r.info.get("configuration_id"), job="estimator",
+                               record_id=r.record_id)
              for r in raws + [x[1] for x in val_loaded]]  # fmt: skip
     if len({i.name for i in infos}) > 1:
         raise EstimationError("maneuvers of different aircraft cannot share one estimate")
@@ -164,7 +168,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     required = tuple(k for k in INERTIAL if k in mdl.constants)  # only those the model uses
     consts = _constants(infos, mass, required)
     if not job["force"]:
-        check_model_fits(model, base_mdl, [(r.maneuver_id, r.info) for r in raws], mans)
+        check_model_fits(kind, base_mdl, [(r.maneuver_id, r.info) for r in raws], mans)
     start_what, start = ("ee", None) if regression else resolve_start(
         catalog, job["start"], base_mdl, info.predicted)  # fmt: skip
     options = estimator_options(method, {"max_iter": job["max_iter"], "tol": job["tol"],
@@ -183,6 +187,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     params = {
         "maneuvers": ids,
         "model": model,
+        "structure": kind,
         **({"model_file": mfile.record()} if mfile else {}),
         "outputs": list(mdl.outputs),
         "bias_free": list(biases),
@@ -192,6 +197,8 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
         "moment_biases": list(mb),
         "accel_position": None if acc_pos is None else list(acc_pos),
         "configurations": sorted({str(i.configuration) for i in infos}),
+        "constants": constants_used(mdl, consts),
+        "constants_from_record": sorted({k for i in infos for k in i.record_values}),
         "corrected": bool(use_compat),
         "corrections": loaded[0][2],
         "corrections_by_maneuver": {str(raw.maneuver_id): c for _, raw, c in loaded},
@@ -207,3 +214,10 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     params.update(job["tags"] or {})
     return Plan(ids, man_ids, mans, val, raws, mdl, base_mdl, mb, biases, info, consts,
                 start_what, start, options, params)  # fmt: skip
+
+
+def constants_used(model: Model, consts: AircraftConstants) -> dict[str, float]:
+    """The constants ``model`` uses, as the estimator sees them (the model's own defaults,
+    e.g. a model file's ``g``, where the aircraft and record give none)."""
+    have = {**dict(model.constant_defaults), **consts.as_dict()}
+    return {k: float(have[k]) for k in model.constants if k in have and np.isfinite(have[k])}

@@ -251,7 +251,12 @@ def _constants(
     return AircraftConstants(
         s=info.s, b=info.b, cbar=info.cbar, mass=vals["mass"], ix=vals["ix"], iy=vals["iy"],
         iz=vals["iz"], ixz=info.ixz or 0.0, thrust_tilt=float(info.thrust.get("tilt", 0.0)),
+        thrust_arm=_optional(info.thrust.get("arm")), g=info.gravity,
     )  # fmt: skip
+
+
+def _optional(value: Any) -> float | None:
+    return None if value is None else float(value)
 
 
 def _predicted_fixes(

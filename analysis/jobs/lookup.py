@@ -87,7 +87,9 @@ class AircraftInfo:
     """A maneuver's aircraft (reference area ``s`` m^2, span ``b`` m, chord ``cbar`` m,
     thrust table, predicted aerodynamics, stored definition) and configuration (name, mass kg,
     inertias kg m^2; None where unknown). ``configuration_note`` says why the configuration
-    is unknown, or that it is the aircraft's only one; empty when the maneuver names it."""
+    is unknown, or that it is the aircraft's only one; empty when the maneuver names it.
+    ``gravity`` [m/s^2] is the record's local gravity where its sidecar gives one (None: the
+    model's); ``record_values`` names the values the record's sidecar set."""
 
     maneuver_id: int
     aircraft_id: int
@@ -106,6 +108,8 @@ class AircraftInfo:
     iz: float | None = None
     ixz: float | None = None
     configuration_note: str = ""
+    gravity: float | None = None
+    record_values: tuple[str, ...] = ()
 
     def lacking(self, keys: Sequence[str]) -> list[str]:
         """The configuration values among ``keys`` (mass, ix, ...) that are unknown."""
@@ -127,12 +131,13 @@ def maneuver_aircraft(
     configuration_id: int | None,
     *,
     job: str = "analysis",
+    record_id: int | None = None,
 ) -> AircraftInfo:
     """The aircraft and configuration of maneuver ``maneuver_id`` (its ``aircraft_id`` and
     ``configuration_id``, e.g. from ``ftdb.runs.maneuver_data(...).info``); ``job`` names
     the analysis in the error when the maneuver has no aircraft. A maneuver without a
     configuration gets the aircraft's configuration only when it has exactly one."""
-    from ftdb.models import Aircraft, Configuration
+    from ftdb.models import Aircraft, Configuration, Record
 
     if aircraft_id is None:
         raise CatalogError(f"maneuver {maneuver_id} has no aircraft; the {job} needs its geometry")
@@ -159,6 +164,11 @@ def maneuver_aircraft(
                 f"({names}): set the maneuver's configuration"
             )
         values = {k: None if cfg is None else getattr(cfg, k) for k in CONFIGURATION_VALUES}
+        rec = s.get(Record, record_id) if record_id is not None else None
+        given = dict((rec.meta or {}).get("values") or {}) if rec is not None else {}
+        from_record = tuple(k for k in CONFIGURATION_VALUES if given.get(k) is not None)
+        values.update({k: given[k] for k in from_record})
+        gravity = given.get("gravity")
         return AircraftInfo(
             maneuver_id=int(maneuver_id),
             aircraft_id=int(ac.id),
@@ -172,5 +182,7 @@ def maneuver_aircraft(
             definition=dict(ac.definition or {}),
             configuration=None if cfg is None else cfg.name,
             configuration_note=note,
+            gravity=None if gravity is None else float(gravity),
+            record_values=from_record + (("gravity",) if gravity is not None else ()),
             **{k: None if v is None else float(v) for k, v in values.items()},
         )

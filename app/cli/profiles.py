@@ -63,6 +63,7 @@ def show(
         "time_channel": prof.time.channel,
         "time_format": prof.time.format,
         "positions": {k: list(v) for k, v in prof.positions.items()},
+        "sign_convention": dict(prof.sign_convention),
     }
     if as_json:
         print_json({**head, "channels": rows, "compatibility": dict(prof.compatibility)})
