@@ -307,8 +307,12 @@ def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
             "duration_s": run.duration_s,
             "started_at": run.started_at,
             "inputs": [
-                {"maneuver_id": i.maneuver_id, "record_id": i.record_id, "data_hash": i.data_hash,
-                 "removed": i.removed}  # fmt: skip
+                {
+                    "maneuver_id": i.maneuver_id,
+                    "record_id": i.record_id,
+                    "data_hash": i.data_hash,
+                    "removed": i.removed,
+                }  # fmt: skip
                 for i in run.inputs
             ],
             "estimates": [
