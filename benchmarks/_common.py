@@ -80,3 +80,59 @@ def run_group(name: str, figures: Callable[[bool], list[dict[str, Any]]], doc: s
         load_average=os.getloadavg(),
         note="the machine's 2 cores are shared with other work; wall times include its load",
     )
+
+
+def store_record(
+    cat: Any,
+    s: Any,
+    aircraft: str,
+    sortie: str,
+    t: Any,
+    ch: dict[str, Any],
+    units: dict[str, str] | None = None,
+    rate: float | None = None,
+) -> Any:
+    """A record of ``aircraft`` (flight ``sortie``) with one rate group: channels ``ch`` at
+    times ``t`` [s] written to the store, the catalog rows added in session ``s``; returns the
+    record (flushed). ``rate`` [Hz] defaults to 1 / (t[1] - t[0]), ``units`` (SI) to ""."""
+    from ftdb.models import Channel, Record, RecordFile
+    from ftdb.store import ChannelMeta, make_table, seconds_to_ns
+
+    units = units or {}
+    table = make_table(seconds_to_ns(t), ch, {n: ChannelMeta(unit=units.get(n, "")) for n in ch})
+    stored = cat.store.write(table)
+    del table
+    fl = cat.get_or_create_flight(s, cat.aircraft(s, aircraft), sortie)
+    rec = Record(flight_id=fl.id, source_name=f"{sortie}.parquet", format="parquet",
+                 size_bytes=stored.size_bytes, sha256=stored.sha256,
+                 duration=float(t[-1] - t[0]))  # fmt: skip
+    f = RecordFile(group="fast", sample_rate=rate or 1.0 / float(t[1] - t[0]),
+                   n_samples=len(t), t_first_ns=stored.t_first_ns, t_last_ns=stored.t_last_ns,
+                   path=stored.path, sha256=stored.sha256,
+                   size_bytes=stored.size_bytes)  # fmt: skip
+    rec.files.append(f)
+    s.add(rec)
+    s.flush()
+    for name, v in ch.items():
+        s.add(Channel(record_id=rec.id, file_id=f.id, name=name, unit=units.get(name, ""),
+                      n_samples=len(v)))  # fmt: skip
+    s.flush()
+    return rec
+
+
+def sqlite_catalog(root: Any, aircraft: str, a: Any) -> Any:
+    """A new SQLite catalog (store) under folder ``root`` with aircraft ``aircraft`` of the
+    geometry, mass and inertias of ``a`` (``AircraftConstants``) and one configuration."""
+    from ftdb.catalog import Catalog
+    from ftdb.settings import load_settings
+
+    cat = Catalog(load_settings(url=f"sqlite:///{(Path(root) / 'catalog.db').as_posix()}",
+                                data=(Path(root) / "store").as_posix()))  # fmt: skip
+    cat.init()
+    cat.add_aircraft({
+        "name": aircraft, "hq_class": "I",
+        "geometry": {"s": a.s, "b": a.b, "cbar": a.cbar},
+        "configurations": [{"name": "clean", "flaps_deg": 0.0, "gear": "up", "mass": a.mass,
+                            "ix": a.ix, "iy": a.iy, "iz": a.iz, "ixz": a.ixz}],
+    })  # fmt: skip
+    return cat

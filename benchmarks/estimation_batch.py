@@ -35,7 +35,7 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from analysis.estimation.synthetic import AIRCRAFT, short_period_maneuver  # noqa: E402
-from benchmarks._common import figure, write_results  # noqa: E402
+from benchmarks._common import figure, sqlite_catalog, write_results  # noqa: E402
 
 DURATION_S = 10.0
 UNITS = {"alpha": "rad", "q": "rad/s", "az": "m/s^2", "de": "rad", "qbar": "Pa",
@@ -45,22 +45,11 @@ UNITS = {"alpha": "rad", "q": "rad/s", "az": "m/s^2", "de": "rad", "qbar": "Pa",
 def build_catalog(root: Path, n: int, seed: int = 0):
     """A SQLite catalog with one aircraft and ``n`` synthetic 10-s short-period maneuvers
     (3211 elevator, noise and biases; analysis.estimation.synthetic) on one 50-Hz record."""
-    from ftdb.catalog import Catalog
     from ftdb.maneuvers import ManeuverSpec, add_maneuvers
     from ftdb.models import Channel, Record, RecordFile
-    from ftdb.settings import load_settings
     from ftdb.store import ChannelMeta, make_table, seconds_to_ns
 
-    cat = Catalog(load_settings(url=f"sqlite:///{(root / 'catalog.db').as_posix()}",
-                                data=(root / "store").as_posix()))  # fmt: skip
-    cat.init()
-    a = AIRCRAFT
-    cat.add_aircraft({
-        "name": "bench-sp", "hq_class": "I",
-        "geometry": {"s": a.s, "b": a.b, "cbar": a.cbar},
-        "configurations": [{"name": "clean", "flaps_deg": 0.0, "gear": "up", "mass": a.mass,
-                            "ix": a.ix, "iy": a.iy, "iz": a.iz, "ixz": a.ixz}],
-    })  # fmt: skip
+    cat = sqlite_catalog(root, "bench-sp", AIRCRAFT)
     rng = np.random.default_rng(seed)
     parts, starts = [], []
     t_next = 0.0

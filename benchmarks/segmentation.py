@@ -46,6 +46,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks import _common  # noqa: E402
 from benchmarks._common import figure, write_results  # noqa: E402
 from ftdb.catalog import Catalog  # noqa: E402
 from ftdb.settings import load_settings  # noqa: E402
@@ -160,28 +161,8 @@ def score(truth: Truth, maneuvers: Any) -> dict[str, float]:
 
 def store_record(cat: Catalog, aircraft: str, sortie: str, t: np.ndarray, ch: dict) -> int:
     """A record with one 100-Hz rate group in the store; returns its id."""
-    from ftdb.models import Channel, Record, RecordFile
-    from ftdb.store import ChannelMeta, make_table, seconds_to_ns
-
-    table = make_table(seconds_to_ns(t), ch, {n: ChannelMeta(unit="") for n in ch})
-    stored = cat.store.write(table)
-    del table
     with cat.session() as s:
-        ac = cat.aircraft(s, aircraft)
-        fl = cat.get_or_create_flight(s, ac, sortie)
-        rec = Record(flight_id=fl.id, source_name=f"{sortie}.parquet", format="parquet",
-                     size_bytes=stored.size_bytes, sha256=stored.sha256,
-                     duration=float(t[-1] - t[0]))  # fmt: skip
-        f = RecordFile(group="fast", sample_rate=RATE, n_samples=len(t),
-                       t_first_ns=stored.t_first_ns, t_last_ns=stored.t_last_ns,
-                       path=stored.path, sha256=stored.sha256,
-                       size_bytes=stored.size_bytes)  # fmt: skip
-        rec.files.append(f)
-        s.add(rec)
-        s.flush()
-        for name, v in ch.items():
-            s.add(Channel(record_id=rec.id, file_id=f.id, name=name, unit="", n_samples=len(v)))
-        return rec.id
+        return _common.store_record(cat, s, aircraft, sortie, t, ch, rate=RATE).id
 
 
 # ------------------------------------------------------------------------------ measuring
