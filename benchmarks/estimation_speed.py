@@ -109,10 +109,15 @@ def estimator_figures(repeat: int) -> list[dict]:
     base = [_cpu(lambda: _scipy_baseline(model, [man], bias))[0] for _ in range(n_base)]
     t_ours, t_base = statistics.median(cpu), statistics.median(base)
     err = {k: abs(res.estimates[k] - v) / res.std_errors[k] for k, v in truth.items()}
+    free = [p.name for p in model.parameters if p.status == "free"] + [f"bias {b}" for b in bias]
+    n_free = len(free)
+    if n_free != 11:
+        raise RuntimeError(f"the case has {n_free} free parameters, not 11: {free}")
     return [
         figure("output error CPU, longitudinal 60 s 10 Hz, 11 parameters", t_ours, "s", t_base,
                "<= 0.5 s", t_ours <= 0.5, repeats=repeat, cpu_s=cpu,
-               iterations=statistics.median(iters), n_free=len(res.estimates) + len(bias),
+               iterations=statistics.median(iters), n_free=n_free, free=free,
+               initial_states_estimated=len(model.state_channels),
                max_error_in_std_errors=max(err.values()),
                baseline_method="scipy.optimize.least_squares trf, 2-point jac (CPU)")
     ]  # fmt: skip
