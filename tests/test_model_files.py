@@ -13,12 +13,16 @@ import pytest
 
 from analysis.estimation import equation_error, output_error
 from analysis.estimation.models import lateral, short_period
-from analysis.estimation.synthetic import AIRCRAFT, lateral_maneuver, short_period_maneuver
+from analysis.estimation.synthetic import AIRCRAFT as _AIRCRAFT
+from analysis.estimation.synthetic import lateral_maneuver, short_period_maneuver
 
 # last commit with the Python built-in models (analysis/estimation/models/longitudinal.py,
 # lateral.py); the parity tests load them from there
 REFERENCE = "a707f209bdda60da1c365df1a0572e1f881f2c25"
 ROOT = Path(__file__).resolve().parents[1]
+
+# the old Python models take g from the caller only (no defaults)
+AIRCRAFT = {**_AIRCRAFT.as_dict(), "g": 9.80665}
 
 
 def _git_source(path: str) -> str:
@@ -110,7 +114,7 @@ def test_longitudinal_file_matches_python_model(old):
     u |= {"vtas": 60 + rng.normal(size=9), "qbar": 2000 + rng.normal(size=9),
           "v_ref": np.full(9, 58.0)}  # fmt: skip
     p = {k: v + 0.1 * rng.normal() for k, v in new_m.values().items()}
-    c = AIRCRAFT.as_dict()
+    c = dict(AIRCRAFT)
     fn, fo = new_m.state_fn(x, u, p, c), old_m.state_fn(x, u, p, c)
     np.testing.assert_allclose(fn, fo, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(new_m.output_fn(x, fn, u, p, c), old_m.output_fn(x, fo, u, p, c),
@@ -269,7 +273,7 @@ def test_isa_density_equals_constant_density_at_that_altitude(tmp_path, structur
     x = rng.normal(size=(3, 5, nx)) * 0.1
     u = {k: rng.normal(size=5) * 0.05 for k in ("de", "da", "dr", "alpha", "theta", "q")}
     u |= {"vtas": np.full(5, 70.0), "h": np.full(5, h)}
-    c = AIRCRAFT.as_dict()
+    c = dict(AIRCRAFT)
     m_isa, m_rho = files["isa"], files["rho"]
     p = {k: v + 0.1 for k, v in m_isa.values().items()}
     ui = m_isa.input_signals(u) | m_isa.input_fn(m_isa.input_signals(u), c)
