@@ -9,31 +9,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.estimation import AircraftConstants, Maneuver, lateral, output_error, short_period
-
-sim = pytest.importorskip("ftdb.sim")
-
-
-def _flight(inputs: dict, duration: float, seed: int, noise: dict[str, float]):
-    ac = sim.get_aircraft("ftdb-light")
-    tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
-    res = sim.simulate(ac, tp, duration=duration, inputs=inputs, dt=0.005, rate=50.0, seed=seed)
-    g, i = res.truth["geometry"], res.truth["inertia"]
-    consts = AircraftConstants(
-        s=g["s"], b=g["b"], cbar=g["cbar"], mass=tp.mass, ix=i["ix"], iy=i["iy"], iz=i["iz"],
-        ixz=i["ixz"],
-    )  # fmt: skip
-    rng = np.random.default_rng(seed)
-    sig = {k: np.asarray(v, float) for k, v in res.true.items() if np.ndim(v) == 1}
-    for k, s in noise.items():
-        sig[k] = sig[k] + s * rng.standard_normal(sig[k].size)
-    return Maneuver(res.t, sig, f"sim{seed}"), consts, ac.aero_for("clean")
+from analysis.estimation import lateral, output_error, short_period
+from ftdb import sim
+from tests.sim6dof import light_flight
 
 
 def test_short_period_derivatives_from_6dof():
     noise = {"alpha": np.radians(0.1), "q": np.radians(0.1), "az": 0.03}
     de = {"de": lambda t: sim.inputs.multistep(t, t0=2.0, dt=0.45, amplitude=0.03)}
-    man, consts, aero = _flight(de, 15.0, 1, noise)
+    man, consts, aero = light_flight(de, 15.0, 1, noise)
     model = short_period(outputs=("alpha", "q", "az"), alpha_dot=True).with_parameters(
         fixed={"CLq": aero.CLq, "Cmadot": aero.Cmadot, "CD0": aero.CD0}
     )
@@ -49,7 +33,7 @@ def test_lateral_derivatives_from_6dof():
         "da": lambda t: sim.inputs.multistep(t, t0=1.0, dt=0.5, amplitude=0.05),
         "dr": lambda t: sim.inputs.multistep(t, t0=7.0, dt=0.8, amplitude=0.05),
     }
-    man, consts, aero = _flight(cmd, 16.0, 2, noise)
+    man, consts, aero = light_flight(cmd, 16.0, 2, noise)
     model = lateral(absent=("CYda", "Cl0", "Cn0")).with_parameters(fixed={"CYp": aero.CYp})
     res = output_error(model, man, consts, bias_free=("beta", "ay"))
     for k in ("CYb", "Clb", "Clp", "Clda", "Cnb", "Cnr", "Cndr"):

@@ -9,7 +9,6 @@ import pytest
 from scipy.optimize import fsolve
 
 from analysis.estimation import (
-    AircraftConstants,
     Maneuver,
     equation_error,
     load_model_file,
@@ -17,8 +16,8 @@ from analysis.estimation import (
     simulate,
 )
 from analysis.estimation.synthetic import AIRCRAFT, actuator, multistep
-
-sim = pytest.importorskip("ftdb.sim")
+from ftdb import sim
+from tests.sim6dof import light_flight
 
 LIGHT_SP = """
 name = "light_short_period"
@@ -50,22 +49,6 @@ CYda = "free"
 """
 
 
-def _flight(tmp_path, inputs: dict, duration: float, seed: int, noise: dict[str, float]):
-    ac = sim.get_aircraft("ftdb-light")
-    tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
-    res = sim.simulate(ac, tp, duration=duration, inputs=inputs, dt=0.005, rate=50.0, seed=seed)
-    g, i = res.truth["geometry"], res.truth["inertia"]
-    consts = AircraftConstants(
-        s=g["s"], b=g["b"], cbar=g["cbar"], mass=tp.mass, ix=i["ix"], iy=i["iy"], iz=i["iz"],
-        ixz=i["ixz"],
-    )  # fmt: skip
-    rng = np.random.default_rng(seed)
-    sig = {k: np.asarray(v, float) for k, v in res.true.items() if np.ndim(v) == 1}
-    for k, s in noise.items():
-        sig[k] = sig[k] + s * rng.standard_normal(sig[k].size)
-    return Maneuver(res.t, sig, f"sim{seed}"), consts, ac.aero_for("clean")
-
-
 def _file(tmp_path, name: str, text: str):
     path = tmp_path / f"{name}.toml"
     path.write_text(text, encoding="utf-8")
@@ -77,7 +60,7 @@ def test_light_airplane_short_period_with_clq_and_clde_free(tmp_path):
     would be): the primary derivatives within 5 % of the 6-DOF truth."""
     noise = {"alpha": np.radians(0.1), "q": np.radians(0.1), "az": 0.03}
     de = {"de": lambda t: sim.inputs.multistep(t, t0=2.0, dt=0.45, amplitude=0.03)}
-    man, consts, aero = _flight(tmp_path, de, 15.0, 1, noise)
+    man, consts, aero = light_flight(de, 15.0, 1, noise)
     text = LIGHT_SP.format(CLadot=aero.CLadot, Cmadot=aero.Cmadot, CD0=aero.CD0)
     mf = _file(tmp_path, "light_sp", text)
     assert {"CLq", "CLde"} <= set(mf.model.free)
@@ -93,7 +76,7 @@ def test_light_airplane_lateral_with_cyp_and_cyda_free(tmp_path):
         "da": lambda t: sim.inputs.multistep(t, t0=1.0, dt=0.5, amplitude=0.05),
         "dr": lambda t: sim.inputs.multistep(t, t0=7.0, dt=0.8, amplitude=0.05),
     }
-    man, consts, aero = _flight(tmp_path, cmd, 16.0, 2, noise)
+    man, consts, aero = light_flight(cmd, 16.0, 2, noise)
     mf = _file(tmp_path, "light_lat", LIGHT_LAT)
     assert {"CYp", "CYda"} <= set(mf.model.free)
     res = output_error(mf.model, man, consts, bias_free=("beta", "ay"))
