@@ -168,3 +168,26 @@ def test_compatibility_corrections_are_applied(filled) -> None:
     assert corrected.bands[0]["cd0"] - plain["cd0"] == pytest.approx(expected, rel=0.1)
     summary = run_summary(catalog, corrected.run_id)
     assert summary["parameters"]["corrections"] == {"ax_bias": 0.05, "ax_scale": 1.0}
+
+
+def test_sidecar_mass_takes_the_configuration_mass_place(catalog, flown) -> None:
+    """An aircraft file with a configuration mass 20 % low and the flown mass in each record's
+    sidecar values: the polar is the true one; without the sidecar values it is not (so the
+    first half can fail)."""
+    from ftdb.models import Record
+
+    definition = _aircraft_definition()
+    true_mass = definition["configurations"][0]["mass"]
+    definition["configurations"][0]["mass"] = 0.8 * true_mass
+    catalog.add_aircraft(definition)
+    sm, chans = flown["roller_coaster"]
+    rec = add_maneuver_record(catalog, "ftdb-jet", "W0", sm.data.time, chans, UNITS,
+                              "roller_coaster")  # fmt: skip
+    low = run_polar(catalog, "type=roller_coaster aircraft=ftdb-jet").bands[0]
+    assert abs(low["k"] / sm.k - 1) > 0.2  # CL 20 % low: k 1/0.8^2 too high
+    with catalog.session() as s:
+        r = s.get(Record, rec)
+        r.meta = {**(r.meta or {}), "values": {"mass": true_mass}}
+    band = run_polar(catalog, "type=roller_coaster aircraft=ftdb-jet").bands[0]
+    assert abs(band["cd0"] / sm.cd0 - 1) < 0.03
+    assert abs(band["k"] / sm.k - 1) < 0.05

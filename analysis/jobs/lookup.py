@@ -136,7 +136,9 @@ def maneuver_aircraft(
     """The aircraft and configuration of maneuver ``maneuver_id`` (its ``aircraft_id`` and
     ``configuration_id``, e.g. from ``ftdb.runs.maneuver_data(...).info``); ``job`` names
     the analysis in the error when the maneuver has no aircraft. A maneuver without a
-    configuration gets the aircraft's configuration only when it has exactly one."""
+    configuration gets the aircraft's configuration only when it has exactly one. With
+    ``record_id`` the record's sidecar values (``Record.meta["values"]``: mass, inertias,
+    gravity) take the place of the configuration's and are named in ``record_values``."""
     from ftdb.models import Aircraft, Configuration, Record
 
     if aircraft_id is None:

@@ -2,12 +2,12 @@
 
 Reads each maneuver's time histories through ``ftdb.runs.maneuver_data`` (on the fastest
 rate group's time base, split where it jumps: one ``PolarManeuver`` per segment), takes
-geometry, thrust table and configuration mass from the catalog, computes thrust from the
-aircraft's ``[thrust]`` table when the record has no
-``thrust`` channel, runs ``analysis.polar.direct_polar`` or ``model_polar`` and records, via
-``ftdb.runs.RunRecorder``: estimates CD0, k, e (per Mach band), one ``DragPolar`` row per band
-and the per-sample CL-CD points as one store file (``AnalysisRun.store_path`` and each
-``DragPolar.points_path``).
+geometry, thrust table and mass (a ``mass`` channel, else the record's sidecar mass, else the
+configuration's) from the catalog, computes thrust from the aircraft's ``[thrust]`` table when
+the record has no ``thrust`` channel, runs ``analysis.polar.direct_polar`` or ``model_polar``
+and records, via ``ftdb.runs.RunRecorder``: estimates CD0, k, e (per Mach band), one
+``DragPolar`` row per band and the per-sample CL-CD points as one store file
+(``AnalysisRun.store_path`` and each ``DragPolar.points_path``).
 
 Compatibility corrections: pass ``corrections`` (sensor parameters such as ``ax_bias``,
 ``alpha_scale``: true = (measured - bias) / scale), or ``use_compatibility=True`` (default) to
@@ -91,6 +91,7 @@ def _load(
         raw.info.get("aircraft_id"),
         raw.info.get("configuration_id"),
         job="polar",
+        record_id=raw.record_id,
     )
     absent = [c for c in REQUIRED if c not in raw.units]
     if absent:
