@@ -114,6 +114,10 @@ VERDICTS: tuple[str, ...] = ("pass", "warn", "fail")
 
 ROLES: tuple[str, ...] = ("viewer", "engineer", "reviewer", "admin")
 
+# Analysis-run statuses (ftdb.runs): running while the job works (heartbeat), then done, warn
+# (finished with doubts) or failed; abandoned when the job's process died while running.
+RUN_STATUSES: tuple[str, ...] = ("running", "done", "warn", "failed", "abandoned")
+
 
 # Sign conventions of recorded control positions, per surface: name -> factor taking the
 # recorded value to the canonical convention of CANONICAL_CHANNELS (the first name, +1).

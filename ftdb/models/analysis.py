@@ -12,7 +12,9 @@ from ftdb.models.base import Base, JsonDict, utcnow
 
 class AnalysisRun(Base):
     """One analysis: kind (derivatives, polar, compatibility, ...), method, model, settings,
-    code version, status (running, done, warn, failed), timings [s] and error."""
+    code version, status (ftdb.vocab.RUN_STATUSES: running, done, warn, failed, abandoned),
+    timings [s] and error. A running run's job refreshes ``heartbeat_at`` and names its
+    process (``pid`` on ``host``); a run whose process is gone is marked abandoned."""
 
     __tablename__ = "analysis_runs"
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
@@ -30,6 +32,9 @@ class AnalysisRun(Base):
     finished_at: Mapped[datetime | None]
     duration_s: Mapped[float | None] = mapped_column(Float)
     created_by: Mapped[str] = mapped_column(String(100), default="")
+    heartbeat_at: Mapped[datetime | None]
+    pid: Mapped[int | None] = mapped_column(Integer)
+    host: Mapped[str | None] = mapped_column(String(255))
 
     inputs: Mapped[list[RunInput]] = relationship(
         back_populates="run", cascade="all, delete-orphan", order_by="RunInput.id"
