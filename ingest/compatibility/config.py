@@ -19,6 +19,9 @@ __all__ = [
 Vector3 = tuple[float, float, float]
 METHODS: tuple[str, ...] = ("output_error", "filter_error", "auto")
 PRIORS: tuple[str, ...] = ("none", "whole")
+INITIAL_STATES: tuple[str, ...] = ("estimate", "first_sample")
+WIND_NAMES: tuple[str, ...] = ("wind_n", "wind_e", "wind_d")
+STATE_NAMES: tuple[str, ...] = ("u0", "v0", "w0", "phi0", "theta0", "psi0", "h0")
 
 
 @dataclass(frozen=True)
@@ -155,6 +158,15 @@ class CompatibilityConfig:
     update interval [s], ``filter_iterations`` and ``filter_tolerance`` (relative change of
     the noise parameters) for the iterations.
 
+    Wind: ``estimate_wind`` ``None`` estimates it when ``vn ve vd`` are given, ``True``
+    always, ``False`` fixes it at the ``values`` entries ``wind_n wind_e wind_d`` (0 where
+    not given), never at values computed from the measurements; ``calm_air`` fixes it at
+    zero (the record's sidecar flag ``calm_air`` sets it; with ``estimate_wind=True`` or a
+    non-zero wind value it is refused). A wind component not free is always held at its
+    ``values`` entry or 0. Initial states: ``initial_states`` ``estimate`` (default) or
+    ``first_sample`` (held at the first samples' values, corrected by the sensor values);
+    states named in ``fixed`` are held at their ``values``.
+
     ``priors``: where a catalog run on request (``run_on_record``) takes the per-maneuver
     checks' priors from: ``none`` (``values`` or nominal, limit / sqrt(3) consider sigma) or
     ``whole`` (a whole-record fit first; its sensor estimates and standard errors); the
@@ -170,6 +182,8 @@ class CompatibilityConfig:
     airdata_scale_factors: bool = True
     attitude_biases: bool = False
     estimate_wind: bool | None = None
+    calm_air: bool = False
+    initial_states: str = "estimate"
     gravity: float = 9.80665
     max_iterations: int = 30
     tolerance: float = 1e-8
@@ -195,3 +209,23 @@ class CompatibilityConfig:
             raise ValueError(f"method {self.method!r}: expected one of {', '.join(METHODS)}")
         if self.priors not in PRIORS:
             raise ValueError(f"priors {self.priors!r}: expected one of {', '.join(PRIORS)}")
+        if self.initial_states not in INITIAL_STATES:
+            raise ValueError(
+                f"initial_states {self.initial_states!r}: expected one of "
+                f"{', '.join(INITIAL_STATES)}"
+            )
+        if self.calm_air:
+            if self.estimate_wind:
+                raise ValueError("calm_air fixes the wind at zero: not with estimate_wind=on")
+            windy = [w for w in WIND_NAMES if float(self.values.get(w, 0.0)) != 0.0]
+            if windy or any(w in (self.free or ()) for w in WIND_NAMES):
+                raise ValueError(
+                    f"calm_air fixes the wind at zero: drop {', '.join(windy or WIND_NAMES)} "
+                    "from values and free"
+                )
+        if self.initial_states == "first_sample":
+            both = [n for n in (self.free or ()) if n in STATE_NAMES]
+            if both:
+                raise ValueError(
+                    f"initial_states=first_sample holds {', '.join(both)}: drop them from free"
+                )

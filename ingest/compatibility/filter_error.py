@@ -740,7 +740,7 @@ def run_filter_error(
         alpha_at_vane=sources.get("alpha") == "alpha_vane",
         beta_at_vane=sources.get("beta") == "beta_vane",
     )
-    start = {**sensor, **_start_locals(outputs, sensor, config.values)}
+    start = {**sensor, **_start_locals(outputs, sensor, config.values, local_free)}
     # Parameters fixed as unidentifiable (by the check in the fit, then by the rule).
     reasons: dict[str, str] = {}
     noise: _Noise | None = None

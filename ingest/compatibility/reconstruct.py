@@ -145,8 +145,10 @@ def _free_sets(
         loc.append("psi0")
     if "h" in outputs:
         loc.append("h0")
+    if config.initial_states == "first_sample":
+        loc = []
     wind = has_vel if config.estimate_wind is None else config.estimate_wind
-    if wind:
+    if wind and not config.calm_air:
         loc += ["wind_n", "wind_e", "wind_d"]
     return (
         tuple(n for n in global_names() if n in g and n not in held),
@@ -319,9 +321,16 @@ def _first(a: np.ndarray, k: int = 5) -> float:
 
 
 def _start_locals(
-    outputs: Mapping[str, np.ndarray], sensor: Mapping[str, float], given: Mapping[str, float]
+    outputs: Mapping[str, np.ndarray],
+    sensor: Mapping[str, float],
+    given: Mapping[str, float],
+    free: tuple[str, ...] | None = None,
 ) -> dict[str, float]:
-    """Start values of the per-window parameters from the window's first samples."""
+    """Start values of the per-window parameters from the window's first samples.
+
+    The wind starts at the inertial minus the air velocity when it is estimated; a wind
+    component not in ``free`` (the free local names; ``None``: all free) is held at its
+    ``given`` value or 0, never at a value computed from the (biased) measurements."""
     s: dict[str, float] = {}
     s["phi0"] = _first(outputs["phi"]) - sensor["phi_bias"]
     s["theta0"] = _first(outputs["theta"]) - sensor["theta_bias"]
@@ -359,7 +368,8 @@ def _start_locals(
         )
         air_n = c @ np.array([s["u0"], s["v0"], s["w0"]])
         for i, ax in enumerate("ned"):
-            s[f"wind_{ax}"] = _first(outputs[f"v{ax}"]) - float(air_n[i])
+            if free is None or f"wind_{ax}" in free:
+                s[f"wind_{ax}"] = _first(outputs[f"v{ax}"]) - float(air_n[i])
     s = {k: float(v) for k, v in s.items()}
     s.update({k: float(v) for k, v in given.items() if k in s})
     return s
@@ -452,7 +462,7 @@ def _run(
                 beta_at_vane=beta_vane,
             )
         )
-        starts.append({**sensor, **_start_locals(outs, sensor, config.values)})
+        starts.append({**sensor, **_start_locals(outs, sensor, config.values, local_free)})
     # With the default free set, parameters this maneuver cannot identify (a scale factor
     # without excitation, a bias confounded with a state) are fixed one by one and named in
     # the warnings; an explicit free set is taken as given and raises instead.
@@ -519,6 +529,10 @@ def _run(
 
     params: list[ParameterEstimate] = []
     given = set(config.values) | set(config.fixed) | set(reasons)
+    if "vn" in outputs:  # a wind held fixed is reported with its value
+        given |= {"wind_n", "wind_e", "wind_d"}
+    if config.initial_states == "first_sample":
+        given |= {n for n in local_names() if not n.startswith("wind_")}
     for name in global_names():
         spec = PARAMETERS[name]
         if name in global_free or name in given:

@@ -23,7 +23,15 @@ import numpy as np
 
 from ingest.quality import CheckResult
 
-from .config import METHODS, PRIORS, CompatibilityConfig, CompatibilityLimits, SensorGeometry
+from .config import (
+    INITIAL_STATES,
+    METHODS,
+    PRIORS,
+    WIND_NAMES,
+    CompatibilityConfig,
+    CompatibilityLimits,
+    SensorGeometry,
+)
 from .errors import CompatibilityError
 from .method import choose_method, reconstruct_maneuver
 from .parameters import PARAMETERS
@@ -100,14 +108,17 @@ def config_from_profile(
     fixed: Mapping[str, float] | None = None,
     settings: Mapping[str, Any] | None = None,
     notes: list[str] | None = None,
+    calm_air: bool = False,
 ) -> CompatibilityConfig:
     """The check's configuration from a channel profile: ``[positions]`` give the sensor
     geometry, ``[compatibility]`` the config fields and ``[compatibility.limits]`` the limits.
 
     ``free`` replaces the profile's free set; ``fixed`` (name -> value) is merged over its
     ``values`` and held fixed; ``settings`` (other config fields, e.g. ``attitude_biases``)
-    are merged over the profile's. A bad profile table is noted in ``notes`` and its defaults
-    used.
+    are merged over the profile's. ``calm_air`` (the record's sidecar flag) fixes the wind at
+    zero unless the settings or ``fixed`` say otherwise about the wind. A bad profile table is
+    noted in ``notes`` and its defaults used; settings, ``free`` or ``fixed`` the config
+    refuses raise ``CompatibilityError``.
     """
     notes = notes if notes is not None else []
     comp = dict(profile.compatibility) if profile is not None else {}
@@ -128,9 +139,18 @@ def config_from_profile(
     if fixed:
         cfg_kw["values"] = {**dict(cfg_kw.get("values", {})), **dict(fixed)}
         cfg_kw["fixed"] = tuple(dict.fromkeys((*cfg_kw.get("fixed", ()), *fixed)))
+    cfg_kw.pop("sharing", None)  # the joint fit's sharing rules (ingest.compatibility.sharing)
+    user_wind = {"estimate_wind", "calm_air"} & set(settings or {}) or set(WIND_NAMES) & set(
+        fixed or {}
+    )
+    if calm_air and not user_wind and not cfg_kw.get("estimate_wind"):
+        cfg_kw["calm_air"] = True
+        notes.append("compatibility: wind fixed at zero (sidecar calm_air)")
     try:
         return CompatibilityConfig(geometry=geometry, limits=limits, **cfg_kw)
     except (TypeError, ValueError) as exc:
+        if settings or free is not None or fixed:
+            raise CompatibilityError(f"bad request: {exc}") from None
         notes.append(f"compatibility: bad [compatibility] in profile: {exc}")
         return CompatibilityConfig(geometry=geometry, limits=limits)
 
@@ -286,7 +306,8 @@ def post_ingest_step(ctx: Any) -> None:
     if not ctx.maneuvers:
         ctx.notes.append("compatibility: no maneuvers to check")
         return
-    config = config_from_profile(ctx.profile, notes=ctx.notes)
+    calm = bool(ctx.sidecar is not None and ctx.sidecar.calm_air)
+    config = config_from_profile(ctx.profile, notes=ctx.notes, calm_air=calm)
     _run_checks(
         catalog=ctx.catalog,
         read_window=ctx.read_window,
@@ -363,10 +384,11 @@ def _coerce_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
             )
         ref = getattr(default, key)
         text = str(value).strip().lower()
-        if key == "method":
-            if text not in METHODS:
+        if key in ("method", "initial_states"):
+            known = METHODS if key == "method" else INITIAL_STATES
+            if text not in known:
                 raise CompatibilityError(
-                    f"setting method={value!r}: expected one of {', '.join(METHODS)}"
+                    f"setting {key}={value!r}: expected one of {', '.join(known)}"
                 )
             out[key] = text
             continue
@@ -474,7 +496,10 @@ def run_on_record(
                 )
             targets = [_target(m) for m in rows.values()]
         prof = _resolve_profile(rec, profile, notes)
-        config = config_from_profile(prof, free=free, fixed=fixed, settings=settings, notes=notes)
+        calm = bool(((rec.meta or {}).get("values") or {}).get("calm_air", False))
+        config = config_from_profile(
+            prof, free=free, fixed=fixed, settings=settings, notes=notes, calm_air=calm
+        )
         # priors from the whole record: asked for, or the profile's (not for --whole itself)
         with_priors = (priors or config.priors) == "whole" and not whole_record
         files = {
