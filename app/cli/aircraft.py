@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from app.cli.common import JSON_OPTION, emit, emit_mapping, open_catalog
+from app.cli.common import JSON_OPTION, emit, emit_mapping, open_catalog, require_files
 
 app = typer.Typer(help="Add, list and show aircraft definitions.")
 
@@ -17,6 +17,7 @@ def add(
     replace: bool = typer.Option(False, "--replace", help="Update an aircraft that exists."),
 ) -> None:
     """Add aircraft from TOML definition files (see docs/aircraft.md)."""
+    require_files(files)
     cat = open_catalog()
     for f in files:
         ac_id = cat.add_aircraft_file(f, replace=replace)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import typer
 
 from app.cli.common import (
@@ -33,7 +36,7 @@ def _bands(text: str | None) -> float | list[tuple[float, float]] | None:
             out.append((float(lo), float(hi)))
         return out
     except ValueError as exc:
-        raise CliError(f"--bands {text!r}: use a width (0.05) or LO:HI,LO:HI") from exc
+        raise UsageError(f"--bands {text!r}: use a width (0.05) or LO:HI,LO:HI") from exc
 
 
 @app.command("polar")
@@ -72,11 +75,12 @@ def polar(
     """Drag polar CD = CD0 + k CL^2 per Mach band; records a run, its polars, CL-CD points.
 
     The sample criteria (--min-qbar ...) reject samples; the result counts them per reason."""
-    from analysis.jobs.polar import METHODS, run_polar
+    if method not in POLAR_METHODS:
+        raise CliError(f"--method must be one of {', '.join(POLAR_METHODS)}, not {method!r}")
+    polar_bands = _bands(bands)
+    from analysis.jobs.polar import run_polar
     from analysis.polar import FilterCriteria
 
-    if method not in METHODS:
-        raise CliError(f"--method must be one of {', '.join(METHODS)}")
     try:
         criteria = FilterCriteria().replace(
             min_qbar=min_qbar, max_beta=max_beta, max_p=max_p, max_q=max_q, max_r=max_r,
@@ -85,7 +89,7 @@ def polar(
     except ValueError as exc:
         raise UsageError(f"{exc} (option --{str(exc).split()[2].replace('_', '-')})") from None
     res = run_polar(
-        open_catalog(), maneuvers, method=method, bands=_bands(bands), criteria=criteria,
+        open_catalog(), maneuvers, method=method, bands=polar_bands, criteria=criteria,
         thrust_uncertainty=thrust_uncertainty, use_compatibility=not no_compat,
     )  # fmt: skip
     if as_json:
@@ -198,6 +202,37 @@ FORCE_OPTION = typer.Option(
 )
 
 
+# The jobs' method names, known here so that a bad --method is refused before the estimators
+# load (tests/test_cli_fast.py checks them against analysis.jobs).
+DERIVATIVE_METHODS: tuple[str, ...] = ("oe", "ee", "swr", "fem", "soe")
+POLAR_METHODS: tuple[str, ...] = ("direct", "model")
+
+
+def builtin_models() -> list[str]:
+    """Names of the shipped model files (analysis/estimation/models/builtin/*.toml), found
+    without importing the estimation package."""
+    spec = importlib.util.find_spec("analysis")
+    roots = list(spec.submodule_search_locations or []) if spec else []
+    folder = [Path(r) / "estimation" / "models" / "builtin" for r in roots]
+    return sorted(p.stem for f in folder for p in f.glob("*.toml"))
+
+
+def _precheck(method: str, model: str, plugin: list[str] | None) -> None:
+    """Refuse a --method or --model that cannot be right before the catalog and the heavy
+    imports: an unknown method, a missing model file, an unknown model name (without --plugin,
+    which may register it; the job checks again after importing it)."""
+    if method not in DERIVATIVE_METHODS:
+        raise CliError(f"--method must be one of {', '.join(DERIVATIVE_METHODS)}, not {method!r}")
+    if model.lower().endswith(".toml"):
+        if not Path(model).is_file():
+            raise UsageError(f"--model {model}: no such model file")
+    elif not plugin and model not in builtin_models():
+        raise CliError(
+            f"--model must be one of {', '.join(builtin_models())}, a model file FILE.toml "
+            f"(docs/models.md) or a model of --plugin; not {model!r}"
+        )
+
+
 def _model_fits(cat, maneuvers: str, model: str) -> None:
     """Refuse a built-in model on maneuvers of another axis before the estimators load."""
     from analysis.jobs.derivatives_fit import maneuver_labels, type_mismatch
@@ -292,6 +327,7 @@ def derivatives(
     fit quality, modal characteristics (MIL-F-8785C levels) and, in the store, the measured and
     model time histories with residuals."""
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
+    _precheck(method, model, plugin)
     cat = open_catalog()
     if not force:
         _model_fits(cat, maneuvers, model)
@@ -378,6 +414,7 @@ def batch(
     import sys
 
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
+    _precheck(method, model, plugin)
     cat = open_catalog()
     if not force:
         _model_fits(cat, maneuvers, model)

@@ -6,11 +6,12 @@ import json
 import sys
 from collections.abc import Iterable, Sequence
 from datetime import date, datetime
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
-from ftdb.catalog import Catalog
+if TYPE_CHECKING:
+    from ftdb.catalog import Catalog
 
 JSON_OPTION = typer.Option(False, "--json", help="Print machine-readable JSON on stdout.")
 
@@ -36,17 +37,23 @@ def error_line(exc: BaseException) -> tuple[str, int]:
     message alone; any other keeps its class name (a bug). Database errors are translated
     into what the catalog refused and what to do, instead of the driver's text.
     """
-    from ftdb.catalog import CatalogError, RequestError
-    from ftdb.settings import SettingsError
-
-    code = USAGE_EXIT if isinstance(exc, RequestError | SettingsError | UsageError) else 1
+    usage = (UsageError, *_loaded("ftdb.catalog", "RequestError"),
+             *_loaded("ftdb.settings", "SettingsError"))  # fmt: skip
+    code = USAGE_EXIT if isinstance(exc, usage) else 1
     own = type(exc).__module__.split(".")[0] in _PACKAGES  # IngestError, ReaderError, ...
-    if isinstance(exc, CliError | CatalogError | SettingsError) or own:
+    if isinstance(exc, (CliError, *_loaded("ftdb.catalog", "CatalogError"))) or own:
         return _first_line(exc), code
     db = _database_error(exc)
     if db is not None:
         return db, 1
     return f"{type(exc).__name__}: {_first_line(exc)}", 1
+
+
+def _loaded(module: str, name: str) -> tuple[type, ...]:
+    """(the class) when ``module`` is imported already, else (): an exception of a module
+    that was never imported cannot have been raised, and a usage error stays fast."""
+    mod = sys.modules.get(module)
+    return (getattr(mod, name),) if mod is not None else ()
 
 
 def _first_line(exc: BaseException) -> str:
@@ -56,6 +63,8 @@ def _first_line(exc: BaseException) -> str:
 
 def _database_error(exc: BaseException) -> str | None:
     """One line for a SQLAlchemy error (None for any other exception)."""
+    if "sqlalchemy" not in sys.modules:
+        return None
     from sqlalchemy import exc as sa
 
     if not isinstance(exc, sa.SQLAlchemyError):
@@ -86,6 +95,8 @@ def open_catalog(*, require_current: bool = True) -> Catalog:
 
     It is closed when the command ends (``close_catalogs``, called by ``app.cli.main``).
     """
+    from ftdb.catalog import Catalog
+
     cat = Catalog.open()
     _OPENED.append(cat)
     if require_current:
@@ -165,6 +176,19 @@ def emit_mapping(data: dict[str, Any], as_json: bool, title: str | None = None) 
         return
     rows = [{"field": k, "value": v} for k, v in data.items() if not isinstance(v, list | dict)]
     print_table(rows, ["field", "value"], title)
+
+
+def require_files(paths: Iterable[Any], *, folders: bool = False) -> None:
+    """Refuse (UsageError) a path that is not an existing file (or, with ``folders``, folder)
+    before any heavy import: ``error: PATH: no such file``."""
+    from pathlib import Path
+
+    for p in paths:
+        path = Path(p)
+        if path.is_dir() and not folders:
+            raise UsageError(f"{path}: is a folder, not a file")
+        if not path.exists():
+            raise UsageError(f"{path}: no such file" + (" or folder" if folders else ""))
 
 
 def parse_key_values(items: Sequence[str] | None, what: str = "--config") -> dict[str, str]:

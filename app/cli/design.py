@@ -82,18 +82,24 @@ def _predicts(opts: dict[str, Any]) -> bool:
     return vtas is not None
 
 
+# analysis.design.allowed_axes(), known here so that a bad --axis is refused before numpy
+# loads (tests/test_cli_fast.py checks that the two agree).
+AXES: tuple[str, ...] = (
+    *("pitch", "roll", "yaw", "flap", "thrust"),
+    *("de", "da", "dr", "df", "throttle"),
+)
+
+
 def _check_axes(kw: dict[str, Any]) -> None:
     """An unknown --axis/--axes value is a UsageError listing the allowed names."""
-    from analysis.design import allowed_axes
-
     if "axis" in kw:
         names = [kw["axis"]]
     else:
         names = [a.strip() for a in str(kw.get("axes", "")).split(",")]
-    bad = [a for a in names if a and a not in allowed_axes()]
+    bad = [a for a in names if a and a not in AXES]
     if bad:
         opt = "--axis" if "axis" in kw else "--axes"
-        raise UsageError(f"{opt} {bad[0]!r} is not an axis: use one of {', '.join(allowed_axes())}")
+        raise UsageError(f"{opt} {bad[0]!r} is not an axis: use one of {', '.join(AXES)}")
 
 
 def _output(design: Any, opts: dict[str, Any]) -> None:
@@ -238,9 +244,9 @@ def _multistep(
 ) -> Any:
     """Any multistep: digits give step lengths in dt with alternating signs."""
     kw = dict(locals())
+    kw["band"] = _band(band)  # before the import: a bad --band is refused at once
     from analysis.design import design_multistep
 
-    kw["band"] = _band(band)
     return design_multistep(kw.pop("steps"), **kw)
 
 
@@ -287,9 +293,9 @@ def _sweep(
 ) -> Any:
     """Frequency sweep over --band (default omega_n/3 .. 3 omega_n) with fades."""
     kw = dict(locals())
+    kw["band"] = _band(band)  # before the import: a bad --band is refused at once
     from analysis.design import design_sweep
 
-    kw["band"] = _band(band)
     return design_sweep(**kw)
 
 
@@ -309,9 +315,9 @@ def _multisine(
 ) -> Any:
     """Orthogonal Schroeder-phased multisines on several axes at once."""
     kw = dict(locals())
+    kw["band"] = _band(band)  # before the import: a bad --band is refused at once
     from analysis.design import design_multisine
 
-    kw["band"] = _band(band)
     kw["axes"] = tuple(a.strip() for a in axes.split(",") if a.strip())
     try:
         amps = [float(x) for x in amplitude.split(",")]

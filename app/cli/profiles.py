@@ -6,7 +6,15 @@ from pathlib import Path
 
 import typer
 
-from app.cli.common import JSON_OPTION, CliError, emit, emit_mapping, print_json, print_table
+from app.cli.common import (
+    JSON_OPTION,
+    CliError,
+    emit,
+    emit_mapping,
+    print_json,
+    print_table,
+    require_files,
+)
 
 app = typer.Typer(help="Channel profiles: source channel -> canonical name, unit, sign.")
 
@@ -84,6 +92,7 @@ def check(
     Reads channel headers only. Exit status 1 when the profile names channels absent from
     the file or a unit cannot be converted.
     """
+    require_files([file], folders=True)
     from ingest.profiles import ProfileError, load_profile, plan_mapping
     from ingest.readers import registry
     from ingest.record import ReaderError

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from app.cli.common import JSON_OPTION, emit, open_catalog, print_json
+from app.cli.common import JSON_OPTION, emit, open_catalog, print_json, require_files
 
 app = typer.Typer(help="Import test matrices, match maneuvers to test points, report coverage.")
 
@@ -18,6 +18,7 @@ def import_(
     aircraft: str = typer.Option(None, "--aircraft", "-a", help="Aircraft of the campaign."),
 ) -> None:
     """Import planned test points (altitude [m], Mach or CAS [m/s], tolerances, configuration)."""
+    require_files([file])
     from ftdb.testpoints import import_matrix_file, match
 
     cat = open_catalog()
