@@ -19,6 +19,7 @@ and can be reviewed like a done run's.
 from __future__ import annotations
 
 import hashlib
+import os
 import subprocess
 import time
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ from sqlalchemy import select
 
 import ftdb
 from ftdb.catalog import Catalog, CatalogError
+from ftdb.liveness import Heartbeat, sweep_abandoned, this_host
 from ftdb.models import (
     AnalysisRun,
     Channel,
@@ -207,6 +209,7 @@ class RunRecorder:
         self._estimates: list[dict[str, Any]] = []
         self.warnings: list[str] = []
         self.run_id: int | None = None
+        self._heartbeat: Heartbeat | None = None
         self._t0 = 0.0
 
     def add_estimate(
@@ -248,6 +251,9 @@ class RunRecorder:
                 code_version=code_version(),
                 status="running",
                 created_by=self.catalog.user,
+                pid=os.getpid(),
+                host=this_host(),
+                heartbeat_at=utcnow(),
             )
             for d in self.inputs:
                 run.inputs.append(
@@ -258,6 +264,7 @@ class RunRecorder:
             s.add(run)
             s.flush()
             self.run_id = run.id
+        self._heartbeat = Heartbeat(self.catalog.engine, self.run_id).start()
         return self
 
     def __exit__(
@@ -267,6 +274,8 @@ class RunRecorder:
         tb: TracebackType | None,
     ) -> bool:
         elapsed = time.perf_counter() - self._t0
+        if self._heartbeat is not None:
+            self._heartbeat.stop()
         with self.catalog.session() as s:
             run = s.get(AnalysisRun, self.run_id)
             assert run is not None
@@ -290,7 +299,9 @@ ESTIMATE_BOUNDS = ("std_error_plain", "std_error_corrected", "std_error_is")
 
 
 def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
-    """A run with its inputs, estimates, review status and reviews, as plain data."""
+    """A run with its inputs, estimates, review status and reviews, as plain data (a running
+    run whose process died is marked abandoned first: ``ftdb.liveness``)."""
+    sweep_abandoned(catalog.engine)
     with catalog.session() as s:
         run = s.get(AnalysisRun, run_id)
         if run is None:
@@ -306,6 +317,10 @@ def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
             "parameters": run.parameters,
             "duration_s": run.duration_s,
             "started_at": run.started_at,
+            "finished_at": run.finished_at,
+            "heartbeat_at": run.heartbeat_at,
+            "pid": run.pid,
+            "host": run.host,
             "inputs": [
                 {
                     "maneuver_id": i.maneuver_id,
@@ -338,9 +353,11 @@ def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
 def list_runs(
     catalog: Catalog, *, kind: str | None = None, status: str | None = None, limit: int = 200
 ) -> list[dict[str, Any]]:
-    """Recent analysis runs with their input count and review status (ftdb.reviews.rollup)."""
+    """Recent analysis runs with their input count and review status (ftdb.reviews.rollup);
+    running runs whose process died are marked abandoned first (``ftdb.liveness``)."""
     from sqlalchemy import func
 
+    sweep_abandoned(catalog.engine)
     with catalog.session() as s:
         q = select(AnalysisRun).order_by(AnalysisRun.id.desc()).limit(limit)
         if kind:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from app.cli.common import JSON_OPTION, emit, emit_mapping, open_catalog
+from app.cli.common import JSON_OPTION, UsageError, emit, emit_mapping, open_catalog, print_json
 
 app = typer.Typer(help="List and show analysis runs; accept or reject them.")
 
@@ -12,7 +12,7 @@ app = typer.Typer(help="List and show analysis runs; accept or reject them.")
 @app.command("list")
 def list_(
     kind: str = typer.Option(None, "--kind", "-k", help="derivatives, polar, ..."),
-    status: str = typer.Option(None, "--status", help="running, done, warn or failed."),
+    status: str = typer.Option(None, "--status", help="running, done, warn, failed or abandoned."),
     limit: int = typer.Option(200, "--limit", help="At most this many (newest first)."),
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -20,9 +20,10 @@ def list_(
     verdict and its estimates' other verdicts, e.g. 'accepted, 1 estimate rejected')."""
     from sqlalchemy import select
 
-    from ftdb.guards import RUN_KINDS, RUN_STATUSES, check_choice, check_limit
+    from ftdb.guards import RUN_KINDS, check_choice, check_limit
     from ftdb.models import AnalysisRun
     from ftdb.runs import list_runs
+    from ftdb.vocab import RUN_STATUSES
 
     if status is not None:
         check_choice("--status", status, RUN_STATUSES)
@@ -92,7 +93,36 @@ def review(
 ) -> None:
     """Accept or reject a run (or one estimate) with a comment; audited. Only a done or warn
     run can be accepted."""
+    from ftdb.liveness import sweep_abandoned
     from ftdb.runs import add_review
 
-    rid = add_review(open_catalog(), run_id, verdict, comment, estimate_id=estimate)
+    cat = open_catalog()
+    sweep_abandoned(cat.engine)  # a run whose process died is abandoned, not acceptable
+    rid = add_review(cat, run_id, verdict, comment, estimate_id=estimate)
     typer.echo(f"review {rid}: run {run_id} {verdict}")
+
+
+@app.command("sweep")
+def sweep(
+    stale_after: float = typer.Option(
+        None,
+        "--stale-after",
+        help="Seconds without a heartbeat after which a running run is abandoned "
+        "(default: ftdb.liveness.STALE_AFTER_S, 300).",
+    ),
+    as_json: bool = JSON_OPTION,
+) -> None:
+    """Mark running runs whose process died (gone from this host, or no heartbeat for
+    --stale-after seconds) as abandoned; safe to run at any time, e.g. from cron."""
+    from ftdb.liveness import STALE_AFTER_S, sweep_abandoned
+
+    if stale_after is not None and not stale_after > 0:
+        raise UsageError(f"--stale-after must be a positive number of seconds, not {stale_after}")
+    cat = open_catalog()
+    marked = sweep_abandoned(cat.engine, stale_after=stale_after or STALE_AFTER_S)
+    if as_json:
+        print_json(marked)
+        return
+    for row in marked:
+        typer.echo(f"run {row['id']}: abandoned ({row['reason']})")
+    typer.echo(f"{len(marked)} run(s) marked abandoned")
