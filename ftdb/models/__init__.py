@@ -1,5 +1,6 @@
 """The catalog schema. Every model module is imported here so Alembic sees all tables."""
 
+from ftdb.models.aero import AeroDatabase, AeroDatabaseRun
 from ftdb.models.aircraft import Aircraft, Configuration
 from ftdb.models.analysis import AnalysisRun, DragPolar, Estimate, InputDesign, Review, RunInput
 from ftdb.models.base import Base, utcnow
@@ -9,6 +10,8 @@ from ftdb.models.maneuver import CheckResult, Maneuver
 from ftdb.models.people import AuditEntry, User
 
 __all__ = [
+    "AeroDatabase",
+    "AeroDatabaseRun",
     "Aircraft",
     "AnalysisRun",
     "AuditEntry",
