@@ -142,8 +142,8 @@ def read_sidecar(path: str | Path) -> Sidecar:
         raise SidecarError(f"{p}: {exc}") from None
     sortie = data.get("sortie", data.get("flight"))
     prof = data.get("profile")
-    if prof is not None and not Path(str(prof)).is_absolute() and (p.parent / str(prof)).is_file():
-        prof = str(p.parent / str(prof))
+    if prof is not None:
+        prof = _profile_ref(p, prof)
     return Sidecar(
         path=p,
         aircraft=None if data.get("aircraft") is None else str(data["aircraft"]),
@@ -158,6 +158,32 @@ def read_sidecar(path: str | Path) -> Sidecar:
         extra={k: v for k, v in data.items() if k not in _KNOWN}
         | ({"configurations": cfg} if isinstance(cfg, list) else {}),
     )
+
+
+def _profile_ref(p: Path, prof: Any) -> str:
+    """A sidecar's profile: a built-in profile name, or a file in the sidecar's folder or
+    below it. Any other path (absolute, or leaving the folder) is refused without looking at
+    it, so a sidecar (or an uploaded one) cannot probe the server's files."""
+    from ingest.profiles import builtin_profiles
+
+    if not isinstance(prof, str) or not prof.strip():
+        raise SidecarError(f"{p}: profile: must be a profile name or a file name, got {prof!r}")
+    if prof in builtin_profiles():
+        return prof
+    ref = Path(prof)
+    folder = p.parent.resolve()
+    target = (folder / ref).resolve()
+    if ref.is_absolute() or not target.is_relative_to(folder):
+        raise SidecarError(
+            f"{p}: profile: {prof!r} is outside the sidecar's folder; name a built-in "
+            "profile or a profile file next to the sidecar"
+        )
+    if not target.is_file():
+        raise SidecarError(
+            f"{p}: profile: {prof!r} is neither a built-in profile nor a file next to the "
+            f"sidecar; built-ins: {sorted(builtin_profiles())}"
+        )
+    return str(target)
 
 
 def _check_maneuver(p: Path, i: int, m: dict[str, Any]) -> None:

@@ -207,6 +207,42 @@ def _tmats_attributes(text: str) -> dict[str, str]:
     return out
 
 
+_CHECKSUM_WORDS = {1: np.dtype("<u1"), 2: np.dtype("<u2"), 3: np.dtype("<u4")}
+
+
+def data_checksum_ok(packet: bytes, kind: int, secondary_header: bool) -> bool:
+    """True when a packet's data checksum (packet flags bits 0-1: none, 8, 16 or 32 bit)
+    matches: the sum of the body's bytes/words (after the 24-byte header and the 12-byte
+    secondary header, filler included, the checksum itself excluded), modulo its width."""
+    dtype = _CHECKSUM_WORDS.get(kind)
+    if dtype is None:
+        return True
+    size = dtype.itemsize
+    body = packet[24 + (12 if secondary_header else 0) : len(packet) - size]
+    body += b"\0" * (-len(body) % size)
+    total = int(np.frombuffer(body, dtype=dtype).sum(dtype=np.uint64)) % (1 << (8 * size))
+    return total == int(np.frombuffer(packet[len(packet) - size :], dtype=dtype)[0])
+
+
+def _check_data(
+    path: Path, fd: int, start: int, length: int, kind: int, secondary: bool, channel: int | None
+) -> None:
+    if kind and not data_checksum_ok(os.pread(fd, length, start), kind, secondary):
+        raise ReaderError(
+            path,
+            "corrupt packet data (data checksum mismatch)",
+            channel=None if channel is None else f"ch{channel}",
+            offset=start,
+        )
+
+
+def _stamps(p: Path, stamps: list[int], where: str) -> np.ndarray:
+    """Time stamps as int64; a stamp beyond 63 bits is corrupt data, not a time."""
+    if any(s < 0 or s >= 1 << 63 for s in stamps):
+        raise ReaderError(p, f"corrupt time stamp in {where} (beyond 63 bits)")
+    return np.asarray(stamps, dtype=np.int64)
+
+
 def _iter_packets(path: Path):
     """Yield (offset, packet); ReaderError on skipped (corrupt) bytes or a truncated end."""
     from chapter10 import C10
@@ -242,6 +278,15 @@ def _iter_packets(path: Path):
                     ) from None
                 c10.file.seek(cur)
                 header = Packet.FORMAT.unpack(c10.file.read(24))
+                _check_data(
+                    path,
+                    f.fileno(),
+                    cur,
+                    header["packet_length"],
+                    int(header["data_checksum"]),
+                    bool(header["secondary_header"]),
+                    header.get("channel_id"),
+                )
                 expected = cur + header["packet_length"]
                 c10.file.seek(expected)
                 yield cur, header
@@ -254,6 +299,15 @@ def _iter_packets(path: Path):
                     f"next valid packet at byte {start}",
                     offset=expected,
                 )
+            _check_data(
+                path,
+                f.fileno(),
+                start,
+                pk.packet_length,
+                int(pk.data_checksum),
+                bool(pk.secondary_header),
+                pk.channel_id,
+            )
             expected = start + pk.packet_length
             yield start, pk
 
@@ -409,8 +463,9 @@ def read(
     for key in sorted(msgs):
         cid, rt, tr, sa = key
         stamps, words = msgs[key]
-        order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable")
-        t = to_ns(np.asarray(stamps, dtype=np.int64)[order])
+        ts = _stamps(p, stamps, f"1553 channel {cid}")
+        order = np.argsort(ts, kind="stable")
+        t = to_ns(ts[order])
         width = max(len(w) for w in words)
         mat = np.zeros((len(words), width), dtype=np.uint16)
         lens = np.zeros(len(words), dtype=np.int64)
@@ -456,7 +511,7 @@ def read(
             )
     for cid in sorted(discretes):
         stamps, vals = discretes[cid]
-        t = to_ns(np.asarray(stamps, dtype=np.int64))
+        t = to_ns(_stamps(p, stamps, f"channel {cid}"))
         dname = f"discrete/ch{cid}"
         groups.append(
             RateGroup(
@@ -491,7 +546,7 @@ def read(
             RateGroup(
                 f"pcm/ch{cid}",
                 channels,
-                time=to_ns(np.asarray(stamps, dtype=np.int64)),
+                time=to_ns(_stamps(p, stamps, f"channel {cid}")),
                 metadata={"bus": "pcm", "channel_id": cid, "frame_words": mat.shape[1]},
             )
         )

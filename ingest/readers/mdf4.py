@@ -67,6 +67,49 @@ def _is_text_conversion(conv: Any) -> bool:
     return conv is not None and getattr(conv, "conversion_type", None) in (7, 8, 11)
 
 
+KNOWN_CONVERSIONS = frozenset(range(12))  # MDF4 cc_type 0 (identity) .. 11 (bitfield text)
+ALGEBRAIC = 3
+_PROBE = np.array([0.5, 1.5, 2.5, 7.25])
+_IDENTITY = frozenset({"X", "X1", "X*1", "1*X", "X+0", "0+X", "X/1"})
+
+
+def check_conversion(p: Path, name: str, conv: Any) -> None:
+    """Evaluate a channel's conversion rule on a few probe values before any sample is read.
+
+    asammdf returns the raw values without a word when it cannot evaluate an algebraic
+    formula (for example without sympy, or an unknown conversion type): that channel would be
+    stored unconverted and pass every check. Raises ReaderError naming the channel and rule
+    when the rule is unknown, fails, or leaves a non-identity formula's values unchanged."""
+    if conv is None:
+        return
+    kind = getattr(conv, "conversion_type", None)
+    if kind not in KNOWN_CONVERSIONS:
+        raise ReaderError(p, f"unsupported MDF conversion type {kind!r}", channel=name)
+    if _is_text_conversion(conv) or kind in (9, 10):
+        return  # text tables: kept raw with the table in the metadata, by design
+    formula = str(getattr(conv, "formula", "") or "") if kind == ALGEBRAIC else ""
+    rule = f"formula {formula!r}" if formula else f"conversion type {kind}"
+    try:
+        with library_messages("asammdf") as noise:
+            out = np.asarray(conv.convert(_PROBE.copy()), dtype=np.float64)
+    except Exception as e:  # noqa: BLE001 - asammdf and sympy raise many types
+        msg = " ".join(str(e).split())[:200]
+        raise ReaderError(
+            p, f"{rule} cannot be evaluated ({type(e).__name__}: {msg})", channel=name
+        ) from None
+    if noise:
+        raise ReaderError(p, f"{rule} cannot be evaluated ({noise[0][:200]})", channel=name)
+    if out.shape != _PROBE.shape:
+        raise ReaderError(p, f"{rule} gives {out.shape} values for {_PROBE.size}", channel=name)
+    unchanged = np.array_equal(out, _PROBE)
+    if kind == ALGEBRAIC and unchanged and "".join(formula.split()) not in _IDENTITY:
+        raise ReaderError(
+            p,
+            f"{rule} was not evaluated (the values came back raw; is sympy installed?)",
+            channel=name,
+        )
+
+
 def _conversion_table(conv: Any) -> dict[str, str]:
     out: dict[str, str] = {}
     try:
@@ -181,6 +224,15 @@ def read(
                 name = ch.name
                 if name in channels:
                     name = f"{ch.name}#{ci}"
+                if not header_only:
+                    if ch.conversion is None and getattr(ch, "conversion_addr", 0):
+                        raise ReaderError(
+                            p,
+                            "conversion block the library could not load (unknown type?)",
+                            channel=name,
+                            offset=int(ch.conversion_addr),
+                        )
+                    check_conversion(p, name, ch.conversion)
                 text_conv = _is_text_conversion(ch.conversion)
                 meta: dict[str, Any] = {"mdf_group": gi, "mdf_index": ci}
                 if text_conv:
