@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from datetime import UTC, datetime
 from os import PathLike
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -51,6 +52,12 @@ def _meta(field: Any) -> dict[str, str]:
     return {k.decode("utf-8", "replace"): v.decode("utf-8", "replace") for k, v in md.items()}
 
 
+def _corrupt(p: Path, e: Exception, channel: str | None, row: int) -> ReaderError:
+    """One line for a data page pyarrow cannot decode (its messages span lines)."""
+    text = " ".join(str(e).split())[:200]
+    return ReaderError(p, f"corrupt Parquet data ({text})", channel=channel, row=row)
+
+
 def read(
     path: str | PathLike[str], *, profile: Any = None, header_only: bool = False
 ) -> RecordData:
@@ -69,7 +76,7 @@ def read(
     try:
         pf = pq.ParquetFile(p)
     except (pa.ArrowException, OSError) as e:
-        raise ReaderError(p, f"corrupt Parquet file: {e}") from None
+        raise ReaderError(p, f"corrupt Parquet file: {' '.join(str(e).split())[:200]}") from None
     schema = pf.schema_arrow
     names = list(schema.names)
     check_unique(p, names)
@@ -132,7 +139,10 @@ def read(
     if n_rows == 0:
         raise ReaderError(p, "no data rows")
     cols = [tname, *channels]
-    first = pf.read_row_group(0, columns=[tname]).column(0)
+    try:
+        first = pf.read_row_group(0, columns=[tname]).column(0)
+    except (pa.ArrowException, OSError) as e:
+        raise _corrupt(p, e, tname, 0) from None
     if first.null_count and first[0].as_py() is None:
         raise ReaderError(p, "missing time value", channel=tname, row=0)
     t0_raw: Any = 0  # numeric time: kept relative to the file's own zero
@@ -148,7 +158,14 @@ def read(
     def chunks(max_rows: int) -> Iterator[Chunk]:
         row = 0
         last: int | None = None
-        for batch in pf.iter_batches(batch_size=max_rows, columns=cols):
+        batches = pf.iter_batches(batch_size=max_rows, columns=cols)
+        while True:
+            try:
+                batch = next(batches)
+            except StopIteration:
+                return
+            except (pa.ArrowException, OSError) as e:
+                raise _corrupt(p, e, None, row) from None
             tcol = batch.column(0)
             if tcol.null_count:
                 i = int(np.flatnonzero(np.isnan(arrow_values(tcol)))[0])
