@@ -24,7 +24,7 @@ __all__ = ["ESTIMATE_COLUMNS", "estimates_frame", "runs_frame"]
 ESTIMATE_COLUMNS = (
     "run_id", "kind", "method", "model", "status", "aircraft", "configuration", "maneuvers",
     "parameter", "estimate", "std_error", "unit", "mach", "altitude", "alpha", "qbar", "vtas",
-    "mach_lo", "mach_hi",
+    "mach_lo", "mach_hi", "estimate_id",
 )  # fmt: skip
 # Flight-condition columns: maneuver attribute -> column.
 _CONDITION = {"mach": "mach", "altitude": "altitude", "alpha_trim": "alpha", "qbar": "qbar",
@@ -56,7 +56,8 @@ def estimates_frame(
     the condition of the estimate's own maneuver when it has one, else the mean over the run's
     maneuvers (NaN where the maneuvers lack it); ``configuration`` the configuration name
     (names joined with ``+`` when the maneuvers differ); ``mach_lo``/``mach_hi`` the Mach band
-    of a polar estimate (NaN otherwise). Rows are ordered by parameter, then run id.
+    of a polar estimate (NaN otherwise); ``estimate_id`` the estimate's row id. Rows are
+    ordered by parameter, then run id.
     """
     with catalog.session() as s:
         q = select(Estimate, AnalysisRun).join(AnalysisRun, AnalysisRun.id == Estimate.run_id)
@@ -106,6 +107,7 @@ def estimates_frame(
                 "parameter": est.parameter, "estimate": est.value, "std_error": est.std_error,
                 "unit": est.unit,
                 "mach_lo": extra.get("mach_lo", np.nan), "mach_hi": extra.get("mach_hi", np.nan),
+                "estimate_id": est.id,
             }  # fmt: skip
             for attr, col in _CONDITION.items():
                 vals = [getattr(m, attr) for m in own if getattr(m, attr) is not None]
