@@ -44,26 +44,89 @@ def _layout(fig: go.Figure, height: int = 420, **kw: Any) -> go.Figure:
     return fig
 
 
+def stacked(
+    rows: int,
+    cols: int = 1,
+    *,
+    widths: Sequence[float] | None = None,
+    heights: Sequence[float] | None = None,
+    gap: float = 0.03,
+    hgap: float = 0.08,
+) -> go.Figure:
+    """An empty grid of subplots in which each column has *one* x axis (``x``, ``x2``, ...,
+    the later ones matching ``x``): zooming or panning one subplot moves all of them, and the
+    hover shows one line across every subplot with each trace's value at the cursor
+    (``hovermode="x unified"``, ``hoversubplots="axis"``, spike lines). Y axes are numbered row
+    by row like make_subplots (``y``, ``y2``, ...); place traces with :func:`cell`."""
+    widths = list(widths or [1.0] * cols)
+    heights = list(heights or [1.0] * rows)
+    usable_w, usable_h = 1.0 - hgap * (cols - 1), 1.0 - gap * (rows - 1)
+    spike = {"showspikes": True, "spikemode": "across", "spikesnap": "cursor",
+             "spikethickness": 1, "spikedash": "dot", "spikecolor": "#555"}  # fmt: skip
+    layout: dict[str, Any] = {}
+    x0 = 0.0
+    for c in range(cols):
+        w = widths[c] / sum(widths) * usable_w
+        xaxis = {"domain": [x0, min(x0 + w, 1.0)], "anchor": _y(rows - 1, c, cols), **spike}
+        if c:
+            xaxis["matches"] = "x"
+        layout["xaxis" + ("" if c == 0 else str(c + 1))] = xaxis
+        top = 1.0
+        for r in range(rows):
+            h = heights[r] / sum(heights) * usable_h
+            name = _y(r, c, cols)
+            layout["yaxis" + name[1:]] = {"domain": [max(top - h, 0.0), top],
+                                          "anchor": _x(c)}  # fmt: skip
+            top -= h + gap
+        x0 += w + hgap
+    fig = go.Figure()
+    fig.update_layout(hovermode="x unified", hoversubplots="axis", **layout)
+    return fig
+
+
+def _x(c: int) -> str:
+    return "x" if c == 0 else f"x{c + 1}"
+
+
+def _y(r: int, c: int, cols: int) -> str:
+    i = r * cols + c + 1
+    return "y" if i == 1 else f"y{i}"
+
+
+def cell(fig: go.Figure, row: int, col: int = 1) -> dict[str, str]:
+    """The xaxis/yaxis keywords of a trace in ``row``, ``col`` (1-based) of a stacked figure."""
+    cols = sum(1 for k in fig.layout if str(k).startswith("xaxis")) or 1
+    return {"xaxis": _x(col - 1), "yaxis": _y(row - 1, col - 1, cols)}
+
+
+def axis(fig: go.Figure, ref: str) -> Any:
+    """The layout axis object of a trace reference such as "y3" or "x"."""
+    return fig.layout[ref[0] + "axis" + ref[1:]]
+
+
 def time_histories(
     series: Mapping[str, Mapping[str, Any]],
     *,
     shading: Sequence[Mapping[str, Any]] = (),
     title: str = "",
 ) -> go.Figure:
-    """One subplot per channel over time [s]; ``shading`` rows (t_start, t_end, type, id)
-    are drawn as bands on the time axis."""
+    """One subplot per channel over time [s] on one shared time axis; ``shading`` rows
+    (t_start, t_end, type, id) are drawn as bands across the subplots and, in a lane on top,
+    as labelled markers whose ``customdata`` is the maneuver id (click one to open it)."""
     names = list(series)
+    lane = 1 if shading else 0
     n = max(len(names), 1)
-    fig = make_subplots(rows=n, cols=1, shared_xaxes=True, vertical_spacing=0.03)
+    fig = stacked(n + lane, heights=[0.25] * lane + [1.0] * n)
     for i, name in enumerate(names, start=1):
         s = series[name]
         unit, k = display_unit(s.get("unit", ""))
+        ref = cell(fig, i + lane)
         fig.add_trace(
-            go.Scatter(x=s["t"], y=np.asarray(s["y"]) * k, mode="lines", name=name),
-            row=i,
-            col=1,
+            go.Scatter(x=s["t"], y=np.asarray(s["y"]) * k, mode="lines", name=name, **ref)
         )
-        fig.update_yaxes(title_text=f"{name} [{unit}]", row=i, col=1)
+        axis(fig, ref["yaxis"]).title.text = f"{name} [{unit}]"
+    if lane:
+        _maneuver_lane(fig, shading)
     # Shapes built in one go: add_vrect per maneuver is very slow on subplot figures.
     shapes, notes = [], []
     label = len(shading) <= MAX_LABELS
@@ -86,23 +149,56 @@ def time_histories(
         if label:
             notes.append(
                 {"x": m["t_start"], "y": 1.0, "xref": "x", "yref": "paper",
-                 "text": str(m.get("type", "")), "showarrow": False, "xanchor": "left",
-                 "yanchor": "bottom", "font": {"size": 9}}
+                 "text": f"#{m.get('id', '')} {m.get('type', '')}", "showarrow": False,
+                 "xanchor": "left", "yanchor": "bottom", "font": {"size": 9}}
             )  # fmt: skip
     fig.update_layout(shapes=shapes, annotations=notes)
-    fig.update_xaxes(title_text="time since record start [s]", row=n, col=1)
-    return _layout(fig, height=max(300, 170 * n + 80), title=title)
+    fig.layout.xaxis.title.text = "time since record start [s]"
+    return _layout(fig, height=max(300, 170 * n + 80 + 50 * lane), title=title)
+
+
+def _maneuver_lane(fig: go.Figure, shading: Sequence[Mapping[str, Any]]) -> None:
+    """The top row of a time-history figure: one marker per maneuver at its middle, a line
+    over its time range, hover text with id, type and times; customdata = maneuver id."""
+    xs, ys, lx = [], [], []
+    for m in shading:
+        xs += [m["t_start"], m["t_end"], None]
+        ys += [0.0, 0.0, None]
+        lx.append(0.5 * (m["t_start"] + m["t_end"]))
+    ref = cell(fig, 1)
+    fig.add_trace(
+        go.Scatter(x=xs, y=ys, mode="lines", line={"color": "orange", "width": 6},
+                   hoverinfo="skip", showlegend=False, **ref)
+    )  # fmt: skip
+    fig.add_trace(
+        go.Scatter(
+            x=lx,
+            y=[0.0] * len(lx),
+            mode="markers",
+            marker={"symbol": "diamond", "size": 11, "color": "#d95f02"},
+            name="maneuver (click to open)",
+            customdata=[int(m["id"]) for m in shading],
+            text=[f"#{m['id']} {m.get('type', '')}" for m in shading],
+            hovertemplate="%{text}<extra></extra>",
+            showlegend=False,
+            **ref,
+        )
+    )
+    lane = axis(fig, ref["yaxis"])
+    lane.update(title_text="maneuvers", showticklabels=False, range=[-1, 1], fixedrange=True,
+                showgrid=False, zeroline=False)  # fmt: skip
 
 
 def overlay(
     histories: Sequence[Mapping[str, Any]], channels: Sequence[str], *, title: str = ""
 ) -> go.Figure:
-    """Maneuvers overlaid: one subplot per channel, one trace per maneuver, time from start;
-    dotted lines at the start and at the end of the longest maneuver."""
+    """Maneuvers overlaid: one subplot per channel on one shared time axis, one trace per
+    maneuver, time from start; dotted lines at the start and at the end of the longest one."""
     n = max(len(channels), 1)
-    fig = make_subplots(rows=n, cols=1, shared_xaxes=True, vertical_spacing=0.03)
+    fig = stacked(n)
     for i, ch in enumerate(channels, start=1):
         unit = "-"
+        ref = cell(fig, i)
         for h in histories:
             s = h["series"].get(ch)
             if s is None:
@@ -116,11 +212,10 @@ def overlay(
                     name=h["label"],
                     legendgroup=h["label"],
                     showlegend=i == 1,
-                ),
-                row=i,
-                col=1,
+                    **ref,
+                )
             )
-        fig.update_yaxes(title_text=f"{ch} [{unit}]", row=i, col=1)
+        axis(fig, ref["yaxis"]).title.text = f"{ch} [{unit}]"
     ends = [h.get("duration") for h in histories if h.get("duration") is not None]
     lines = [0.0] + ([max(ends)] if ends else [])
     fig.update_layout(
@@ -130,63 +225,43 @@ def overlay(
             for x in lines
         ]
     )  # fmt: skip
-    fig.update_xaxes(title_text="time since maneuver start [s]", row=n, col=1)
+    fig.layout.xaxis.title.text = "time since maneuver start [s]"
     return _layout(fig, height=max(300, 170 * n + 80), title=title)
 
 
 def measured_vs_model(
     t: np.ndarray, pairs: Sequence[Mapping[str, Any]], units: Mapping[str, str]
 ) -> go.Figure:
-    """Per output: measured and model output (left column) and the residual (right column)."""
+    """Per output: measured and model output (left column) and the residual (right column);
+    both columns on one linked time axis with a shared hover line."""
     n = max(len(pairs), 1)
-    fig = make_subplots(
-        rows=n, cols=2, shared_xaxes=True, column_widths=[0.65, 0.35], vertical_spacing=0.04
-    )
+    fig = stacked(n, 2, widths=[0.65, 0.35], gap=0.04)
+    styles = {
+        "measured": ("#1f77b4", "solid", 1),
+        "model": ("#d62728", "dash", 1),
+        "residual": ("#7f7f7f", "solid", 2),
+    }
     for i, p in enumerate(pairs, start=1):
         unit, k = display_unit(units.get(p["output"], ""))
-        if p.get("measured") is not None:
+        for key, (colour, dash, col) in styles.items():
+            if p.get(key) is None:
+                continue
             fig.add_trace(
                 go.Scatter(
                     x=t,
-                    y=p["measured"] * k,
-                    name="measured",
+                    y=np.asarray(p[key]) * k,
+                    name=key,
                     mode="lines",
-                    line={"color": "#1f77b4"},
+                    line={"color": colour, "dash": dash},
+                    legendgroup=key,
                     showlegend=i == 1,
-                ),
-                row=i,
-                col=1,
+                    **cell(fig, i, col),
+                )
             )
-        if p.get("model") is not None:
-            fig.add_trace(
-                go.Scatter(
-                    x=t,
-                    y=p["model"] * k,
-                    name="model",
-                    mode="lines",
-                    line={"color": "#d62728", "dash": "dash"},
-                    showlegend=i == 1,
-                ),
-                row=i,
-                col=1,
-            )
-        if p.get("residual") is not None:
-            fig.add_trace(
-                go.Scatter(
-                    x=t,
-                    y=p["residual"] * k,
-                    name="residual",
-                    mode="lines",
-                    line={"color": "#7f7f7f"},
-                    showlegend=i == 1,
-                ),
-                row=i,
-                col=2,
-            )
-        fig.update_yaxes(title_text=f"{p['output']} [{unit}]", row=i, col=1)
-        fig.update_yaxes(title_text=f"residual [{unit}]", row=i, col=2)
-    fig.update_xaxes(title_text="time [s]", row=n, col=1)
-    fig.update_xaxes(title_text="time [s]", row=n, col=2)
+        axis(fig, cell(fig, i, 1)["yaxis"]).title.text = f"{p['output']} [{unit}]"
+        axis(fig, cell(fig, i, 2)["yaxis"]).title.text = f"residual [{unit}]"
+    fig.layout.xaxis.title.text = "time [s]"
+    fig.layout.xaxis2.title.text = "time [s]"
     return _layout(fig, height=max(300, 200 * n + 80))
 
 
@@ -333,8 +408,15 @@ def polar(
     return _layout(fig, height=520)
 
 
-def coverage(df: Any, *, title: str = "") -> go.Figure:
-    """Test points on altitude [m] × Mach [-], coloured by status; customdata = test point id."""
+def coverage(
+    df: Any,
+    *,
+    title: str = "",
+    mach_range: tuple[float, float] | None = None,
+    altitude_range: tuple[float, float] | None = None,
+) -> go.Figure:
+    """Test points on altitude [m] × Mach [-], coloured by status; customdata = test point id.
+    The ranges, when given, fix the axes (so panels of one campaign compare)."""
     fig = go.Figure()
     for status, colour in STATUS_COLOURS.items():
         g = df[df["status"] == status]
@@ -350,9 +432,9 @@ def coverage(df: Any, *, title: str = "") -> go.Figure:
                 hovertemplate="%{text}<br>Mach %{x:.2f}<br>%{y:.0f} m<extra></extra>",
             )
         )
-    fig.update_xaxes(title_text="Mach number [-]")
-    fig.update_yaxes(title_text="pressure altitude [m]")
-    return _layout(fig, height=420, title=title, clickmode="event+select")
+    fig.update_xaxes(title_text="Mach number [-]", range=mach_range)
+    fig.update_yaxes(title_text="pressure altitude [m]", range=altitude_range)
+    return _layout(fig, height=360, title=title, clickmode="event+select")
 
 
 def design_signal(time: np.ndarray, signals: Mapping[str, np.ndarray]) -> go.Figure:
@@ -399,19 +481,19 @@ def response_unit(name: str) -> tuple[str, float]:
 
 
 def response(time: np.ndarray, outputs: Mapping[str, np.ndarray]) -> go.Figure:
-    """Predicted response: one subplot per output, angles in deg, speed in m/s."""
+    """Predicted response: one subplot per output on one time axis, angles in deg, speed in
+    m/s."""
     names = list(outputs)
     n = max(len(names), 1)
-    fig = make_subplots(rows=n, cols=1, shared_xaxes=True, vertical_spacing=0.03)
+    fig = stacked(n)
     for i, name in enumerate(names, start=1):
         unit, k = response_unit(name)
+        ref = cell(fig, i)
         fig.add_trace(
-            go.Scatter(x=time, y=np.asarray(outputs[name]) * k, mode="lines", name=name),
-            row=i,
-            col=1,
+            go.Scatter(x=time, y=np.asarray(outputs[name]) * k, mode="lines", name=name, **ref)
         )
-        fig.update_yaxes(title_text=f"Δ{name} [{unit}]", row=i, col=1)
-    fig.update_xaxes(title_text="time [s]", row=n, col=1)
+        axis(fig, ref["yaxis"]).title.text = f"Δ{name} [{unit}]"
+    fig.layout.xaxis.title.text = "time [s]"
     return _layout(fig, height=max(300, 140 * n + 80))
 
 

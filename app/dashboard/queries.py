@@ -44,6 +44,7 @@ from .run_queries import RUN_SERIES_KEYS as RUN_SERIES_KEYS
 from .run_queries import _frame
 from .run_queries import estimates_across as estimates_across
 from .run_queries import faired_curve as faired_curve
+from .run_queries import maneuver_links as maneuver_links
 from .run_queries import pair_series as pair_series
 from .run_queries import parameters as parameters
 from .run_queries import polar_curve as polar_curve
@@ -272,6 +273,12 @@ def records(cat: Catalog, flight_id: int | None = None) -> pd.DataFrame:
     return pd.DataFrame(cat.list_records(flight_id))
 
 
+def record_flight(cat: Catalog, record_id: int) -> int | None:
+    """The flight id of a record, None when there is no such record."""
+    with cat.session() as s:
+        return s.scalar(select(Record.flight_id).where(Record.id == record_id))
+
+
 def record_detail(cat: Catalog, record_id: int) -> dict[str, Any]:
     return cat.record_detail(record_id)
 
@@ -452,6 +459,7 @@ def test_points(cat: Catalog) -> pd.DataFrame:
     q = (
         select(
             TestPoint.id,
+            TestPoint.campaign_id,
             Campaign.name.label("campaign"),
             TestPoint.name,
             TestPoint.maneuver_type,

@@ -3,7 +3,9 @@
 ``run_page(title, body)`` draws the title and runs ``body()``; any exception becomes one clear
 message on the page (the traceback goes to the server log only). ``goto(name, **state)`` puts
 values in the session state and switches to another page when the app runs under
-st.navigation (main.py registers the pages in :data:`PAGES`).
+st.navigation (main.py registers the pages in :data:`PAGES`). Permalinks: ``link(page, name)``
+reads an id from the URL (``?run=12``) once, ``set_link(page, ...)`` writes what is in view back
+into the URL, ``not_found`` says when a link names something the catalog does not hold.
 """
 
 from __future__ import annotations
@@ -43,15 +45,63 @@ def run_page(title: str, body: Callable[[], None], *, caption: str | None = None
         st.error(f"This page could not be drawn: {type(exc).__name__}: {plain(first)}")
 
 
-def goto(page: str, **state: Any) -> None:
-    """Set session-state values and switch to the page ``page`` (a key of PAGES)."""
+def goto(page: str, params: dict[str, Any] | None = None, **state: Any) -> None:
+    """Set session-state values and switch to the page ``page`` (a key of PAGES); ``params``
+    become the target's URL query (its permalink)."""
     for key, value in state.items():
         st.session_state[key] = value
     target = PAGES.get(page)
+    query = {k: str(v) for k, v in (params or {}).items() if v is not None}
     if target is not None:
-        st.switch_page(target)
+        for name in query:  # the target applies these on its first run
+            st.session_state.pop(_memo(page, name), None)
+        st.switch_page(target, query_params=query or None)
     else:
         st.info(f"Open the {page} page to continue.")
+
+
+def _memo(page: str, name: str) -> str:
+    return f"_link_{page}_{name}"
+
+
+def link(page: str, name: str, kind: type = int) -> Any:
+    """The value of ``?name=`` in the URL as ``kind`` (int or float), returned on the first run
+    of ``page`` that sees it and None after (so a widget the user changes stays changed); a
+    value that is not a number is reported on the page."""
+    raw = st.query_params.get(name)
+    memo = _memo(page, name)
+    if raw is None or st.session_state.get(memo) == raw:
+        return None
+    st.session_state[memo] = raw
+    try:
+        value = kind(raw)
+    except ValueError:
+        st.warning(f"The link's {name}={plain(raw)} is not a number; it is ignored.")
+        return None
+    if kind is float and not math.isfinite(value):
+        st.warning(f"The link's {name}={plain(raw)} is not a finite number; it is ignored.")
+        return None
+    return value
+
+
+def set_link(page: str, **values: Any) -> None:
+    """Put what the page shows into the URL (``?run=12&t0=3.5``); None removes a key."""
+    for name, value in values.items():
+        memo = _memo(page, name)
+        if value is None:
+            if name in st.query_params:
+                del st.query_params[name]
+            st.session_state.pop(memo, None)
+            continue
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        if st.query_params.get(name) != text:
+            st.query_params[name] = text
+        st.session_state[memo] = text
+
+
+def not_found(what: str, value: Any, fallback: str = "") -> None:
+    """The link names something the catalog does not hold: say so (and what is shown)."""
+    st.warning(f"{what} {plain(value)} (from the link) is not in the catalog. {fallback}".strip())
 
 
 def pop_state(key: str, default: Any = None) -> Any:

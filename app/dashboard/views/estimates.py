@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from app.dashboard import data, plots, queries, ui
+from app.dashboard import data, export, plots, queries, residual_plots, ui
 from ftdb.catalog import CatalogError
 from ftdb.reviews import MAX_COMMENT, estimate_name
 
@@ -29,9 +29,18 @@ def render() -> None:
 
 
 def _body() -> None:
-    if (rid := ui.pop_state("open_run")) is not None:
-        st.session_state["es_run"] = int(rid)
-        st.session_state["es_view"] = VIEWS[0]
+    rid = ui.pop_state("open_run")
+    if (linked := ui.link("estimates", "run")) is not None:
+        rid = linked
+    if rid is not None:
+        try:
+            kind = data.run_detail(int(rid))["kind"]
+        except CatalogError:
+            ui.not_found("Run", rid, "Showing the newest run.")
+        else:
+            st.session_state["es_run"] = int(rid)
+            st.session_state["es_kind"] = kind
+            st.session_state["es_view"] = VIEWS[0]
     st.session_state.setdefault("es_view", VIEWS[0])
     view = st.segmented_control("View", VIEWS, key="es_view")
     if view == VIEWS[1]:
@@ -46,12 +55,9 @@ def _one_run() -> None:
     if not kinds:
         ui.empty("analysis runs", "Run `ftdb analyze derivatives`.")
         return
-    kind = st.selectbox(
-        "Run kind",
-        kinds,
-        index=kinds.index("derivatives") if "derivatives" in kinds else 0,
-        key="es_kind",
-    )
+    if st.session_state.get("es_kind") not in kinds:
+        st.session_state["es_kind"] = "derivatives" if "derivatives" in kinds else kinds[0]
+    kind = st.selectbox("Run kind", kinds, key="es_kind")
     runs = data.runs(kind=kind, limit=MAX_RUNS)
     if runs.empty:
         st.info(f"No {kind} runs.")
@@ -70,6 +76,7 @@ def _one_run() -> None:
         st.caption(f"The newest {MAX_RUNS} runs of this kind; open older ones from the trend.")
     run_id = st.selectbox("Run", ids, format_func=labels.get, key="es_run")
     st.session_state["es_current"] = int(run_id)
+    ui.set_link("estimates", run=int(run_id))
     run = data.run_detail(int(run_id))
     _run_header(run)
     est = run["estimates"]
@@ -281,10 +288,35 @@ def _series(run: dict[str, Any]) -> None:
         st.info("The stored time histories have no measured/model column pairs.")
         return
     units = {p["output"]: _unit(p["output"]) for p in pairs}
-    st.plotly_chart(plots.measured_vs_model(t, pairs, units), width="stretch", key="es_series")
-    if label.endswith("(validation)"):
-        st.caption("Held-out maneuver predicted with the estimates (initial states and output "
-                   "biases fitted).")  # fmt: skip
+    tab_t, tab_r = st.tabs(["Time histories", "Residual diagnostics"])
+    with tab_t:
+        st.plotly_chart(plots.measured_vs_model(t, pairs, units), width="stretch", key="es_series")
+        if label.endswith("(validation)"):
+            st.caption("Held-out maneuver predicted with the estimates (initial states and "
+                       "output biases fitted).")  # fmt: skip
+        st.download_button(
+            "CSV of these time histories",
+            export.pairs_csv(t, pairs, units),
+            file_name=f"run{run['id']}_{_slug(label)}.csv",
+            mime="text/csv",
+            key=f"es_series_csv_{run['id']}",
+        )
+    with tab_r:
+        fig, diag = residual_plots.figure(t, pairs, units)
+        if not diag:
+            st.info("No residuals with enough samples to diagnose.")
+            return
+        st.plotly_chart(fig, width="stretch", key="es_resid")
+        st.caption(
+            "White residuals keep about 5 % of the autocorrelation lags inside ±1.96/√N; "
+            + "; ".join(f"{k}: {100 * d['outside']:.0f} % of lags outside (N = {d['n']})"
+                        for k, d in diag.items())
+            + ". Coloured residuals make the plain Cramér–Rao bounds optimistic."
+        )  # fmt: skip
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in text).strip("_") or "series"
 
 
 def _unit(name: str) -> str:
@@ -365,6 +397,8 @@ def _across() -> None:
         return
     col, x_title, factor = X_AXES[x_key]
     df = df[df[col].notna()]
+    if df["aircraft"].nunique() > 1:  # one colour and one fairing per aircraft and configuration
+        df = df.assign(configuration=df["aircraft"].astype(str) + " / " + df["configuration"])
     unit = df["unit"].iloc[0] if len(df) else ""
     faired = {}
     if degree:

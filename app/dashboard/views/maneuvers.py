@@ -7,7 +7,7 @@ from typing import Any
 
 import streamlit as st
 
-from app.dashboard import data, plots, ui
+from app.dashboard import data, export, plots, ui
 from ftdb.vocab import AXES, INPUT_TYPES, MANEUVER_TYPES
 
 MAX_ROWS = 1000
@@ -79,9 +79,19 @@ def filters_from_widgets() -> dict[str, Any]:
 
 
 def _body() -> None:
-    if (tp := ui.pop_state("open_test_point")) is not None:
+    tp = ui.pop_state("open_test_point")
+    if (linked := ui.link("maneuvers", "test_point")) is not None:
+        tp = linked
+        if int(tp) not in set(data.test_points()["id"].astype(int)):
+            ui.not_found("Test point", tp, "Showing all maneuvers.")
+            tp = None
+    if tp is not None:
         st.session_state["mn_test_point"] = tp
+    focus = _focus_from_link()
     filters = filters_from_widgets()
+    ui.set_link("maneuvers", test_point=filters.get("test_point"))
+    if focus is not None:
+        _maneuver(focus)
     if "test_point" in filters:
         c1, c2 = st.columns([4, 1])
         c1.info(f"Showing maneuvers matched to test point {filters['test_point']}.")
@@ -124,6 +134,8 @@ def _body() -> None:
         st.session_state["mn_plot_ids"] = picked
     current = [i for i in st.session_state.get("mn_plot_ids", []) if i in ids]
     st.session_state["mn_plot_ids"] = current
+    if focus is None and len(picked) == 1:
+        _maneuver(picked[0])
     st.subheader("Time histories")
     plot_ids = st.multiselect(
         "Maneuvers to overlay (select rows in the table, or pick here)",
@@ -139,6 +151,13 @@ def _body() -> None:
         if channels:
             hist = data.maneuver_histories(plot_ids, channels)
             st.plotly_chart(plots.overlay(hist, channels), width="stretch", key="mn_overlay")
+            st.download_button(
+                "CSV of the plotted samples",
+                export.histories_csv(hist, channels),
+                file_name="maneuvers_" + "_".join(str(i) for i in plot_ids[:6]) + ".csv",
+                mime="text/csv",
+                key="mn_csv",
+            )
     else:
         st.info("Select maneuvers to see their time histories.")
     _edit_labels(df, plot_ids or ids[:1])
@@ -189,3 +208,64 @@ def _edit_labels(df: Any, candidates: list[int]) -> None:
                 )
             else:
                 st.info("Nothing changed.")
+
+
+def _focus_from_link() -> int | None:
+    """The maneuver a link (``?maneuver=ID``) or another page asked for, if it exists."""
+    mid = ui.pop_state("open_maneuver")
+    mid = ui.link("maneuvers", "maneuver") or mid
+    if mid is None:
+        return st.session_state.get("mn_focus")
+    if data.maneuvers(ids=[int(mid)]).empty:
+        ui.not_found("Maneuver", mid)
+        st.session_state.pop("mn_focus", None)
+        return None
+    st.session_state["mn_focus"] = int(mid)
+    return int(mid)
+
+
+def _maneuver(mid: int) -> None:
+    """One maneuver: its labels and condition, the runs that used it (links to their
+    estimates) and its check results; the URL becomes its permalink."""
+    ui.set_link("maneuvers", maneuver=mid)
+    row = data.maneuvers(ids=[mid])
+    if row.empty:
+        return
+    r = row.iloc[0]
+    links = data.maneuver_links(mid)
+    c1, c2 = st.columns([5, 1])
+    c1.subheader(f"Maneuver {mid}: {ui.plain(r['type'])}")
+    if "mn_focus" in st.session_state and c2.button("Close", key="mn_focus_close"):
+        st.session_state.pop("mn_focus", None)
+        ui.set_link("maneuvers", maneuver=None)
+        st.rerun()
+    st.caption(
+        f"{ui.plain(r['aircraft'])} · sortie {ui.plain(r['sortie'])} · record {r['record_id']} "
+        f"· {r['t_start']:.1f}–{r['t_end']:.1f} s · altitude {ui.fmt_num(r['altitude'], 5)} m "
+        f"· Mach {ui.fmt_num(r['mach'], 3)} · alpha trim "
+        f"{ui.fmt_num((r['alpha_trim'] or 0.0) * ui.DEG, 3)} deg · quality "
+        f"{ui.fmt_num(r['quality'], 2)}"
+    )
+    left, right = st.columns(2)
+    with left:
+        runs = links["runs"]
+        st.markdown(f"**Analysis runs on this maneuver** ({len(runs)})")
+        if runs.empty:
+            st.caption("No run used this maneuver yet.")
+        else:
+            runs = runs.assign(open=[f"estimates?run={int(i)}" for i in runs["id"]])
+            st.dataframe(
+                runs, hide_index=True, width="stretch",
+                column_config={"open": st.column_config.LinkColumn(
+                    "link", display_text="open run")},
+            )  # fmt: skip
+            rid = st.selectbox("Run", list(runs["id"]), key=f"mn_run_{mid}")
+            if st.button("Open the run", key=f"mn_run_open_{mid}"):
+                ui.goto("estimates", params={"run": int(rid)}, open_run=int(rid))
+    with right:
+        chk = links["checks"]
+        st.markdown(f"**Checks of this maneuver** ({len(chk)})")
+        if chk.empty:
+            st.caption("No check result names this maneuver.")
+        else:
+            st.dataframe(chk, hide_index=True, width="stretch")

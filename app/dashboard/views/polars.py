@@ -49,18 +49,27 @@ def _body() -> None:
     if df.empty:
         ui.empty("drag polars", "Run `ftdb analyze polar`.")
         return
+    if (wanted := ui.link("polars", "run")) is not None:
+        hit = df[df["run_id"] == wanted]
+        if hit.empty:
+            ui.not_found("Polar run", wanted, "Showing the newest polar run.")
+        else:
+            st.session_state["dp_ac"] = hit["aircraft"].iloc[0]
+            st.session_state["dp_run"] = int(wanted)
     c1, c2 = st.columns(2)
     aircraft = c1.selectbox("Aircraft", sorted(df["aircraft"].dropna().unique()), key="dp_ac")
     sub = df[df["aircraft"] == aircraft]
     runs = sorted(int(r) for r in sub["run_id"].unique())
     method = dict(zip(sub["run_id"], sub["method"], strict=True))
+    if st.session_state.get("dp_run") not in runs:
+        st.session_state["dp_run"] = runs[-1]
     run = c2.selectbox(
         "Polar run",
         runs,
-        index=len(runs) - 1,
         format_func=lambda i: f"{i}: {method.get(i) or '?'}",
         key="dp_run",
     )
+    ui.set_link("polars", run=int(run))
     sub = sub[sub["run_id"] == run]
     show_points = st.toggle("Show CL–CD points", value=True, key="dp_points")
     bands = []
@@ -89,6 +98,18 @@ def _body() -> None:
             }
         )
     st.plotly_chart(plots.polar(bands), width="stretch", key="dp_plot")
+    shown = [b["points"].assign(band=b["label"]) for b in bands if b["points"] is not None]
+    if shown:
+        csv = pd.concat(shown)[["band", "CL", "CD"]].rename(
+            columns={"CL": "CL [-]", "CD": "CD [-]"}
+        )
+        st.download_button(
+            "CSV of the plotted points",
+            csv.to_csv(index=False, float_format="%.9g"),
+            file_name=f"polar_run{run}_points.csv",
+            mime="text/csv",
+            key="dp_csv",
+        )
     st.subheader("Polar figures per Mach band")
     st.dataframe(
         sub[TABLE],

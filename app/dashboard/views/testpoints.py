@@ -3,11 +3,19 @@ coloured planned / flown / accepted / repeat; click through to the matched maneu
 
 from __future__ import annotations
 
+import pandas as pd
 import streamlit as st
 
 from app.dashboard import data, plots, ui
 
-MAX_PANELS = 6
+MAX_PANELS = 24
+PANEL_COLUMNS = 2
+TABLE_UNITS = {
+    "altitude": st.column_config.NumberColumn("altitude [m]", format="%.0f"),
+    "mach": st.column_config.NumberColumn("Mach [-]", format="%.3f"),
+    "vcas": st.column_config.NumberColumn("CAS [m/s]", format="%.1f"),
+    "best_quality": st.column_config.NumberColumn("best quality [0-1]", format="%.2f"),
+}
 
 
 def render() -> None:
@@ -22,9 +30,26 @@ def _body() -> None:
     labels = {
         int(r.id): f"{r.name} ({r.aircraft}, {r.test_points} points)" for r in camps.itertuples()
     }
+    wanted_tp = ui.link("testpoints", "test_point")
+    wanted_camp = ui.link("testpoints", "campaign")
+    if wanted_tp is not None:
+        tps = data.test_points()
+        hit = tps[tps["id"] == wanted_tp]
+        if hit.empty:
+            ui.not_found("Test point", wanted_tp)
+            wanted_tp = None
+        else:
+            wanted_camp = int(hit["campaign_id"].iloc[0])
+            st.session_state["tp_config"] = "(all)"
+            st.session_state["tp_type"] = "(all)"
+    if wanted_camp is not None and wanted_camp not in labels:
+        ui.not_found("Campaign", wanted_camp, "Showing the first campaign.")
+    elif wanted_camp is not None:
+        st.session_state["tp_campaign"] = wanted_camp
     c1, c2, c3 = st.columns(3)
     camp = c1.selectbox("Campaign", list(labels), format_func=labels.get, key="tp_campaign")
     cov = data.coverage(int(camp))
+    ranges = _ranges(cov)
     if cov.empty:
         st.info("This campaign has no test points.")
         return
@@ -56,12 +81,11 @@ def _body() -> None:
         )
         panels = panels[:MAX_PANELS]
     picked: list[int] = []
-    for c, t in panels:
+    grid = st.columns(PANEL_COLUMNS)
+    for i, (c, t) in enumerate(panels):
         g = sub[(sub["config_label"] == c) & (sub["maneuver_type"] == t)]
-        if g.empty:
-            continue
-        fig = plots.coverage(g, title=f"{t} — {c}")
-        event = st.plotly_chart(
+        fig = plots.coverage(g, title=f"{t} — {c}", **ranges)
+        event = grid[i % PANEL_COLUMNS].plotly_chart(
             fig,
             width="stretch",
             key=f"tp_plot_{c}_{t}",
@@ -70,6 +94,7 @@ def _body() -> None:
         )
         points = list(getattr(getattr(event, "selection", None), "points", []) or [])
         picked += [int(p["customdata"]) for p in points if p.get("customdata") is not None]
+    st.caption("Every panel has the same axes: the campaign's Mach and altitude span.")
     st.subheader("Test points")
     table = sub if not picked else sub[sub["test_point_id"].isin(picked)]
     st.dataframe(
@@ -90,12 +115,30 @@ def _body() -> None:
         ],
         hide_index=True,
         width="stretch",
+        column_config=TABLE_UNITS,
     )
     ids = [int(i) for i in table["test_point_id"]]
+    if wanted_tp in ids:
+        st.session_state["tp_pick"] = wanted_tp
+    elif st.session_state.get("tp_pick") not in ids and ids:
+        st.session_state["tp_pick"] = ids[0]
     names = dict(zip(cov["test_point_id"], cov["name"], strict=True))
     c1, c2 = st.columns([3, 1])
     tp = c1.selectbox(
         "Test point", ids, format_func=lambda i: f"{i}: {names.get(i)}", key="tp_pick"
     )
+    ui.set_link("testpoints", campaign=int(camp), test_point=None if tp is None else int(tp))
     if c2.button("Show its maneuvers", key="tp_open") and tp is not None:
-        ui.goto("maneuvers", open_test_point=int(tp))
+        ui.goto("maneuvers", params={"test_point": int(tp)}, open_test_point=int(tp))
+
+
+def _ranges(cov: pd.DataFrame) -> dict[str, tuple[float, float]]:
+    """Axis ranges of every panel: the campaign's Mach [-] and altitude [m] span, padded (a
+    campaign at one altitude gets ±500 m, not an autoscaled ±1 m)."""
+    out = {}
+    for col, pad in (("mach", 0.05), ("altitude", 500.0)):
+        v = pd.to_numeric(cov[col], errors="coerce").dropna()
+        lo, hi = (float(v.min()), float(v.max())) if len(v) else (0.0, 1.0)
+        margin = max(pad, 0.08 * (hi - lo))
+        out[col] = (max(lo - margin, 0.0) if col == "mach" else lo - margin, hi + margin)
+    return {"mach_range": out["mach"], "altitude_range": out["altitude"]}
