@@ -31,7 +31,7 @@ from ftdb.models import (
     RecordFile,
     User,
 )
-from ftdb.settings import Settings, load_settings
+from ftdb.settings import Settings, load_settings, redacted_url
 from ftdb.store import TimeHistoryStore
 
 _VERSIONS_DIR = Path(__file__).resolve().parent.parent / "migrations" / "versions"
@@ -187,7 +187,8 @@ class Catalog:
             rev = migrate.current(self.engine)
             state = "empty" if rev is None else f"at revision {rev}"
             raise CatalogError(
-                f"catalog {self.settings.url} is {state}; run `ftdb init` or `ftdb db upgrade`"
+                f"catalog {redacted_url(self.settings.url)} is {state}; run `ftdb init` or "
+                "`ftdb db upgrade`"
             )
 
     # -- sessions -----------------------------------------------------------------------

@@ -21,6 +21,7 @@ from typing import Any
 from sqlalchemy import Engine, select, update
 
 from ftdb.models import AnalysisRun, utcnow
+from ftdb.settings import redact
 
 log = logging.getLogger(__name__)
 
@@ -86,12 +87,13 @@ class Heartbeat:
                 with self.engine.begin() as conn:
                     conn.execute(stmt.values(heartbeat_at=utcnow()))
             except Exception as exc:  # noqa: BLE001 - a missed beat must not end the job
-                log.warning("run %s: heartbeat not written (%s)", self.run_id, exc)
+                url = self.engine.url.render_as_string(hide_password=False)
+                log.warning("run %s: heartbeat not written (%s)", self.run_id, redact(exc, url))
 
 
 def _aware(t: datetime | None) -> datetime | None:
     """SQLite gives naive datetimes back: they were written as UTC."""
-    return None if t is None or t.tzinfo is not None else t.replace(tzinfo=UTC)
+    return t if t is None or t.tzinfo is not None else t.replace(tzinfo=UTC)
 
 
 def abandon_reason(

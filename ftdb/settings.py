@@ -12,12 +12,50 @@ from __future__ import annotations
 
 import getpass
 import os
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 DEFAULT_HOME = Path("ftdb-data")
 KEYS = ("url", "data", "user")
+
+
+# scheme://user:PASSWORD@ (the password ends at the last '@' before the host) and
+# password=VALUE query parameters (libpq's form of a password in a URL)
+_URL_PASSWORD = re.compile(r"(?P<head>\b[a-zA-Z][a-zA-Z0-9+.-]*://[^\s:/@]*:)[^\s/]*(?=@)")
+_QUERY_PASSWORD = re.compile(r"(?P<head>[?&](?:password|passwd|secret|token)=)[^&\s]*", re.I)
+MASK = "***"
+
+
+def redacted_url(url: str) -> str:
+    """A URL with its password shown as ``***`` (``postgresql://user:***@host/db``): the form
+    every printed URL takes (banners, `ftdb config show`, errors, logs)."""
+    return redact(url)
+
+
+def redact(text: str, *secrets: str | None) -> str:
+    """``text`` with every URL password (``scheme://user:pw@``, ``?password=pw``) and each of
+    ``secrets`` (e.g. the configured catalog URL, whose password is then hidden wherever it
+    appears alone) replaced by ``***``."""
+    out = _URL_PASSWORD.sub(lambda m: m["head"] + MASK, str(text))
+    out = _QUERY_PASSWORD.sub(lambda m: m["head"] + MASK, out)
+    for secret in secrets:
+        for word in _passwords(secret):
+            out = out.replace(word, MASK)
+    return out
+
+
+def _passwords(url: str | None) -> list[str]:
+    """The password of a URL (plain and percent-decoded), when it has one of 3+ characters."""
+    from urllib.parse import unquote
+
+    if not url:
+        return []
+    found = [m[0][len(m["head"]) :] for m in _URL_PASSWORD.finditer(url)]
+    found += [m[0][len(m["head"]) :] for m in _QUERY_PASSWORD.finditer(url)]
+    words = {w for p in found for w in (p, unquote(p)) if len(w) >= 3 and w != MASK}
+    return sorted(words, key=len, reverse=True)
 
 
 class SettingsError(ValueError):
@@ -35,8 +73,10 @@ class Settings:
     sources: dict[str, str] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
-        """The settings as a plain dict (for `ftdb config show`)."""
-        return asdict(self)
+        """The settings as a plain dict, passwords in URLs redacted (``redacted_url``)."""
+        out = asdict(self)
+        out["url"], out["data"] = redacted_url(self.url), redacted_url(self.data)
+        return out
 
 
 def _default_user() -> str:

@@ -112,7 +112,10 @@ def init() -> None:
     """Create the catalog (or upgrade it to the newest schema) and the store folder."""
     cat = open_catalog(require_current=False)
     cat.init()
-    typer.echo(f"catalog ready: {cat.settings.url}\nstore: {cat.settings.data}")
+    from ftdb.settings import redacted_url
+
+    s = cat.settings
+    typer.echo(f"catalog ready: {redacted_url(s.url)}\nstore: {redacted_url(s.data)}")
 
 
 config_app = typer.Typer(help="Show the settings in force.")
@@ -121,12 +124,12 @@ config_app = typer.Typer(help="Show the settings in force.")
 @config_app.command("show")
 def config_show(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
     """Show the catalog URL, store location and user, and where each came from."""
-    from ftdb.settings import load_settings
+    from ftdb.settings import load_settings, redacted_url
 
     s = load_settings()
     data = {
-        "url": s.url,
-        "data": s.data,
+        "url": redacted_url(s.url),
+        "data": redacted_url(s.data),
         "user": s.user,
         "config_file": s.config_file,
         **{f"source.{k}": v for k, v in s.sources.items()},

@@ -42,11 +42,23 @@ def error_line(exc: BaseException) -> tuple[str, int]:
     code = USAGE_EXIT if isinstance(exc, usage) else 1
     own = type(exc).__module__.split(".")[0] in _PACKAGES  # IngestError, ReaderError, ...
     if isinstance(exc, (CliError, *_loaded("ftdb.catalog", "CatalogError"))) or own:
-        return _first_line(exc), code
+        return _redacted(_first_line(exc)), code
     db = _database_error(exc)
     if db is not None:
-        return db, 1
-    return f"{type(exc).__name__}: {_first_line(exc)}", 1
+        return _redacted(db), 1
+    return _redacted(f"{type(exc).__name__}: {_first_line(exc)}"), 1
+
+
+def _redacted(line: str) -> str:
+    """The line with URL passwords and the configured catalog's and store's passwords hidden
+    (``ftdb.settings.redact``)."""
+    import os
+
+    from ftdb.settings import redact
+
+    urls = [os.environ.get("FTDB_URL"), os.environ.get("FTDB_DATA")]
+    urls += [u for c in _OPENED for u in (c.settings.url, c.settings.data)]
+    return redact(line, *urls)
 
 
 def _loaded(module: str, name: str) -> tuple[type, ...]:

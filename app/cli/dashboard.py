@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import typer
 
 from app.cli.common import CliError, open_catalog
+from ftdb.settings import redacted_url
 
 ENTRY = Path(__file__).resolve().parents[1] / "dashboard" / "main.py"
 REPO = Path(__file__).resolve().parents[2]
@@ -44,11 +48,62 @@ def command(
     env["FTDB_DATA"] = cat.settings.data
     env["FTDB_USER"] = cat.settings.user
     env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO), env.get("PYTHONPATH")) if p)
-    typer.echo(f"ftdb dashboard on http://{host}:{port} (catalog {cat.settings.url})")
-    proc = subprocess.Popen(streamlit_args(port, host), env=env)
+    typer.echo(f"ftdb dashboard on http://{host}:{port} (catalog {redacted_url(cat.settings.url)})")
+    raise typer.Exit(serve(streamlit_args(port, host), env))
+
+
+STOP_TIMEOUT_S = 10.0  # after SIGTERM, the Streamlit server gets this long before SIGKILL
+_FORWARDED = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+
+
+def _die_with_parent() -> None:
+    """In the child (Linux): receive SIGTERM when the parent `ftdb app` dies, even by kill -9."""
     try:
-        code = proc.wait()
-    except KeyboardInterrupt:
-        proc.terminate()
-        code = proc.wait()
-    raise typer.Exit(code)
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+
+def serve(args: list[str], env: dict[str, str]) -> int:
+    """Run the Streamlit server in its own process group until it ends; SIGTERM, SIGHUP or
+    Ctrl-C to this process stop the whole group (SIGKILL after STOP_TIMEOUT_S). Returns the
+    exit code: the server's, or 128 + the signal that stopped it."""
+    proc = subprocess.Popen(
+        args,
+        env=env,
+        start_new_session=True,
+        preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,  # noqa: PLW1509
+    )
+    received: list[int] = []
+
+    def forward(signum: int, _frame: object) -> None:
+        received.append(signum)
+        _signal_group(proc, signal.SIGTERM)
+
+    previous = {sig: signal.signal(sig, forward) for sig in _FORWARDED}
+    deadline: float | None = None
+    try:
+        while True:
+            try:
+                code = proc.wait(timeout=0.5)
+                break
+            except subprocess.TimeoutExpired:
+                if received and deadline is None:
+                    deadline = time.monotonic() + STOP_TIMEOUT_S
+                if deadline is not None and time.monotonic() > deadline:
+                    _signal_group(proc, signal.SIGKILL)
+    finally:
+        if proc.poll() is None:  # an exception of our own: never leave the server behind
+            _signal_group(proc, signal.SIGKILL)
+            proc.wait()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return 128 + received[0] if received else code
+
+
+def _signal_group(proc: subprocess.Popen, sig: int) -> None:
+    """Send ``sig`` to the child's process group (Streamlit and anything it started)."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, sig)

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import typer
 
-from app.cli.common import CliError, open_catalog, print_json
+from app.cli.common import YES_OPTION, CliError, confirm, open_catalog, print_json
+from ftdb.settings import redacted_url
 
 app = typer.Typer(help="Create, upgrade, downgrade and check the catalog schema (Alembic).")
 
@@ -20,15 +21,32 @@ def upgrade(revision: str = typer.Argument("head", help="Target revision.")) -> 
     typer.echo(f"catalog at revision {migrate.current(cat.engine)}")
 
 
-@app.command()
+@app.command(context_settings={"ignore_unknown_options": True})  # `downgrade -1` is a value
 def downgrade(
-    revision: str = typer.Argument("-1", help="Target revision, '-1' for one step, 'base'."),
+    revision: str = typer.Argument(
+        ..., help="Target revision: -N (N steps down), a revision id (e.g. 0002) or 'base'."
+    ),
+    yes: bool = YES_OPTION,
 ) -> None:
-    """Downgrade the catalog schema ('base' removes every table)."""
+    """Downgrade the catalog schema: shows the revisions undone and the tables and columns
+    dropped with their row counts, then asks (or --yes; 'base' removes every table)."""
     from ftdb import migrate
 
     cat = open_catalog(require_current=False)
-    migrate.downgrade(cat.engine, revision)
+    plan = migrate.downgrade_plan(cat.engine, revision)
+    target = plan.target or "base (every table removed)"
+    typer.echo(f"downgrade {redacted_url(cat.settings.url)} from {plan.current} to {target}")
+    for rev, doc in plan.steps:
+        typer.echo(f"  undo {rev}: {doc.splitlines()[0] if doc else ''}")
+    for name, rows in plan.tables.items():
+        typer.echo(f"  drop table {name} ({rows:,} rows)")
+    for name, rows in plan.columns.items():
+        typer.echo(f"  drop column {name} ({rows:,} values)")
+    if not plan.tables and not plan.columns:
+        typer.echo("  no table or column is dropped")
+    what = "drop the data above" if plan.loses_data else "downgrade the schema"
+    confirm(f"{what} (back it up first: `ftdb backup FOLDER`)", yes)
+    migrate.downgrade(cat.engine, plan.target or "base")
     typer.echo(f"catalog at revision {migrate.current(cat.engine) or 'base (empty)'}")
 
 
