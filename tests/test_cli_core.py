@@ -249,7 +249,7 @@ def _coerced(runtime, value):
     return (out, type(out).__name__)
 
 
-def test_fast_str_bool_path_conversion_equals_typers(tmp_path: Path) -> None:
+def test_fast_conversion_equals_typers(tmp_path: Path) -> None:
     from typer._coercion import resolve_type_descriptor
     from typer.models import ArgumentInfo, OptionInfo
 
@@ -268,6 +268,10 @@ def test_fast_str_bool_path_conversion_equals_typers(tmp_path: Path) -> None:
         (list[Path], ArgumentInfo(), [("a", "b/./c"), [str(there)], ()]),
         (list[Path], ArgumentInfo(exists=True), [(str(there), missing)]),
         (list[str], OptionInfo(), [("k=v", ""), [], ("a", b"b")]),
+        (int, OptionInfo(), ["3", "-12", "+4", " 3", "3.0", "1_000", "x", "", 5, True, 2.0]),
+        (float, OptionInfo(), ["1", "1.5", "-1.5e-3", ".5", "5.", "inf", "1e", "x", 3, 2.5, " 1"]),
+        (list[int], OptionInfo(), [("1", "2"), ("1", "a"), []]),
+        (list[float], ArgumentInfo(), [("1.5", "2"), ("1", "x")]),
     ]
     for annotation, info, values in cases:
         desc = resolve_type_descriptor(annotation, info)
@@ -276,8 +280,26 @@ def test_fast_str_bool_path_conversion_equals_typers(tmp_path: Path) -> None:
         typer_own = fast.adapter_param()
         for value in values:
             assert _coerced(fast, value) == _coerced(typer_own, value), (annotation, value)
-    for annotation in (int, float, list[int]):  # not on the fast path: Typer's adapter
+    for annotation in (tuple[int, int], dict):  # not on the fast path: Typer's adapter
         assert coercion.fast_param(resolve_type_descriptor(annotation, OptionInfo())) is None
+
+
+def test_options_left_unset_build_no_pydantic_adapter() -> None:
+    """An int/float option given a plain number, and an option of another type left at its
+    None default, convert without pydantic (its import and adapters cost ~0.1 s per run)."""
+    code = (
+        "import sys\n"
+        "from app.cli import main\n"
+        "try:\n"
+        "    main(['analyze', 'derivatives', '-m', '1', '--max-iter', '5', '--tol', '1e-3',\n"
+        "          '--method', 'nope'])\n"
+        "except SystemExit as exc:\n"
+        "    assert exc.code == 1, exc.code\n"
+        "assert 'pydantic' not in sys.modules\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "--method must be one of oe" in proc.stderr
 
 
 def test_cli_values_reach_the_command_unchanged(settings_env: str, tmp_path: Path, capsys):

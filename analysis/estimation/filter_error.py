@@ -32,7 +32,7 @@ and f together).
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -315,12 +315,14 @@ def filter_error(
     raise_on_max_iter: bool = True,
     measurement_noise_cov: np.ndarray | None = None,
     tol_r: float = 0.01,
+    progress: Callable[[int, float], None] | None = None,
 ) -> FilterErrorResult:
     """Filter-error (maximum-likelihood with a steady-state Kalman filter) estimate.
 
     ``process_noise_start``: f per state name [state unit/sqrt(s)] (default 1 % of the state's
     measured standard deviation per sqrt(s)); ``measurement_noise_cov``: G G' when known (else
-    estimated). Raises EstimationError like ``output_error``.
+    estimated). Raises EstimationError like ``output_error``; ``progress(iteration, cost)``
+    (negative log-likelihood) is called after each iteration.
     """
     t_start = time.perf_counter()
     mans = [maneuvers] if isinstance(maneuvers, Maneuver) else list(maneuvers)
@@ -430,6 +432,8 @@ def filter_error(
             if inner_done and dr < tol_r:
                 converged = True
         history.append((nll(ev), step_sd, tuple(th[jf:]), tuple(np.sqrt(np.diag(r)))))
+        if progress is not None:
+            progress(it, float(history[-1][0]))
         if converged:
             break
     if stalled and raise_on_max_iter:

@@ -27,7 +27,7 @@ the model parameters and R. Integration: see ``analysis.estimation.simulation``.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -217,6 +217,7 @@ def output_error(
     tol_sd: float = 0.05,
     fd_step: float = 1e-5,
     raise_on_max_iter: bool = True,
+    progress: Callable[[int, float], None] | None = None,
     _gain: np.ndarray | None = None,
     _method: str = "output_error",
 ) -> OutputErrorResult:
@@ -227,6 +228,7 @@ def output_error(
     e.g. qbar and V at trim. Returns estimates with Cramer-Rao standard errors; raises
     EstimationError for a missing channel, a singular information matrix (naming the
     parameters), divergence, or no convergence in ``max_iter`` iterations.
+    ``progress(iteration, cost)``, when given, is called after each accepted iteration.
     """
     t_start = time.perf_counter()
     mans = _as_list(maneuvers)
@@ -338,6 +340,8 @@ def output_error(
         w = np.linalg.inv(r)
         det_new = float(np.linalg.det(r))
         history.append(Iteration(cost_new, det_new, step_rel, lam, frac))
+        if progress is not None:
+            progress(it, float(cost_new))
         rel_det = abs(det_new - det_r) / max(abs(det_r), 1e-300)
         det_r = det_new
         if (rel_det < tol_cost and step_sd < tol_sd) or step_rel < tol_param:

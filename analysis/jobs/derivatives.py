@@ -17,7 +17,7 @@ time histories and residuals (``AnalysisRun.store_path``; layout in ``write_seri
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -125,6 +125,7 @@ def run_derivatives(
     interpolation: str | None = None,
     noise: str | Mapping[str, float] | None = None,
     force: bool = False,
+    progress: Callable[[int, float], None] | None = None,
 ) -> DerivativesJobResult:
     """Estimate ``model``'s derivatives from ``maneuvers`` (ids or a query string, see
     ``analysis.jobs.lookup.parse_maneuver_spec``) by ``method`` (oe, ee, swr, fem, soe) and
@@ -162,13 +163,15 @@ def run_derivatives(
     estimated as segments, each with its own initial states and biases (``segments`` in the
     parameters). Unless ``force``, a model that does not fit the maneuvers' type, axis or
     excited inputs is refused (``check_derivatives`` runs only these checks).
+    ``progress(iteration, cost)`` is called after each iteration of oe, soe and fem (not
+    recorded).
     A bad request (unknown method or model, missing channels or inertias, a control the
     method does not take, a model that does not fit) raises before a run starts; the run is
     stored as failed, with the error, when the estimator raises.
     """
     from ftdb.runs import RunRecorder
 
-    job = {k: v for k, v in locals().items() if k not in ("catalog", "maneuvers")}
+    job = {k: v for k, v in locals().items() if k not in ("catalog", "maneuvers", "progress")}
     p = make_plan(catalog, maneuvers, job)
     mdl, base_mdl, mb, mans, consts = p.mdl, p.base_mdl, p.moment_biases, p.mans, p.consts
     run = RunRecorder(
@@ -180,7 +183,7 @@ def run_derivatives(
             if method == "oe" and p.start_what == "ee":
                 st = _start(base_mdl, mb, mans, consts)
             e = _estimate(method, mdl, mans, consts, p.man_ids, p.biases, f_in, f_out, st,
-                          p.options)  # fmt: skip
+                          p.options, progress)  # fmt: skip
             full = mdl.values()
             full.update({k: 0.0 for k in e.excluded if k in full})
             full.update(e.est)

@@ -94,10 +94,11 @@ def _start(base: Model, names: Sequence[str], mans, consts) -> dict[str, float] 
 
 
 def _estimate(
-    method, mdl, mans, consts, ids, biases, f_in, f_out, start=None, options=None
+    method, mdl, mans, consts, ids, biases, f_in, f_out, start=None, options=None, progress=None
 ) -> _Estimate:
     """Run ``method``; ``ids`` the maneuver id of each of ``mans`` (segments of one maneuver
-    share it), ``options`` the run controls' estimator keywords."""
+    share it), ``options`` the run controls' estimator keywords, ``progress(iteration, cost)``
+    called by the iterative methods (oe, soe, fem) after each iteration."""
     from analysis.estimation.equation_error import equation_error
     from analysis.estimation.filter_error import filter_error
     from analysis.estimation.fit_quality import predict
@@ -126,6 +127,8 @@ def _estimate(
         result.update(bounds_and_diagnostics(method, regressions=regs))
         return _Estimate(est, sd, fit, result, _regression_series(ids, mans, regs), excluded)
     opts = dict(options or {})
+    if progress is not None:
+        opts["progress"] = progress
     if method == "oe":
         res = output_error(mdl, mans, consts, bias_free=biases, start=start, **opts)
     elif method == "soe":

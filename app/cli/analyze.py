@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
+import time
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -217,6 +220,13 @@ def builtin_models() -> list[str]:
     return sorted(p.stem for f in folder for p in f.glob("*.toml"))
 
 
+def _known_models() -> list[str]:
+    """The shipped models, and those registered in this process already (an in-process
+    caller's ``register_model``), without importing the registry when it is not loaded."""
+    registry = sys.modules.get("analysis.estimation.models.base")
+    return sorted({*builtin_models(), *(registry.available_models() if registry else ())})
+
+
 def _precheck(method: str, model: str, plugin: list[str] | None) -> None:
     """Refuse a --method or --model that cannot be right before the catalog and the heavy
     imports: an unknown method, a missing model file, an unknown model name (without --plugin,
@@ -226,11 +236,39 @@ def _precheck(method: str, model: str, plugin: list[str] | None) -> None:
     if model.lower().endswith(".toml"):
         if not Path(model).is_file():
             raise UsageError(f"--model {model}: no such model file")
-    elif not plugin and model not in builtin_models():
+    elif not plugin and model not in _known_models():
         raise CliError(
-            f"--model must be one of {', '.join(builtin_models())}, a model file FILE.toml "
+            f"--model must be one of {', '.join(_known_models())}, a model file FILE.toml "
             f"(docs/models.md) or a model of --plugin; not {model!r}"
         )
+
+
+class IterationLine:
+    """``progress(iteration, cost)`` for the estimator: one line on ``stream`` (stderr),
+    rewritten in place with the iteration, the cost and the time so far; only on a terminal
+    (``active`` False on a pipe or file, or under --json). ``close()`` clears it."""
+
+    def __init__(self, label: str, stream: Any = None, *, enabled: bool = True) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.label = label
+        self.active = enabled and bool(getattr(self.stream, "isatty", lambda: False)())
+        self.t0 = time.perf_counter()
+        self.shown = 0
+
+    def __call__(self, iteration: int, cost: float) -> None:
+        if not self.active:
+            return
+        text = (f"{self.label}: iteration {iteration}, cost {cost:.6g}, "
+                f"{time.perf_counter() - self.t0:.1f} s")  # fmt: skip
+        self.stream.write("\r" + text.ljust(self.shown))
+        self.stream.flush()
+        self.shown = len(text)
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\r" + " " * self.shown + "\r")
+            self.stream.flush()
+            self.shown = 0
 
 
 def _model_fits(cat, maneuvers: str, model: str) -> None:
@@ -338,12 +376,16 @@ def derivatives(
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
     _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
+    line = IterationLine(f"{model} ({method})", enabled=not as_json and not check)
+    extra = {"progress": line} if line.active else {}
     job = run_derivatives if not check else check_derivatives
     try:
         res = job(cat, maneuvers, model=model, method=method, validate=validate,
-                  **opts, **ctl)  # fmt: skip
+                  **opts, **ctl, **extra)  # fmt: skip
     except EstimationError as exc:
         raise CliError(str(exc)) from exc
+    finally:
+        line.close()
     if check:
         if as_json:
             print_json(res)
@@ -411,7 +453,6 @@ def batch(
 ) -> None:
     """One derivatives run per maneuver of a query, in parallel worker processes; each run is
     written back as it finishes, a failed maneuver is recorded as a failed run with its error."""
-    import sys
 
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
     _precheck(method, model, plugin)

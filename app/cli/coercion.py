@@ -1,4 +1,5 @@
-"""Command-line values of type ``str``, ``bool`` and ``Path`` converted without pydantic.
+"""Command-line values of type ``str``, ``bool``, ``int``, ``float`` and ``Path`` converted
+without pydantic.
 
 Typer (0.2x) converts every parameter value through a pydantic ``TypeAdapter``; importing
 pydantic and building the adapters cost ~0.07 s CPU of every `ftdb` process, and
@@ -7,14 +8,17 @@ of Typer's ``build_runtime_param``: a ``str`` value of a ``str`` parameter and a
 value of a ``bool`` flag are returned as they are (what the adapter returns for them); a
 ``str`` value of a plain ``Path`` parameter (no ``parser``, no ``path_type``/``allow_dash``/
 ``resolve_path``) becomes ``Path(value)`` and then goes through Typer's own path checks
-(``exists``, ``file_okay``, ...); lists of those item by item. A value the path checks
-reject, any other value (bytes, a default of another type) and every other type (int,
-float, choices, files, dates) go to Typer's adapter, built on first need, so results and
-error messages are Typer's own. tests/test_cli_core.py compares the two.
+(``exists``, ``file_okay``, ...); a plain decimal string of an ``int`` (``-12``) or ``float``
+(``1.5e-3``) parameter becomes that number, a default of that type stays; lists of those
+item by item. A value the path checks reject, any other value (bytes, ``1_000``, ``inf``, a
+default of another type) and every other type (choices, files, dates) go to Typer's
+adapter, built on the first value that needs it (an option left at None never builds it),
+so results and error messages are Typer's own. tests/test_cli_core.py compares the two.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +31,20 @@ _ORIGINAL: Callable[[Any], Any] | None = None
 
 # parameter kind -> the (exact) value type the fast path takes
 _VALUE_TYPE: dict[str, type] = {"str": str, "bool": bool, "path": str}
+_INT = re.compile(r"[+-]?[0-9]+")
+_FLOAT = re.compile(r"[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
+_MISS = object()
+
+
+def _number(kind: str, value: Any) -> Any:
+    """An ``int``/``float`` parameter's value: the number for a plain decimal string or a value
+    of the type already (not bool); ``_MISS`` for anything else (Typer's adapter decides)."""
+    want = int if kind == "int" else float
+    if type(value) is want:
+        return value
+    if type(value) is str and (_INT if kind == "int" else _FLOAT).fullmatch(value):
+        return want(value)
+    return _MISS
 
 
 def _item_kind(annotation: Any, info: Any) -> str | None:
@@ -37,6 +55,8 @@ def _item_kind(annotation: Any, info: Any) -> str | None:
         return "str"
     if annotation is bool:
         return "bool"
+    if annotation is int or annotation is float:
+        return annotation.__name__
     if (
         annotation is Path
         and info.path_type is None
@@ -49,8 +69,8 @@ def _item_kind(annotation: Any, info: Any) -> str | None:
 
 @dataclass(frozen=True)
 class FastRuntimeParam(_coercion.RuntimeParam):
-    """``str``/``bool``/``Path`` values (or lists of them) without pydantic; others via
-    Typer's adapter."""
+    """``str``/``bool``/``int``/``float``/``Path`` values (or lists of them) without pydantic;
+    others (kind ``other``: every other type) via Typer's adapter, built on first need."""
 
     kind: str = "str"
     is_list: bool = False
@@ -65,6 +85,13 @@ class FastRuntimeParam(_coercion.RuntimeParam):
         )
 
     def _coerce_value(self, value: Any, param: Any, ctx: Any) -> Any:
+        if self.kind in ("int", "float"):
+            many = self.is_list and isinstance(value, list | tuple)
+            out = [_number(self.kind, v) for v in value] if many else [_number(self.kind, value)]
+            if many == self.is_list and not any(o is _MISS for o in out):
+                return out if many else out[0]
+        if self.kind in ("int", "float", "other"):
+            return self.adapter_param()._coerce_value(value, param=param, ctx=ctx)
         try:
             want = _VALUE_TYPE[self.kind]
             if self.is_list and isinstance(value, list | tuple):
@@ -109,8 +136,16 @@ def _build_runtime_param(descriptor: Any) -> Any:
     fast = fast_param(descriptor)
     if fast is not None:
         return fast
-    assert _ORIGINAL is not None
-    return _ORIGINAL(descriptor)
+    if descriptor.file_annotation is not None:
+        assert _ORIGINAL is not None
+        return _ORIGINAL(descriptor)
+    # any other type: Typer's own conversion, built when a value first needs it
+    return FastRuntimeParam(
+        parameter_info=descriptor.parameter_info,
+        annotation=descriptor.annotation,
+        kind="other",
+        descriptor=descriptor,
+    )
 
 
 def install() -> None:
