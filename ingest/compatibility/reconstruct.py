@@ -410,6 +410,35 @@ def _setup(
     )  # fmt: skip
 
 
+def sensor_start(config: CompatibilityConfig) -> dict[str, float]:
+    """Every sensor parameter's start (or fixed) value: ``config.values``, else nominal."""
+    sensor = {n_: PARAMETERS[n_].nominal for n_ in global_names()}
+    sensor.update({k: float(v) for k, v in config.values.items() if k in sensor})
+    return sensor
+
+
+def window_segment(p: _Setup, sl: slice, config: CompatibilityConfig) -> SegmentData:
+    """The model's data of samples ``sl`` of a prepared maneuver (``_setup``)."""
+    accel = np.column_stack([p.inputs[c] for c in ACCEL_CHANNELS])[sl]
+    rates = np.column_stack([p.inputs[c] for c in GYRO_CHANNELS])[sl]
+    tt = p.t[sl]
+    outs = {k: v[sl] for k, v in p.fit_outputs.items()}
+    for k, v in outs.items():
+        if int(np.sum(np.isfinite(v))) < 3:
+            raise CompatibilityError(
+                f"window {tt[0]:.1f}-{tt[-1]:.1f} s has no samples", channel=p.sources[k]
+            )
+    return SegmentData(
+        t=tt,
+        accel=accel,
+        rates=rates,
+        rates_dot=smoothed_derivative(tt, rates, config.omegadot_window_s),
+        outputs=outs,
+        alpha_at_vane=p.sources.get("alpha") == "alpha_vane",
+        beta_at_vane=p.sources.get("beta") == "beta_vane",
+    )
+
+
 def _run(
     t: np.ndarray,
     channels: Mapping[str, np.ndarray],
@@ -418,7 +447,7 @@ def _run(
     prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
     p = _setup(t, channels, config)
-    t, inputs, outputs, sources = p.t, p.inputs, p.outputs, p.sources
+    t, outputs, sources = p.t, p.outputs, p.sources
     fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
     global_free, local_free = p.global_free, p.local_free
 
@@ -435,34 +464,12 @@ def _run(
             edges.append(nxt)
         bounds = list(zip(edges, edges[1:] + [n], strict=True))
 
-    sensor = {n_: PARAMETERS[n_].nominal for n_ in global_names()}
-    sensor.update({k: float(v) for k, v in config.values.items() if k in sensor})
-    accel = np.column_stack([inputs[c] for c in ACCEL_CHANNELS])
-    rates = np.column_stack([inputs[c] for c in GYRO_CHANNELS])
-    alpha_vane = sources.get("alpha") == "alpha_vane"
-    beta_vane = sources.get("beta") == "beta_vane"
+    sensor = sensor_start(config)
     segments, starts = [], []
     for i0, i1 in bounds:
-        sl = slice(i0, i1)
-        tt = t[sl]
-        outs = {k: v[sl] for k, v in fit_outputs.items()}
-        for k, v in outs.items():
-            if int(np.sum(np.isfinite(v))) < 3:
-                raise CompatibilityError(
-                    f"window {tt[0]:.1f}-{tt[-1]:.1f} s has no samples", channel=sources[k]
-                )
-        segments.append(
-            SegmentData(
-                t=tt,
-                accel=accel[sl],
-                rates=rates[sl],
-                rates_dot=smoothed_derivative(tt, rates[sl], config.omegadot_window_s),
-                outputs=outs,
-                alpha_at_vane=alpha_vane,
-                beta_at_vane=beta_vane,
-            )
-        )
-        starts.append({**sensor, **_start_locals(outs, sensor, config.values, local_free)})
+        seg = window_segment(p, slice(i0, i1), config)
+        segments.append(seg)
+        starts.append({**sensor, **_start_locals(seg.outputs, sensor, config.values, local_free)})
     # With the default free set, parameters this maneuver cannot identify (a scale factor
     # without excitation, a bias confounded with a state) are fixed one by one and named in
     # the warnings; an explicit free set is taken as given and raises instead.

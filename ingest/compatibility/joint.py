@@ -1,0 +1,433 @@
+"""Joint flight-path reconstruction: one set of sensor errors over several maneuvers.
+
+``fit_joint`` fits maneuvers (of one record, a flight or a campaign) together by output
+error: sensor parameters shared as the sharing rules say (``sharing.Sharing``: per sensor
+group, one value per campaign, flight, record or maneuver), initial states per maneuver, the
+wind per maneuver (or per record or flight), each maneuver with its own noise covariance.
+The solver (``joint_solver``) eliminates the per-maneuver parameters, so the cost grows
+linearly with the number of maneuvers. The result holds the shared estimates with each
+maneuver's share of their information, the per-maneuver fits, and a verdict per sensor group
+and scope key (``GroupVerdict``). Pure: arrays in, dataclasses out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .config import CompatibilityConfig
+from .errors import CompatibilityError
+from .estimator import _Problem
+from .joint_solver import Block, BlockSolution, solve_blocks
+from .kinematics import wrap_angle
+from .parameters import PARAMETERS, local_names
+from .reconstruct import _FIX_ORDER, _setup, _start_locals, sensor_start, window_segment
+from .result import ChannelFit, LimitCheck, ParameterEstimate
+from .sharing import SENSOR_GROUPS, WIND, ManeuverKey, Sharing, group_of
+from .verdict import judge, worst
+
+__all__ = [
+    "GROUP_CHANNELS",
+    "GroupVerdict",
+    "JointManeuver",
+    "JointManeuverFit",
+    "JointResult",
+    "SharedEstimate",
+    "fit_joint",
+]
+
+# Output channels whose residuals a sensor group's verdict includes.
+GROUP_CHANNELS: dict[str, tuple[str, ...]] = {
+    "vanes": ("alpha", "beta"),
+    "airspeed": ("vtas",),
+    "attitude": ("phi", "theta", "psi"),
+    "altitude": ("h",),
+    "accelerometers": (),
+    "gyros": (),
+}
+
+
+@dataclass(frozen=True)
+class JointManeuver:
+    """One maneuver's samples (as for ``reconstruct``) and where it sits."""
+
+    t: np.ndarray
+    channels: Mapping[str, np.ndarray]
+    key: ManeuverKey = field(default_factory=lambda: ManeuverKey(None))
+
+
+@dataclass(frozen=True)
+class SharedEstimate:
+    """A sensor parameter (or shared wind) of the joint fit, for one scope key.
+
+    ``information``: maneuver label -> its share of the parameter's information (the
+    diagonal of the reduced information; shares sum to 1); ``reason``: why a parameter of
+    the default set was held at its nominal value (then ``free`` is False)."""
+
+    name: str
+    key: str
+    scope: str
+    value: float
+    std_error: float
+    unit: str
+    free: bool
+    group: str | None
+    channel: str | None
+    maneuvers: tuple[str, ...]
+    information: Mapping[str, float] = field(default_factory=dict)
+    reason: str | None = None
+
+    def estimate(self) -> ParameterEstimate:
+        """As a single-fit ``ParameterEstimate`` (for the verdict rules)."""
+        return ParameterEstimate(
+            name=self.name, value=self.value, std_error=self.std_error, unit=self.unit,
+            free=self.free, channel=self.channel, reason=self.reason,
+            std_error_plain=self.std_error,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class JointManeuverFit:
+    """One maneuver in the joint fit: its own parameters, channel fits, time range."""
+
+    label: str
+    key: ManeuverKey
+    t_start: float
+    t_end: float
+    parameters: tuple[ParameterEstimate, ...]
+    fits: tuple[ChannelFit, ...]
+    noise_std: Mapping[str, float]
+
+
+@dataclass(frozen=True)
+class GroupVerdict:
+    """Verdict of one sensor group for one scope key: its parameters, limit checks, the
+    maneuvers and records the values cover."""
+
+    group: str
+    scope: str
+    key: str
+    verdict: str
+    parameters: tuple[SharedEstimate, ...]
+    checks: tuple[LimitCheck, ...]
+    maneuvers: tuple[str, ...]
+    maneuver_ids: tuple[int, ...]
+    record_ids: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class JointResult:
+    """Outcome of ``fit_joint``."""
+
+    shared: tuple[SharedEstimate, ...]
+    maneuvers: tuple[JointManeuverFit, ...]
+    groups: tuple[GroupVerdict, ...]
+    sharing: Sharing
+    converged: bool
+    iterations: int
+    warnings: tuple[str, ...]
+    covariance: np.ndarray
+    covariance_names: tuple[str, ...]
+    method: str = "output_error"
+
+    @property
+    def verdict(self) -> str:
+        """The worst group verdict."""
+        return worst(g.verdict for g in self.groups)
+
+    def estimate(self, name: str, key: str | None = None) -> SharedEstimate:
+        """The shared estimate ``name`` (of scope key ``key``; the only one if None)."""
+        hits = [p for p in self.shared if p.name == name and (key is None or p.key == key)]
+        if len(hits) != 1:
+            raise KeyError(f"{name} [{key}]: {len(hits)} estimates")
+        return hits[0]
+
+    def sensor_values(self, index: int) -> dict[str, float]:
+        """Sensor biases and scale factors that apply to maneuver ``index`` (shared values of
+        its keys, its own per-maneuver ones)."""
+        m = self.maneuvers[index]
+        out = {p.name: p.value for p in self.shared if m.label in p.maneuvers and p.group}
+        out.update({p.name: p.value for p in m.parameters if p.channel is not None})
+        return out
+
+
+def _label(key: ManeuverKey, index: int) -> str:
+    if key.label:
+        return key.label
+    return f"maneuver {key.maneuver_id}" if key.maneuver_id is not None else f"maneuver #{index}"
+
+
+@dataclass
+class _Layout:
+    """Shared parameters (name, key) and, per maneuver, its shared and own free names."""
+
+    shared: list[tuple[str, str]] = field(default_factory=list)
+    scopes: dict[tuple[str, str], str] = field(default_factory=dict)
+    per: list[tuple[list[tuple[str, str]], list[str]]] = field(default_factory=list)
+
+    def labels(self) -> list[str]:
+        return [f"{n}@{k}" for n, k in self.shared]
+
+
+def _layout(
+    setups: Sequence[Any], keys: Sequence[ManeuverKey], sharing: Sharing, held: set[tuple[str, str]]
+) -> _Layout:
+    lay = _Layout()
+    for i, (p, key) in enumerate(zip(setups, keys, strict=True)):
+        own: list[str] = []
+        shared: list[tuple[str, str]] = []
+        for name in (*p.global_free, *p.local_free):
+            scope = sharing.scope(name)
+            if scope == "maneuver":
+                own.append(name)
+                continue
+            sk = (name, key.scope_key(scope, i))
+            if sk in held:
+                continue
+            if sk not in lay.scopes:
+                lay.shared.append(sk)
+                lay.scopes[sk] = scope
+            shared.append(sk)
+        lay.per.append((shared, own))
+    return lay
+
+
+def fit_joint(
+    maneuvers: Sequence[JointManeuver],
+    *,
+    config: CompatibilityConfig | None = None,
+    sharing: Sharing | None = None,
+) -> JointResult:
+    """Joint output-error fit of ``maneuvers`` (see the module docstring).
+
+    ``config`` as for ``reconstruct`` (its free set, fixed values, wind and initial-state
+    options apply to every maneuver; the single-maneuver identifiability rule does not: a
+    shared parameter is identified by the maneuvers together). With the default free set, a
+    shared parameter the maneuvers together cannot tell from others is held at its nominal
+    value and named in the warnings; with an explicit ``free`` it raises. A maneuver whose
+    channels do not allow the check raises ``CompatibilityError`` naming it.
+    """
+    config = config or CompatibilityConfig()
+    sharing = sharing or Sharing()
+    if not maneuvers:
+        raise CompatibilityError("a joint fit needs at least one maneuver")
+    keys = [m.key for m in maneuvers]
+    labels = [_label(k, i) for i, k in enumerate(keys)]
+    setups, segments = [], []
+    for m, label in zip(maneuvers, labels, strict=True):
+        try:
+            p = _setup(m.t, m.channels, config)
+            setups.append(p)
+            segments.append(window_segment(p, slice(None), config))
+        except CompatibilityError as exc:
+            err = CompatibilityError(f"{label}: {exc.problem}", channel=exc.channel)
+            err.parameters = exc.parameters
+            raise err from None
+    sensor = sensor_start(config)
+    starts = [
+        {**sensor, **_start_locals(seg.outputs, sensor, config.values, p.local_free)}
+        for p, seg in zip(setups, segments, strict=True)
+    ]
+    held: set[tuple[str, str]] = set()
+    notes: list[str] = []
+    while True:
+        lay = _layout(setups, keys, sharing, held)
+        try:
+            sol = _solve(lay, segments, starts, config)
+            break
+        except CompatibilityError as exc:
+            drop = _to_hold(exc.parameters) if config.free is None else None
+            if drop is None:
+                raise
+            held.add(drop)
+            others = ", ".join(x for x in exc.parameters if x != f"{drop[0]}@{drop[1]}")
+            notes.append(
+                f"{drop[0]} [{drop[1]}] held at {sensor.get(drop[0], 0.0):g}: not identifiable "
+                f"from these maneuvers (with {others})"
+            )
+    return _result(lay, sol, setups, segments, starts, keys, labels, sharing, config, held,
+                   notes)  # fmt: skip
+
+
+def _to_hold(involved: Sequence[str]) -> tuple[str, str] | None:
+    """The shared (name, key) to hold first among those an identifiability error names."""
+    for name in _FIX_ORDER:
+        for label in involved:
+            base, _, key = label.partition("@")
+            if base == name:
+                return base, key
+    return None
+
+
+def _solve(
+    lay: _Layout,
+    segments: Sequence[Any],
+    starts: Sequence[Mapping[str, float]],
+    config: CompatibilityConfig,
+) -> BlockSolution:
+    index = {sk: i for i, sk in enumerate(lay.shared)}
+    xs0 = np.zeros(len(lay.shared))
+    seen = set()
+    blocks, xl0 = [], []
+    for seg, start, (shared, own) in zip(segments, starts, lay.per, strict=True):
+        for sk in shared:
+            if sk not in seen:  # the first maneuver of a key gives the start value
+                xs0[index[sk]] = start[sk[0]]
+                seen.add(sk)
+        names = [sk[0] for sk in shared]
+        prob = _Problem([seg], [start], names, own, config.geometry, config.gravity)
+        pos = [index[sk] for sk in shared]
+        blocks.append(Block(prob, np.array(pos, dtype=int)))
+        xl0.append(np.array([start[n] for n in own], dtype=float))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return solve_blocks(
+            blocks, xs0, xl0, labels=lay.labels(), max_iterations=config.max_iterations,
+            tolerance=config.tolerance, max_correlation=config.max_correlation,
+            input_noise=config.input_noise_draws > 0,
+        )  # fmt: skip
+
+
+def _channel_fits(
+    seg: Any, residuals: Mapping[str, np.ndarray], masks: Mapping[str, np.ndarray], sources: Any
+) -> tuple[ChannelFit, ...]:
+    fits = []
+    for name, z in seg.outputs.items():
+        mask = masks[name]
+        d = residuals[name][mask]
+        zz = np.asarray(z, float)[mask]
+        y = zz - d if name != "psi" else wrap_angle(zz - d)
+        rms = float(np.sqrt(np.mean(d**2)))
+        denom = float(np.sqrt(np.mean(zz**2)) + np.sqrt(np.mean(y**2)))
+        fits.append(ChannelFit(name, sources[name], rms, int(mask.sum()),
+                               rms / denom if denom > 0 else float("nan")))  # fmt: skip
+    return tuple(fits)
+
+
+def _result(
+    lay: _Layout,
+    sol: BlockSolution,
+    setups: Sequence[Any],
+    segments: Sequence[Any],
+    starts: Sequence[Mapping[str, float]],
+    keys: Sequence[ManeuverKey],
+    labels: Sequence[str],
+    sharing: Sharing,
+    config: CompatibilityConfig,
+    held: set[tuple[str, str]],
+    notes: list[str],
+) -> JointResult:
+    se = np.sqrt(np.clip(np.diag(sol.cov_shared), 0.0, None))
+    total = sol.contribution.sum(axis=0)
+    covered: dict[tuple[str, str], list[int]] = {}
+    for k, key in enumerate(keys):
+        for name in (*setups[k].global_free, *setups[k].local_free):
+            scope = sharing.scope(name)
+            if scope != "maneuver":
+                covered.setdefault((name, key.scope_key(scope, k)), []).append(k)
+    shared: list[SharedEstimate] = []
+    for i, (name, key) in enumerate(lay.shared):
+        who = covered[(name, key)]
+        share = {labels[k]: float(sol.contribution[k, i] / total[i]) if total[i] > 0 else 0.0
+                 for k in who}  # fmt: skip
+        spec = PARAMETERS[name]
+        shared.append(SharedEstimate(
+            name, key, lay.scopes[(name, key)], float(sol.xs[i]), float(se[i]), spec.unit,
+            True, group_of(name), spec.channel, tuple(labels[k] for k in who), share,
+        ))  # fmt: skip
+    for name, key in sorted(held):
+        spec = PARAMETERS[name]
+        who = covered.get((name, key), [])
+        shared.append(SharedEstimate(
+            name, key, sharing.scope(name), float(config.values.get(name, spec.nominal)),
+            float("nan"), spec.unit, False, group_of(name), spec.channel,
+            tuple(labels[k] for k in who), {}, "not identifiable from these maneuvers",
+        ))  # fmt: skip
+    fits_out = []
+    for k, (p, seg, start, (_, own)) in enumerate(zip(setups, segments, starts, lay.per,
+                                                        strict=True)):  # fmt: skip
+        lse = np.sqrt(np.clip(np.diag(sol.cov_local[k]), 0.0, None))
+        params = [ParameterEstimate(n, float(sol.xl[k][j]), float(lse[j]), PARAMETERS[n].unit,
+                                    True, PARAMETERS[n].channel, std_error_plain=float(lse[j]))
+                  for j, n in enumerate(own)]  # fmt: skip
+        held_here = [n for n in local_names() if n not in p.local_free and n in start and (
+            n not in WIND and config.initial_states == "first_sample"
+            or n in WIND and "vn" in p.outputs)]  # fmt: skip
+        for n in held_here:
+            params.append(ParameterEstimate(n, float(start[n]), float("nan"),
+                                            PARAMETERS[n].unit, False))  # fmt: skip
+        prob_masks = {n: np.isfinite(np.asarray(v, float)) for n, v in seg.outputs.items()}
+        fits_out.append(JointManeuverFit(
+            labels[k], keys[k], float(p.t[0]), float(p.t[-1]), tuple(params),
+            _channel_fits(seg, sol.residuals[k], prob_masks, p.sources),
+            {n: float(np.sqrt(v)) for n, v in sol.rvar[k].items()},
+        ))  # fmt: skip
+    groups = _group_verdicts(shared, fits_out, config, sol.converged)
+    names = tuple(lay.labels())
+    return JointResult(
+        shared=tuple(shared), maneuvers=tuple(fits_out), groups=groups, sharing=sharing,
+        converged=sol.converged, iterations=sol.iterations,
+        warnings=(*notes, *sol.warnings), covariance=sol.cov_shared, covariance_names=names,
+    )  # fmt: skip
+
+
+def _pooled_fits(fits: Sequence[JointManeuverFit], channels: Sequence[str]) -> list[ChannelFit]:
+    """Residual RMS of ``channels`` pooled over ``fits`` (sample-weighted)."""
+    out = []
+    for ch in channels:
+        rows = [f for m in fits for f in m.fits if f.name == ch]
+        if not rows:
+            continue
+        n = sum(f.n_samples for f in rows)
+        rms = float(np.sqrt(sum(f.rms**2 * f.n_samples for f in rows) / max(n, 1)))
+        tic = float(np.mean([f.tic for f in rows]))
+        out.append(ChannelFit(ch, rows[0].source, rms, n, tic))
+    return out
+
+
+def _group_verdicts(
+    shared: Sequence[SharedEstimate],
+    fits: Sequence[JointManeuverFit],
+    config: CompatibilityConfig,
+    converged: bool,
+) -> tuple[GroupVerdict, ...]:
+    """One verdict per sensor group and key: shared keys, and per maneuver for groups whose
+    parameters are per maneuver."""
+    out = []
+    for group in SENSOR_GROUPS:
+        keys = dict.fromkeys(p.key for p in shared if p.group == group)
+        for key in keys:
+            params = [p for p in shared if p.group == group and p.key == key]
+            labels = tuple(dict.fromkeys(m for p in params for m in p.maneuvers))
+            covered = [m for m in fits if m.label in labels]
+            out.append(_verdict(group, params[0].scope, key, params, covered, config, converged))
+        for m in fits:
+            own = [p for p in m.parameters if p.channel and group_of(p.name) == group]
+            if own:
+                params = [SharedEstimate(p.name, m.label, "maneuver", p.value, p.std_error,
+                                         p.unit, p.free, group, p.channel, (m.label,),
+                                         {m.label: 1.0}) for p in own]  # fmt: skip
+                out.append(_verdict(group, "maneuver", m.label, params, [m], config, converged))
+    return tuple(out)
+
+
+def _verdict(
+    group: str,
+    scope: str,
+    key: str,
+    params: Sequence[SharedEstimate],
+    fits: Sequence[JointManeuverFit],
+    config: CompatibilityConfig,
+    converged: bool,
+) -> GroupVerdict:
+    checks, verdict = judge(
+        [p.estimate() for p in params], _pooled_fits(fits, GROUP_CHANNELS[group]), config.limits,
+        converged=converged,
+    )  # fmt: skip
+    return GroupVerdict(
+        group, scope, key, verdict, tuple(params), checks, tuple(m.label for m in fits),
+        tuple(int(m.key.maneuver_id) for m in fits if m.key.maneuver_id is not None),
+        tuple(dict.fromkeys(int(m.key.record_id) for m in fits if m.key.record_id is not None)),
+    )  # fmt: skip

@@ -1,0 +1,144 @@
+"""Joint flight-path reconstruction over several maneuvers (ingest/compatibility/joint.py).
+
+Truth: kinematically exact 20-s maneuvers (``kinematic_flight``: pitch, roll and yaw pulses,
+a speed change, constant wind 3 / -2 / 0 m/s) with known sensor errors and default sensor
+noise (vanes 0.002 rad, airspeed 0.3 m/s, GNSS velocity 0.1 m/s; exact inertial inputs).
+Tolerances: every shared estimate within 3 standard errors of its truth (about 1 in 400
+per parameter for a correct bound; the seeds are fixed); six maneuvers sharing a value give
+standard errors at most 0.6 of the best single maneuver's (1/sqrt(6) = 0.41 for equal
+maneuvers; theirs differ in excitation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ingest.compatibility import CompatibilityConfig, reconstruct
+from ingest.compatibility.estimator import _information, _Problem
+from ingest.compatibility.joint import JointManeuver, fit_joint
+from ingest.compatibility.joint_solver import Block, _step
+from ingest.compatibility.reconstruct import _setup, _start_locals, sensor_start, window_segment
+from ingest.compatibility.sharing import ManeuverKey, Sharing, parse_sharing
+from ingest.compatibility.synthetic import kinematic_flight
+
+ERRORS = {
+    "alpha_bias": 0.02,
+    "alpha_scale": 1.05,
+    "beta_bias": -0.015,
+    "beta_scale": 0.95,
+    "q_bias": 0.002,
+    "p_bias": -0.003,
+    "az_bias": 0.1,
+}
+
+
+def _truth(name: str, errors=ERRORS) -> float:
+    return errors.get(name, 1.0 if name.endswith("_scale") else 0.0)
+
+
+def _maneuvers(n: int, errors=ERRORS, flight=lambda i: 1, record=lambda i: 1 + i // 3):
+    out = []
+    for i in range(n):
+        err = errors(i) if callable(errors) else errors
+        f = kinematic_flight(
+            duration=20.0, errors=err, seed=10 + i, amplitude=0.6 + 0.2 * (i % 3),
+            wind=(3.0, -2.0, 0.0), heading=0.4 * i,
+        )  # fmt: skip
+        key = ManeuverKey(i + 1, record_id=record(i), flight_id=flight(i))
+        out.append(JointManeuver(f.t, f.measured, key))
+    return out
+
+
+@pytest.fixture(scope="module")
+def six():
+    return _maneuvers(6)
+
+
+@pytest.fixture(scope="module")
+def joint(six):
+    return fit_joint(six, config=CompatibilityConfig())
+
+
+def test_joint_recovers_shared_errors_with_smaller_errors(six, joint):
+    assert joint.converged
+    singles = [reconstruct(m.t, m.channels, config=CompatibilityConfig()) for m in six]
+    for p in joint.shared:
+        assert p.free and p.key == "campaign"
+        assert abs(p.value - _truth(p.name)) < 3 * p.std_error, p.name
+        best = min(s.std_error(p.name) for s in singles if s.parameter(p.name).free)
+        assert p.std_error <= 0.6 * best, (p.name, p.std_error, best)
+        # each maneuver's share of the information, summing to one
+        assert set(p.information) == {f"maneuver {i}" for i in range(1, 7)}
+        assert sum(p.information.values()) == pytest.approx(1.0)
+    groups = {g.group: g for g in joint.groups}
+    assert set(groups) == {"vanes", "airspeed", "accelerometers", "gyros"}
+    assert groups["vanes"].maneuver_ids == (1, 2, 3, 4, 5, 6)
+    assert groups["vanes"].record_ids == (1, 2)
+    # corrections for a maneuver: the shared values
+    assert joint.sensor_values(2)["alpha_bias"] == joint.estimate("alpha_bias").value
+
+
+def test_block_step_equals_dense_solve(six):
+    """The Schur-complement step is the dense Gauss-Newton step of the assembled problem."""
+    cfg = CompatibilityConfig()
+    shared = ("alpha_bias", "beta_bias", "q_bias", "az_bias")
+    own = ("u0", "v0", "w0", "phi0", "theta0", "psi0", "h0", "wind_n", "wind_e", "wind_d")
+    blocks, lin = [], []
+    for m in six[:3]:
+        p = _setup(m.t, m.channels, cfg)
+        seg = window_segment(p, slice(None), cfg)
+        start = {**sensor_start(cfg), **_start_locals(seg.outputs, sensor_start(cfg), {})}
+        prob = _Problem([seg], [start], shared, own, cfg.geometry, cfg.gravity)
+        blocks.append(Block(prob, np.arange(len(shared))))
+        rvar = {o: 1.0 for o in seg.outputs}
+        a, g, _ = _information(prob, prob.initial_vector(), rvar)
+        lin.append((a, g))
+    ns, nl = len(shared), len(own)
+    size = ns + 3 * nl
+    m_full, g_full = np.zeros((size, size)), np.zeros(size)
+    for k, (a, g) in enumerate(lin):
+        idx = np.r_[np.arange(ns), ns + k * nl + np.arange(nl)]
+        m_full[np.ix_(idx, idx)] += a
+        g_full[idx] += g
+    dense = np.linalg.solve(m_full, g_full)
+    step_s, steps_l, _ = _step(blocks, lin, ns, 0.0)
+    block = np.concatenate([step_s, *steps_l])
+    assert np.allclose(block, dense, rtol=1e-6, atol=1e-9 * np.abs(dense).max())
+
+
+def test_sharing_rules_per_flight_and_per_record():
+    """Vanes per flight (two flights with different vane biases), accelerometers per record."""
+
+    def errors(i):
+        return {**ERRORS, "alpha_bias": 0.02 if i < 3 else -0.01}
+
+    ms = _maneuvers(6, errors=errors, flight=lambda i: 1 + i // 3, record=lambda i: 1 + i // 2)
+    sharing = parse_sharing({"vanes": "flight", "accelerometers": "record"})
+    res = fit_joint(ms, config=CompatibilityConfig(), sharing=sharing)
+    a1, a2 = res.estimate("alpha_bias", "flight 1"), res.estimate("alpha_bias", "flight 2")
+    assert abs(a1.value - 0.02) < 3 * a1.std_error and abs(a2.value + 0.01) < 3 * a2.std_error
+    assert set(a1.maneuvers) == {"maneuver 1", "maneuver 2", "maneuver 3"}
+    keys = {p.key for p in res.shared if p.name == "az_bias"}
+    assert keys == {"record 1", "record 2", "record 3"}
+    assert {p.key for p in res.shared if p.name == "q_bias"} == {"campaign"}
+    vane_groups = [g for g in res.groups if g.group == "vanes"]
+    assert [g.key for g in vane_groups] == ["flight 1", "flight 2"]
+    assert res.sensor_values(4)["alpha_bias"] == a2.value
+
+
+def test_wind_shared_per_record_and_bad_rules(six):
+    res = fit_joint(six[:3], config=CompatibilityConfig(), sharing=Sharing(wind="record"))
+    wn = res.estimate("wind_n", "record 1")
+    assert abs(wn.value - 3.0) < 3 * wn.std_error
+    assert not any(p.name == "wind_n" for p in res.maneuvers[0].parameters)
+    with pytest.raises(ValueError, match="unknown sensor group 'vane'"):
+        parse_sharing({"vane": "flight"})
+    with pytest.raises(ValueError, match="wind = 'campaign'"):
+        parse_sharing({"wind": "campaign"})
+
+
+def test_joint_with_calm_air_holds_wind(six):
+    res = fit_joint(six[:2], config=CompatibilityConfig(calm_air=True))
+    winds = [p for p in res.maneuvers[0].parameters if p.name.startswith("wind_")]
+    assert [(p.value, p.free) for p in winds] == [(0.0, False)] * 3
