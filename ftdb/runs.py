@@ -47,6 +47,7 @@ from ftdb.models import (
 from ftdb.reviews import REVIEW_VERDICTS as REVIEW_VERDICTS  # re-exported
 from ftdb.reviews import add_review as add_review  # re-exported
 from ftdb.reviews import list_reviews, review_status
+from ftdb.store_integrity import StoreIntegrityError
 
 
 @cache
@@ -165,11 +166,23 @@ def maneuver_data(
             raise CatalogError(
                 f"maneuver {maneuver_id} (record {rec_id}) lacks channel(s) {', '.join(absent)}"
             )
-    groups = catalog.read_channels(rec_id, channels, t0, t1)
+    try:  # each file is checked against its content address before it is trusted
+        groups = catalog.read_channels(rec_id, channels, t0, t1)
+    except StoreIntegrityError as exc:
+        raise CatalogError(
+            f"maneuver {maneuver_id}, record {rec_id}: {exc} (`ftdb store verify {rec_id}`)"
+        ) from None
     h = hashlib.sha256()
     h.update(f"{rec_id}:{t0!r}:{t1!r}:{sorted(channels or units)}".encode())
     for fh in file_hashes:
         h.update(fh.encode())
+    for name in sorted(groups):  # and the samples exactly as read
+        df = groups[name]
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(df.index.to_numpy(dtype=np.float64)).tobytes())
+        for col in sorted(df.columns):
+            h.update(col.encode())
+            h.update(np.ascontiguousarray(df[col].to_numpy(dtype=np.float64)).tobytes())
     return ManeuverData(
         maneuver_id=maneuver_id,
         record_id=rec_id,
@@ -242,6 +255,7 @@ class RunRecorder:
     def __enter__(self) -> RunRecorder:
         self._t0 = time.perf_counter()
         with self.catalog.session() as s:
+            author = self.catalog.require(s, "analyse").name  # a viewer is refused here
             run = AnalysisRun(
                 kind=self.kind,
                 method=self.method,
@@ -250,7 +264,7 @@ class RunRecorder:
                 parameters=self.parameters,
                 code_version=code_version(),
                 status="running",
-                created_by=self.catalog.user,
+                created_by=author,
                 pid=os.getpid(),
                 host=this_host(),
                 heartbeat_at=utcnow(),

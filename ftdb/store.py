@@ -9,6 +9,12 @@ it overlaps (pyarrow row-group statistics on ``time``).
 Files are content-addressed: the key is ``<sha[:2]>/<sha>.parquet`` where sha is the SHA-256 of
 the file's bytes. A file is written to a temporary name, fsynced (local stores) and renamed
 before any catalog row points at it; a crash leaves at most an orphan, removed by :meth:`gc`.
+On object storage (``s3://bucket/prefix``) the temporary object is read back and its hash
+checked before it is copied to its content address. A file written again with the same bytes
+replaces the one there (a fresh modification time, so gc's grace period covers it again).
+
+Reads check a file against its address (``ftdb.store_integrity``: ``full`` by default, once
+per file per process; ``quick`` for pages that only show data).
 """
 
 from __future__ import annotations
@@ -17,11 +23,9 @@ import contextlib
 import hashlib
 import math
 import os
-import uuid
+import time
 from collections.abc import Iterable, Mapping
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
-from types import TracebackType
 from typing import Any
 
 import fsspec
@@ -30,9 +34,47 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from fsspec.implementations.local import LocalFileSystem
 
-TIME = "time"
-ROW_GROUP_ROWS = 65_536
-_TMP_DIR = "tmp"
+from ftdb.store_integrity import (
+    VERIFIED,
+    StoreFileMissing,
+    StoreIntegrityError,
+    check_hash,
+    check_mode,
+    check_size,
+    sha256_of,
+    signature,
+)
+from ftdb.store_writer import (
+    ROW_GROUP_ROWS,
+    TIME,
+    TMP_DIR,
+    StoredFile,
+    StoreWriter,
+    local_signature,
+)
+
+__all__ = [
+    "ROW_GROUP_ROWS",
+    "TIME",
+    "ChannelMeta",
+    "GcPlan",
+    "StoreFileMissing",
+    "StoreIntegrityError",
+    "StoreWriter",
+    "StoredFile",
+    "TimeHistoryStore",
+    "arrow_array",
+    "column_numpy",
+    "make_schema",
+    "make_table",
+    "record_segments",
+    "seconds_to_ns",
+    "segments_of",
+    "segments_within",
+    "session_segments",
+]
+
+_TMP_DIR = TMP_DIR
 
 
 @dataclass(frozen=True)
@@ -61,18 +103,6 @@ class ChannelMeta:
             source_unit=md.get(b"source_unit", b"").decode(),
             derived=md.get(b"derived", b"0") == b"1",
         )
-
-
-@dataclass(frozen=True)
-class StoredFile:
-    """What the store wrote: its key, content hash, size and sample count."""
-
-    path: str
-    sha256: str
-    size_bytes: int
-    n_rows: int
-    t_first_ns: int
-    t_last_ns: int
 
 
 def make_schema(channels: Mapping[str, ChannelMeta], extra: Mapping[str, str] | None = None):
@@ -139,269 +169,43 @@ def seconds_to_ns(t: np.ndarray) -> np.ndarray:
     return np.rint(np.asarray(t, dtype=np.float64) * 1e9).astype(np.int64)
 
 
-class _HashingFile:
-    """A write-only file that hashes (SHA-256) and counts the bytes as they go through
-    (stores that are not local folders: the Parquet writer writes through Python).
-
-    The hash runs in a thread of its own (hashlib releases the GIL), so that it does not
-    lengthen the Parquet writer's thread: the pieces written are kept (pyarrow hands over
-    immutable bytes objects) and :meth:`hash_pending` (after each batch) hashes them, in write
-    order, in the background; :meth:`hexdigest` waits for it. At most two batches' pieces
-    are held at a time.
-    """
-
-    def __init__(self, fh) -> None:  # noqa: ANN001 - any binary file object
-        self._fh = fh
-        self._digest = hashlib.sha256()
-        self._hasher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-hash")
-        self._pieces: list[bytes] = []
-        self._pending: Future | None = None
-        self.size = 0
-        self.closed = False
-
-    def write(self, data) -> int:  # noqa: ANN001 - bytes-like
-        # anything but bytes may be a buffer reused after this call: copied first
-        piece = data if isinstance(data, bytes) else bytes(data)
-        self.size += len(piece)
-        self._pieces.append(piece)
-        return self._fh.write(piece)
-
-    def _update(self, pieces: list[bytes]) -> None:
-        for piece in pieces:
-            self._digest.update(piece)
-
-    def hash_pending(self) -> None:
-        """Hash the pieces written so far in the background (after the previous ones)."""
-        if not self._pieces:
-            return
-        if self._pending is not None:
-            self._pending.result()
-        self._pending = self._hasher.submit(self._update, self._pieces)
-        self._pieces = []
-
-    def hexdigest(self) -> str:
-        """SHA-256 of everything written (waits for the hash thread)."""
-        self.hash_pending()
-        if self._pending is not None:
-            self._pending.result()
-            self._pending = None
-        self._hasher.shutdown(wait=True)
-        return self._digest.hexdigest()
-
-    def discard(self) -> None:
-        """Stop the hash thread (the file is being dropped)."""
-        self._pieces = []
-        self._hasher.shutdown(wait=True, cancel_futures=True)
-
-    def tell(self) -> int:
-        return self.size
-
-    def flush(self) -> None:
-        self._fh.flush()
-
-    def writable(self) -> bool:
-        return True
-
-    def seekable(self) -> bool:
-        return False
-
-    def readable(self) -> bool:
-        return False
-
-    def close(self) -> None:
-        # pyarrow closes the file it writes to; the writer fsyncs and closes the real one
-        self.closed = True
+def _mtime(info: Mapping[str, Any]) -> float | None:
+    """Modification time [s since the epoch] of an fsspec ``info``/``find`` entry, if known."""
+    for name in ("mtime", "LastModified", "last_modified", "created"):
+        value = info.get(name)
+        if value is None:
+            continue
+        if hasattr(value, "timestamp"):
+            return float(value.timestamp())
+        with contextlib.suppress(TypeError, ValueError):
+            return float(value)
+    return None
 
 
-class _FsspecSink:
-    """Any fsspec store: Parquet written through a Python file object that hashes the bytes."""
+@dataclass(frozen=True)
+class GcPlan:
+    """What gc would remove, and the unreferenced files it keeps with the reason."""
 
-    def __init__(self, store: TimeHistoryStore, tmp: str) -> None:
-        self._fh = store.fs.open(store._full(tmp), "wb")
-        self._hashing = _HashingFile(self._fh)
-        self.where: Any = self._hashing
-
-    def after_batch(self) -> None:
-        self._hashing.hash_pending()
-
-    def finish(self) -> tuple[str, int]:
-        """(SHA-256, size) once the Parquet writer is closed; the data is fsynced (local)."""
-        self._fh.flush()
-        if hasattr(self._fh, "fileno"):
-            with contextlib.suppress(OSError, ValueError, NotImplementedError):
-                os.fsync(self._fh.fileno())
-        self._fh.close()
-        return self._hashing.hexdigest(), self._hashing.size
-
-    def discard(self) -> None:
-        try:
-            self._fh.close()
-        finally:
-            self._hashing.discard()
+    remove: list[str]
+    kept: dict[str, str]
 
 
-class _LocalSink:
-    """A local folder: Arrow writes the file itself (no Python, no GIL, per write), and the
-    bytes are hashed behind it by reading them back from the page cache in a thread of its
-    own, batch by batch. The data written so far is also sent to disk in the background
-    (fdatasync, one at a time), so that the fsync before the rename has little left."""
-
-    def __init__(self, store: TimeHistoryStore, tmp: str) -> None:
-        self.where: Any = store._full(tmp)
-        self._fd: int | None = None
-        self._digest = hashlib.sha256()
-        self._hashed = 0
-        self._buf = bytearray(1 << 22)
-        self._hasher = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-hash")
-        self._syncer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ftdb-store-sync")
-        self._hash: Future | None = None
-        self._sync: Future | None = None
-
-    def opened(self) -> None:
-        """The Parquet writer has created the file: open it for reading back and syncing."""
-        self._fd = os.open(self.where, os.O_RDWR)
-
-    def _hash_to(self, end: int) -> None:
-        assert self._fd is not None
-        view = memoryview(self._buf)
-        while self._hashed < end:
-            n = os.preadv(self._fd, [view[: min(len(view), end - self._hashed)]], self._hashed)
-            if n <= 0:
-                raise OSError(f"store file {self.where} shorter than written ({self._hashed})")
-            self._digest.update(view[:n])
-            self._hashed += n
-
-    def after_batch(self) -> None:
-        assert self._fd is not None
-        end = os.fstat(self._fd).st_size  # bytes before it are final: Parquet only appends
-        if self._hash is not None:
-            self._hash.result()
-        self._hash = self._hasher.submit(self._hash_to, end)
-        if hasattr(os, "fdatasync") and (self._sync is None or self._sync.done()):
-            self._sync = self._syncer.submit(os.fdatasync, self._fd)
-
-    def _stop(self) -> None:
-        for fut in (self._hash, self._sync):
-            if fut is not None:
-                with contextlib.suppress(OSError):  # the final fsync reports real trouble
-                    fut.result()
-        self._hash = self._sync = None
-        self._hasher.shutdown(wait=True)
-        self._syncer.shutdown(wait=True)
-
-    def finish(self) -> tuple[str, int]:
-        assert self._fd is not None
-        try:
-            if self._hash is not None:
-                self._hash.result()  # a failed read-back is an error, not a wrong hash
-            self._stop()
-            size = os.fstat(self._fd).st_size
-            self._hash_to(size)
-            os.fsync(self._fd)
-        finally:
-            os.close(self._fd)
-            self._fd = None
-        return self._digest.hexdigest(), size
-
-    def discard(self) -> None:
-        try:
-            self._stop()
-        finally:
-            if self._fd is not None:
-                os.close(self._fd)
-                self._fd = None
-
-
-class StoreWriter:
-    """Write one store file batch by batch; the key is known only at :meth:`close`."""
-
-    def __init__(self, store: TimeHistoryStore, schema: pa.Schema) -> None:
-        self._store = store
-        self._schema = schema
-        self._tmp = f"{_TMP_DIR}/{uuid.uuid4().hex}.parquet.partial"
-        self._sink: _LocalSink | _FsspecSink = (
-            _LocalSink(store, self._tmp) if store.is_local else _FsspecSink(store, self._tmp)
-        )
-        float_cols = [f.name for f in schema if pa.types.is_floating(f.type)]
-        try:
-            self._writer = pq.ParquetWriter(
-                self._sink.where,
-                schema,
-                compression="zstd",
-                use_dictionary=False,
-                column_encoding=dict.fromkeys(float_cols, "BYTE_STREAM_SPLIT") | {TIME: "PLAIN"},
-                write_statistics=True,
-            )
-            if isinstance(self._sink, _LocalSink):
-                self._sink.opened()
-        except BaseException:
-            self._sink.discard()
-            raise
-        self._rows = 0
-        self._t_first: int | None = None
-        self._t_last: int | None = None
-        self.result: StoredFile | None = None
-
-    def write(self, table: pa.Table | pa.RecordBatch) -> None:
-        """Append rows (times must continue to increase)."""
-        if table.num_rows == 0:
-            return
-        if not table.schema.equals(self._schema, check_metadata=False):
-            table = table.select(self._schema.names).cast(self._schema)
-        t = table.column(TIME)
-        if self._t_first is None:
-            self._t_first = int(t[0].as_py())
-        self._t_last = int(t[-1].as_py())
-        if isinstance(table, pa.RecordBatch):
-            table = pa.Table.from_batches([table])
-        self._writer.write_table(table, row_group_size=ROW_GROUP_ROWS)
-        self._sink.after_batch()
-        self._rows += table.num_rows
-
-    def close(self) -> StoredFile:
-        """Finish the file, hash it, fsync it and move it to its content address."""
-        self._writer.close()
-        sha, size = self._sink.finish()
-        key = f"{sha[:2]}/{sha}.parquet"
-        full = self._store._full(key)
-        if self._store.fs.exists(full):
-            self._store.fs.rm(self._store._full(self._tmp))
-        else:
-            self._store.fs.makedirs(self._store._full(sha[:2]), exist_ok=True)
-            self._store.fs.mv(self._store._full(self._tmp), full)
-        self.result = StoredFile(key, sha, size, self._rows, self._t_first or 0, self._t_last or 0)
-        return self.result
-
-    def abort(self) -> None:
-        """Drop the partial file."""
-        try:
-            self._writer.close()
-        finally:
-            self._sink.discard()
-            if self._store.fs.exists(self._store._full(self._tmp)):
-                self._store.fs.rm(self._store._full(self._tmp))
-
-    def __enter__(self) -> StoreWriter:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
+#: fsspec options per protocol: object stores list afresh (other processes write there too)
+_STORAGE_OPTIONS = {"s3": {"use_listings_cache": False}, "s3a": {"use_listings_cache": False}}
 
 
 class TimeHistoryStore:
-    """The store at a URL or local folder (anything fsspec opens)."""
+    """The store at a URL or local folder (anything fsspec opens).
 
-    def __init__(self, url: str) -> None:
+    ``verify`` is the default check of :meth:`read` (``full``, ``quick`` or ``off``; see
+    ``ftdb.store_integrity``). Object storage takes its endpoint and credentials from the
+    AWS SDK's settings (``AWS_ENDPOINT_URL_S3``, ``AWS_ACCESS_KEY_ID``, ...)."""
+
+    def __init__(self, url: str, *, verify: str = "full") -> None:
         self.url = url
-        self.fs, root = fsspec.core.url_to_fs(url)
+        self.verify = check_mode(verify)
+        protocol = fsspec.core.split_protocol(url)[0] or "file"
+        self.fs, root = fsspec.core.url_to_fs(url, **_STORAGE_OPTIONS.get(protocol, {}))
         self.root = root.rstrip("/")
         # a local folder: Arrow writes the files itself (see StoreWriter; needs os.preadv to
         # hash them behind the writer, which POSIX systems have)
@@ -411,6 +215,58 @@ class TimeHistoryStore:
 
     def _full(self, key: str) -> str:
         return f"{self.root}/{key}"
+
+    @contextlib.contextmanager
+    def _open(self, key: str, verify: str | None = None, size: int | None = None):
+        """The file, checked as ``verify`` says (default :attr:`verify`), as a file object
+        for pyarrow; StoreIntegrityError (StoreFileMissing) when the check fails."""
+        mode = self.verify if verify is None else check_mode(verify)
+        full = self._full(key)
+        if self.is_local:
+            try:
+                fh = open(full, "rb")  # noqa: SIM115 - closed below
+            except FileNotFoundError:
+                raise StoreFileMissing(key) from None
+            try:
+                st = os.fstat(fh.fileno())
+                if mode != "off":
+                    check_size(key, st.st_size, size)
+                sig = local_signature(st)
+                if mode == "full" and not VERIFIED.ok(full, sig):
+                    check_hash(key, sha256_of(fh)[0])
+                    VERIFIED.add(full, sig)
+                    fh.seek(0)
+                yield fh
+            finally:
+                fh.close()
+            return
+        try:
+            info = self.fs.info(full)
+        except FileNotFoundError:
+            raise StoreFileMissing(key) from None
+        if mode != "off":
+            check_size(key, int(info["size"]), size)
+        sig = signature(info)
+        if mode == "full" and not VERIFIED.ok(full, sig):
+            data = self.fs.cat_file(full)  # the bytes hashed are the bytes parsed
+            check_hash(key, hashlib.sha256(data).hexdigest())
+            VERIFIED.add(full, sig)
+            yield pa.BufferReader(data)
+            return
+        with self.fs.open(full, "rb") as fh:
+            yield fh
+
+    def verify_file(self, key: str, *, quick: bool = False, size: int | None = None) -> int:
+        """Check one file now (every byte unless ``quick``; the per-process cache is not
+        trusted); its size in bytes. StoreIntegrityError (StoreFileMissing) when it fails."""
+        VERIFIED.forget(self._full(key))
+        with self._open(key, "quick" if quick else "full", size) as fh:
+            try:
+                pf = pq.ParquetFile(fh)
+                _ = pf.metadata
+            except (pa.ArrowException, OSError) as exc:
+                raise StoreIntegrityError(key, "unreadable", f"Parquet: {exc}") from None
+        return int(self.fs.info(self._full(key))["size"])
 
     def open_writer(self, schema: pa.Schema) -> StoreWriter:
         """A writer for a file of the given schema (see :func:`make_schema`)."""
@@ -427,9 +283,12 @@ class TimeHistoryStore:
         return self.fs.exists(self._full(key))
 
     def schema(self, key: str) -> pa.Schema:
-        """The file's Arrow schema with channel metadata."""
-        with self.fs.open(self._full(key), "rb") as fh:
-            return pq.read_schema(fh)
+        """The file's Arrow schema with channel metadata (the footer only: not hashed)."""
+        with self._open(key, "off") as fh:
+            try:
+                return pq.read_schema(fh)
+            except (pa.ArrowException, OSError) as exc:
+                raise StoreIntegrityError(key, "unreadable", f"Parquet: {exc}") from None
 
     def channel_meta(self, key: str) -> dict[str, ChannelMeta]:
         """Channel metadata (unit, source name, derived) of each column but time."""
@@ -441,18 +300,25 @@ class TimeHistoryStore:
         channels: Iterable[str] | None = None,
         t0_ns: int | None = None,
         t1_ns: int | None = None,
+        *,
+        verify: str | None = None,
+        size: int | None = None,
     ) -> pa.Table:
         """Read a channel subset over [t0_ns, t1_ns] (inclusive), touching only the row groups
-        that overlap the window."""
+        that overlap the window, after the ``verify`` check (default :attr:`verify`; ``size``:
+        the size the catalog recorded, checked when given)."""
         cols = None if channels is None else [TIME, *[c for c in channels if c != TIME]]
-        with self.fs.open(self._full(key), "rb") as fh:
-            pf = pq.ParquetFile(fh)
-            groups = self._row_groups(pf, t0_ns, t1_ns)
-            if not groups:
-                schema = pf.schema_arrow
-                empty = schema if cols is None else pa.schema([schema.field(c) for c in cols])
-                return empty.empty_table()
-            table = pf.read_row_groups(groups, columns=cols)
+        with self._open(key, verify, size) as fh:
+            try:
+                pf = pq.ParquetFile(fh)
+                groups = self._row_groups(pf, t0_ns, t1_ns)
+                if not groups:
+                    schema = pf.schema_arrow
+                    empty = schema if cols is None else pa.schema([schema.field(c) for c in cols])
+                    return empty.empty_table()
+                table = pf.read_row_groups(groups, columns=cols)
+            except (pa.ArrowException, OSError) as exc:
+                raise StoreIntegrityError(key, "unreadable", f"Parquet: {exc}") from None
         if t0_ns is not None or t1_ns is not None:
             t = column_numpy(table, TIME)
             lo = 0 if t0_ns is None else int(np.searchsorted(t, t0_ns, side="left"))
@@ -481,42 +347,129 @@ class TimeHistoryStore:
         channels: Iterable[str] | None = None,
         t0: float | None = None,
         t1: float | None = None,
+        *,
+        verify: str | None = None,
+        size: int | None = None,
     ):
-        """Read as a pandas DataFrame indexed by time in seconds; window bounds in seconds."""
+        """Read as a pandas DataFrame indexed by time in seconds; window bounds in seconds
+        (checks as :meth:`read`)."""
         t0_ns = None if t0 is None else int(round(t0 * 1e9))
         t1_ns = None if t1 is None else int(round(t1 * 1e9))
-        table = self.read(key, channels, t0_ns, t1_ns)
+        table = self.read(key, channels, t0_ns, t1_ns, verify=verify, size=size)
         df = table.to_pandas()
         df.index = df.pop(TIME).to_numpy() / 1e9
         df.index.name = "time"
         return df
 
+    def listing(self) -> dict[str, float | None]:
+        """Every file under the root: key -> modification time [s since the epoch] or None."""
+        with contextlib.suppress(Exception):
+            self.fs.invalidate_cache(self.root)
+        out: dict[str, float | None] = {}
+        for path, info in self.fs.find(self.root, detail=True).items():
+            rel = path[len(self.root) :].lstrip("/") if path.startswith(self.root) else path
+            out[rel] = _mtime(info)
+        return out
+
     def keys(self) -> list[str]:
         """Every content-addressed file key in the store."""
-        out = []
-        for path in self.fs.find(self.root):
-            rel = path[len(self.root) :].lstrip("/") if path.startswith(self.root) else path
-            if rel.endswith(".parquet") and not rel.startswith(_TMP_DIR + "/"):
-                out.append(rel)
-        return sorted(out)
+        return sorted(
+            k for k in self.listing() if k.endswith(".parquet") and not k.startswith(_TMP_DIR + "/")
+        )
 
     def partials(self) -> list[str]:
         """Temporary files left by interrupted writes."""
-        tmp = self._full(_TMP_DIR)
-        if not self.fs.exists(tmp):
-            return []
-        return sorted(f"{_TMP_DIR}/{p.rsplit('/', 1)[-1]}" for p in self.fs.ls(tmp, detail=False))
+        return sorted(k for k in self.listing() if k.startswith(_TMP_DIR + "/"))
 
     def delete(self, key: str) -> None:
-        self.fs.rm(self._full(key))
+        full = self._full(key)
+        VERIFIED.forget(full)
+        self.fs.rm(full)
 
-    def gc(self, referenced: set[str], *, dry_run: bool = False) -> list[str]:
-        """Remove files no catalog row references, and partial files; returns what was removed."""
-        orphans = [k for k in self.keys() if k not in referenced] + self.partials()
-        if not dry_run:
-            for key in orphans:
-                self.delete(key)
-        return orphans
+    def modified(self, key: str) -> float | None:
+        """A file's modification time [s since the epoch] now (None when unknown or absent)."""
+        with contextlib.suppress(Exception):
+            self.fs.invalidate_cache(self._full(key))
+        try:
+            return _mtime(self.fs.info(self._full(key)))
+        except FileNotFoundError:
+            return None
+
+    def gc_plan(
+        self,
+        referenced: set[str],
+        *,
+        grace_s: float = 0.0,
+        protect_since: float | None = None,
+        now: float | None = None,
+        listing: Mapping[str, float | None] | None = None,
+    ) -> GcPlan:
+        """The files gc removes: store files and partials no catalog row references, except
+        those modified less than ``grace_s`` ago or at or after ``protect_since`` [s since the
+        epoch: the start of the oldest running writer's lease]; a file of unknown age is kept
+        when either protection applies. ``listing``: a :meth:`listing` taken before (gc lists
+        the files before it reads leases and references: a file it sees was written under a
+        lease it then sees, or belongs to a transaction that has ended)."""
+        now = time.time() if now is None else now
+        listing = self.listing() if listing is None else listing
+        remove: list[str] = []
+        kept: dict[str, str] = {}
+        for key, mtime in sorted(listing.items()):
+            partial = key.startswith(_TMP_DIR + "/")
+            if key in referenced or not (partial or key.endswith(".parquet")):
+                continue
+            reason = self._protected(mtime, grace_s, protect_since, now)
+            if reason:
+                kept[key] = reason
+            else:
+                remove.append(key)
+        return GcPlan(remove, kept)
+
+    @staticmethod
+    def _protected(
+        mtime: float | None, grace_s: float, protect_since: float | None, now: float
+    ) -> str | None:
+        if protect_since is not None and (mtime is None or mtime >= protect_since):
+            return "written during a running ingest (lease)"
+        if grace_s > 0 and (mtime is None or now - mtime < grace_s):
+            return f"younger than the grace period ({grace_s:g} s)"
+        return None
+
+    def gc(
+        self,
+        referenced: set[str],
+        *,
+        dry_run: bool = False,
+        grace_s: float = 0.0,
+        protect_since: float | None = None,
+    ) -> list[str]:
+        """Remove files no catalog row references, and partial files, but not those
+        :meth:`gc_plan` protects (each is looked at again just before it goes); returns what
+        was (or, ``dry_run``, would be) removed."""
+        plan = self.gc_plan(referenced, grace_s=grace_s, protect_since=protect_since)
+        return (
+            plan.remove
+            if dry_run
+            else self.remove_unless_protected(
+                plan.remove, grace_s=grace_s, protect_since=protect_since
+            )
+        )
+
+    def remove_unless_protected(
+        self, keys: Iterable[str], *, grace_s: float = 0.0, protect_since: float | None = None
+    ) -> list[str]:
+        """Delete ``keys`` (a :meth:`gc_plan`'s), each looked at again just before: one
+        written again since (a fresh modification time) stays; returns what went."""
+        removed = []
+        for key in keys:
+            mtime = self.modified(key)
+            if mtime is None and not self.exists(key):
+                continue
+            if self._protected(mtime, grace_s, protect_since, time.time()):
+                continue  # rewritten since it was listed (same bytes written again)
+            self.delete(key)
+            removed.append(key)
+        return removed
 
 
 # ------------------------------------------------------------------------------ segments

@@ -35,6 +35,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from ftdb.leases import StoreLeaseHolder
+from ftdb.permissions import check as check_permission
 from ingest import post_steps
 from ingest.conventions import aircraft_sign_convention, apply_sign_conventions
 from ingest.derived import assumption_checks
@@ -181,9 +183,11 @@ def ingest_path(
     # them all (about 0.1 s per hour of data in segmentation); put back at the end
     gc.freeze()
     try:
-        return _ingest(
-            catalog, p, identity, aircraft, flight, profile, options, fmt, report, t_start
-        )
+        # announced to `ftdb store gc` before the first file is written, until the commit
+        with StoreLeaseHolder(catalog.engine, f"ingest {p.name}", holder=catalog.settings.user):
+            return _ingest(
+                catalog, p, identity, aircraft, flight, profile, options, fmt, report, t_start
+            )
     except Duplicate:
         return skipped()
     except IngestError:
@@ -620,6 +624,7 @@ def ingest_paths(
 
     A folder named that does not exist is a failed result too.
     """
+    check_permission(catalog, "ingest")  # a viewer is refused before any file is read
     results: list[IngestResult] = []
     for f in iter_files(paths):
         t0 = time.perf_counter()

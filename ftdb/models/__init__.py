@@ -8,6 +8,7 @@ from ftdb.models.campaign import Campaign, TestPoint
 from ftdb.models.flight import Channel, Flight, Record, RecordFile
 from ftdb.models.maneuver import CheckResult, Maneuver
 from ftdb.models.people import AuditEntry, User
+from ftdb.models.store import StoreLease
 
 __all__ = [
     "AeroDatabase",
@@ -29,6 +30,7 @@ __all__ = [
     "RecordFile",
     "Review",
     "RunInput",
+    "StoreLease",
     "TestPoint",
     "User",
     "utcnow",
