@@ -7,6 +7,7 @@ gives a throwaway database per test, dropped afterwards.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import uuid
 from collections.abc import Iterator
@@ -115,3 +116,41 @@ def demo_catalog(tmp_path_factory: pytest.TempPathFactory) -> DemoCatalog:
     summary = run_demo(cat, root / "demo", quick=True, say=lambda _msg: None)
     cat.close()
     return DemoCatalog(root, url, data, root / "demo", summary.__dict__)
+
+
+@pytest.fixture(scope="session")
+def s3_endpoint() -> Iterator[str]:
+    """A local S3 server for the session (``tests/s3_server.py``: ``FTDB_TEST_S3`` or moto in
+    server mode on 127.0.0.1)."""
+    from tests.s3_server import s3_server
+
+    with s3_server() as endpoint:
+        yield endpoint
+
+
+@pytest.fixture(params=["folder", "s3"])
+def store_url(request: pytest.FixtureRequest, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    """A fresh, empty store URL: a folder, or a bucket of its own on the local S3 server (the
+    AWS settings that reach it are put in the environment, for subprocesses too)."""
+    if request.param == "folder":
+        return (tmp_path / "store-folder").as_posix()
+    from tests.s3_server import new_store_url, s3_environment
+
+    for key, value in s3_environment(request.getfixturevalue("s3_endpoint")).items():
+        monkeypatch.setenv(key, value)
+    return new_store_url()
+
+
+@pytest.fixture
+def store_catalog(
+    settings_env: str, store_url: str, monkeypatch: pytest.MonkeyPatch
+) -> Iterator[Catalog]:
+    """``catalog`` with its store at ``store_url`` (folder or S3; ``FTDB_DATA`` set to it)."""
+    monkeypatch.setenv("FTDB_DATA", store_url)
+    cat = Catalog(load_settings())
+    cat.init()
+    yield cat
+    cat.close()
+    if store_url.startswith("s3://"):
+        with contextlib.suppress(Exception):
+            cat.store.fs.rm(store_url.split("/")[2], recursive=True)

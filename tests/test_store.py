@@ -1,4 +1,6 @@
-"""Time-history store: exact window/subset reads, bit-exact floats, atomic writes, gc."""
+"""Time-history store: exact window/subset reads, bit-exact floats, atomic writes, gc.
+
+Each test runs on a local folder and on a bucket of the local S3 server (``store_url``)."""
 
 from __future__ import annotations
 
@@ -27,12 +29,13 @@ def _data(n: int = 300_000, rate: float = 100.0, seed: int = 1):
     return t, cols
 
 
-def test_window_and_subset_read_exact(tmp_path: Path) -> None:
-    store = TimeHistoryStore(tmp_path.as_posix())
-    t, cols = _data()
+def test_window_and_subset_read_exact(store_url: str) -> None:
+    store = TimeHistoryStore(store_url)
+    t, cols = _data(n=300_000 if store.is_local else 140_000)
     meta = {"c1": ChannelMeta(unit="rad", source_name="AOA", source_unit="deg")}
     f = store.write(make_table(t, cols, meta))
     t0, t1 = seconds_to_ns(1234.56), seconds_to_ns(1300.0)
+    assert t[-1] > t1
     table = store.read(f.path, ["c1", "c3"], t0, t1)
     sel = (t >= t0) & (t <= t1)
     assert table.column_names == ["time", "c1", "c3"]
@@ -43,8 +46,8 @@ def test_window_and_subset_read_exact(tmp_path: Path) -> None:
     assert store.channel_meta(f.path)["c1"] == meta["c1"]
 
 
-def test_floats_round_trip_bit_exact(tmp_path: Path) -> None:
-    store = TimeHistoryStore(tmp_path.as_posix())
+def test_floats_round_trip_bit_exact(store_url: str) -> None:
+    store = TimeHistoryStore(store_url)
     t, cols = _data(n=5000)
     f = store.write(make_table(t, cols))
     table = store.read(f.path)
@@ -62,8 +65,8 @@ def test_window_read_touches_only_overlapping_row_groups(tmp_path: Path) -> None
     assert groups == [0]
 
 
-def test_file_layout(tmp_path: Path) -> None:
-    store = TimeHistoryStore(tmp_path.as_posix())
+def test_file_layout(store_url: str) -> None:
+    store = TimeHistoryStore(store_url)
     t, cols = _data(n=1000)
     f = store.write(make_table(t, cols))
     md = pq.ParquetFile(store.fs.open(store._full(f.path), "rb")).metadata
@@ -77,7 +80,8 @@ def test_file_layout(tmp_path: Path) -> None:
     assert store.keys() == [f.path]
 
 
-def test_killed_writer_leaves_no_row_and_gc_removes_orphans(catalog: Catalog) -> None:
+def test_killed_writer_leaves_no_row_and_gc_removes_orphans(store_catalog: Catalog) -> None:
+    catalog = store_catalog
     script = textwrap.dedent(
         """
         import os, signal
@@ -104,13 +108,15 @@ def test_killed_writer_leaves_no_row_and_gc_removes_orphans(catalog: Catalog) ->
     with catalog.session() as s:
         assert s.query(Record).count() == 0
     assert len(catalog.store.keys()) == 1
-    assert len(catalog.store.partials()) == 1
+    partials = 1 if catalog.store.is_local else 0  # an S3 upload shows once complete
+    assert len(catalog.store.partials()) == partials
     removed = catalog.gc_store()
-    assert len(removed) == 2
+    assert len(removed) == 1 + partials
     assert catalog.store.keys() == [] and catalog.store.partials() == []
 
 
-def test_gc_keeps_referenced_files(catalog: Catalog) -> None:
+def test_gc_keeps_referenced_files(store_catalog: Catalog) -> None:
+    catalog = store_catalog
     from ftdb.models import Record, RecordFile
 
     t = seconds_to_ns(np.arange(10) / 10.0)
@@ -140,31 +146,30 @@ def test_time_channel_name_is_reserved() -> None:
         make_table(np.arange(3), {"time": np.zeros(3)})
 
 
-def test_content_address_is_the_sha256_of_the_file_bytes(tmp_path: Path) -> None:
+def test_content_address_is_the_sha256_of_the_file_bytes(store_url: str) -> None:
     import hashlib
 
-    store = TimeHistoryStore(tmp_path.as_posix())
+    store = TimeHistoryStore(store_url)
     t, cols = _data(n=200_000)
     with store.open_writer(make_table(t[:1], {k: v[:1] for k, v in cols.items()}).schema) as w:
         for lo in range(0, t.size, 70_000):  # several batches, several row groups
             w.write(
                 make_table(t[lo : lo + 70_000], {k: v[lo : lo + 70_000] for k, v in cols.items()})
             )
-    data = (tmp_path / w.result.path).read_bytes()
+    data = store.fs.cat_file(store._full(w.result.path))
     assert w.result.sha256 == hashlib.sha256(data).hexdigest()
     assert w.result.size_bytes == len(data) and w.result.n_rows == t.size
     table = store.read(w.result.path)
     assert table.column("c2").to_numpy().tobytes() == cols["c2"].tobytes()
 
 
-@pytest.mark.parametrize("url", ["local", "memory://ftdb-store-test"])
-def test_writer_hash_and_abort_on_local_and_fsspec_stores(tmp_path: Path, url: str) -> None:
+def test_writer_hash_and_abort_on_local_and_fsspec_stores(store_url: str) -> None:
     # a local folder is written by Arrow and hashed by reading back; other fsspec stores are
     # written through Python: both give the SHA-256 of the bytes, and abort leaves nothing
     import hashlib
 
-    store = TimeHistoryStore(tmp_path.as_posix() if url == "local" else url)
-    assert store.is_local == (url == "local")
+    store = TimeHistoryStore(store_url)
+    assert store.is_local == store_url.startswith("/")
     t, cols = _data(n=150_000)
     schema = make_table(t[:1], {k: v[:1] for k, v in cols.items()}).schema
     with store.open_writer(schema) as w:
@@ -177,8 +182,9 @@ def test_writer_hash_and_abort_on_local_and_fsspec_stores(tmp_path: Path, url: s
     before = store.keys()
     w2 = store.open_writer(schema)
     w2.write(make_table(t[:1000], {k: v[:1000] for k, v in cols.items()}))
-    assert len(store.partials()) == 1
+    # object storage has no partial objects: an upload shows only once it is complete
+    assert len(store.partials()) == (1 if store.is_local else 0)
     w2.abort()
     assert store.partials() == [] and store.keys() == before
-    if url != "local":
+    if not store.is_local:
         store.fs.rm(store.root, recursive=True)
