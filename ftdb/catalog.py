@@ -98,7 +98,7 @@ class PermissionDenied(CatalogError):
     """The user's role does not allow the change (ftdb.vocab.ROLES)."""
 
 
-# Roles that may change or delete catalog rows (a viewer only reads).
+# Roles that may change or delete catalog rows (a viewer only reads; ftdb.permissions).
 EDITOR_ROLES = ("engineer", "reviewer", "admin")
 
 
@@ -147,6 +147,9 @@ class Catalog:
         self.engine = engine or make_engine(settings.url)
         self._sessions = make_sessionmaker(self.engine)
         self._store: TimeHistoryStore | None = None
+        from ftdb import permissions
+
+        permissions.install(self._sessions)  # every write checks the acting user's role
 
     @classmethod
     def open(cls, *, url: str | None = None, data: str | None = None) -> Catalog:
@@ -161,14 +164,23 @@ class Catalog:
 
     @property
     def user(self) -> str:
-        return self.settings.user
+        """The name writes are recorded under (ftdb.permissions.identity)."""
+        from ftdb.permissions import identity
+
+        return identity(self)
 
     # -- schema -------------------------------------------------------------------------
-    def init(self) -> None:
-        """Create or upgrade the schema to head and make sure the store folder exists."""
+    def init(self, revision: str = "head") -> None:
+        """Create or upgrade the schema (default: to head) and make sure the store folder
+        exists. Upgrading a catalog that has an admin needs an admin; the one who creates a
+        catalog (or first upgrades one without an admin) becomes its admin."""
         from ftdb import migrate  # Alembic loads only when the schema is touched
+        from ftdb.db_roles import after_upgrade, check_can_migrate
 
-        migrate.upgrade(self.engine)
+        check_can_migrate(self)
+        migrate.upgrade(self.engine, revision)
+        if migrate.is_current(self.engine):
+            after_upgrade(self)
         _ = self.store
 
     def require_current(self) -> None:
@@ -196,6 +208,7 @@ class Catalog:
     def session(self) -> Iterator[Session]:
         """A session in one transaction: commit on success, roll back on any error."""
         with self._sessions() as s, s.begin():
+            s.info["ftdb_catalog"] = self  # writes are checked (ftdb.permissions.install)
             yield s
 
     def close(self) -> None:
@@ -203,21 +216,26 @@ class Catalog:
 
     # -- users and audit ----------------------------------------------------------------
     def get_user(self, s: Session, name: str | None = None, role: str = "engineer") -> User:
-        """The user of that name (default: the settings' user), created on first use."""
-        name = name or self.user
-        user = s.scalar(select(User).where(User.name == name))
-        if user is None:
-            user = User(name=name, role=role)
-            s.add(user)
-            s.flush()
-        return user
+        """The acting user (``name`` None; ftdb.permissions.acting_user), or the user of that
+        name, created with ``role`` on first use (creating users needs an admin)."""
+        from ftdb.permissions import acting_user
+
+        if name is None:
+            return acting_user(self, s)
+        from ftdb.races import insert_missing  # two first commands of a new user at once
+
+        return insert_missing(s, User, {"name": name, "role": role}, ("name",))[0]
+
+    def require(self, s: Session, action: str, user: str | None = None) -> User:
+        """The acting user, whose role must allow ``action`` (ftdb.permissions.ACTIONS)."""
+        from ftdb.permissions import require
+
+        return require(self, s, action, user=user)
 
     def require_editor(self, s: Session, user: str | None = None) -> User:
-        """The user, who must have a role that may change catalog rows (not a viewer)."""
-        u = self.get_user(s, user)
-        if u.role not in EDITOR_ROLES:
-            raise PermissionDenied(f"user {u.name!r} ({u.role}) may not change the catalog")
-        return u
+        """The acting user, who must have a role that may change catalog rows (not a viewer);
+        ``user``: act for that user (an admin only, ftdb.permissions)."""
+        return self.require(s, "edit", user)
 
     def audit(
         self,
@@ -228,11 +246,15 @@ class Catalog:
         changes: dict[str, Any],
         user: str | None = None,
     ) -> AuditEntry:
-        """Append one entry to the audit log in the caller's transaction."""
-        u = self.get_user(s, user)
+        """Append one entry to the audit log in the caller's transaction: the acting user
+        (``user``: acting for them, ftdb.permissions) and the real login."""
+        from ftdb.permissions import acting_user, login
+
+        u = acting_user(self, s, user)
         entry = AuditEntry(
             user_id=u.id,
             user_name=u.name,
+            login=login(self),
             entity=entity,
             entity_id=entity_id,
             action=action,
@@ -256,8 +278,9 @@ class Catalog:
             if entity_id is not None:
                 q = q.where(AuditEntry.entity_id == entity_id)
             return [
-                {"id": e.id, "at": e.at, "user": e.user_name, "entity": e.entity,
-                 "entity_id": e.entity_id, "action": e.action, "changes": e.changes}
+                {"id": e.id, "at": e.at, "user": e.user_name, "login": e.login,
+                 "entity": e.entity, "entity_id": e.entity_id, "action": e.action,
+                 "changes": e.changes}
                 for e in s.scalars(q)
             ]  # fmt: skip
 
@@ -271,12 +294,13 @@ class Catalog:
         name = definition["name"]
         geom = definition["geometry"]
         with self.session() as s:
-            ac = s.scalar(select(Aircraft).where(Aircraft.name == name))
-            if ac is not None and not replace:
+            self.require(s, "edit")
+            from ftdb.races import insert_missing  # two `aircraft add` at once: one adds it
+
+            ref = {f"{k}_ref": float(geom[g]) for k, g in (("s", "s"), ("b", "b"), ("c", "cbar"))}
+            ac, created = insert_missing(s, Aircraft, {"name": name, **ref}, ("name",))
+            if not created and not replace:
                 raise RequestError(f"aircraft {name!r} exists (use --replace to update it)")
-            if ac is None:
-                ac = Aircraft(name=name)
-                s.add(ac)
             ac.type = definition.get("type", "")
             ac.registration = definition.get("registration", "")
             ac.hq_class = str(definition.get("hq_class", "I"))
@@ -370,14 +394,10 @@ class Catalog:
         self, s: Session, aircraft: Aircraft, sortie: str, **fields: Any
     ) -> Flight:
         """The flight of that aircraft and sortie, created (with the fields) when new."""
-        fl = s.scalar(
-            select(Flight).where(Flight.aircraft_id == aircraft.id, Flight.sortie == sortie)
-        )
-        if fl is None:
-            fl = Flight(aircraft_id=aircraft.id, sortie=sortie, **fields)
-            s.add(fl)
-            s.flush()
-        return fl
+        from ftdb.races import insert_missing  # another ingest may create it at the same time
+
+        values = {"aircraft_id": aircraft.id, "sortie": sortie, **fields}
+        return insert_missing(s, Flight, values, ("aircraft_id", "sortie"))[0]
 
     def list_flights(
         self, aircraft: str | None = None, *, all_versions: bool = False

@@ -6,7 +6,10 @@ Rules (all enforced here, so the CLI and the dashboard refuse the same requests)
 
 - a verdict is one of :data:`REVIEW_VERDICTS`; rejecting (or asking for a repeat) needs a comment;
 - a comment is at most :data:`MAX_COMMENT` characters;
-- only a run that finished (status ``done`` or ``warn``) can be accepted.
+- only a run that finished can be accepted: ``done``, or ``warn`` with the comment saying why
+  its warnings do not matter (never ``running``, ``failed`` or ``abandoned``);
+- rejecting or asking for a repeat needs an engineer, accepting a reviewer (ftdb.permissions),
+  and a run's author cannot accept it or its estimates (four eyes).
 """
 
 from __future__ import annotations
@@ -55,6 +58,11 @@ def check_review(status: str, verdict: str, comment: str | None) -> str:
             f"run status is {status!r}: only a done or warn run can be accepted "
             "(reject it or run the analysis again)"
         )
+    if verdict == "accepted" and status == "warn" and not text:
+        raise RequestError(
+            "the run finished with warnings: accepting it needs a comment saying why they "
+            "do not matter (--comment; see `ftdb runs show`)"
+        )
     return text
 
 
@@ -67,7 +75,10 @@ def add_review(
     estimate_id: int | None = None,
     user: str | None = None,
 ) -> int:
-    """Record a reviewer's verdict on a run (or one of its estimates), audited; returns its id."""
+    """Record a reviewer's verdict on a run (or one of its estimates), audited; returns its
+    id. ``user``: act for that user (an admin only, ftdb.permissions)."""
+    from ftdb.permissions import check_four_eyes, require
+
     with catalog.session() as s:
         run = s.get(AnalysisRun, run_id)
         if run is None:
@@ -77,7 +88,9 @@ def add_review(
             est = s.get(Estimate, estimate_id)
             if est is None or est.run_id != run_id:
                 raise RequestError(f"run {run_id} has no estimate {estimate_id}")
-        reviewer = catalog.get_user(s, user)
+        reviewer = require(catalog, s, "accept" if verdict == "accepted" else "flag", user=user)
+        if verdict == "accepted":
+            check_four_eyes(s, run.created_by, reviewer, f"run {run_id}")
         review = Review(
             run_id=run_id,
             estimate_id=estimate_id,

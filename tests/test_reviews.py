@@ -1,5 +1,6 @@
-"""Reviews in the core (ftdb.reviews): requests that cannot be right are refused in one line,
-estimate verdicts roll up into the run status shown by `runs list`, and `runs show` lists the
+"""Reviews in the core (ftdb.reviews): requests that cannot be right are refused in one line
+(only a finished run can be accepted, a warn run with its warnings answered), estimate verdicts
+roll up into the run status shown by `runs list`, and `runs show` lists the
 reviews with reviewer names and the estimate they apply to."""
 
 from __future__ import annotations
@@ -8,7 +9,7 @@ import pytest
 from sqlalchemy import select
 
 from ftdb.catalog import Catalog, RequestError
-from ftdb.models import AnalysisRun, Estimate, Review
+from ftdb.models import AnalysisRun, Estimate, Review, User
 from ftdb.reviews import MAX_COMMENT, add_review, estimate_name, list_reviews, rollup
 from ftdb.runs import list_runs, run_summary
 from tests.cli_run import run_cli
@@ -39,6 +40,8 @@ def _count(catalog: Catalog) -> int:
         ("done", "accepted", "x" * 50_000, "comment has 50,000 characters; shorten it to at most"),
         ("failed", "accepted", "fine", "run status is 'failed': only a done or warn run"),
         ("running", "accepted", "", "run status is 'running'"),
+        ("abandoned", "accepted", "fine", "run status is 'abandoned'"),
+        ("warn", "accepted", "", "finished with warnings: accepting it needs a comment"),
         ("done", "ok", "", "verdict must be one of accepted, rejected, repeat"),
     ],
 )
@@ -56,8 +59,8 @@ def test_limits_are_inclusive_and_failed_runs_can_be_rejected(catalog: Catalog) 
     run_id, _ = _run(catalog, "failed")
     add_review(catalog, run_id, "rejected", "y" * MAX_COMMENT)  # exactly the limit is stored
     ok_id, _ = _run(catalog, "warn")
-    add_review(catalog, ok_id, "accepted")  # a warn run finished: it can be accepted
-    assert _count(catalog) == 2
+    add_review(catalog, ok_id, "accepted", "drift warning: outside the fit window")
+    assert _count(catalog) == 2  # a warn run finished: accepted with its warning answered
 
 
 def test_estimate_names_carry_the_mach_band_of_a_polar() -> None:
@@ -78,6 +81,8 @@ def test_rollup_words() -> None:
 def test_estimate_verdicts_roll_up_in_runs_list_and_show(catalog: Catalog, capsys) -> None:
     run_id, est = _run(catalog)
     other, _ = _run(catalog)
+    with catalog.session() as s:
+        s.add(User(name="ann", role="reviewer"))
     add_review(catalog, run_id, "accepted", "fits well", user="ann")
     add_review(catalog, run_id, "rejected", "Cma bound too wide", estimate_id=est["Cma"])
     with pytest.raises(RequestError, match=f"run {other} has no estimate {est['Cmq']}"):

@@ -38,6 +38,7 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 from ftdb.catalog import Catalog
+from ftdb.permissions import check as check_permission
 
 __all__ = ["BatchItem", "BatchResult", "WorkerDiedError", "run_batch"]
 
@@ -418,6 +419,7 @@ def run_batch(
         raise EstimationError("run_batch: workers must be at least 1")
     import_plugins(plugins)
     check_request(model=model)
+    check_permission(catalog, "analyse")  # a viewer is refused before any worker starts
     kw: dict[str, Any] = {"model": model, "method": method, "use_compatibility": True, **job,
                           "tags": {"batch": uuid.uuid4().hex}}  # fmt: skip
     ids = list(dict.fromkeys(resolve_maneuvers(catalog, maneuvers)))
