@@ -1,11 +1,12 @@
 """Settings in one place: defaults, then a config file, then environment variables.
 
 Defaults: a SQLite catalog and a local data folder under ``./ftdb-data/``.
-Config file: ``$FTDB_CONFIG`` or ``./ftdb.toml`` (keys ``url``, ``data``, ``user``, strings;
-any other key, a value of another type or a file that is not TOML is refused with
+Config file: ``$FTDB_CONFIG`` or ``./ftdb.toml`` (keys ``url``, ``data``, ``user``, ``units``,
+strings; any other key, a value of another type or a file that is not TOML is refused with
 :class:`SettingsError` naming the file and key).
 Environment: ``FTDB_URL`` (SQLAlchemy URL of the catalog), ``FTDB_DATA`` (store URL or folder),
-``FTDB_USER`` (name recorded in the audit log).
+``FTDB_USER`` (name recorded in the audit log), ``FTDB_UNITS`` (the display unit system of
+tables and CSV: one of ``UNIT_SYSTEMS``, default si).
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 DEFAULT_HOME = Path("ftdb-data")
-KEYS = ("url", "data", "user")
+KEYS = ("url", "data", "user", "units")
+UNIT_SYSTEMS = ("si", "us", "ft-kt-deg")  # display units (app.display.units)
 
 
 # scheme://user:PASSWORD@ (the password ends at the last '@' before the host) and
@@ -71,6 +73,7 @@ class Settings:
     user: str
     config_file: str | None = None
     sources: dict[str, str] = field(default_factory=dict)
+    units: str = "si"
 
     def as_dict(self) -> dict[str, object]:
         """The settings as a plain dict, passwords in URLs redacted (``redacted_url``)."""
@@ -114,6 +117,7 @@ def load_settings(
         "url": f"sqlite:///{(home / 'catalog.db').as_posix()}",
         "data": (home / "store").as_posix(),
         "user": _default_user(),
+        "units": "si",
     }
     sources = dict.fromkeys(values, "default")
     cfg_path = config_file or os.environ.get("FTDB_CONFIG")
@@ -128,7 +132,8 @@ def load_settings(
             if key in cfg:
                 values[key] = str(cfg[key])
                 sources[key] = f"file {path}"
-    for key, env in (("url", "FTDB_URL"), ("data", "FTDB_DATA"), ("user", "FTDB_USER")):
+    for key, env in (("url", "FTDB_URL"), ("data", "FTDB_DATA"), ("user", "FTDB_USER"),
+                     ("units", "FTDB_UNITS")):  # fmt: skip
         if os.environ.get(env):
             values[key] = os.environ[env]
             sources[key] = f"env {env}"
@@ -136,10 +141,16 @@ def load_settings(
         if val is not None:
             values[key] = val
             sources[key] = "argument"
+    if values["units"] not in UNIT_SYSTEMS:
+        raise SettingsError(
+            f"units = {values['units']!r} ({sources['units']}): use one of "
+            f"{', '.join(UNIT_SYSTEMS)}"
+        )
     return Settings(
         url=values["url"],
         data=values["data"],
         user=values["user"],
         config_file=str(cfg_path) if cfg_path else None,
         sources=sources,
+        units=values["units"],
     )
