@@ -1,0 +1,259 @@
+"""Aerodynamic database job: accepted estimates of an aircraft configuration -> fitted and
+fused tables (``analysis.aero``) -> a new version in ``aero_databases`` with the runs used.
+
+An estimate counts when its run's latest run-level review is ``accepted``, its own latest
+review (if any) is not a rejection or repeat, the run did not flag it poorly identified, and
+it has a finite standard error. The bound used is the larger of the run's plain and
+coloured-residual standard errors.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from sqlalchemy import func, select
+
+from analysis.aero.database import POLAR_TERMS, AeroTables, build_tables, predicted_terms
+from analysis.aero.fit import DEFAULT_STEP, OUTLIER_LIMIT, Grid, default_breakpoints
+from analysis.aero.fusion import PRIOR_FLOOR, PRIOR_FRACTION
+from ftdb.catalog import Catalog, RequestError
+from ftdb.estimates import estimates_frame
+from ftdb.models import AeroDatabase, AeroDatabaseRun, AnalysisRun, Estimate, Review
+from ftdb.runs import code_version
+
+#: Axes a table may use (estimates_frame columns).
+AXES = ("alpha", "mach", "altitude", "qbar")
+
+
+def _latest_verdicts(s: Any, run_ids: Sequence[int]) -> dict[tuple[int, int | None], str]:
+    rows = s.execute(
+        select(Review.run_id, Review.estimate_id, Review.verdict)
+        .where(Review.run_id.in_(list(run_ids)))
+        .order_by(Review.id)
+    ).tuples()
+    return {(r, e): v for r, e, v in rows}
+
+
+def accepted_estimates(
+    catalog: Catalog, aircraft: str, configuration: str
+) -> tuple[pd.DataFrame, list[str]]:
+    """The estimates that count (module docstring) with their condition, and notes on what was
+    left out."""
+    frame = estimates_frame(catalog, aircraft=aircraft, status=("done", "warn"))
+    frame = frame[frame["configuration"] == configuration].copy()
+    notes: list[str] = []
+    if frame.empty:
+        return frame, notes
+    run_ids = sorted({int(r) for r in frame["run_id"]})
+    with catalog.session() as s:
+        verdicts = _latest_verdicts(s, run_ids)
+        results = dict(s.execute(select(AnalysisRun.id, AnalysisRun.result)
+                                 .where(AnalysisRun.id.in_(run_ids))).tuples().all())  # fmt: skip
+        extras = dict(s.execute(select(Estimate.id, Estimate.extra)
+                                .where(Estimate.id.in_([int(i) for i in frame["estimate_id"]])))
+                      .tuples().all())  # fmt: skip
+    keep = []
+    for _, r in frame.iterrows():
+        rid, eid = int(r["run_id"]), int(r["estimate_id"])
+        if verdicts.get((rid, None)) != "accepted":
+            keep.append(False)
+            continue
+        own = verdicts.get((rid, eid))
+        poor = (results.get(rid) or {}).get("poorly_identified") or []
+        if own in ("rejected", "repeat"):
+            notes.append(f"run {rid} {r['parameter']}: estimate {own}, left out")
+            keep.append(False)
+        elif r["parameter"] in poor:
+            notes.append(f"run {rid} {r['parameter']}: poorly identified, left out")
+            keep.append(False)
+        else:
+            keep.append(True)
+    frame = frame[keep].copy()
+    corrected = [
+        ((extras.get(int(e)) or {}).get("std_error_corrected")) for e in frame["estimate_id"]
+    ]
+    se = frame["std_error"].to_numpy(float)
+    cse = np.array([np.nan if c is None else float(c) for c in corrected])
+    frame["std_error"] = np.where(np.isfinite(cse), np.fmax(se, cse), se)
+    bad = ~np.isfinite(frame["std_error"].to_numpy(float)) | (frame["std_error"] <= 0)
+    for _, r in frame[bad].iterrows():
+        notes.append(f"run {int(r['run_id'])} {r['parameter']}: no standard error, left out")
+    frame = frame[~bad].copy()
+    # a polar estimate sits at the middle of its Mach band
+    band = (frame["mach_lo"] + frame["mach_hi"]) / 2.0
+    frame["mach"] = np.where(np.isfinite(band), band, frame["mach"])
+    return frame, notes
+
+
+def _grid(
+    axes: Sequence[str], frame: pd.DataFrame, breakpoints: Mapping[str, Sequence[float]]
+) -> Grid:
+    bps = []
+    for a in axes:
+        if a in breakpoints:
+            bps.append(tuple(float(v) for v in breakpoints[a]))
+            continue
+        vals = frame[a].to_numpy(float) if len(frame) else np.array([])
+        if not np.isfinite(vals).any():
+            raise RequestError(
+                f"no accepted estimate has a {a} to place the table's breakpoints; accept runs "
+                f"(ftdb runs review RUN accepted) or give the breakpoints (--breakpoints {a}=...)"
+            )
+        bps.append(default_breakpoints(vals, DEFAULT_STEP[a]))
+    try:
+        return Grid(tuple(axes), tuple(bps))
+    except ValueError as exc:
+        raise RequestError(f"breakpoints: {exc}") from None
+
+
+def build_database(
+    catalog: Catalog,
+    aircraft: str,
+    *,
+    configuration: str | None = None,
+    axes: Sequence[str] = ("alpha", "mach"),
+    breakpoints: Mapping[str, Sequence[float]] | None = None,
+    prior_fraction: float = PRIOR_FRACTION,
+    prior_floor: float = PRIOR_FLOOR,
+    outlier_limit: float = OUTLIER_LIMIT,
+    user: str | None = None,
+) -> dict[str, Any]:
+    """Build and store a new database version; returns its summary (:func:`database_summary`).
+
+    ``configuration`` defaults to the aircraft's first (reference) configuration; ``axes`` the
+    table axes among :data:`AXES`; ``breakpoints`` axis -> values (SI) replacing the default
+    (every 2 deg alpha, 0.05 Mach, 1000 m, 2000 Pa covering the data plus one node each side).
+    Refused (RequestError) when the axes, configuration or prediction cannot give a database.
+    """
+    axes = tuple(axes)
+    bad_axes = [a for a in axes if a not in AXES] or (["(none)"] if not axes else [])
+    if bad_axes or len(set(axes)) != len(axes):
+        raise RequestError(
+            f"axes {', '.join(axes) or '(none)'}: use distinct names of {', '.join(AXES)}"
+        )
+    if not (0 < prior_fraction < 10) or prior_floor <= 0 or outlier_limit <= 0:
+        raise RequestError("prior fraction must be in (0, 10), prior floor and outlier limit > 0")
+    breakpoints = dict(breakpoints or {})
+    unknown = set(breakpoints) - set(axes)
+    if unknown:
+        raise RequestError(
+            f"breakpoints for {', '.join(sorted(unknown))}: not a table axis ({', '.join(axes)})"
+        )
+    with catalog.session() as s:
+        ac = catalog.aircraft(s, aircraft)
+        names = [c.name for c in ac.configurations]
+        config = configuration or (names[0] if names else "")
+        if config not in names:
+            raise RequestError(
+                f"{ac.name} has no configuration {config!r}; use one of {', '.join(names)}"
+            )
+        try:
+            predicted = predicted_terms(ac.predicted or {})
+        except KeyError as exc:
+            raise RequestError(f"aircraft {ac.name}: {exc.args[0]}; add them to its file") from None
+        uncertainty = dict((ac.predicted or {}).get("uncertainty") or {})
+        ac_name, ac_id, reference = ac.name, ac.id, names[0]
+    frame, notes = accepted_estimates(catalog, ac_name, config)
+    deriv = frame[~frame["parameter"].isin(POLAR_TERMS)] if len(frame) else frame
+    grid = _grid(axes, deriv if len(deriv) else frame, breakpoints)
+    if "mach" in axes:
+        polar_grid = Grid(("mach",), (grid.breakpoints[axes.index("mach")],))
+    else:
+        polar_grid = _grid(("mach",), frame, {})
+    tables = build_tables(frame, predicted, grid, polar_grid, uncertainty=uncertainty,
+                          fraction=prior_fraction, floor=prior_floor,
+                          outlier_limit=outlier_limit)  # fmt: skip
+    warnings = list(tables.warnings)
+    if frame.empty:
+        warnings.append(
+            f"no accepted estimate for {ac_name} {config}: the database is the prediction"
+        )
+    if config != reference:
+        warnings.append(f"the prediction refers to configuration {reference!r}; its CL0, Cm0, "
+                        f"CD0 and k may not hold for {config!r}")  # fmt: skip
+    used = frame.groupby("run_id").size().to_dict() if len(frame) else {}
+    with catalog.session() as s:
+        who = catalog.require_editor(s, user)
+        last = s.scalar(select(func.max(AeroDatabase.version))
+                        .where(AeroDatabase.aircraft_id == ac_id,
+                               AeroDatabase.configuration == config))  # fmt: skip
+        row = AeroDatabase(
+            aircraft_id=ac_id, configuration=config, version=int(last or 0) + 1,
+            status="warn" if warnings else "done", warnings={"warnings": warnings, "notes": notes},
+            axes=grid.to_dict(), tables=tables.tables_dict(), points={"points": tables.points},
+            settings=tables.settings, code_version=code_version(), created_by=who.name,
+            runs=[AeroDatabaseRun(run_id=int(r), n_estimates=int(n)) for r, n in used.items()],
+        )  # fmt: skip
+        s.add(row)
+        s.flush()
+        catalog.audit(s, "aero_database", row.id, "create",
+                      {"aircraft": ac_name, "configuration": config, "version": row.version,
+                       "runs": sorted(int(r) for r in used)}, user=user)  # fmt: skip
+        return database_summary(row, ac_name)
+
+
+def database_summary(row: AeroDatabase, aircraft: str) -> dict[str, Any]:
+    """A database row as a JSON-ready dict (without the tables)."""
+    return {
+        "id": row.id, "aircraft": aircraft, "configuration": row.configuration,
+        "version": row.version, "status": row.status,
+        "warnings": list((row.warnings or {}).get("warnings", [])),
+        "notes": list((row.warnings or {}).get("notes", [])),
+        "axes": dict(row.axes), "runs": [r.run_id for r in row.runs],
+        "n_estimates": sum(r.n_estimates for r in row.runs),
+        "validation": dict(row.validation or {}), "created_at": row.created_at,
+        "created_by": row.created_by, "code_version": row.code_version,
+    }  # fmt: skip
+
+
+def load_database(
+    catalog: Catalog, aircraft: str, *, configuration: str | None = None, version: int | None = None
+) -> tuple[dict[str, Any], AeroTables]:
+    """(summary, tables) of a stored database: the newest version unless ``version`` is given;
+    RequestError when there is none."""
+    with catalog.session() as s:
+        ac = catalog.aircraft(s, aircraft)
+        config = configuration or (ac.configurations[0].name if ac.configurations else "")
+        q = select(AeroDatabase).where(AeroDatabase.aircraft_id == ac.id,
+                                       AeroDatabase.configuration == config)  # fmt: skip
+        if version is not None:
+            q = q.where(AeroDatabase.version == version)
+        row = s.scalar(q.order_by(AeroDatabase.version.desc()).limit(1))
+        if row is None:
+            which = f"version {version}" if version is not None else "database"
+            raise RequestError(f"{ac.name} {config} has no aero {which}; build one first "
+                               f"(ftdb aero build {ac.name} --configuration {config})")  # fmt: skip
+        warned = tuple((row.warnings or {}).get("warnings", []))
+        points = (row.points or {}).get("points")
+        tables = AeroTables.from_stored(row.tables, points, row.settings, warned)
+        return database_summary(row, ac.name), tables
+
+
+def list_databases(catalog: Catalog, aircraft: str | None = None) -> list[dict[str, Any]]:
+    """Every stored database version (newest first), without tables."""
+    from ftdb.models.aircraft import Aircraft
+
+    with catalog.session() as s:
+        q = select(AeroDatabase, Aircraft.name).join(
+            Aircraft, Aircraft.id == AeroDatabase.aircraft_id
+        )
+        if aircraft is not None:
+            q = q.where(AeroDatabase.aircraft_id == catalog.aircraft(s, aircraft).id)
+        rows = s.execute(q.order_by(AeroDatabase.id.desc())).tuples().all()
+        return [database_summary(r, name) for r, name in rows]
+
+
+def store_validation(catalog: Catalog, database_id: int, validation: Mapping[str, Any],
+                     *, user: str | None = None) -> None:  # fmt: skip
+    """Attach a proof of match to a database version (audited)."""
+    with catalog.session() as s:
+        catalog.require_editor(s, user)
+        row = s.get(AeroDatabase, database_id)
+        if row is None:
+            raise RequestError(f"no aero database {database_id}")
+        row.validation = dict(validation)
+        catalog.audit(s, "aero_database", row.id, "validate",
+                      {"maneuvers": validation.get("maneuvers", [])}, user=user)  # fmt: skip
