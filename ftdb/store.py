@@ -75,6 +75,8 @@ __all__ = [
 ]
 
 _TMP_DIR = TMP_DIR
+#: A local file modified less than this long ago [s] is hashed at every read (see _open).
+_FRESH_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -234,7 +236,10 @@ class TimeHistoryStore:
                 sig = local_signature(st)
                 if mode == "full" and not VERIFIED.ok(full, sig):
                     check_hash(key, sha256_of(fh)[0])
-                    VERIFIED.add(full, sig)
+                    # a file changed within the file system's clock tick of its last change
+                    # keeps its mtime: only a file older than that is trusted by signature
+                    if time.time() - st.st_mtime > _FRESH_S:
+                        VERIFIED.add(full, sig)
                     fh.seek(0)
                 yield fh
             finally:

@@ -1,0 +1,140 @@
+"""Safe gc: never a file younger than the grace period, nor one of a running ingest (its lease);
+the ingest then commits with all its files present. A killed ingest's lease lapses."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sqlalchemy import func, select
+
+from ftdb.catalog import Catalog
+from ftdb.leases import StoreLeaseHolder, live_leases
+from ftdb.models import RecordFile, StoreLease
+from ftdb.store import make_table, seconds_to_ns
+from ftdb.store_gc import collect_garbage
+from tests.cli_run import run_cli
+from tests.ingest_fixtures import write_flight
+
+REPO = Path(__file__).resolve().parents[1]
+
+# an ingest that stops before its catalog transaction (its files written, not yet referenced)
+# until the test lets it go on; or kills itself there
+PAUSED_INGEST = """
+import os, pathlib, signal, sys, time
+from ftdb.catalog import Catalog
+from ingest.pipeline import ingest_path
+
+ready, go, kill = pathlib.Path(sys.argv[3]), pathlib.Path(sys.argv[4]), sys.argv[5] == "kill"
+def progress(path, frac, msg):
+    if msg == "committing":
+        if kill:
+            os.kill(os.getpid(), signal.SIGKILL)
+        ready.write_text("1")
+        t0 = time.time()
+        while not go.exists() and time.time() - t0 < 120:
+            time.sleep(0.02)
+
+res = ingest_path(Catalog.open(), sys.argv[1], profile=sys.argv[2], progress=progress)
+print(res.status, res.record_id)
+"""
+
+
+def _orphan(cat: Catalog, seed: float) -> str:
+    t = seconds_to_ns(np.arange(10) / 10.0)
+    return cat.store.write(make_table(t, {"a": np.arange(10.0) + seed})).path
+
+
+def _age(cat: Catalog, key: str, seconds: float) -> None:
+    """Make a local file look ``seconds`` old."""
+    then = time.time() - seconds
+    os.utime(cat.store._full(key), (then, then))
+
+
+def test_gc_keeps_files_younger_than_the_grace_period(catalog: Catalog, capsys) -> None:
+    young, old = _orphan(catalog, 1.0), _orphan(catalog, 2.0)
+    _age(catalog, old, 7200.0)
+    code, out, err = run_cli(capsys, "store", "gc")  # default grace: 1 h
+    assert code == 0, err
+    assert f"removed {old}" in out and young not in out and "kept 1" in out
+    assert catalog.store.keys() == [young]
+    assert run_cli(capsys, "store", "gc", "--grace", "soon")[0] == 2
+    code, out, _ = run_cli(capsys, "store", "gc", "--grace", "0", "--dry-run")
+    assert code == 0 and f"would remove {young}" in out and catalog.store.keys() == [young]
+
+
+def test_gc_keeps_the_files_of_a_live_lease_and_removes_them_after(store_catalog) -> None:
+    cat = store_catalog
+    before = _orphan(cat, 0.0)
+    if cat.store.is_local:
+        _age(cat, before, 3 * 3600.0)  # written long before the lease
+    with StoreLeaseHolder(cat.engine, "test ingest") as lease:
+        assert [x.id for x in live_leases(cat.engine)] == [lease.lease_id]
+        during = _orphan(cat, 1.0)
+        rep = collect_garbage(cat, grace_s=0.0)
+        if cat.store.is_local:
+            assert rep.removed == [before]
+        assert during not in rep.removed and "lease" in rep.kept[during]
+        assert cat.store.exists(during)
+    with cat.session() as s:
+        assert s.scalar(select(func.count()).select_from(StoreLease)) == 0  # released
+    assert during in collect_garbage(cat, grace_s=0.0).removed
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX signals")
+def test_gc_during_an_ingest_deletes_nothing_of_it_and_the_ingest_commits_complete(
+    catalog: Catalog, tmp_path: Path, capsys
+) -> None:
+    csv, prof, _ = write_flight(tmp_path / "d", duration=20.0)
+    ready, go = tmp_path / "ready", tmp_path / "go"
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    args = [sys.executable, "-c", PAUSED_INGEST, str(csv), str(prof), str(ready), str(go)]
+    proc = subprocess.Popen([*args, "wait"], env=env, cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        t0 = time.time()
+        while not ready.exists():
+            assert proc.poll() is None, proc.communicate()
+            assert time.time() - t0 < 120
+            time.sleep(0.05)
+        written = catalog.store.keys()
+        assert written  # the ingest's files, not referenced yet
+        code, out, err = run_cli(capsys, "store", "gc", "--grace", "0")
+        assert code == 0, err
+        assert "removed 0 orphan file(s)" in out and "1 ingest(s) running" in out
+        assert catalog.store.keys() == written
+        go.write_text("1")
+        stdout, stderr = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, stderr
+    assert stdout.split()[0] == "ingested"
+    with catalog.session() as s:
+        paths = set(s.scalars(select(RecordFile.path)))
+        assert s.scalar(select(func.count()).select_from(StoreLease)) == 0
+    assert paths and paths <= set(catalog.store.keys())
+    code, out, err = run_cli(capsys, "store", "verify", "--all")
+    assert code == 0, out + err
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs POSIX signals")
+def test_a_killed_ingests_lease_lapses(catalog: Catalog, tmp_path: Path) -> None:
+    csv, prof, _ = write_flight(tmp_path / "d", duration=20.0)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    args = [sys.executable, "-c", PAUSED_INGEST, str(csv), str(prof), "r", "g", "kill"]
+    proc = subprocess.run(args, env=env, cwd=tmp_path, capture_output=True, timeout=120)
+    assert proc.returncode == -signal.SIGKILL
+    with catalog.session() as s:
+        assert s.scalar(select(func.count()).select_from(StoreLease)) == 1  # left behind
+    assert live_leases(catalog.engine) == []  # its process is gone: lapsed, and tidied
+    orphans = catalog.store.keys()
+    assert orphans and sorted(collect_garbage(catalog, grace_s=0.0).removed) == orphans
+    with catalog.session() as s:
+        assert s.scalar(select(func.count()).select_from(StoreLease)) == 0
