@@ -68,6 +68,7 @@ SUBCOMMANDS: tuple[tuple[str, str, bool], ...] = (
     ("analyze", "analyze", True),
     ("runs", "runs", True),
     ("design", "design", True),
+    ("aero", "aero", True),
     ("store", "store", True),
     ("demo", "demo", False),
     ("dashboard", "app", False),
