@@ -257,3 +257,106 @@ def store_validation(catalog: Catalog, database_id: int, validation: Mapping[str
         row.validation = dict(validation)
         catalog.audit(s, "aero_database", row.id, "validate",
                       {"maneuvers": validation.get("maneuvers", [])}, user=user)  # fmt: skip
+
+
+#: Maneuver types flown laterally (the rest are compared in pitch).
+LATERAL_TYPES = ("dutch_roll", "aileron_roll", "rudder_input", "bank_to_bank", "steady_sideslip")
+_CHANNELS = ("de", "da", "dr", "alpha", "q", "theta", "beta", "p", "r", "phi", "vtas", "h")
+
+
+def validate_database(
+    catalog: Catalog,
+    aircraft: str,
+    maneuvers: Sequence[int],
+    *,
+    configuration: str | None = None,
+    version: int | None = None,
+    keep_hz: float = 10.0,
+    store: bool = True,
+    user: str | None = None,
+) -> dict[str, Any]:
+    """Fly the database (updated) and the prediction (predicted) through each held-out
+    maneuver (``analysis.aero.validate``) and, with ``store``, keep the result on the database
+    version: TIC per output and maneuver, their means, and the overlays at ``keep_hz``.
+    RequestError for a maneuver of another aircraft or configuration or one the database used."""
+    from analysis.aero.validate import aircraft_model, fly_maneuver, summarise
+    from ftdb.models import Maneuver, RunInput
+    from ftdb.runs import apply_sensor_corrections, maneuver_data, sensor_corrections
+
+    if not maneuvers:
+        raise RequestError("name the held-out maneuvers to fly (maneuver ids)")
+    summary, tables = load_database(catalog, aircraft, configuration=configuration,
+                                    version=version)  # fmt: skip
+    config = summary["configuration"]
+    with catalog.session() as s:
+        ac = catalog.aircraft(s, aircraft)
+        definition = dict(ac.definition or {})
+        predicted = predicted_terms(ac.predicted or {})
+        cfg_ids = {c.name: c.id for c in ac.configurations}
+        used = set(s.scalars(select(RunInput.maneuver_id)
+                             .where(RunInput.run_id.in_(summary["runs"] or [-1]))))  # fmt: skip
+        rows = {
+            m.id: m for m in s.scalars(select(Maneuver).where(Maneuver.id.in_(list(maneuvers))))
+        }
+        for mid in maneuvers:
+            m = rows.get(int(mid))
+            if m is None:
+                raise RequestError(f"no maneuver {mid}")
+            if m.aircraft_id != ac.id or m.configuration_id != cfg_ids.get(config):
+                raise RequestError(f"maneuver {mid} is not flown by {ac.name} in {config}")
+            if m.id in used:
+                raise RequestError(f"maneuver {mid} went into the database (a run it used); "
+                                   "validate on maneuvers held out of the build")  # fmt: skip
+        conds = {m.id: (m.type, m.alpha_trim, m.mach, m.record_id) for m in rows.values()}
+    per: list[dict[str, Any]] = []
+    for mid in maneuvers:
+        mtype, alpha, mach, record_id = conds[int(mid)]
+        data = maneuver_data(catalog, int(mid), list(_CHANNELS))
+        frame = data.on_time_base(list(_CHANNELS))
+        corrections = sensor_corrections(catalog, record_id, int(mid))
+        raw = {c: frame[c].to_numpy(float) for c in _CHANNELS}
+        chans = apply_sensor_corrections(raw, corrections)
+        t = frame.index.to_numpy(float)
+        lead = t - t[0] <= 0.5
+        outputs = OUTPUTS_LATERAL if mtype in LATERAL_TYPES else OUTPUTS_PITCH
+        entry: dict[str, Any] = {"maneuver": int(mid), "type": mtype, "outputs": list(outputs)}
+        for which, aero in (("updated", tables.at(alpha=alpha, mach=mach,
+                                                  **_extra_axes(tables, chans, lead))),
+                            ("predicted", predicted)):  # fmt: skip
+            model = aircraft_model(definition, config, aero)
+            flown = fly_maneuver(
+                model, t, {c: chans[c] for c in ("de", "da", "dr")},
+                {o: chans[o] for o in outputs}, altitude=float(np.mean(chans["h"][lead])),
+                vtas=float(np.mean(chans["vtas"][lead])),
+            )  # fmt: skip
+            step = max(1, int(round(1.0 / (keep_hz * (flown.t[1] - flown.t[0])))))
+            entry[which] = {
+                "tic": flown.tic, "trim": flown.trim,
+                "t": flown.t[::step].round(3).tolist(),
+                "measured": {k: v[::step].tolist() for k, v in flown.measured.items()},
+                "simulated": {k: v[::step].tolist() for k, v in flown.simulated.items()},
+            }  # fmt: skip
+        per.append(entry)
+    result = {"maneuvers": [int(m) for m in maneuvers], "per_maneuver": per,
+              "summary": summarise(per), "database_version": summary["version"]}  # fmt: skip
+    if store:
+        store_validation(catalog, summary["id"], result, user=user)
+    return result
+
+
+OUTPUTS_PITCH = ("alpha", "q", "theta")
+OUTPUTS_LATERAL = ("beta", "p", "r", "phi")
+
+
+def _extra_axes(tables: AeroTables, chans: Mapping[str, np.ndarray], lead: np.ndarray) -> dict:
+    """Altitude / qbar of a maneuver when the tables have those axes."""
+    out: dict[str, float] = {}
+    axes = set(tables.grid.axes)
+    if "altitude" in axes:
+        out["altitude"] = float(np.mean(chans["h"][lead]))
+    if "qbar" in axes:
+        from ftdb import atmosphere as isa
+
+        h, v = float(np.mean(chans["h"][lead])), float(np.mean(chans["vtas"][lead]))
+        out["qbar"] = 0.5 * float(isa.density(h)) * v * v
+    return out
