@@ -29,7 +29,7 @@ try:
         from app.cli import coercion
     except ImportError:  # an older Typer (the pin allows >= 0.12): its own conversion
         coercion = None  # type: ignore[assignment]
-    from app.cli.common import close_catalogs, emit_mapping, open_catalog
+    from app.cli.common import UsageError, close_catalogs, emit_mapping, open_catalog
     from app.cli.lazy import lazy_group
 finally:
     gc.freeze()
@@ -104,8 +104,25 @@ def _root(
         is_eager=True,
         callback=_print_version,
     ),
+    units: str = typer.Option(
+        None,
+        "--units",
+        metavar="SYSTEM",
+        help="Units of tables and CSV: si, us (ft, kt, deg, psf, lb, lbf, slug ft^2) or "
+        "ft-kt-deg (ft, kt, deg; the rest SI). Default: `units` in ftdb.toml or FTDB_UNITS, "
+        "else si. JSON is SI unless --units is given (then converted keys carry the unit).",
+    ),
 ) -> None:
     """ftdb: flight-test database and maneuver management."""
+    from app.display import units as display
+
+    display.reset()
+    if units is not None:
+        from ftdb.settings import UNIT_SYSTEMS
+
+        if units not in UNIT_SYSTEMS:
+            raise UsageError(f"--units {units!r}: use one of {', '.join(UNIT_SYSTEMS)}")
+        display.use(units, explicit=True)
 
 
 @app.command()

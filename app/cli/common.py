@@ -132,34 +132,39 @@ def _default(obj: Any) -> Any:
 
 
 def print_json(data: Any) -> None:
-    """Write data as JSON to stdout."""
-    sys.stdout.write(json.dumps(data, default=_default, indent=2) + "\n")
+    """Write data as JSON to stdout: SI, floats without binary noise (``13.92``); with an
+    explicit ``--units`` other than si, converted fields renamed with their unit
+    (``altitude_ft``; app.display.units)."""
+    from app.display.units import exact_data, json_display
 
-
-def _fmt(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    if isinstance(value, list | tuple):
-        return ", ".join(_fmt(v) for v in value)
-    return str(value)
+    shown = json_display()
+    if shown is not None:
+        data = [shown.record(r) if isinstance(r, dict) else r for r in data] if isinstance(
+            data, list) else shown.record(data) if isinstance(data, dict) else data  # fmt: skip
+    data = exact_data(json.loads(json.dumps(data, default=_default)))
+    sys.stdout.write(json.dumps(data, indent=2) + "\n")
 
 
 def print_table(
     rows: Sequence[dict[str, Any]], columns: Iterable[str] | None = None, title: str | None = None
 ) -> None:
-    """A rich table of rows (dicts) on stdout."""
+    """A rich table of rows (dicts) on stdout in the display units (app.display.units): unit
+    labels in the headers, values rounded to their field's resolution."""
     from rich.console import Console
     from rich.table import Table
 
     rows = list(rows)
     cols = list(columns) if columns is not None else (list(rows[0]) if rows else [])
-    table = Table(title=title, show_lines=False)
+    from rich.markup import escape
+
+    from app.display.units import current
+
+    shown = current()
+    table = Table(title=escape(title) if title else None, show_lines=False)
     for c in cols:
-        table.add_column(c)
-    for row in rows:
-        table.add_row(*(_fmt(row.get(c)) for c in cols))
+        table.add_column(escape(shown.header(c)))
+    for row in rows:  # escaped: '[ft]' and user text are not rich markup
+        table.add_row(*(escape(shown.cell(c, row.get(c), row)) for c in cols))
     # A terminal sets its own width; a pipe or file gets wide rows instead of wrapped cells.
     console = Console(width=None if sys.stdout.isatty() else 200)
     if not rows:
@@ -181,12 +186,34 @@ def emit(
         print_table(rows, columns, title)
 
 
+def write_csv(frame: Any) -> None:
+    """A DataFrame as CSV on stdout in the display units: headers with their unit
+    (``altitude [m]``), values at full precision without float noise (``13.92``)."""
+    from app.display.units import current
+
+    shown = current()
+    out = frame.copy()
+    for c in out.columns:
+        if out[c].dtype.kind in "fiu":
+            out[c] = [shown.exact(c, v) for v in out[c]]
+    out.columns = shown.csv_columns(out.columns)
+    out.to_csv(sys.stdout, index=False)
+
+
 def emit_mapping(data: dict[str, Any], as_json: bool, title: str | None = None) -> None:
-    """One object: JSON, or a two-column table of its scalar fields."""
+    """One object: JSON, or a two-column table of its scalar fields (and lists of scalars)."""
     if as_json:
         print_json(data)
         return
-    rows = [{"field": k, "value": v} for k, v in data.items() if not isinstance(v, list | dict)]
+    from app.display.units import current
+
+    shown = current()
+    rows = [
+        {"field": shown.header(k), "value": shown.cell(k, v, data)}
+        for k, v in data.items()
+        if not isinstance(v, dict)
+        and not (isinstance(v, list | tuple) and any(isinstance(x, dict | list) for x in v))
+    ]
     print_table(rows, ["field", "value"], title)
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from dataclasses import replace as replace_result
 
 import typer
@@ -11,9 +10,11 @@ from app.cli.common import (
     JSON_OPTION,
     UsageError,
     emit,
+    emit_mapping,
     open_catalog,
     parse_key_values,
     print_json,
+    write_csv,
 )
 
 app = typer.Typer(help="Query, show, relabel and detect maneuvers.")
@@ -86,7 +87,7 @@ def query(
     )
     df = query_maneuvers(open_catalog(), filt)
     if as_csv:
-        df.to_csv(sys.stdout, index=False)
+        write_csv(df)
     elif as_json:
         print_json(df.to_dict(orient="records"))
     else:
@@ -111,10 +112,7 @@ def show(
     if df.empty:
         raise UsageError(f"no maneuver {maneuver_id} (see `ftdb maneuvers query`)")
     row = df.iloc[0].to_dict()
-    if as_json:
-        print_json(row)
-    else:
-        emit([{"field": k, "value": v} for k, v in row.items()], False, ["field", "value"])
+    emit_mapping(row, as_json, title=f"maneuver {maneuver_id}")
 
 
 @app.command("label")
