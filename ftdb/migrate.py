@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,15 +32,53 @@ def _url(engine: Engine) -> str:
 
 
 def upgrade(engine: Engine, revision: str = "head") -> None:
-    """Upgrade the catalog schema to a revision (default: the newest)."""
-    command.upgrade(alembic_config(_url(engine)), revision)
+    """Upgrade the catalog schema to a revision (default: the newest). Two upgrades at once
+    (two `ftdb init`) take turns (``migration_lock``): the second finds the schema done."""
+    with migration_lock(engine):
+        command.upgrade(alembic_config(_url(engine)), revision)
+
+
+# pg_advisory_lock key of schema changes: the first 8 bytes of sha256(b"ftdb migrations")
+_PG_LOCK_KEY = 0x2F5D3C1A7B9E4D21
+
+
+@contextmanager
+def migration_lock(engine: Engine) -> Iterator[None]:
+    """Hold the catalog's migration lock: a PostgreSQL advisory lock, or on SQLite an
+    exclusive ``flock`` of ``<database>.migrate-lock`` beside the file (one host, as SQLite
+    itself); an in-memory database needs none."""
+    from sqlalchemy import text
+
+    if engine.dialect.name == "postgresql":
+        with engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
+            conn.execute(text("SELECT pg_advisory_lock(:k)"), {"k": _PG_LOCK_KEY})
+            try:
+                yield
+            finally:
+                conn.execute(text("SELECT pg_advisory_unlock(:k)"), {"k": _PG_LOCK_KEY})
+        return
+    db = engine.url.database if engine.dialect.name == "sqlite" else None
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock (concurrent first inits are then the user's care)
+        fcntl = None  # type: ignore[assignment]
+    if not db or db == ":memory:" or fcntl is None:
+        yield
+        return
+    with open(f"{db}.migrate-lock", "a+b") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
 def downgrade(engine: Engine, revision: str) -> None:
     """Downgrade the catalog schema to a revision ('-1' one step, 'base' removes every table).
     Callers show :func:`downgrade_plan` first: a downgrade drops tables and columns."""
     plan = downgrade_plan(engine, revision)
-    command.downgrade(alembic_config(_url(engine)), plan.target or "base")
+    with migration_lock(engine):
+        command.downgrade(alembic_config(_url(engine)), plan.target or "base")
 
 
 @dataclass(frozen=True)

@@ -40,8 +40,11 @@ def insert_missing(
             from sqlalchemy.dialects.sqlite import insert
         else:
             from sqlalchemy.dialects.postgresql import insert
-        stmt = insert(model.__table__).values(**values).on_conflict_do_nothing(index_elements=keys)
-        created = s.execute(stmt).rowcount == 1
+        table = model.__table__
+        stmt = insert(table).values(**values).on_conflict_do_nothing(index_elements=keys)
+        # RETURNING gives a row only when this INSERT added one (rowcount is not reliable
+        # across drivers for ON CONFLICT DO NOTHING)
+        created = s.execute(stmt.returning(*table.primary_key.columns)).first() is not None
         row = s.scalar(q.execution_options(populate_existing=True))
         if row is None:  # pragma: no cover - the conflicting row must be visible now
             raise RuntimeError(f"{model.__tablename__} {dict(values)}: not inserted, not found")

@@ -89,6 +89,11 @@ def _database_error(exc: BaseException) -> str | None:
             f"the catalog refused the change ({detail}); another row depends on it or it "
             "exists already (run with --debug for the statement)"
         )
+    if isinstance(exc, sa.OperationalError) and "database is locked" in detail:
+        return (
+            "database is locked: another process kept writing to the SQLite catalog past the "
+            "busy timeout; retry, and use PostgreSQL for concurrent writers"
+        )
     if isinstance(exc, sa.OperationalError):
         return f"the catalog database is not reachable or failed ({detail})"
     if isinstance(exc, sa.StatementError):  # DataError and binding errors
