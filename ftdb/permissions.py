@@ -27,7 +27,7 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from typing import TYPE_CHECKING, Any
 
-from sqlalchemy import event, select, text
+from sqlalchemy import event, inspect, select, text
 from sqlalchemy.orm import Session, sessionmaker
 
 from ftdb.catalog import PermissionDenied
@@ -229,12 +229,33 @@ def require(catalog: Catalog, s: Session, action: str, *, user: str | None = Non
     return u
 
 
+#: How a refusal names each action.
+ACTION_WORDS: dict[str, str] = {
+    "edit": "change the catalog",
+    "analyse": "run analyses",
+    "flag": "reject runs or ask for a repeat",
+    "accept": "accept runs",
+    "users": "manage users",
+    "migrate": "migrate the catalog",
+    "delete": "delete records or flights",
+    "move": "move records",
+    "design": "store input designs",
+}
+
+
+def _stored_role(u: User) -> str:
+    """The role as stored (a role changed in this transaction counts after the commit)."""
+    deleted = inspect(u).attrs.role.history.deleted
+    return str(deleted[0]) if deleted else u.role
+
+
 def _check_role(u: User, action: str) -> None:
-    if not allows(u.role, action):
+    role = _stored_role(u)
+    if not allows(role, action):
         need = needed_role(action)
         raise PermissionDenied(
-            f"{u.name} ({u.role}) may not {action}: needs role {need} or higher "
-            f"(an admin runs `ftdb users set-role {u.name} {need}`)"
+            f"{u.name} ({role}) may not {ACTION_WORDS.get(action, action)}: needs role "
+            f"{need} or higher (an admin runs `ftdb users set-role {u.name} {need}`)"
         )
 
 

@@ -70,6 +70,7 @@ SUBCOMMANDS: tuple[tuple[str, str, bool], ...] = (
     ("design", "design", True),
     ("aero", "aero", True),
     ("store", "store", True),
+    ("users", "users", True),
     ("demo", "demo", False),
     ("dashboard", "app", False),
 )

@@ -17,7 +17,7 @@ def upgrade(revision: str = typer.Argument("head", help="Target revision.")) -> 
     from ftdb import migrate
 
     cat = open_catalog(require_current=False)
-    migrate.upgrade(cat.engine, revision)
+    cat.init(revision)  # an admin's (or the first admin's, ftdb.db_roles)
     typer.echo(f"catalog at revision {migrate.current(cat.engine)}")
 
 
@@ -31,8 +31,10 @@ def downgrade(
     """Downgrade the catalog schema: shows the revisions undone and the tables and columns
     dropped with their row counts, then asks (or --yes; 'base' removes every table)."""
     from ftdb import migrate
+    from ftdb.db_roles import check_can_migrate
 
     cat = open_catalog(require_current=False)
+    check_can_migrate(cat)  # admins only
     plan = migrate.downgrade_plan(cat.engine, revision)
     target = plan.target or "base (every table removed)"
     typer.echo(f"downgrade {redacted_url(cat.settings.url)} from {plan.current} to {target}")

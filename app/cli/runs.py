@@ -94,9 +94,11 @@ def review(
     """Accept or reject a run (or one estimate) with a comment; audited. Only a done or warn
     run can be accepted."""
     from ftdb.liveness import sweep_abandoned
+    from ftdb.permissions import check
     from ftdb.runs import add_review
 
     cat = open_catalog()
+    check(cat, "accept" if verdict == "accepted" else "flag")  # who reviews: the login
     sweep_abandoned(cat.engine)  # a run whose process died is abandoned, not acceptable
     rid = add_review(cat, run_id, verdict, comment, estimate_id=estimate)
     typer.echo(f"review {rid}: run {run_id} {verdict}")
