@@ -92,7 +92,8 @@ def figure(
     [Hz]. Returns the figure and the diagnostics per output (in SI)."""
     rows = [p for p in pairs if p.get("residual") is not None]
     n = max(len(rows), 1)
-    fig = make_subplots(rows=n, cols=3, horizontal_spacing=0.09, vertical_spacing=0.12 / n)
+    fig = make_subplots(rows=n, cols=3, horizontal_spacing=0.09,
+                        vertical_spacing=min(0.3 / n, 0.2))  # fmt: skip
     out: dict[str, dict[str, Any]] = {}
     for i, p in enumerate(rows, start=1):
         name = p["output"]
@@ -135,6 +136,7 @@ def figure(
         fig.update_xaxes(title_text=f"{name} residual [{u}]", row=i, col=2)
         fig.update_yaxes(title_text=f"density [{per}]", row=i, col=2)
         fig.update_xaxes(title_text="frequency [Hz]", row=i, col=3)
-        fig.update_yaxes(title_text=f"PSD [{sq}]", type="log", row=i, col=3)
+        fig.update_yaxes(title_text=f"PSD [{sq}]", type="log", exponentformat="power", row=i,
+                         col=3)  # fmt: skip
     fig.update_layout(bargap=0.05)
-    return _layout(fig, height=max(300, 260 * n + 80)), out
+    return _layout(fig, height=max(320, 300 * n + 100)), out

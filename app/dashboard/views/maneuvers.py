@@ -221,6 +221,8 @@ def _focus_from_link() -> int | None:
         st.session_state.pop("mn_focus", None)
         return None
     st.session_state["mn_focus"] = int(mid)
+    st.session_state["mn_plot_ids"] = [int(mid)]  # drawn below (when the filters keep it)
+    st.session_state["mn_last_pick"] = []
     return int(mid)
 
 
