@@ -543,16 +543,21 @@ class Catalog:
 
     def referenced_store_keys(self) -> set[str]:
         """Every store key a catalog row points to (check results: ``figures['store_path']``)."""
-        from ftdb.models import AnalysisRun, CheckResult, DragPolar
-
         with self.session() as s:
-            keys = set(s.scalars(select(RecordFile.path)))
-            keys |= {k for k in s.scalars(select(AnalysisRun.store_path)) if k}
-            keys |= {k for k in s.scalars(select(DragPolar.points_path)) if k}
-            path = CheckResult.figures["store_path"].as_string()
-            keys |= {k for k in s.scalars(select(path).where(path.is_not(None))) if k}
-        return keys
+            return session_store_keys(s)
 
     def gc_store(self, *, dry_run: bool = False) -> list[str]:
         """Remove store files that no catalog row references."""
         return self.store.gc(self.referenced_store_keys(), dry_run=dry_run)
+
+
+def session_store_keys(s: Session) -> set[str]:
+    """Every store key a catalog row points to, read in the session ``s`` (its snapshot)."""
+    from ftdb.models import AnalysisRun, CheckResult, DragPolar
+
+    keys = set(s.scalars(select(RecordFile.path)))
+    keys |= {k for k in s.scalars(select(AnalysisRun.store_path)) if k}
+    keys |= {k for k in s.scalars(select(DragPolar.points_path)) if k}
+    path = CheckResult.figures["store_path"].as_string()
+    keys |= {k for k in s.scalars(select(path).where(path.is_not(None))) if k}
+    return keys
