@@ -421,7 +421,57 @@ def _is_correction(p: dict[str, Any]) -> bool:
     )
 
 
+JOINT_CHECK = "compatibility_joint"  # ingest.compatibility.joint_step.CHECK_NAME
+
+
+def _joint_corrections(s: Any, record_id: int, maneuver_id: int) -> tuple[dict[str, float], list]:
+    """Values of the newest passed or warned joint check of each sensor group that covers
+    the record (and, for per-maneuver values, the maneuver), and those checks' ids."""
+    from ftdb.models import CheckResult
+
+    q = (
+        select(CheckResult)
+        .where(CheckResult.name == JOINT_CHECK, CheckResult.verdict.in_(("pass", "warn")))
+        .order_by(CheckResult.id.desc())
+        .limit(2000)
+    )
+    out: dict[str, float] = {}
+    ids: list[int] = []
+    seen: set[str] = set()
+    for row in s.scalars(q):
+        f = row.figures or {}
+        group = str(f.get("group") or row.channel)
+        if group in seen or record_id not in (f.get("records") or ()):
+            continue
+        params = [
+            p for p in f.get("parameters") or ()
+            if p.get("value") is not None
+            and (p.get("maneuver_id") is None or p.get("maneuver_id") == maneuver_id)
+        ]  # fmt: skip
+        if not params:
+            continue
+        seen.add(group)
+        ids.append(int(row.id))
+        out.update({str(p["name"]): float(p["value"]) for p in params})
+    return out, ids
+
+
+def recorded_corrections(catalog: Catalog, record_id: int, maneuver_id: int) -> dict[str, Any]:
+    """``sensor_corrections`` and, under ``compat_source`` when there are any, where they
+    come from (``joint_checks``, ``checks``: the check ids): what a run records and applies
+    (``apply_sensor_corrections`` reads only the parameter names)."""
+    corr, source = _corrections(catalog, record_id, maneuver_id)
+    return {**corr, "compat_source": source} if corr else {}
+
+
 def sensor_corrections(catalog: Catalog, record_id: int, maneuver_id: int) -> dict[str, float]:
+    """Sensor biases and scale factors of the maneuver (``_corrections``)."""
+    return _corrections(catalog, record_id, maneuver_id)[0]
+
+
+def _corrections(
+    catalog: Catalog, record_id: int, maneuver_id: int
+) -> tuple[dict[str, float], dict[str, Any]]:
     """Sensor biases and scale factors (``<channel>_bias``, ``<channel>_scale``) of the record,
     the same for every maneuver of it (the sensors' errors do not change between maneuvers);
     ``maneuver_id`` only names the maneuver asked for. {} if the record has no passed or
@@ -435,10 +485,16 @@ def sensor_corrections(catalog: Catalog, record_id: int, maneuver_id: int) -> di
     at a requested value (fixed without a reason), which is then used. Per-maneuver values
     applied as they are made the channels disagree between maneuvers (demo jet, clean: the
     alpha level moved by +-0.0027 rad from maneuver to maneuver, Clr and Cnr +16 %).
+
+    A passed or warned joint check (``ftdb records compat --joint``) covering the record
+    takes precedence for the sensor groups it holds (newest per group; per-maneuver values
+    for the maneuver); the single checks give the rest. Also returns the source: the ids of
+    the joint and single checks used.
     """
     from ftdb.models import CheckResult
 
     with catalog.session() as s:
+        joint, joint_ids = _joint_corrections(s, record_id, maneuver_id)
         base = select(CheckResult).where(
             CheckResult.name == "compatibility",
             CheckResult.record_id == record_id,
@@ -455,8 +511,9 @@ def sensor_corrections(catalog: Catalog, record_id: int, maneuver_id: int) -> di
             rows = list(per.values())
         checks = [[p for p in (r.figures or {}).get("parameters", []) if _is_correction(p)]
                   for r in rows]  # fmt: skip
+        source: dict[str, Any] = {"joint_checks": joint_ids, "checks": [int(r.id) for r in rows]}
     if whole is not None:
-        return {str(p["name"]): float(p["value"]) for p in checks[0]}
+        return {**{str(p["name"]): float(p["value"]) for p in checks[0]}, **joint}, source
     weighted: dict[str, list[tuple[float, float]]] = {}
     requested: dict[str, float] = {}
     for params in checks:  # newest check first
@@ -470,7 +527,7 @@ def sensor_corrections(catalog: Catalog, record_id: int, maneuver_id: int) -> di
     for name, pairs in weighted.items():
         vals, wts = np.array(pairs).T
         out[name] = float(np.sum(vals * wts) / np.sum(wts))
-    return out
+    return {**out, **joint}, source
 
 
 def apply_sensor_corrections(

@@ -121,11 +121,11 @@ def _load(
     use_compat: bool,
     optional: Sequence[str] = OPTIONAL,
     min_segment_s: float = MIN_SEGMENT_S,
-) -> tuple[list[Maneuver], ManeuverData, dict[str, float]]:
+) -> tuple[list[Maneuver], ManeuverData, dict[str, Any]]:
     """The maneuver's samples as one ``Maneuver`` per stretch between time-base jumps
     (``ftdb.runs.time_segments``; time [s] since the maneuver's first sample, each segment
     on its own uniform time base), the raw data and the sensor corrections applied."""
-    from ftdb.runs import apply_sensor_corrections, maneuver_data, sensor_corrections
+    from ftdb.runs import apply_sensor_corrections, maneuver_data, recorded_corrections
 
     raw = maneuver_data(catalog, maneuver_id)
     units = raw.units
@@ -141,7 +141,7 @@ def _load(
         raise EstimationError(f"maneuver {maneuver_id} {missing_channels_hint(absent)}")
     extra = [c for c in dict.fromkeys(optional) if c in units and c not in chans]
     frames = raw.segments(chans + extra)
-    corr = sensor_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}
+    corr = recorded_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}
     t_first = float(frames[0].index[0])
     mans = []
     for k, frame in enumerate(frames):

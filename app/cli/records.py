@@ -134,9 +134,30 @@ def show(
 
 @app.command("compat")
 def compat(
-    record_id: int = typer.Argument(..., help="Record id."),
+    record_ids: list[int] = typer.Argument(
+        None, help="Record id (several with --joint; none with --joint --flight/--campaign)."
+    ),
     maneuvers: str | None = typer.Option(
         None, "--maneuvers", "-m", help="Maneuver ids of the record ('3,5,7-9'; default all)."
+    ),
+    joint: bool = typer.Option(
+        False,
+        "--joint",
+        help="One joint fit over the maneuvers (of the records, --maneuvers, --flight or "
+        "--campaign): shared sensor errors, initial states and wind per maneuver; one result "
+        "per sensor group.",
+    ),
+    flight: str | None = typer.Option(None, "--flight", help="With --joint: flight id or sortie."),
+    campaign: str | None = typer.Option(
+        None, "--campaign", help="With --joint: campaign id or name."
+    ),
+    share: list[str] = typer.Option(
+        [],
+        "--share",
+        help="With --joint: GROUP=SCOPE over the profile's [compatibility.sharing], e.g. "
+        "vanes=flight, accelerometers=record, wind=maneuver (groups vanes, airspeed, "
+        "accelerometers, gyros, attitude, altitude; scopes campaign, flight, record, "
+        "maneuver). Repeatable.",
     ),
     whole: bool = typer.Option(
         False, "--whole", help="One fit over the whole record, in windows (see --window)."
@@ -176,9 +197,23 @@ def compat(
 ) -> None:
     """Run the compatibility check (flight-path reconstruction) on an ingested record, per
     maneuver or over the whole record; stores check results with their measured and
-    reconstructed time histories (the analyses then apply the corrections)."""
+    reconstructed time histories (the analyses then apply the corrections). With --joint,
+    one fit over several maneuvers, records, a flight or a campaign (its corrections then
+    take precedence)."""
     from ingest.compatibility import CompatibilityError, run_on_record
 
+    record_ids = list(record_ids or [])
+    if joint:
+        if whole or priors is not None:
+            raise CliError("--joint fits maneuvers together: not with --whole or --priors")
+        _compat_joint(record_ids, _ids(maneuvers), flight, campaign, share, free, fix,
+                      settings, profile, as_json)  # fmt: skip
+        return
+    if flight is not None or campaign is not None or share:
+        raise CliError("--flight, --campaign and --share are for --joint")
+    if len(record_ids) != 1:
+        raise CliError("give one record id (several records: add --joint)")
+    record_id = record_ids[0]
     try:
         res = run_on_record(
             open_catalog(), record_id, maneuver_ids=_ids(maneuvers), whole_record=whole,
@@ -221,6 +256,58 @@ def compat(
         emit(params, False, title="sensor errors (measured = scale * true + bias; SI)")
     for note in res.notes:
         typer.echo(f"note: {note}")
+
+
+def _compat_joint(
+    record_ids: list[int],
+    maneuver_ids: list[int] | None,
+    flight: str | None,
+    campaign: str | None,
+    share: list[str],
+    free: str | None,
+    fix: str | None,
+    settings: list[str],
+    profile: str | None,
+    as_json: bool,
+) -> None:
+    """`ftdb records compat --joint`: the joint fit and its per-group results."""
+    from ingest.compatibility import CompatibilityError
+    from ingest.compatibility.joint_step import run_joint
+
+    if record_ids and maneuver_ids:
+        raise CliError("--joint: give records or --maneuvers, not both")
+    try:
+        res = run_joint(
+            open_catalog(), record_ids=record_ids, maneuver_ids=maneuver_ids or (),
+            flight=flight, campaign=campaign, free=split_names(free), fixed=_fixed(fix),
+            settings=parse_key_values(settings, "--set"), profile=profile,
+            sharing=parse_key_values(share, "--share"),
+        )  # fmt: skip
+    except CompatibilityError as exc:
+        raise CliError(str(exc)) from exc
+    if as_json:
+        print_json(res.to_dict())
+        return
+    rows = [
+        {"check": c["id"], "group": c["group"], "key": c["key"], "verdict": c["verdict"],
+         "maneuvers": len(c["figures"].get("maneuvers") or []), "message": c["message"]}
+        for c in res.checks
+    ]  # fmt: skip
+    title = f"joint compatibility: {len(res.maneuvers)} maneuvers of records "
+    emit(rows, False, title=title + ", ".join(map(str, res.records)))
+    params = [
+        {
+            "group": c["group"], "key": p["key"], "parameter": p["name"], "value": p["value"],
+            "std error": p["std_error"], "unit": p["unit"], "free": p["free"],
+            "top maneuver": max(p["information"].items(), key=lambda kv: kv[1], default=("", 0))[0],
+        }
+        for c in res.checks
+        for p in c["figures"].get("parameters", [])
+    ]  # fmt: skip
+    if params:
+        emit(params, False, title="sensor errors (measured = scale * true + bias; SI)")
+    for line in (*res.skipped, *res.notes):
+        typer.echo(f"note: {line}")
 
 
 def _fixed(text: str | None) -> dict[str, float]:

@@ -139,7 +139,8 @@ def config_from_profile(
     if fixed:
         cfg_kw["values"] = {**dict(cfg_kw.get("values", {})), **dict(fixed)}
         cfg_kw["fixed"] = tuple(dict.fromkeys((*cfg_kw.get("fixed", ()), *fixed)))
-    cfg_kw.pop("sharing", None)  # the joint fit's sharing rules (ingest.compatibility.sharing)
+    for key in ("sharing", "joint"):  # the joint fit's rules (ingest.compatibility.sharing)
+        cfg_kw.pop(key, None)
     user_wind = {"estimate_wind", "calm_air"} & set(settings or {}) or set(WIND_NAMES) & set(
         fixed or {}
     )
@@ -297,7 +298,9 @@ def record_priors(
 
 
 def post_ingest_step(ctx: Any) -> None:
-    """Data compatibility (flight-path reconstruction) per maneuver, when ``compat`` is on.
+    """Data compatibility (flight-path reconstruction) per maneuver, when ``compat`` is on,
+    then jointly over the record's maneuvers when the profile's ``[compatibility] joint`` is
+    true (``joint_step.post_ingest_joint``).
 
     ``ctx`` is the pipeline's ``IngestContext`` (inside the record's transaction).
     """
@@ -317,6 +320,10 @@ def post_ingest_step(ctx: Any) -> None:
         targets=[_target(m) for m in ctx.maneuvers],
         extra={"run": "ingest"},
     )
+    # the joint fit over the record's maneuvers, when the profile asks for it
+    from .joint_step import post_ingest_joint
+
+    post_ingest_joint(ctx)
 
 
 def _resolve_profile(record: Any, profile: Any, notes: list[str]) -> Any:
@@ -414,6 +421,38 @@ def _coerce_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
     return out
 
 
+def record_context(catalog: Any, session: Any, rec: Any, profile: Any) -> Any:
+    """An ``IngestContext`` over a record already in the catalog (its ``read_window`` reads
+    the record's stored channels)."""
+    from sqlalchemy import select
+
+    from ftdb.models import Aircraft, Flight, RecordFile
+    from ftdb.models import Channel as ChannelRow
+    from ingest.pipeline import IngestContext, IngestOptions
+
+    s = session
+    rows = s.scalars(select(RecordFile).where(RecordFile.record_id == rec.id))
+    files = {f.group: f for f in rows}
+    by_id = {f.id: f.group for f in files.values()}
+    chan_q = select(ChannelRow.name, ChannelRow.file_id).where(ChannelRow.record_id == rec.id)
+    channels = {n: by_id[fid] for n, fid in s.execute(chan_q).tuples() if fid in by_id}
+    flight = s.get(Flight, rec.flight_id) if rec.flight_id is not None else None
+    return IngestContext(
+        catalog=catalog,
+        session=s,
+        path=Path(rec.source_path or rec.source_name),
+        record=rec,
+        flight=flight,
+        aircraft=s.get(Aircraft, flight.aircraft_id) if flight is not None else None,
+        configuration=None,
+        profile=profile,
+        sidecar=None,
+        options=IngestOptions(compat=True),
+        files=files,
+        channels=channels,
+    )
+
+
 def run_on_record(
     catalog: Any,
     record_id: int,
@@ -450,10 +489,8 @@ def run_on_record(
     """
     from sqlalchemy import select
 
-    from ftdb.models import Aircraft, Flight, Maneuver, Record, RecordFile
-    from ftdb.models import Channel as ChannelRow
     from ftdb.models import CheckResult as CheckRow
-    from ingest.pipeline import IngestContext, IngestOptions
+    from ftdb.models import Maneuver, Record
 
     fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
     free = None if free is None else tuple(free)
@@ -502,27 +539,7 @@ def run_on_record(
         )
         # priors from the whole record: asked for, or the profile's (not for --whole itself)
         with_priors = (priors or config.priors) == "whole" and not whole_record
-        files = {
-            f.group: f for f in s.scalars(select(RecordFile).where(RecordFile.record_id == rec.id))
-        }
-        by_id = {f.id: f.group for f in files.values()}
-        chan_q = select(ChannelRow.name, ChannelRow.file_id).where(ChannelRow.record_id == rec.id)
-        channels = {n: by_id[fid] for n, fid in s.execute(chan_q).tuples() if fid in by_id}
-        flight = s.get(Flight, rec.flight_id) if rec.flight_id is not None else None
-        ctx = IngestContext(
-            catalog=catalog,
-            session=s,
-            path=Path(rec.source_path or rec.source_name),
-            record=rec,
-            flight=flight,
-            aircraft=s.get(Aircraft, flight.aircraft_id) if flight is not None else None,
-            configuration=None,
-            profile=prof,
-            sidecar=None,
-            options=IngestOptions(compat=True),
-            files=files,
-            channels=channels,
-        )
+        ctx = record_context(catalog, s, rec, prof)
         request = {
             "run": "request",
             "free": list(free) if free is not None else None,

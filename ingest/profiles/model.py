@@ -300,6 +300,16 @@ class Profile:
         qual = data.get("quality", {})
         if not isinstance(comp, Mapping) or not isinstance(qual, Mapping):
             raise err("[compatibility] and [quality] must be tables")
+        sharing = comp.get("sharing", {})
+        if not isinstance(sharing, Mapping) or not all(
+            isinstance(v, str) for v in sharing.values()
+        ):
+            raise err(
+                "[compatibility.sharing] must be a table of sensor group = scope "
+                '(e.g. vanes = "flight"; docs/compatibility.md)'
+            )
+        if not isinstance(comp.get("joint", False), bool):
+            raise err("[compatibility] joint must be true or false")
         iface = data.get("interface", {})
         if not isinstance(iface, Mapping):
             raise err("[interface] must be a table (the bus interface definition, docs/formats.md)")
