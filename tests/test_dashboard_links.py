@@ -18,7 +18,15 @@ pytest.importorskip("streamlit")
 
 from app.dashboard import export, plots, residual_plots  # noqa: E402
 from ftdb.models import CheckResult, Maneuver, RunInput  # noqa: E402
-from tests.test_dashboard_pages import _populated_db, page, populated, problems  # noqa: E402, F401
+from tests import test_dashboard_pages as pages  # noqa: E402
+from tests.test_dashboard_pages import page, problems  # noqa: E402
+
+_populated_db = pages._populated_db  # the sample catalog, built once for this module
+
+
+@pytest.fixture
+def populated(_populated_db: tuple, monkeypatch: pytest.MonkeyPatch) -> tuple:
+    return pages._use(_populated_db, monkeypatch)
 
 
 def _open(name: str, **params: object):
@@ -127,8 +135,10 @@ def test_axis_titles_carry_units_and_subplots_are_linked(populated) -> None:
     for lay in lays:  # every axis of every figure on the page has a title with a unit
         for key, ax in lay.items():
             if key.startswith(("xaxis", "yaxis")) and ax.get("title", {}).get("text"):
-                assert ax["title"]["text"].endswith("]") or "±2σ" in ax["title"]["text"] or (
-                    ax["title"]["text"] in ("parameter", "maneuvers")
+                assert (
+                    ax["title"]["text"].endswith("]")
+                    or "±2σ" in ax["title"]["text"]
+                    or (ax["title"]["text"] in ("parameter", "maneuvers"))
                 ), ax["title"]["text"]
 
 
