@@ -1,17 +1,19 @@
 """Flight-only table fit of one coefficient on a rectangular grid (alpha, Mach, ...).
 
-Each estimate y_i with standard error s_i at condition x_i spreads onto the grid nodes of its
-cell with the multilinear (hat) weights B_ij, so a node's value is the bound-weighted mean of
-the estimates around it, c_ij = B_ij / s_i^2:
+Each node's value is a local linear fit of the estimates in the cells around it: estimate i
+(value y_i, standard error s_i, condition x_i) has the weight c_ij = B_ij / s_i^2, B_ij its
+multilinear (hat) weight on node j, and
 
-    theta_j = sum_i c_ij y_i / sum_i c_ij,   internal SE_j^2 = sum_i c_ij^2 s_i^2 / (sum_i c_ij)^2
+    y_i ~ theta_j + g_j . (x_i - x_j)      (weighted least squares, weights c_ij)
 
-and its external SE is the weighted scatter of those estimates about theta_j divided by the
-effective number of estimates, n_eff = (sum c)^2 / sum c^2; the node's SE is the larger of
-the two, so estimates that disagree beyond their bounds widen the table's bound. An estimate
-whose normalised residual |y_i - f(x_i)| / s_i against the interpolated table exceeds the limit
-(default 3) is flagged an outlier and left out; the fit is repeated until no new outlier
-appears. Nodes no estimate reaches have NaN value and SE (no flight data).
+gives theta_j; the slope terms enter only along axes where those estimates spread (else the
+fit is the bound-weighted mean), so a linear trend is tabulated without bias at the edges.
+The internal SE of theta_j is the sandwich bound of that fit from the s_i; the external SE
+scales it by the square root of the fit's reduced chi-square; the node's SE is the larger.
+An estimate whose normalised residual |y_i - f(x_i)| / sqrt(s_i^2 + SE_f(x_i)^2) against the
+interpolated table f exceeds the limit (default 3) is flagged an outlier and left out (the
+worst first, then refit, until none is left). Nodes no estimate reaches have NaN value and SE
+(no flight data).
 """
 
 from __future__ import annotations
@@ -113,20 +115,47 @@ class TableFit:
     outlier: np.ndarray
 
 
-def _nodes(b: np.ndarray, y: np.ndarray, s: np.ndarray, use: np.ndarray):
-    c = b * (use / s**2)[:, None]
-    sc = c.sum(axis=0)
-    sc2 = (c**2).sum(axis=0)
-    has = sc > 0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        theta = np.where(has, (c * y[:, None]).sum(axis=0) / sc, np.nan)
-        internal = np.where(has, np.sqrt((c**2 * (s**2)[:, None]).sum(axis=0)) / sc, np.nan)
-        n_eff = np.where(has, sc**2 / np.where(sc2 > 0, sc2, 1.0), 0.0)
-        dev2 = (c * (y[:, None] - np.nan_to_num(theta)[None, :]) ** 2).sum(axis=0)
-        scatter = np.where(n_eff > 1.0 + 1e-9, dev2 / sc * n_eff / (n_eff - 1.0), 0.0)
-        external = np.sqrt(scatter / np.where(n_eff > 0, n_eff, 1.0))
-    se = np.where(has, np.maximum(internal, external), np.nan)
-    count = ((b > 0) & use[:, None]).sum(axis=0)
+def _nodes(grid: Grid, x: np.ndarray, b: np.ndarray, y: np.ndarray, s: np.ndarray,
+           use: np.ndarray):  # fmt: skip
+    m = b.shape[1]
+    theta, internal, external = np.full(m, np.nan), np.full(m, np.nan), np.full(m, np.nan)
+    count, n_eff = np.zeros(m, int), np.zeros(m)
+    nodes = np.array(list(np.ndindex(*grid.shape)))
+    steps = [np.mean(np.diff(bp)) for bp in grid.breakpoints]
+    for j in range(m):
+        sel = use & (b[:, j] > 0)
+        if not sel.any():
+            continue
+        c = b[sel, j] / s[sel] ** 2
+        xj = np.array([grid.breakpoints[d][nodes[j, d]] for d in range(len(grid.axes))])
+        dx = (x[sel] - xj) / steps
+        cols = [np.ones(sel.sum())]
+        for d in range(dx.shape[1]):
+            if np.ptp(dx[:, d]) > 1e-6 and len(np.unique(dx[:, d].round(6))) >= 2:
+                cols.append(dx[:, d])
+        X = np.column_stack(cols)
+        while X.shape[1] > 1 and X.shape[0] <= X.shape[1]:
+            X = X[:, :-1]
+        xtc = X.T * c
+        info = xtc @ X
+        if np.linalg.cond(info) > 1e12:
+            X, xtc = X[:, :1], (X[:, :1]).T * c
+            info = xtc @ X
+        inv = np.linalg.inv(info)
+        beta = inv @ (xtc @ y[sel])
+        cov = inv @ ((xtc * s[sel] ** 2) @ xtc.T) @ inv
+        res = y[sel] - X @ beta
+        ne = c.sum() ** 2 / (c**2).sum()
+        dof = ne - X.shape[1]
+        chi2 = (c * res**2).sum() / c.sum() * ne / dof if dof > 1e-9 else 0.0
+        theta[j] = beta[0]
+        internal[j] = math.sqrt(max(cov[0, 0], 0.0))
+        # the weighted mean square residual against the mean square bound: > 1 when the
+        # estimates disagree beyond their bounds
+        ms_bound = (c * s[sel] ** 2).sum() / c.sum()
+        external[j] = internal[j] * math.sqrt(chi2 / ms_bound) if ms_bound > 0 else 0.0
+        count[j], n_eff[j] = int(sel.sum()), ne
+    se = np.where(np.isfinite(theta), np.fmax(internal, external), np.nan)
     return theta, se, internal, count, n_eff
 
 
@@ -150,9 +179,9 @@ def fit_table(
     b = grid.weights(x)
     use = np.ones(len(y), bool)
     for _ in range(len(y) + 1):
-        theta, se, internal, count, n_eff = _nodes(b, y, s, use)
+        theta, se, internal, count, n_eff = _nodes(grid, x, b, y, s, use)
         fitted = b @ np.nan_to_num(theta)
-        resid = (y - fitted) / s
+        resid = (y - fitted) / np.sqrt(s**2 + (b @ np.nan_to_num(se)) ** 2)
         new = use & (np.abs(resid) > outlier_limit)
         # leave out the worst new outlier only (one bad estimate can drag its neighbours)
         if not new.any() or use.sum() <= 1:
