@@ -10,6 +10,7 @@ import streamlit as st
 
 from app.dashboard import ui
 from app.dashboard.views import (
+    aero,
     checks,
     design,
     estimates,
@@ -29,6 +30,7 @@ PAGE_LIST = (
     ("checks", checks, "Data checks", ":material/rule:"),
     ("estimates", estimates, "Estimates", ":material/functions:"),
     ("polars", polars, "Drag polars", ":material/show_chart:"),
+    ("aero", aero, "Aero database", ":material/table_chart:"),
     ("design", design, "Input design", ":material/graphic_eq:"),
     ("testpoints", testpoints, "Test points", ":material/grid_on:"),
     ("ingest", ingest, "Ingest", ":material/upload_file:"),
