@@ -71,6 +71,8 @@ SUBCOMMANDS: tuple[tuple[str, str, bool], ...] = (
     ("aero", "aero", True),
     ("store", "store", True),
     ("users", "users", True),
+    ("backup", "backup", False),
+    ("restore", "restore", False),
     ("demo", "demo", False),
     ("dashboard", "app", False),
 )
