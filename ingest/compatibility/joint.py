@@ -105,7 +105,8 @@ class JointManeuverFit:
 @dataclass(frozen=True)
 class GroupVerdict:
     """Verdict of one sensor group for one scope key: its parameters, limit checks, the
-    maneuvers and records the values cover."""
+    maneuvers and records the values cover, and each maneuver's consistency with the joint
+    values (label, chi2, degrees of freedom, p; ``_consistency``)."""
 
     group: str
     scope: str
@@ -116,6 +117,7 @@ class GroupVerdict:
     maneuvers: tuple[str, ...]
     maneuver_ids: tuple[int, ...]
     record_ids: tuple[int, ...]
+    consistency: tuple[tuple[str, float, int, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -364,13 +366,61 @@ def _result(
             _channel_fits(seg, sol.residuals[k], prob_masks, p.sources),
             {n: float(np.sqrt(v)) for n, v in sol.rvar[k].items()},
         ))  # fmt: skip
-    groups = _group_verdicts(shared, fits_out, config, sol.converged)
+    groups = _group_verdicts(shared, fits_out, config, sol.converged,
+                             _consistency(lay, sol, labels))  # fmt: skip
     names = tuple(lay.labels())
     return JointResult(
         shared=tuple(shared), maneuvers=tuple(fits_out), groups=groups, sharing=sharing,
         converged=sol.converged, iterations=sol.iterations,
         warnings=(*notes, *sol.warnings), covariance=sol.cov_shared, covariance_names=names,
     )  # fmt: skip
+
+
+# A maneuver whose own values of a group differ from the joint ones with a chi-square
+# probability below this is named in a warn (1 in 1000 for a consistent maneuver).
+CONSISTENCY_P = 1e-3
+
+
+def _consistency(
+    lay: _Layout, sol: BlockSolution, labels: Sequence[str]
+) -> dict[tuple[str, str], list[tuple[str, float, int, float]]]:
+    """Per (group, key): each maneuver's consistency with the joint values, (label, chi2,
+    degrees of freedom, p). The maneuver's own estimate differs from the joint one by
+    d = I_k^+ r_k (its reduced information and gradient at the joint estimate), with
+    covariance I_k^+ (I_k + W_k) I_k^+ - C (W_k: the input-noise covariance of its
+    gradient, C: the joint covariance with its input-noise share); chi2 = d' V^+ d over the
+    group's parameters the maneuver sees."""
+    from scipy.stats import chi2 as chi2_dist
+
+    c_all = sol.cov_shared
+    noise = sol.noise_parts or tuple(np.zeros_like(p) for p in sol.parts)
+    index = {sk: i for i, sk in enumerate(lay.shared)}
+    out: dict[tuple[str, str], list[tuple[str, float, int, float]]] = {}
+    for k, ((shared, _), part, score, wk) in enumerate(zip(lay.per, sol.parts, sol.scores,
+                                                            noise, strict=True)):  # fmt: skip
+        if not shared:
+            continue
+        d_n = np.sqrt(np.clip(np.diag(part), 1e-300, None))
+        pinv = np.linalg.pinv(part / np.outer(d_n, d_n), rcond=1e-8) / np.outer(d_n, d_n)
+        step = pinv @ score
+        own = pinv @ (part + wk) @ pinv
+        groups: dict[tuple[str, str], list[int]] = {}
+        for j, (name, key) in enumerate(shared):
+            group = group_of(name)
+            if group is not None:
+                groups.setdefault((group, key), []).append(j)
+        for gk, js in groups.items():
+            pos = [index[shared[j]] for j in js]
+            v = own[np.ix_(js, js)] - c_all[np.ix_(pos, pos)]
+            w, u = np.linalg.eigh(v)
+            keep = w > 1e-9 * max(float(np.max(np.abs(w))), 1e-300)
+            if not keep.any():
+                continue
+            proj = u[:, keep].T @ step[js]
+            value = float(np.sum(proj**2 / w[keep]))
+            dof = int(keep.sum())
+            out.setdefault(gk, []).append((labels[k], value, dof, float(chi2_dist.sf(value, dof))))
+    return out
 
 
 def _pooled_fits(fits: Sequence[JointManeuverFit], channels: Sequence[str]) -> list[ChannelFit]:
@@ -392,6 +442,7 @@ def _group_verdicts(
     fits: Sequence[JointManeuverFit],
     config: CompatibilityConfig,
     converged: bool,
+    consistency: Mapping[tuple[str, str], list[tuple[str, float, int, float]]],
 ) -> tuple[GroupVerdict, ...]:
     """One verdict per sensor group and key: shared keys, and per maneuver for groups whose
     parameters are per maneuver."""
@@ -402,7 +453,9 @@ def _group_verdicts(
             params = [p for p in shared if p.group == group and p.key == key]
             labels = tuple(dict.fromkeys(m for p in params for m in p.maneuvers))
             covered = [m for m in fits if m.label in labels]
-            out.append(_verdict(group, params[0].scope, key, params, covered, config, converged))
+            tests = tuple(consistency.get((group, key), ()))
+            out.append(_verdict(group, params[0].scope, key, params, covered, config, converged,
+                                tests))  # fmt: skip
         for m in fits:
             own = [p for p in m.parameters if p.channel and group_of(p.name) == group]
             if own:
@@ -421,13 +474,25 @@ def _verdict(
     fits: Sequence[JointManeuverFit],
     config: CompatibilityConfig,
     converged: bool,
+    tests: tuple[tuple[str, float, int, float], ...] = (),
 ) -> GroupVerdict:
     checks, verdict = judge(
         [p.estimate() for p in params], _pooled_fits(fits, GROUP_CHANNELS[group]), config.limits,
         converged=converged,
     )  # fmt: skip
+    odd = [t for t in tests if t[3] < CONSISTENCY_P]
+    if odd:
+        names = ", ".join(f"{lab} (chi2 {x:.1f} on {n}, p {p:.1g})" for lab, x, n, p in odd)
+        checks = (*checks, LimitCheck(
+            name="consistency", kind="consistency", channel=None, value=float(len(odd)),
+            std_error=float("nan"), limit=CONSISTENCY_P, verdict="warn",
+            message=f"{group}: own values of {names} differ from the joint ones: check those "
+            "maneuvers (turbulence, model, a sensor change) or leave them out",
+        ))  # fmt: skip
+        verdict = worst((verdict, "warn"))
     return GroupVerdict(
         group, scope, key, verdict, tuple(params), checks, tuple(m.label for m in fits),
         tuple(int(m.key.maneuver_id) for m in fits if m.key.maneuver_id is not None),
         tuple(dict.fromkeys(int(m.key.record_id) for m in fits if m.key.record_id is not None)),
+        tests,
     )  # fmt: skip

@@ -57,7 +57,11 @@ class BlockSolution:
     ``cov_local[k]``: of maneuver k's own parameters; ``contribution[k]``: the diagonal of the
     information maneuver k gives the shared parameters once its own are eliminated (the
     rows sum to the reduced information's diagonal); ``information``: the reduced
-    information of the shared parameters; ``residuals[k]``: maneuver k's output residuals.
+    information of the shared parameters; ``residuals[k]``: maneuver k's output residuals;
+    ``parts[k]`` and ``scores[k]``: maneuver k's reduced information and reduced gradient
+    over its shared parameters (``Block.shared`` order) at the estimate, ``noise_parts[k]``
+    the covariance of that gradient from the input noise (for consistency tests of one
+    maneuver against the others); ``cov_plain``: ``cov_shared`` without the input noise.
     """
 
     xs: np.ndarray
@@ -71,6 +75,10 @@ class BlockSolution:
     iterations: int
     converged: bool
     warnings: tuple[str, ...]
+    parts: tuple[np.ndarray, ...] = ()
+    scores: tuple[np.ndarray, ...] = ()
+    noise_parts: tuple[np.ndarray, ...] = ()
+    cov_plain: np.ndarray | None = None
 
 
 def _split(a: np.ndarray, ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -244,18 +252,21 @@ def _statistics(
     s, _, parts = _reduced(blocks, lin, size)
     c = _inverse(s) if size else np.zeros((0, 0))
     contribution = np.zeros((len(blocks), size))
-    bs, ill = [], []
-    for k, (b, (a, _), part) in enumerate(zip(blocks, lin, parts, strict=True)):
+    bs, ill, scores = [], [], []
+    for k, (b, (a, g), part) in enumerate(zip(blocks, lin, parts, strict=True)):
         contribution[k, b.shared] = np.diag(part)
         ns = len(b.shared)
         _, a_sl, a_ll = _split(a, ns)
         inv = _inverse(a_ll)
         ill.append(inv)
         bs.append(inv @ a_sl.T)
+        scores.append(g[:ns] - a_sl @ (inv @ g[ns:]))
     cov_local = [
         inv + bk @ c[np.ix_(b.shared, b.shared)] @ bk.T
         for b, inv, bk in zip(blocks, ill, bs, strict=True)
     ]
+    noise_parts: list[np.ndarray] = []
+    c_plain = c
     if input_noise:
         qs = []
         w = np.zeros((size, size))
@@ -271,6 +282,7 @@ def _statistics(
             t = np.hstack((np.eye(ns), -bk.T))  # eliminates the maneuver's own parameters
             w[np.ix_(b.shared, b.shared)] += t @ q @ t.T
             qs.append((q, t))
+            noise_parts.append(t @ q @ t.T)
         v = c @ w @ c.T
         for k, (b, (q, t), inv, bk) in enumerate(zip(blocks, qs, ill, bs, strict=True)):
             ns = len(b.shared)
@@ -291,4 +303,8 @@ def _statistics(
         iterations=iterations,
         converged=converged,
         warnings=tuple(warnings),
+        parts=tuple(parts),
+        scores=tuple(scores),
+        noise_parts=tuple(noise_parts),
+        cov_plain=c_plain,
     )

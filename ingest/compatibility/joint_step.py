@@ -110,6 +110,10 @@ def joint_figures(res: JointResult, group: GroupVerdict, extra: Mapping[str, Any
         "checks": checks,
         "maneuvers": list(group.maneuver_ids),
         "records": list(group.record_ids),
+        "consistency": [
+            {"maneuver_id": _mid(lab), "chi2": round(x, 3), "dof": n, "p": p}
+            for lab, x, n, p in group.consistency
+        ],
         "fit": {
             "maneuvers": [m.key.maneuver_id for m in res.maneuvers],
             "records": sorted({m.key.record_id for m in res.maneuvers if m.key.record_id}),
