@@ -183,7 +183,7 @@ def test_command_table_says_which_modules_are_groups() -> None:
         mod = importlib.import_module(f"app.cli.{module}")
         assert hasattr(mod, "app") == is_group, module
         assert hasattr(mod, "app") or hasattr(mod, "command"), module
-    helpers = {"__init__", "common", "lazy", "coercion"}
+    helpers = {"__init__", "common", "lazy", "coercion", "run_view"}
     on_disk = {p.stem for p in (REPO / "app" / "cli").glob("*.py")} - helpers
     assert on_disk == listed, on_disk ^ listed
 

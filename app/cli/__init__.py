@@ -30,7 +30,7 @@ try:
     except ImportError:  # an older Typer (the pin allows >= 0.12): its own conversion
         coercion = None  # type: ignore[assignment]
     from app.cli.common import UsageError, close_catalogs, emit_mapping, open_catalog
-    from app.cli.lazy import lazy_group
+    from app.cli.lazy import lazy_group, plain_metavars
 finally:
     gc.freeze()
     if _GC_WAS_ENABLED:
@@ -38,6 +38,7 @@ finally:
 
 if coercion is not None:
     coercion.install()  # str and Path values without pydantic (same results as Typer's)
+plain_metavars()  # `--type TEXT`, not `--type <list[str]>`
 
 
 def _freeze_at_exit() -> None:

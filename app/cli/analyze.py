@@ -184,12 +184,19 @@ X0_OPTION = typer.Option(
     help="Initial states: estimate, first (fixed at the first sample), smoothed (fixed at the "
     "smoothed first sample) or per state, e.g. 'alpha=0.05,q=first' (others estimated); oe, soe.",
 )
-MAX_ITER_OPTION = typer.Option(None, "--max-iter", help="Iteration limit (oe, soe, fem).")
+MAX_ITER_OPTION = typer.Option(
+    None, "--max-iter", help="Iteration limit (oe, soe, fem; default 50 for oe and soe, 30 for fem)."
+)
 TOL_OPTION = typer.Option(
-    None, "--tol", help="Convergence: relative change of the cost (oe, soe, fem)."
+    None,
+    "--tol",
+    help="Convergence: relative change of the cost (oe, soe, fem; default 1e-4 for oe and soe, "
+    "1e-6 for fem).",
 )
 GAIN_OPTION = typer.Option(
-    None, "--gain", help="soe stabilisation gain K [1/s]: one value or per state, 'alpha=3,q=5'."
+    None,
+    "--gain",
+    help="soe stabilisation gain K [1/s]: one value or per state, 'alpha=3,q=5' (default 5).",
 )
 INTERPOLATION_OPTION = typer.Option(
     None, "--interpolation", help="Inputs between samples: linear (default) or hold (oe, soe)."

@@ -20,6 +20,40 @@ from typer.core import TyperGroup
 
 Loader = Callable[[], Any]
 
+# Typer (0.2x) shows an option's Python annotation as its value in the help
+# (`--type <list[str]>`); people read the kind of value instead (`--type TEXT`).
+_METAVARS = {"str": "TEXT", "int": "INTEGER", "float": "NUMBER", "bool": "BOOLEAN",
+             "Path": "PATH", "path": "PATH", "file": "FILE", "directory": "FOLDER"}  # fmt: skip
+
+
+def plain_metavar(label: str) -> str:
+    """A value label for the help: ``<list[str]>`` -> ``TEXT``, ``<float>`` -> ``NUMBER``,
+    ``<a|b>`` -> ``[a|b]``; a label that is no Python type name is kept."""
+    inner = label[1:-1] if label.startswith("<") and label.endswith(">") else label
+    while inner.startswith("list[") and inner.endswith("]"):
+        inner = inner[5:-1]
+    if inner in _METAVARS:
+        return _METAVARS[inner]
+    return f"[{inner}]" if "|" in inner else inner.upper()
+
+
+def plain_metavars() -> None:
+    """Show value labels without Python types in every option's help (idempotent); an
+    argument shows only its name. Does nothing on a Typer without ``display_type``."""
+    import typer.core as core
+
+    for cls, keep in ((getattr(core, "TyperOption", None), True),
+                      (getattr(core, "TyperArgument", None), False)):  # fmt: skip
+        original = getattr(cls, "display_type", None)
+        if original is None or getattr(original, "_plain", False):
+            continue
+
+        def display_type(self: Any, ctx: Any, _orig: Any = original, _keep: bool = keep) -> Any:
+            return plain_metavar(str(_orig(self, ctx))) if _keep else ""
+
+        display_type._plain = True  # type: ignore[attr-defined]
+        cls.display_type = display_type
+
 
 class LazyCommands(MutableMapping[str, Any]):
     """Name -> Click command, in a fixed order; a pending command is built on first access.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from app.cli.common import JSON_OPTION, UsageError, emit, emit_mapping, open_catalog, print_json
+from app.cli.common import JSON_OPTION, UsageError, emit, open_catalog, print_json
 
 app = typer.Typer(help="List and show analysis runs; accept or reject them.")
 
@@ -41,45 +41,18 @@ def list_(
 @app.command("show")
 def show(run_id: int = typer.Argument(..., help="Run id."), as_json: bool = JSON_OPTION) -> None:
     """Show a run: settings, code version, input maneuvers with data hashes, estimates with
-    both standard errors (plain Cramer-Rao and coloured-residual corrected), fit diagnostics
-    and the warnings of a 'warn' run."""
+    both standard errors (plain Cramer-Rao and coloured-residual corrected), fit quality,
+    iterations and cost, fit diagnostics, modes, validation, the warnings of a 'warn' run and
+    its reviews: the text shows what --json has."""
     from ftdb.runs import run_summary
 
     data = run_summary(open_catalog(), run_id)
-    emit_mapping(data, as_json, title=f"run {run_id}")
-    if not as_json:
-        emit(data["inputs"], False, title="inputs")
-        result = data.get("result") or {}
-        rows = [
-            {
-                **e,
-                "se_plain (CRB)": e.get("std_error_plain"),
-                "se_corrected": e.get("std_error_corrected"),
-            }
-            for e in data["estimates"]
-        ]
-        cols = [
-            "parameter",
-            "value",
-            "std_error",
-            "std_error_is",
-            "se_plain (CRB)",
-            "se_corrected",
-            "unit",
-        ]
-        emit(rows, False, cols, "estimates (std_error: the reported bound, std_error_is)")
-        checks = (result.get("diagnostics") or {}).get("checks") or {}
-        if checks:
-            emit(
-                [{"check": k, **c} for k, c in checks.items()],
-                False,
-                ["check", "status", "reason"],
-                "fit diagnostics",
-            )
-        for w in result.get("warnings") or []:
-            typer.echo(f"warning: {w}")
-        reviews_cols = ["id", "verdict", "applies_to", "reviewer", "created_at", "comment"]
-        emit(data["reviews"], False, reviews_cols, "reviews")
+    if as_json:
+        print_json(data)
+        return
+    from app.cli.run_view import show_run
+
+    show_run(data)
 
 
 @app.command("review")
