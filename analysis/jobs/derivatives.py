@@ -169,7 +169,10 @@ def run_derivatives(
     method does not take, a model that does not fit) raises before a run starts; the run is
     stored as failed, with the error, when the estimator raises.
     """
+    from ftdb.permissions import check as check_permission
     from ftdb.runs import RunRecorder
+
+    check_permission(catalog, "analyse")  # a viewer is refused before any work
 
     job = {k: v for k, v in locals().items() if k not in ("catalog", "maneuvers", "progress")}
     p = make_plan(catalog, maneuvers, job)

@@ -185,8 +185,10 @@ def run_polar(
     failed, with the error, when the estimator raises (PolarError and others re-raised).
     """
     from ftdb.models import DragPolar
+    from ftdb.permissions import check as check_permission
     from ftdb.runs import RunRecorder
 
+    check_permission(catalog, "analyse")  # a viewer is refused before any work
     if method not in METHODS:
         raise PolarError(f"method must be one of {', '.join(METHODS)}, not {method!r}")
     ids = resolve_maneuvers(catalog, maneuvers)

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import streamlit as st
 
-from app.dashboard import ui
+from app.dashboard import login, ui
 from app.dashboard.views import (
     aero,
     checks,
@@ -47,7 +47,7 @@ def main() -> None:
         ui.PAGES[key] = page
         pages.append(page)
     nav = st.navigation(pages)
-    nav.run()
+    login.guard(nav.run)  # the signed-in user is who writes (app/dashboard/login.py)
 
 
 main()
