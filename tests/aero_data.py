@@ -89,3 +89,17 @@ def aero_set(root: Path) -> AeroSet:
     cat.close()
     _CACHE["set"] = AeroSet(root, url, data, runs, build, held, truth)
     return _CACHE["set"]
+
+
+def catalog_copy(src: AeroSet, dest: Path) -> tuple[str, str]:
+    """(url, data) of a copy of the set's catalog file (same store) under ``dest``."""
+    import shutil
+
+    dest.mkdir(parents=True, exist_ok=True)
+    shutil.copy(src.root / "catalog.db", dest / "catalog.db")
+    return f"sqlite:///{(dest / 'catalog.db').as_posix()}", src.data
+
+
+def truth_clean(st: AeroSet) -> dict[str, float]:
+    """The simulator's exact aerodynamic terms of the clean configuration."""
+    return dict(st.truth["aero"]["clean"])
