@@ -142,3 +142,22 @@ def test_joint_with_calm_air_holds_wind(six):
     res = fit_joint(six[:2], config=CompatibilityConfig(calm_air=True))
     winds = [p for p in res.maneuvers[0].parameters if p.name.startswith("wind_")]
     assert [(p.value, p.free) for p in winds] == [(0.0, False)] * 3
+
+
+def test_an_inconsistent_maneuver_is_named(joint):
+    """Consistent maneuvers: the chi-square statistics average their degrees of freedom
+    (24 tests; 0.5-2 allows for the spread of a mean of 24 chi-square variables and the
+    tests' approximations). One maneuver whose alpha vane reads 0.01 rad more (a sensor
+    change, 30 standard errors) is named on the vanes, and not on the gyros."""
+    tests = [t for g in joint.groups for t in g.consistency]
+    assert len(tests) == 24
+    assert 0.5 < sum(x for _, x, _, _ in tests) / sum(n for _, _, n, _ in tests) < 2.0
+
+    def errors(i):
+        return {**ERRORS, "alpha_bias": 0.03} if i == 2 else ERRORS
+
+    res = fit_joint(_maneuvers(4, errors=errors), config=CompatibilityConfig())
+    groups = {g.group: g for g in res.groups}
+    (check,) = [c for c in groups["vanes"].checks if c.kind == "consistency"]
+    assert "maneuver 3 (chi2" in check.message and groups["vanes"].verdict == "warn"
+    assert not [c for c in groups["gyros"].checks if c.kind == "consistency"]
