@@ -175,9 +175,16 @@ def main(argv: list[str] | None = None) -> None:
     """
     args = sys.argv[1:] if argv is None else argv
     debug = "--debug" in args
+    # Young-generation collections 70x rarer while the command runs: the heavy imports
+    # (SQLAlchemy, pandas, numpy, pyarrow) build ~200,000 long-lived objects and the default
+    # threshold (700) walks them over and over (~0.15 s CPU of an analysis command); cyclic
+    # garbage is still collected. The thresholds are restored for in-process callers.
+    thresholds = gc.get_threshold()
+    gc.set_threshold(50_000, 20, 100)
     try:
         _run(args, debug, as_json="--json" in args)
     finally:
+        gc.set_threshold(*thresholds)
         close_catalogs()
 
 
