@@ -145,7 +145,8 @@ config_app = typer.Typer(help="Show the settings in force.")
 
 @config_app.command("show")
 def config_show(as_json: bool = typer.Option(False, "--json", help="Print JSON.")) -> None:
-    """Show the catalog URL, store location and user, and where each came from."""
+    """Show the catalog URL, store location, user and display units, and where each came
+    from."""
     from ftdb.settings import load_settings, redacted_url
 
     s = load_settings()
@@ -153,6 +154,7 @@ def config_show(as_json: bool = typer.Option(False, "--json", help="Print JSON."
         "url": redacted_url(s.url),
         "data": redacted_url(s.data),
         "user": s.user,
+        "units": s.units,
         "config_file": s.config_file,
         **{f"source.{k}": v for k, v in s.sources.items()},
     }
