@@ -87,6 +87,7 @@ def server(tmp_path_factory: pytest.TempPathFactory, demo_catalog) -> Iterator[t
     env.pop("FTDB_CONFIG", None)
     cat = Catalog.open(url=url_db, data=(root / "store").as_posix())
     cat.init()
+    _model_polar(cat)
     sample.fill(cat, n_flights=2, n_maneuvers=80)
     port = _free_port()
     cmd = [sys.executable, "-c", "from app.cli import main; main()", "app", "--port", str(port)]
@@ -108,6 +109,15 @@ def server(tmp_path_factory: pytest.TempPathFactory, demo_catalog) -> Iterator[t
                 os.killpg(proc.pid, signal.SIGKILL)
         log.close()
         cat.close()
+
+
+def _model_polar(cat) -> None:
+    """A model-based polar run (the polar job, method model) on the quick demo's drag
+    maneuvers of the first aircraft, beside the demo's direct ones."""
+    from analysis.jobs.polar import demo_plan, run_polar
+
+    plan = demo_plan(cat, quick=True)
+    run_polar(cat, list(plan[0]["maneuvers"]), method="model")
 
 
 @pytest.fixture(scope="module")
@@ -307,14 +317,19 @@ def test_polars_open_for_every_aircraft_and_run(server, browser_page) -> None:
             .where(AnalysisRun.id.in_(select(DragPolar.run_id)))
             .order_by(Aircraft.name, AnalysisRun.id)
         ).all()
-    # the quick demo makes direct polars of both aircraft (model-based ones: test_dashboard_reviews)
-    assert len({n for n, _, _ in runs}) == 2 and "direct" in {m for _, _, m in runs}
+    # direct polars of both aircraft (the quick demo), a model-based one (the fixture)
+    assert len({n for n, _, _ in runs}) == 2 and {m for _, _, m in runs} == {"direct", "model"}
     _open(page, base, "polars")
     for name, run_id, method in runs:
         _pick(page, "Aircraft", name)
         _pick(page, "Polar run", f"{run_id}: {method}")
         _no_errors(page)
-        page.locator(".js-plotly-plot >> visible=true").first.wait_for()
+        plot = page.locator(".js-plotly-plot >> visible=true").first
+        plot.wait_for()
+        names = plot.evaluate("e => e.data.map(t => t.name)")
+        assert any(n.endswith(" fit") for n in names), names  # a fitted polar per band
+        assert any(n.endswith(" points") for n in names), names  # and its CL-CD points
+        assert f"run={run_id}" in page.url  # the permalink of the run in view
 
 
 def test_test_point_click_through_to_maneuvers(server, browser_page) -> None:
@@ -378,3 +393,94 @@ def test_a_filter_error_check_with_its_wind(server, browser_page) -> None:
     )
     _no_errors(page)
     _shot(page, "checks-filter-error")
+
+
+def _layout_titles(page) -> list[str]:
+    """Axis titles of every plotly figure on the page, read from the figures' layout JSON."""
+    return page.evaluate(
+        "() => [...document.querySelectorAll('.js-plotly-plot')].flatMap(e =>"
+        " Object.entries(e.layout || {}).filter(([k]) => /^[xy]axis\\d*$/.test(k))"
+        " .map(([, a]) => (a.title && a.title.text) || ''))"
+    )
+
+
+def test_permalinks_open_without_an_exception(server, browser_page) -> None:
+    """Every permalink opens on what it names (fresh load of the URL), with units in every axis
+    title of the figure JSON; unknown pages and ids say so."""
+    from ftdb.models import AnalysisRun, DragPolar, Maneuver, RunInput, TestPoint
+
+    base, cat = server
+    page = browser_page
+    with cat.session() as s:
+        mid, run_id = s.execute(select(RunInput.maneuver_id, RunInput.run_id).limit(1)).one()
+        record = s.get(Maneuver, mid).record_id
+        polar_run = s.scalar(
+            select(AnalysisRun.id).where(AnalysisRun.method == "model", AnalysisRun.kind == "polar")
+        )
+        tp = s.scalar(select(TestPoint.id).order_by(TestPoint.id.desc()))
+        assert s.scalar(select(func.count()).where(DragPolar.run_id == polar_run))
+    links = [
+        (f"flights?record={record}&t0=30&t1=90", "Flights and records", "time since record"),
+        (f"maneuvers?maneuver={mid}", "Maneuvers", f"Maneuver {mid}:"),
+        (f"maneuvers?test_point={tp}", "Maneuvers", f"test point {tp}"),
+        (f"estimates?run={run_id}", "Estimates", f"Reviewing run {run_id} ("),
+        (f"estimates?run={polar_run}", "Estimates", f"Reviewing run {polar_run} ("),
+        (f"polars?run={polar_run}", "Drag polars", f"{polar_run}: model"),
+        (f"testpoints?test_point={tp}", "Test points", f"{tp}: "),
+    ]
+    for path, heading, text in links:
+        page.goto(f"{base}/{path}")
+        page.get_by_role("heading", name=heading, exact=True).first.wait_for()
+        _settle(page)
+        _no_errors(page)
+        assert page.get_by_text(text).count() >= 1, (path, text)
+        key = path.split("?")[1].split("&")[0]
+        assert key in page.url, (path, page.url)  # the link stays the page's URL
+        titles = [t for t in _layout_titles(page) if t]
+        bad = [t for t in titles if not re.search(r"\[[^\]]+\]", t) and t not in
+               ("maneuvers", "parameter")]  # fmt: skip
+        assert not bad, (path, bad)
+    page.goto(f"{base}/estimates?run=99999")
+    page.get_by_text("Run 99999 (from the link) is not in the catalog").first.wait_for()
+    page.goto(f"{base}/nonexistent")
+    page.get_by_text("Page not found").first.wait_for()  # Streamlit's dialog; Overview below
+    page.get_by_role("heading", name="Overview", exact=True).first.wait_for()
+    page.keyboard.press("Escape")
+
+
+#: Pixel position, in the figure, of the marker of maneuver ``mid`` in the maneuver lane.
+MARKER_XY = """(e, mid) => {
+  const d = e.data.find(t => t.name.startsWith('maneuver (click'));
+  const i = d.customdata.indexOf(mid);
+  const xa = e._fullLayout.xaxis, ya = e._fullLayout.yaxis;
+  return [xa._offset + xa.l2p(d.x[i]), ya._offset + ya.l2p(d.y[i])];
+}"""
+
+
+def test_linked_plot_hover_and_a_maneuver_band_click(server, browser_page) -> None:
+    """The record plot: one hover box lists every channel at the cursor (shared hover line
+    across the subplots); a click on a maneuver marker opens that maneuver's page."""
+    from ftdb.models import Maneuver
+
+    base, cat = server
+    page = browser_page
+    with cat.session() as s:
+        m = s.scalars(select(Maneuver).order_by(Maneuver.id).limit(1)).one()
+        record, t0, t1, mid = m.record_id, m.t_start, m.t_end, m.id
+    page.goto(f"{base}/flights?record={record}&t0={max(t0 - 20, 0):.1f}&t1={t1 + 20:.1f}")
+    _settle(page)
+    plot = page.locator(".js-plotly-plot >> visible=true").first
+    plot.scroll_into_view_if_needed()
+    channels = plot.evaluate("e => e.data.map(t => t.name).filter(n => !n.startsWith('man'))")
+    box = plot.locator(".nsewdrag").nth(1).bounding_box()  # the first channel's subplot
+    page.mouse.move(box["x"] + box["width"] * 0.5, box["y"] + box["height"] * 0.5)
+    hover = plot.locator(".hoverlayer .legend")
+    hover.wait_for()
+    assert all(c in hover.text_content() for c in channels), (channels, hover.text_content())
+    x, y = plot.evaluate(MARKER_XY, mid)
+    origin = plot.bounding_box()
+    page.mouse.click(origin["x"] + x, origin["y"] + y)
+    page.get_by_role("heading", name="Maneuvers", exact=True).first.wait_for()
+    _settle(page)
+    assert page.get_by_text(f"Maneuver {mid}:").count() == 1 and f"maneuver={mid}" in page.url
+    _no_errors(page)

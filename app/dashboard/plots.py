@@ -168,7 +168,7 @@ def _maneuver_lane(fig: go.Figure, shading: Sequence[Mapping[str, Any]]) -> None
     ref = cell(fig, 1)
     fig.add_trace(
         go.Scatter(x=xs, y=ys, mode="lines", line={"color": "orange", "width": 6},
-                   hoverinfo="skip", showlegend=False, **ref)
+                   name="maneuver spans", hoverinfo="skip", showlegend=False, **ref)
     )  # fmt: skip
     fig.add_trace(
         go.Scatter(
