@@ -6,7 +6,7 @@ each beside a baseline measured in the same run (medians):
 
 - the first read of a 60 s window by a process, verified (every byte hashed: the per-process
   cache cleared before each read) against the same read unverified; target: the extra time is
-  one pass over the file at >= 300 MB/s (folder);
+  at most 1.25 x the time to hash the file's bytes in memory (folder);
 - a repeated read of that window, verified (cached by file signature) against unverified;
   target ratio <= 1.2 (folder) and <= 1.5 (S3: one HEAD request more per read);
 - `ftdb store verify --all`'s rate over the file [MB/s] against hashing the same bytes in
@@ -90,17 +90,17 @@ def _figures(quick: bool) -> list[dict]:
         store = TimeHistoryStore(Path(tmp, "store").as_posix())
         key, size = _write(store, duration)
         mb = size / 1e6
+        data = store.fs.cat_file(store._full(key))
+        raw = median_time(lambda: hashlib.sha256(data).digest(), repeat=repeat, warmup=1)
         r = _reads(store, key, duration, repeat)
         extra_s = r["first_full"] - r["off"]
         figs.append(figure(
             "folder: first 60 s window read, verified (full hash)", r["first_full"] * 1e3, "ms",
-            r["off"] * 1e3, f"extra <= one pass at 300 MB/s ({mb / 300 * 1e3:.0f} ms for "
-            f"{mb:.0f} MB)", extra_s <= mb / 300, file_mb=mb))  # fmt: skip
+            r["off"] * 1e3, f"extra <= 1.25 x hashing {mb:.0f} MB in memory ({raw * 1e3:.0f} ms)",
+            extra_s <= 1.25 * raw, file_mb=mb, hash_in_memory_ms=raw * 1e3))  # fmt: skip
         figs.append(figure(
             "folder: repeated 60 s window read, verified (cached)", r["again_full"] * 1e3, "ms",
             r["off"] * 1e3, "ratio <= 1.2", r["again_full"] <= 1.2 * r["off"]))  # fmt: skip
-        data = store.fs.cat_file(store._full(key))
-        raw = median_time(lambda: hashlib.sha256(data).digest(), repeat=repeat, warmup=1)
 
         def verify() -> None:
             store.verify_file(key, size=size)
