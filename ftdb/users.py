@@ -46,12 +46,24 @@ def _get(s: Any, name: str) -> User:
     return u
 
 
-def _hash(password: str) -> str:
-    from argon2 import PasswordHasher
+#: The argon2 hasher (None: argon2-cffi's defaults, RFC 9106's low-memory profile). Hashes
+#: carry their parameters, so a hash made with other ones still verifies.
+PASSWORD_HASHER: Any = None
 
+
+def _hasher() -> Any:
+    global PASSWORD_HASHER
+    if PASSWORD_HASHER is None:
+        from argon2 import PasswordHasher
+
+        PASSWORD_HASHER = PasswordHasher()
+    return PASSWORD_HASHER
+
+
+def _hash(password: str) -> str:
     if len(password) < MIN_PASSWORD:
         raise RequestError(f"a password needs at least {MIN_PASSWORD} characters")
-    return PasswordHasher().hash(password)
+    return str(_hasher().hash(password))
 
 
 def add_user(
@@ -149,17 +161,16 @@ def set_password(catalog: Catalog, name: str, password: str) -> None:
 def verify_password(catalog: Catalog, name: str, password: str) -> str | None:
     """The user's name when ``password`` is theirs and they are enabled, else None (the same
     work is done for an unknown name)."""
-    from argon2 import PasswordHasher
     from argon2.exceptions import InvalidHashError, VerificationError
 
-    hasher = PasswordHasher()
+    hasher = _hasher()
     with catalog.session() as s:
         row = s.execute(
             select(User, UserPassword.hash)
             .join(UserPassword, UserPassword.user_id == User.id)
             .where(User.name == name)
         ).first()
-    digest = row[1] if row is not None else _DUMMY.get("hash") or _dummy(hasher)
+    digest = row[1] if row is not None else _dummy(hasher)
     try:
         hasher.verify(digest, password)
     except (VerificationError, InvalidHashError):
@@ -173,7 +184,9 @@ _DUMMY: dict[str, str] = {}
 
 
 def _dummy(hasher: Any) -> str:
-    _DUMMY["hash"] = hasher.hash("not a password of anyone")
+    """A hash to verify against for an unknown name (as slow as a real one)."""
+    if "hash" not in _DUMMY:
+        _DUMMY["hash"] = hasher.hash("not a password of anyone")
     return _DUMMY["hash"]
 
 

@@ -81,13 +81,18 @@ class Team:
         admin.dispose()
 
 
-@pytest.fixture
-def team(catalog: Catalog, settings_env: str, monkeypatch, capsys) -> Iterator[Team]:
-    t = Team(catalog, settings_env, monkeypatch, capsys)
+def team_of(catalog: Catalog, url: str, monkeypatch, capsys) -> Iterator[Team]:
+    """A Team whose users (and database roles) go at the end."""
+    t = Team(catalog, url, monkeypatch, capsys)
     try:
         yield t
     finally:
         t.drop()
+
+
+@pytest.fixture
+def team(catalog: Catalog, settings_env: str, monkeypatch, capsys) -> Iterator[Team]:
+    yield from team_of(catalog, settings_env, monkeypatch, capsys)
 
 
 def _csv(tmp_path: Path) -> Path:
