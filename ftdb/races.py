@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import select
+from sqlalchemy import inspect, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -41,7 +41,13 @@ def insert_missing(
         else:
             from sqlalchemy.dialects.postgresql import insert
         table = model.__table__
-        stmt = insert(table).values(**values).on_conflict_do_nothing(index_elements=keys)
+        column = inspect(model).columns  # attribute name -> Column (``meta`` -> "metadata")
+        row_values = {column[k].name: v for k, v in values.items()}
+        stmt = (
+            insert(table)
+            .values(row_values)
+            .on_conflict_do_nothing(index_elements=[column[k].name for k in keys])
+        )
         # RETURNING gives a row only when this INSERT added one (rowcount is not reliable
         # across drivers for ON CONFLICT DO NOTHING)
         created = s.execute(stmt.returning(*table.primary_key.columns)).first() is not None

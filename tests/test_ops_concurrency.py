@@ -59,7 +59,8 @@ def test_two_writers_of_a_new_sortie_share_one_flight(catalog: Catalog) -> None:
 
     def ingest_like(i: int) -> int:
         with cats[i].session() as s:
-            fl = cats[i].get_or_create_flight(s, cats[i].aircraft(s, "ops-jet"), "S-42")
+            ac = cats[i].aircraft(s, "ops-jet")
+            fl = cats[i].get_or_create_flight(s, ac, "S-42", notes=f"writer {i}", meta={"i": i})
             time.sleep(0.4)  # the transaction stays open: the other writer races it
             return fl.id
 
@@ -70,6 +71,8 @@ def test_two_writers_of_a_new_sortie_share_one_flight(catalog: Catalog) -> None:
     assert ids[0] == ids[1]
     with catalog.session() as s:
         assert s.scalar(select(func.count()).select_from(Flight)) == 1
+        flight = s.scalar(select(Flight))
+        assert flight.meta == {"i": int(flight.notes.split()[-1])}  # one writer's fields
 
 
 def test_two_first_commands_of_a_new_user_share_one_row(catalog: Catalog) -> None:

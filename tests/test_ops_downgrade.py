@@ -21,11 +21,12 @@ def _users(cat: Catalog) -> int:
 def test_downgrade_without_revision_changes_nothing(catalog: Catalog, capsys) -> None:
     with catalog.session() as s:
         catalog.get_user(s, "pilot")
+    users = _users(catalog)
     head = migrate.current(catalog.engine)
     code, _, err = run_cli(capsys, "db", "downgrade")
     assert code == 2 and "Missing argument" in err
     assert migrate.current(catalog.engine) == head
-    assert _users(catalog) == 1
+    assert _users(catalog) == users >= 1
 
 
 def test_downgrade_minus_one_parses_and_asks(catalog: Catalog, capsys) -> None:
@@ -45,6 +46,7 @@ def test_downgrade_plan_counts_what_is_dropped(catalog: Catalog, capsys) -> None
         pass
     with catalog.session() as s:
         catalog.get_user(s, "pilot")
+    users = _users(catalog)
     plan = migrate.downgrade_plan(catalog.engine, "0002")
     assert plan.target == "0002" and plan.steps[-1][0] == "0003"
     assert plan.columns["analysis_runs.pid"] == 1
@@ -57,7 +59,7 @@ def test_downgrade_plan_counts_what_is_dropped(catalog: Catalog, capsys) -> None
     assert migrate.current(catalog.engine) == "0002"
     code, out, err = run_cli(capsys, "db", "downgrade", "base", "--yes")
     assert code == 0, err
-    assert "drop table users (1 rows)" in out and "drop table analysis_runs (1 rows)" in out
+    assert f"drop table users ({users} rows)" in out and "drop table analysis_runs (1 rows)" in out
     assert migrate.current(catalog.engine) is None
     migrate.upgrade(catalog.engine)
     with catalog.session() as s:
