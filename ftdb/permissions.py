@@ -276,8 +276,9 @@ def check_four_eyes(s: Session, author: str | None, reviewer: User, what: str) -
         row = _by_name(s, author)
         same = row is not None and reviewer.login in (row.login, row.name)
     if same:
+        who = reviewer.name if author == reviewer.name else f"{author}, the same login as you,"
         raise PermissionDenied(
-            f"{reviewer.name} made {what} and cannot accept it (four eyes): another reviewer "
+            f"{who} made {what}: its author cannot accept it (four eyes); another reviewer "
             "must, or reject it"
         )
 

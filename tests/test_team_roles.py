@@ -44,9 +44,11 @@ class Team:
         self.names: list[str] = []
         self.engines: list = []
 
-    def add(self, role: str) -> str:
+    def add(self, role: str, *, linked: bool = True) -> str:
+        """A new user; on SQLite linked to the OS login (for FTDB_USER) unless not ``linked``
+        (a dashboard user, another person)."""
         name = f"ftdbt_{self.tag}_{role}{len(self.names)}"
-        add_user(self.catalog, name, role, login=None if self.pg else os_login())
+        add_user(self.catalog, name, role, login=os_login() if linked and not self.pg else None)
         self.names.append(name)
         return name
 
@@ -162,7 +164,7 @@ def test_a_reviewer_cannot_accept_their_own_run(team: Team) -> None:
     with cat.session() as s:
         assert s.get(AnalysisRun, run_id).created_by == ann
     code, out = team.cli(ann, "runs", "review", str(run_id), "accepted", "-m", "mine, fine")
-    assert code != 0 and "cannot accept it (four eyes)" in out, out
+    assert code != 0 and "its author cannot accept it (four eyes)" in out, out
     with pytest.raises(PermissionDenied, match="four eyes"):  # through the API too
         from ftdb.reviews import add_review
 
@@ -206,7 +208,7 @@ def test_ftdb_user_does_not_make_anyone_someone_else(team: Team) -> None:
 def test_every_write_is_audited_with_the_real_identity(team: Team, tmp_path: Path) -> None:
     cat = team.catalog
     cat.add_aircraft(AIRCRAFT)
-    eng, rev = team.add("engineer"), team.add("reviewer")
+    eng, rev = team.add("engineer"), team.add("reviewer", linked=False)
     code, out = team.cli(eng, "ingest", str(_csv(tmp_path)), "--aircraft", "team-jet",
                          "--flight", "T1", "--json")  # fmt: skip
     assert code == 0, out
@@ -223,8 +225,13 @@ def test_every_write_is_audited_with_the_real_identity(team: Team, tmp_path: Pat
     code, out = team.cli(eng, "maneuvers", "label", str(mid), "--notes", "gusty")
     assert code == 0, out
     run_id = _run_by(cat, eng, mid)
-    code, out = team.cli(rev, "runs", "review", str(run_id), "accepted", "-m", "fits")
-    assert code == 0, out
+    if team.pg:  # the reviewer's own login
+        code, out = team.cli(rev, "runs", "review", str(run_id), "accepted", "-m", "fits")
+        assert code == 0, out
+    else:  # another person on SQLite: through the dashboard, i.e. its login acting for them
+        from ftdb.reviews import add_review
+
+        add_review(cat, run_id, "accepted", "fits", user=rev)
     real = {eng: eng, rev: rev} if team.pg else {eng: os_login(), rev: os_login()}
     with cat.session() as s:
         entries = s.scalars(select(AuditEntry).order_by(AuditEntry.id)).all()
