@@ -100,7 +100,6 @@ def _estimate(
     share it), ``options`` the run controls' estimator keywords, ``progress(iteration, cost)``
     called by the iterative methods (oe, soe, fem) after each iteration."""
     from analysis.estimation.equation_error import equation_error
-    from analysis.estimation.filter_error import filter_error
     from analysis.estimation.fit_quality import predict
     from analysis.estimation.output_error import output_error
     from analysis.estimation.stabilized import stabilized_output_error
@@ -133,7 +132,9 @@ def _estimate(
         res = output_error(mdl, mans, consts, bias_free=biases, start=start, **opts)
     elif method == "soe":
         res = stabilized_output_error(mdl, mans, consts, bias_free=biases, start=start, **opts)
-    else:
+    else:  # imported here: filter error brings scipy.linalg, which oe does not need
+        from analysis.estimation.filter_error import filter_error
+
         res = filter_error(mdl, mans, consts, bias_free=biases, start=start, **opts)
     est = {k: res.estimates[k] for k in res.names}
     sd = dict(res.std_errors)
