@@ -21,7 +21,8 @@ def read_groups(
 
     Groups holding at most ``load_limit`` values in all are loaded and the file is closed (also
     in header-only mode); larger groups stay lazy and keep the file open. h5py errors become a
-    ReaderError ``"<corrupt>: <error>"``.
+    ReaderError ``"<corrupt>: <error>"`` (with the exception's type when it is not one of h5py's
+    usual OSError/KeyError/RuntimeError: a damaged object can fail anywhere inside h5py).
     """
     import h5py
 
@@ -36,10 +37,14 @@ def read_groups(
         elif sum((g.n_rows or 0) * (len(g.channels) + 1) for g in groups) <= load_limit:
             groups = [g.load() for g in groups]
             f.close()
-    except (OSError, KeyError, RuntimeError) as e:
-        f.close()
-        raise ReaderError(path, f"{corrupt}: {e}") from None
-    except Exception:
+    except ReaderError:
         f.close()
         raise
+    except (OSError, KeyError, RuntimeError) as e:
+        f.close()
+        raise ReaderError(path, f"{corrupt}: {' '.join(str(e).split())}") from None
+    except Exception as e:  # noqa: BLE001 - damaged objects make h5py fail in many ways
+        f.close()
+        text = " ".join(str(e).split())
+        raise ReaderError(path, f"{corrupt}: {type(e).__name__}: {text}") from None
     return groups, meta

@@ -243,6 +243,20 @@ def _stamps(p: Path, stamps: list[int], where: str) -> np.ndarray:
     return np.asarray(stamps, dtype=np.int64)
 
 
+def _next_header(fd: int, start: int, size: int, block: int = 1 << 20) -> int | None:
+    """Byte offset of the next valid packet header at or after ``start``, else None."""
+    at = start
+    while at < size:
+        buf = os.pread(fd, block + 23, at)
+        i = buf.find(b"\x25\xeb")
+        while 0 <= i <= len(buf) - 24:
+            if is_ch10_header(buf[i : i + 24]):
+                return at + i
+            i = buf.find(b"\x25\xeb", i + 1)
+        at += block
+    return None
+
+
 def _iter_packets(path: Path):
     """Yield (offset, packet); ReaderError on skipped (corrupt) bytes or a truncated end."""
     from chapter10 import C10
@@ -254,6 +268,15 @@ def _iter_packets(path: Path):
         expected = 0
         while True:
             pos = c10.file.tell()
+            head = os.pread(f.fileno(), 24, expected)
+            if len(head) == 24 and not is_ch10_header(head):
+                # pychapter10 would hunt for the next sync byte by byte (minutes on a large
+                # file): the bytes where a packet must start are corrupt, say so at once
+                nxt = _next_header(f.fileno(), expected + 1, size)
+                where = f"; next valid packet at byte {nxt}" if nxt is not None else ""
+                raise ReaderError(
+                    path, f"corrupt packet (bad sync or header checksum){where}", offset=expected
+                )
             try:
                 pk = next(c10)
             except StopIteration:

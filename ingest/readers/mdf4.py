@@ -41,6 +41,7 @@ _TX = re.compile(r"<TX>(.*?)</TX>", re.S)
 MASTER_TYPES = (2, 3)  # MDF4 cn_type master / virtual master
 CORRUPT = "corrupt or truncated MDF file"
 LOAD_LIMIT_VALUES = 50_000_000  # above this many values the groups stay lazy (streamed)
+MAX_TIME_S = 9.2e9  # |t| beyond this does not fit int64 nanoseconds: corrupt, not a time
 
 
 def can_read(path: str | PathLike[str]) -> bool:
@@ -324,6 +325,13 @@ def _loader(p: Path, mdf: Any, gname: str, select: list[tuple[str, int, int, boo
             if bad.size:
                 raise ReaderError(
                     p, f"missing time value in group {gname!r}", row=start + int(bad[0])
+                )
+            far = np.flatnonzero(np.abs(ts) > MAX_TIME_S)
+            if far.size:
+                raise ReaderError(
+                    p,
+                    f"time value {ts[far[0]]:.6g} s out of range in group {gname!r}",
+                    row=start + int(far[0]),
                 )
             t = np.round(ts * 1e9).astype(np.int64)
             seq = t if last is None else np.concatenate([[last], t])
