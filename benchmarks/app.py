@@ -8,7 +8,13 @@ checks, compatibility, polars, designs), on SQLite. Each page runs under streaml
 cleared before the run, *warm* with the caches filled by the previous run. The baseline is the
 same page, cold, on an empty catalog. Target: median cold render <= 2 s per page.
 
-    python benchmarks/app.py [--quick]
+Then the same pages in a real browser (``app.dashboard.browse``: ``ftdb app`` in a subprocess,
+Playwright with headless Chromium): seconds from opening the page's URL (a new session) until
+the script run has finished and the tables are drawn, the first load (server caches cold) and
+the median of the next ones, against the same page on the empty catalog. Target: <= 4 s
+(the 2 s server render plus the browser's drawing). ``--no-browser`` skips this part.
+
+    python benchmarks/app.py [--quick] [--no-browser]
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ os.environ.setdefault("STREAMLIT_LOGGER_LEVEL", "error")  # no bare-mode warning
 from benchmarks._common import figure, write_results  # noqa: E402
 
 TARGET_S = 2.0
+BROWSER_TARGET_S = 4.0
 PAGES = (
     "overview",
     "flights",
@@ -34,6 +41,7 @@ PAGES = (
     "checks",
     "estimates",
     "polars",
+    "aero",
     "design",
     "testpoints",
     "ingest",
@@ -78,6 +86,22 @@ def _medians(repeat: int) -> dict[str, tuple[float, float]]:
     return out
 
 
+def _browser(url: str, data: str, repeat: int) -> dict[str, tuple[float, float]]:
+    """(first load, median of the next ``repeat``) seconds to idle per page in Chromium."""
+    from app.dashboard import browse
+
+    out = {}
+    with browse.serve(url, data, user="bench") as base, browse.browser() as page:
+        browse.load_time(page, base, "design")  # static files and imports out of the way
+        for name in PAGES:
+            path = "" if name == "overview" else name
+            first = browse.load_time(page, base, path)
+            rest = [browse.load_time(page, base, path) for _ in range(repeat)]
+            out[name] = (first, statistics.median(rest))
+            print(f"  {name:11s} first {first:.3f} s  then {out[name][1]:.3f} s", flush=True)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="5,000 maneuvers, 1 repeat")
@@ -86,6 +110,7 @@ def main() -> None:
         "--reuse", metavar="DIR", default=None,
         help="reuse DIR/full.db and DIR/store when they exist (built there otherwise)",
     )  # fmt: skip
+    ap.add_argument("--no-browser", action="store_true", help="server render times only")
     args = ap.parse_args()
     n_flights, n_man = (50, 5_000) if args.quick else (1000, 100_000)
     repeat = args.repeat or (1 if args.quick else 5)
@@ -116,6 +141,12 @@ def main() -> None:
         print(f"catalog with {counts['maneuvers']:,} maneuvers:")
         _use(full_url, str(root / "store"))
         big = _medians(repeat)
+        web_base = web_big = None
+        if not args.no_browser:
+            print("browser, empty catalog:")
+            web_base = _browser(empty_url, str(root / "store-empty"), max(repeat, 3))
+            print(f"browser, catalog with {counts['maneuvers']:,} maneuvers:")
+            web_big = _browser(full_url, str(root / "store"), max(repeat, 3))
 
     figures = []
     for name in PAGES:
@@ -130,6 +161,21 @@ def main() -> None:
                 cold <= TARGET_S,
                 warm_s=warm,
                 baseline_is="same page, cold, empty catalog",
+            )
+        )
+    for name in PAGES if web_big and web_base else ():
+        first, then = web_big[name]
+        figures.append(
+            figure(
+                f"page {name}: browser load to idle, {counts['maneuvers']:,} maneuvers",
+                then,
+                "s",
+                web_base[name][1],
+                f"<= {BROWSER_TARGET_S} s",
+                then <= BROWSER_TARGET_S and first <= BROWSER_TARGET_S,
+                first_load_s=first,
+                baseline_is="same page in the browser, empty catalog (median of next loads)",
+                server_render_cold_s=big[name][0],
             )
         )
     worst = max(big[n][0] for n in PAGES)

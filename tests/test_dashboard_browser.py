@@ -38,6 +38,7 @@ PAGES = {
     "checks": "Data checks",
     "estimates": "Estimates",
     "polars": "Drag polars",
+    "aero": "Aero database",
     "design": "Input design",
     "testpoints": "Test points",
     "ingest": "Ingest",
