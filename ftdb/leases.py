@@ -19,6 +19,7 @@ from datetime import UTC, datetime, timedelta
 from types import TracebackType
 
 from sqlalchemy import Engine, delete, select, update
+from sqlalchemy.exc import SQLAlchemyError
 
 from ftdb.liveness import pid_alive, this_host
 from ftdb.models import StoreLease, utcnow
@@ -71,10 +72,25 @@ class StoreLeaseHolder:
         self._thread: threading.Thread | None = None
 
     def take(self) -> StoreLeaseHolder:
-        """Insert and commit the lease row; start renewing it."""
+        """Insert and commit the lease row; start renewing it. When the row cannot be written
+        (a viewer's login on PostgreSQL, whose ingest is then refused by its own check; a
+        locked database) the writer goes on unannounced, with a warning: gc's grace period
+        still covers its files."""
         now = utcnow()
+        try:
+            self.lease_id = self._insert(now)
+        except SQLAlchemyError as exc:
+            log.warning("store lease not taken (%s); gc's grace period covers the files", exc)
+            return self
+        self._thread = threading.Thread(
+            target=self._renew, name=f"ftdb-lease-{self.lease_id}", daemon=True
+        )
+        self._thread.start()
+        return self
+
+    def _insert(self, now: datetime) -> int:
         with self.engine.begin() as conn:
-            self.lease_id = conn.execute(
+            return conn.execute(
                 StoreLease.__table__.insert()
                 .values(
                     purpose=self.purpose,
@@ -86,11 +102,6 @@ class StoreLeaseHolder:
                 )
                 .returning(StoreLease.id)
             ).scalar_one()
-        self._thread = threading.Thread(
-            target=self._renew, name=f"ftdb-lease-{self.lease_id}", daemon=True
-        )
-        self._thread.start()
-        return self
 
     def _renew(self) -> None:
         stmt = update(StoreLease).where(StoreLease.id == self.lease_id)

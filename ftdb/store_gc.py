@@ -36,6 +36,10 @@ def collect_garbage(
     """Remove unreferenced store files and partials that no protection covers."""
     if grace_s < 0:
         raise ValueError(f"grace period {grace_s:g} s: must be 0 or more")
+    if not dry_run:  # removing files is a delete (ftdb.permissions): not for a viewer
+        from ftdb.permissions import check
+
+        check(catalog, "delete")
     store = catalog.store
     listing = store.listing()
     leases = live_leases(catalog.engine)

@@ -138,3 +138,19 @@ def test_a_killed_ingests_lease_lapses(catalog: Catalog, tmp_path: Path) -> None
     assert orphans and sorted(collect_garbage(catalog, grace_s=0.0).removed) == orphans
     with catalog.session() as s:
         assert s.scalar(select(func.count()).select_from(StoreLease)) == 0
+
+
+def test_a_viewer_may_list_but_not_remove_orphans(catalog: Catalog, capsys, monkeypatch) -> None:
+    from ftdb.permissions import os_login
+    from ftdb.users import add_user
+
+    if catalog.engine.dialect.name == "postgresql":
+        pytest.skip("a PostgreSQL viewer is a database login (tests/test_team_roles.py)")
+    key = _orphan(catalog, 3.0)
+    add_user(catalog, "gc-viewer", "viewer", login=os_login())
+    monkeypatch.setenv("FTDB_USER", "gc-viewer")
+    code, out, err = run_cli(capsys, "store", "gc", "--grace", "0")
+    assert code != 0 and "gc-viewer (viewer) may not" in err, out + err
+    assert catalog.store.keys() == [key]
+    code, out, _ = run_cli(capsys, "store", "gc", "--grace", "0", "--dry-run")
+    assert code == 0 and f"would remove {key}" in out
