@@ -153,11 +153,16 @@ def _step(
     return step_n / ds, steps, ds
 
 
-def _cost(blocks: Sequence[Block], xs: np.ndarray, xl: Sequence[np.ndarray]) -> float:
-    total = 0.0
+def _cost(
+    blocks: Sequence[Block], xs: np.ndarray, xl: Sequence[np.ndarray]
+) -> tuple[float, list]:
+    """Weighted cost at (xs, xl) and each maneuver's residuals."""
+    total, res = 0.0, []
     for b, x in zip(blocks, xl, strict=True):
-        total += _weighted_cost(_residuals(b.prob, b.vector(xs, x)), b.rvar)
-    return total
+        r = _residuals(b.prob, b.vector(xs, x))
+        total += _weighted_cost(r, b.rvar)
+        res.append(r)
+    return total, res
 
 
 def _ml(blocks: Sequence[Block]) -> float:
@@ -188,20 +193,20 @@ def solve_blocks(
     lam, ml_cost, converged, it = 1e-3, np.inf, False, 0
     warnings: list[str] = []
     for it in range(1, max_iterations + 1):
-        lin = []
+        lin, cost = [], 0.0
         for b, x in zip(blocks, xl, strict=True):
-            m, g, _ = _information(b.prob, b.vector(xs, x), b.rvar)
+            m, g, res = _information(b.prob, b.vector(xs, x), b.rvar)
             lin.append((m, g))
+            cost += _weighted_cost(res, b.rvar)
         if it == 1 and size:
             warnings = _check_identifiable(_reduced(blocks, lin, size)[0], labels, max_correlation)
-        cost = _cost(blocks, xs, xl)
         accepted = False
         for _ in range(12):
             step_s, steps_l, ds = _step(blocks, lin, size, lam)
             xs_try = xs + step_s
             xl_try = [x + d for x, d in zip(xl, steps_l, strict=True)]
             try:
-                cost_try = _cost(blocks, xs_try, xl_try)
+                cost_try, res_try = _cost(blocks, xs_try, xl_try)
             except FloatingPointError:
                 lam *= 10.0
                 continue
@@ -216,8 +221,8 @@ def solve_blocks(
             break
         lam = max(lam / 10.0, 1e-9)
         xs, xl = xs_try, xl_try
-        for b, x in zip(blocks, xl, strict=True):
-            b.rvar = _noise_variance(b.prob, _residuals(b.prob, b.vector(xs, x)))
+        for b, r in zip(blocks, res_try, strict=True):
+            b.rvar = _noise_variance(b.prob, r)
         ml_new = _ml(blocks)
         dls = [np.sqrt(np.clip(np.diag(a)[len(b.shared) :], 0, None)) for b, (a, _) in
                zip(blocks, lin, strict=True)]  # fmt: skip

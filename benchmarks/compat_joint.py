@@ -1,0 +1,229 @@
+"""Monte Carlo and speed benchmark of the joint compatibility fit (ingest.compatibility.joint).
+
+Truth: flights of eight kinematically exact 20-s maneuvers (ingest.compatibility.synthetic:
+pitch, roll and yaw pulses of three amplitudes, a speed change, headings 0.4 rad apart,
+constant wind (3, -2, 0) m/s), demo-grade sensor noise (vanes 0.002 rad, airspeed 0.3 m/s,
+GNSS velocity 0.1 m/s, accelerometers 0.02 m/s^2, gyros 0.05 deg/s: standard errors with the
+input-noise share) and two sets of injected errors: ``demo`` (the demo sensors': alpha vane
+0.5 deg / 1.06, beta vane -0.3 deg / 0.97, accelerometer and gyro biases, airspeed 0.4 m/s /
+1.01) and ``large`` (alpha vane 1.10, beta vane -1.2 deg / 0.90, az 0.25 m/s^2, p -0.006
+and q 0.008 rad/s, airspeed 2 m/s / 1.04). Seeds 0..N-1 draw the noise.
+
+Figures per set and shared parameter: scatter / mean reported SE over the seeds (target
+0.7-1.5), |mean - truth| / SE of the mean (bias, < 3), the fraction of seeds whose estimate
+lies within 2 SE of the truth (coverage, >= 0.9; 0.95 for a calibrated Gaussian bound),
+and the median ratio of the joint SE to the best single maneuver's (the default single
+check, identifiability rule on; target <= 0.5). 6-DOF part: the demo's light sortie
+(ftdb.sim, the calm light-aircraft sortie, 14 maneuvers) flown with the ``large`` errors on the
+demo sensors, checked against the effective truth of tests/test_compat_maneuvers.py
+(attitude biases go into the accelerometer biases): the largest |estimate - truth| / SE
+(target <= 2) and the SE ratio to the best single maneuver, over all 14 maneuvers and
+without those the consistency test names. Speed: a 1-hour record's twenty
+30-s maneuvers (50 Hz), CPU time of the joint fit (target <= 20 s) against the sum of the
+twenty single fits (ratio <= 1.2), medians of three.
+
+Run: ``python benchmarks/compat_joint.py [--quick]`` (--quick: 3 seeds and no 6-DOF part, results/
+compat_joint_quick.json; full: 50 seeds, results/compat_joint.json).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._common import figure, run_group  # noqa: E402
+from ingest.compatibility import CompatibilityConfig, reconstruct  # noqa: E402
+from ingest.compatibility.joint import JointManeuver, fit_joint  # noqa: E402
+from ingest.compatibility.sharing import ManeuverKey  # noqa: E402
+from ingest.compatibility.synthetic import kinematic_flight  # noqa: E402
+
+DEG = math.pi / 180.0
+NOISE = {"ax": 0.02, "ay": 0.02, "az": 0.02, "p": 0.05 * DEG, "q": 0.05 * DEG, "r": 0.05 * DEG}
+SETS: dict[str, dict[str, float]] = {
+    "demo": {
+        "alpha_bias": 0.5 * DEG, "alpha_scale": 1.06, "beta_bias": -0.3 * DEG,
+        "beta_scale": 0.97, "ax_bias": 0.03, "ay_bias": -0.02, "az_bias": 0.05,
+        "p_bias": 0.1 * DEG, "q_bias": -0.08 * DEG, "r_bias": 0.05 * DEG,
+        "vtas_bias": 0.4, "vtas_scale": 1.01,
+    },
+    "large": {
+        "alpha_bias": 0.5 * DEG, "alpha_scale": 1.10, "beta_bias": -1.2 * DEG,
+        "beta_scale": 0.90, "az_bias": 0.25, "p_bias": -0.006, "q_bias": 0.008,
+        "vtas_bias": 2.0, "vtas_scale": 1.04,
+    },
+}  # fmt: skip
+
+
+def _truth(name: str, errors: dict[str, float]) -> float:
+    return errors.get(name, 1.0 if name.endswith("_scale") else 0.0)
+
+
+def flight(seed: int, errors: dict[str, float], n: int = 8, duration: float = 20.0):
+    """``n`` maneuvers of one flight with noise seed ``seed``."""
+    out = []
+    for i in range(n):
+        f = kinematic_flight(
+            duration=duration, errors=errors, noise=NOISE, seed=1000 * seed + i,
+            amplitude=0.6 + 0.2 * (i % 3), wind=(3.0, -2.0, 0.0), heading=0.4 * i,
+        )  # fmt: skip
+        out.append(JointManeuver(f.t, f.measured, ManeuverKey(i + 1, 1, 1)))
+    return out
+
+
+def _best_single(maneuvers, config) -> dict[str, float]:
+    best: dict[str, float] = {}
+    for m in maneuvers:
+        res = reconstruct(m.t, m.channels, config=config)
+        for p in res.parameters:
+            if p.free and p.channel is not None and np.isfinite(p.std_error):
+                best[p.name] = min(best.get(p.name, np.inf), p.std_error)
+    return best
+
+
+def monte_carlo(seeds: int) -> list[dict]:
+    config = CompatibilityConfig()
+    figs = []
+    for set_name, errors in SETS.items():
+        est: dict[str, list[tuple[float, float]]] = {}
+        ratios: dict[str, list[float]] = {}
+        for seed in range(seeds):
+            ms = flight(seed, errors)
+            res = fit_joint(ms, config=config)
+            best = _best_single(ms, config)
+            for p in res.shared:
+                est.setdefault(p.name, []).append((p.value, p.std_error))
+                if p.name in best:
+                    ratios.setdefault(p.name, []).append(p.std_error / best[p.name])
+        for name, rows in est.items():
+            v, se = np.array(rows).T
+            truth = _truth(name, errors)
+            mse = float(np.mean(se))
+            scatter = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+            sem = mse / math.sqrt(len(v))
+            cover = float(np.mean(np.abs(v - truth) < 2.0 * se))
+            ratio = float(np.median(ratios.get(name, [np.nan])))
+            pre = f"{set_name} {name}"
+            figs += [
+                figure(f"{pre} scatter / SE", scatter / mse, "1", 1.0, "0.7-1.5",
+                       0.7 <= scatter / mse <= 1.5, seeds=seeds),
+                figure(f"{pre} |mean - truth| / SEM", abs(float(np.mean(v)) - truth) / sem, "1",
+                       None, "< 3", abs(float(np.mean(v)) - truth) < 3 * sem),
+                figure(f"{pre} within 2 SE", cover, "fraction", 0.95, ">= 0.9", cover >= 0.9),
+                figure(f"{pre} SE joint / best single", ratio, "1", 1.0, "<= 0.5", ratio <= 0.5),
+            ]  # fmt: skip
+    return figs
+
+
+def _fly_sortie(errors: dict) -> tuple[dict, list[tuple[str, np.ndarray, dict]], str]:
+    """The demo's calm light-aircraft sortie (14 maneuvers) flown with the demo sensors and
+    ``errors`` over theirs; channels read as ingest reads them (GNSS interpolated)."""
+    import dataclasses
+
+    from ftdb.sim import fly_sortie, get_aircraft
+    from ftdb.sim.demo import plans
+    from ftdb.sim.sensors import demo_sensors
+    from ingest.compatibility.step import COMPAT_CHANNELS
+
+    name, plan, turbulence = plans(quick=False)[0]
+    base = demo_sensors(name)
+    sensors = dataclasses.replace(base, errors={**base.errors, **errors})
+    res = fly_sortie(get_aircraft(name), plan, seed=0, turbulence=turbulence, sensors=sensors)
+    tf, fast = res.measured["fast"]
+    tg, gps = res.measured["gps"]
+    out = []
+    for m in res.maneuvers:
+        sel = (tf >= m.t_start - 1e-9) & (tf <= m.t_end + 1e-9)
+        t = tf[sel]
+        ch = {c: fast[c][sel] for c in COMPAT_CHANNELS if c in fast}
+        for c in ("vn", "ve", "vd"):
+            ch[c] = np.interp(t, tg, gps[c], left=np.nan, right=np.nan)
+        out.append((m.maneuver_type, t, ch))
+    return res.truth["sensors"]["errors"], out, name
+
+
+def sortie_figures() -> list[dict]:
+    """The 6-DOF demo sortie with large errors against the effective truth: all maneuvers,
+    and without those the consistency test names (the remedy its warn gives)."""
+    from ingest.compatibility.step import config_from_profile
+    from ingest.profiles import builtin_profiles, load_profile
+    from tests.test_compat_large_errors import LARGE
+    from tests.test_compat_maneuvers import _effective_truth
+
+    errors, maneuvers, name = _fly_sortie(LARGE)
+    config = config_from_profile(load_profile(builtin_profiles()[name]))
+    items = [JointManeuver(t, ch, ManeuverKey(i + 1, 1, 1, label=f"{kind} {i + 1}"))
+             for i, (kind, t, ch) in enumerate(maneuvers)]  # fmt: skip
+    best = _best_single(items, config)
+    allch = {k: np.concatenate([ch[k] for _, _, ch in maneuvers])
+             for k in ("theta", "alpha_vane", "beta_vane", "vtas", "vn")}  # fmt: skip
+
+    class _Free:  # the joint fit frees wind_d per maneuver and every air-data scale factor
+        parameters = [type("P", (), {"name": n, "free": True})() for n in
+                      ("wind_d", "alpha_scale", "beta_scale", "vtas_scale")]  # fmt: skip
+
+    truth = _effective_truth(_Free, errors, allch)
+    figs = []
+    res = fit_joint(items, config=config)
+    odd = sorted({lab for g in res.groups for lab, _, _, p in g.consistency if p < 1e-3})
+    for what, fit in (
+        ("all maneuvers", res),
+        (
+            "inconsistent left out",
+            fit_joint([m for m in items if m.key.label not in odd], config=config),
+        ),
+    ):
+        zs = {p.name: abs(p.value - truth[p.name]) / p.std_error for p in fit.shared if p.free}
+        worst = max(zs, key=zs.get)
+        ratio = statistics.median(p.std_error / best[p.name] for p in fit.shared
+                                  if p.name in best)  # fmt: skip
+        figs += [
+            figure(f"6-DOF large errors, {what}: max |estimate - truth| / SE", zs[worst], "1",
+                   None, "<= 2", zs[worst] <= 2.0, parameter=worst, left_out=odd,
+                   z={k: round(v, 2) for k, v in zs.items()}),
+            figure(f"6-DOF large errors, {what}: median SE joint / best single", ratio, "1",
+                   1.0, "<= 0.5", ratio <= 0.5, maneuvers=len(fit.maneuvers)),
+        ]  # fmt: skip
+    return figs
+
+
+def speed_figures(repeat: int = 3) -> list[dict]:
+    """A 1-h record's 20 maneuvers: joint CPU time against the sum of single fits."""
+    errors = SETS["demo"]
+    ms = []
+    for i in range(20):
+        f = kinematic_flight(duration=30.0, errors=errors, noise=NOISE, seed=500 + i,
+                             amplitude=0.6 + 0.2 * (i % 3), wind=(3.0, -2.0, 0.0),
+                             heading=0.3 * i)  # fmt: skip
+        ms.append(JointManeuver(f.t, f.measured, ManeuverKey(i + 1, 1, 1)))
+    config = CompatibilityConfig()
+    joint_t, single_t = [], []
+    for _ in range(repeat):
+        t0 = time.process_time()
+        for m in ms:
+            reconstruct(m.t, m.channels, config=config)
+        single_t.append(time.process_time() - t0)
+        t0 = time.process_time()
+        fit_joint(ms, config=config)
+        joint_t.append(time.process_time() - t0)
+    j, s = statistics.median(joint_t), statistics.median(single_t)
+    return [
+        figure("joint fit, 20 maneuvers (1-h record), CPU", j, "s", s, "<= 20 s", j <= 20.0),
+        figure("joint / sum of single fits, CPU", j / s, "1", 1.0, "<= 1.2", j / s <= 1.2),
+    ]
+
+
+def figures(quick: bool) -> list[dict]:
+    if quick:  # the 6-DOF sortie alone takes over a minute to fly
+        return [*speed_figures(), *monte_carlo(3)]
+    return [*speed_figures(), *sortie_figures(), *monte_carlo(50)]
+
+
+if __name__ == "__main__":
+    run_group("compat_joint", figures, __doc__)
