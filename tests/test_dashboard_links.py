@@ -52,6 +52,9 @@ def test_every_permalink_opens_what_it_names(populated) -> None:
         record = s.scalar(select(Maneuver.record_id).where(Maneuver.id == mid))
     at = _open("estimates", run=ids.run_ids[1])
     assert not problems(at) and at.selectbox(key="es_run").value == ids.run_ids[1]
+    at = _open("estimates", run=ids.polar_run_id)  # another run kind: the kind follows
+    assert not problems(at) and at.selectbox(key="es_kind").value == "polar"
+    assert at.selectbox(key="es_run").value == ids.polar_run_id
     at = _open("polars", run=ids.polar_run_id)
     assert not problems(at) and at.selectbox(key="dp_run").value == ids.polar_run_id
     tp = ids.test_point_ids[2]

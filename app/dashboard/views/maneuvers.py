@@ -256,13 +256,15 @@ def _maneuver(mid: int) -> None:
             st.caption("No run used this maneuver yet.")
         else:
             runs = runs.assign(open=[f"estimates?run={int(i)}" for i in runs["id"]])
+            cols = ["id", "open", "kind", "method", "model", "status", "review", "started_at"]
             st.dataframe(
-                runs, hide_index=True, width="stretch",
+                runs[cols], hide_index=True, width="stretch",
                 column_config={"open": st.column_config.LinkColumn(
                     "link", display_text="open run")},
             )  # fmt: skip
-            rid = st.selectbox("Run", list(runs["id"]), key=f"mn_run_{mid}")
-            if st.button("Open the run", key=f"mn_run_open_{mid}"):
+            c1, c2 = st.columns([2, 1], vertical_alignment="bottom")
+            rid = c1.selectbox("Run", list(runs["id"]), key=f"mn_run_{mid}")
+            if c2.button("Open the run", key=f"mn_run_open_{mid}"):
                 ui.goto("estimates", params={"run": int(rid)}, open_run=int(rid))
     with right:
         chk = links["checks"]
