@@ -121,7 +121,7 @@ def test_store_gc_command(catalog: Catalog, capsys) -> None:
     from ftdb.store import make_table
 
     catalog.store.write(make_table(np.arange(3), {"a": np.zeros(3)}))
-    code, out, _ = run(capsys, "store", "gc")
+    code, out, _ = run(capsys, "store", "gc", "--grace", "0")  # the file is seconds old
     assert code == 0 and "removed 1 orphan" in out
 
 
@@ -231,7 +231,9 @@ def test_root_group_builds_a_command_only_when_asked() -> None:
 
     root = typer.main.get_command(app)
     names = list(root.commands)
-    assert names[:4] == ["init", "demo", "app", "config"] and "ingest" in names
+    # single commands (the root's own first) before the groups (config first)
+    assert names[0] == "init" and {"demo", "app", "ingest"} <= set(names)
+    assert names.index("demo") < names.index("app") < names.index("config") < names.index("db")
     assert not any(root.commands.is_loaded(n) for n in names if n not in ("init", "config"))
     assert root.get_command(None, "ingest").name == "ingest"
     assert [n for n in names if root.commands.is_loaded(n)] == ["init", "config", "ingest"]
