@@ -64,15 +64,21 @@ def polar(
         False, "--no-compat", help="Do not apply the record's compatibility corrections."
     ),
     min_qbar: float = typer.Option(None, "--min-qbar", help="Least qbar [Pa] (default 1000)."),
-    max_beta: float = typer.Option(None, "--max-beta", help="Largest |beta| [rad] (0.0524)."),
-    max_p: float = typer.Option(None, "--max-p", help="Largest |p| [rad/s] (0.349)."),
-    max_q: float = typer.Option(None, "--max-q", help="Largest |q| [rad/s] (0.262)."),
-    max_r: float = typer.Option(None, "--max-r", help="Largest |r| [rad/s] (0.262)."),
-    outlier_sigma: float = typer.Option(
-        None, "--outlier-sigma", help="CD residual outlier limit [robust sigmas] (4)."
+    max_beta: float = typer.Option(
+        None, "--max-beta", help="Largest |beta| [rad] (default 0.0524)."
     ),
-    min_samples: int = typer.Option(None, "--min-samples", help="Usable samples per band (50)."),
-    min_cl_range: float = typer.Option(None, "--min-cl-range", help="CL spread per band (0.15)."),
+    max_p: float = typer.Option(None, "--max-p", help="Largest |p| [rad/s] (default 0.349)."),
+    max_q: float = typer.Option(None, "--max-q", help="Largest |q| [rad/s] (default 0.262)."),
+    max_r: float = typer.Option(None, "--max-r", help="Largest |r| [rad/s] (default 0.262)."),
+    outlier_sigma: float = typer.Option(
+        None, "--outlier-sigma", help="CD residual outlier limit [robust sigmas] (default 4)."
+    ),
+    min_samples: int = typer.Option(
+        None, "--min-samples", help="Usable samples per band (default 50)."
+    ),
+    min_cl_range: float = typer.Option(
+        None, "--min-cl-range", help="CL spread per band (default 0.15)."
+    ),
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Drag polar CD = CD0 + k CL^2 per Mach band; records a run, its polars, CL-CD points.
@@ -182,10 +188,13 @@ X0_OPTION = typer.Option(
     None,
     "--x0",
     help="Initial states: estimate, first (fixed at the first sample), smoothed (fixed at the "
-    "smoothed first sample) or per state, e.g. 'alpha=0.05,q=first' (others estimated); oe, soe.",
+    "smoothed first sample) or per state, e.g. 'alpha=0.05,q=first' (others estimated); oe, soe "
+    "(default: estimated, soe: fixed at the data).",
 )
 MAX_ITER_OPTION = typer.Option(
-    None, "--max-iter", help="Iteration limit (oe, soe, fem; default 50 for oe and soe, 30 for fem)."
+    None,
+    "--max-iter",
+    help="Iteration limit (oe, soe, fem; default 50 for oe and soe, 30 for fem).",
 )
 TOL_OPTION = typer.Option(
     None,

@@ -52,7 +52,9 @@ def query(
     aircraft: str = typer.Option(None, "--aircraft", "-a", help="Aircraft name."),
     flight: str = typer.Option(None, "--flight", "-f", help="Flight id or sortie."),
     record: int = typer.Option(None, "--record", "-r", help="Record id."),
-    limit: int = typer.Option(None, "--limit", help="At most this many rows (at least 1)."),
+    limit: int = typer.Option(
+        None, "--limit", help="At most this many rows (at least 1; default all)."
+    ),
     all_versions: bool = typer.Option(
         False, "--all-versions", help="Include maneuvers of superseded record versions."
     ),
