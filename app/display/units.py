@@ -43,6 +43,7 @@ class Field:
     si: str
     decimals: int | None = None
     name: str | None = None
+    converted: bool = True  # False: shown in its SI unit in every system (mode frequencies)
 
 
 # SI unit -> system -> (shown unit, factor, offset, pint spelling): shown = SI * factor + offset
@@ -57,7 +58,7 @@ CONVERSIONS: dict[str, dict[str, tuple[str, float, float, str]]] = {
     "Pa": {"us": ("psf", _LBF / _FT**2, 0.0, "lbf/ft**2")},
     "kg": {"us": ("lb", _LB, 0.0, "lb")},
     "N": {"us": ("lbf", _LBF, 0.0, "lbf")},
-    "kg m^2": {"us": ("slug ft^2", _LBF / _FT**2, 0.0, "slug*ft**2")},
+    "kg m^2": {"us": ("slug ft^2", _LBF * _FT, 0.0, "slug*ft**2")},
     "m^2": {"us": ("ft^2", _FT**2, 0.0, "ft**2")},
     "m/s^2": {"us": ("ft/s^2", _FT, 0.0, "ft/s**2")},
 }
@@ -85,6 +86,9 @@ FIELDS: dict[str, Field] = {
     "flaps_deg": Field("deg", 0, "flaps"),
     "thrust": Field("N", 0),
     "oat": Field("K", 1), "tat": Field("K", 1),
+    "omega_n": Field("rad/s", None, converted=False),
+    "period": Field("s"), "time_constant": Field("s"), "time_to_half": Field("s"),
+    "time_to_double": Field("s"),
 }  # fmt: skip
 
 
@@ -107,13 +111,15 @@ def exact_data(data: Any) -> Any:
 
 
 def significant(value: float, digits: int = TABLE_DIGITS) -> str:
-    """``value`` to ``digits`` significant digits, in fixed notation between 1e-4 and 1e9."""
+    """``value`` to ``digits`` significant digits, in fixed notation between 1e-4 and 1e9,
+    without trailing zeros (0.05, 0.05092, 12346)."""
     if value == 0 or not math.isfinite(value):
         return "0" if value == 0 else str(value)
     mag = math.floor(math.log10(abs(value)))
     if mag < -4 or mag >= 9:
         return f"{value:.{digits - 1}e}"
-    return _fixed(value, max(0, digits - 1 - mag))
+    text = _fixed(value, max(0, digits - 1 - mag))
+    return text.rstrip("0").rstrip(".") if "." in text else text
 
 
 def _fixed(value: float, decimals: int) -> str:
@@ -166,6 +172,9 @@ class Display:
         conv = CONVERSIONS.get(si, {}).get(self.system)
         return (conv[0], conv[1], conv[2]) if conv else (si, 1.0, 0.0)
 
+    def _unit_of(self, f: Field) -> tuple[str, float, float]:
+        return self.unit(f.si) if f.converted else (f.si, 1.0, 0.0)
+
     def header(self, column: str) -> str:
         """The column's header with its unit: ``altitude [ft]``; a pure number or an unknown
         field keeps its name."""
@@ -173,14 +182,14 @@ class Display:
         if f is None:
             return column
         name = f.name or column
-        return f"{name} [{self.unit(f.si)[0]}]" if f.si else name
+        return f"{name} [{self._unit_of(f)[0]}]" if f.si else name
 
     def value(self, column: str, value: Any) -> Any:
         """The value converted (a number of a known field), else unchanged."""
         f = FIELDS.get(column)
         if f is None or not _is_number(value):
             return value
-        _, factor, offset = self.unit(f.si)
+        _, factor, offset = self._unit_of(f)
         return value if (factor, offset) == (1.0, 0.0) else float(value) * factor + offset
 
     def exact(self, column: str, value: Any) -> Any:
@@ -199,13 +208,13 @@ class Display:
             return ", ".join(self.cell("", v) for v in value)
         f = FIELDS.get(column)
         if not _is_number(value) or (
-            isinstance(value, int) and (f is None or self.unit(f.si)[1:] == (1.0, 0.0))
+            isinstance(value, int) and (f is None or self._unit_of(f)[1:] == (1.0, 0.0))
         ):
             return str(value)
         v = float(self.value(column, value))
         if f is None or f.decimals is None:
             return significant(v)
-        factor = self.unit(f.si)[1]
+        factor = self._unit_of(f)[1]
         return _fixed(v, max(0, round(f.decimals - math.log10(factor))))
 
     def record(self, row: Mapping[str, Any]) -> dict[str, Any]:
@@ -214,7 +223,7 @@ class Display:
         out: dict[str, Any] = {}
         for k, v in row.items():
             f = FIELDS.get(k)
-            unit, factor, offset = self.unit(f.si) if f else ("", 1.0, 0.0)
+            unit, factor, offset = self._unit_of(f) if f else ("", 1.0, 0.0)
             if f is not None and (factor, offset) != (1.0, 0.0):
                 out[f"{f.name or k}_{_key(unit)}"] = self.exact(k, v)
             elif isinstance(v, dict):
