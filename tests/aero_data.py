@@ -1,9 +1,9 @@
 """A small simulated flight set for the aero-database tests, built once per test session.
 
-One ftdb-light sortie (demo sensors, calm air) at three clean flight conditions: a 3-2-1-1
-short period at each, a Dutch roll at the first; held out for the proof of match: a
-short-period doublet at the first and an aileron doublet at the second. The derivatives job
-runs one output-error run per build maneuver and a reviewer accepts each.
+One ftdb-light sortie (demo sensors, calm air) at three clean flight conditions (1500 m at
+66, 60 and 52 m/s): a 3-2-1-1 short period at each, a Dutch roll at 60 m/s; held out for the
+proof of match: a short-period doublet at 60 m/s and an aileron doublet at 52 m/s.
+The derivatives job runs one output-error run per build maneuver and a reviewer accepts each.
 """
 
 from __future__ import annotations
@@ -15,6 +15,8 @@ from typing import Any
 
 AIRCRAFT = "ftdb-light"
 FLIGHT = "FTL-AERO"
+#: The reviewer who accepts the runs (the catalog's creator is their author).
+REVIEWER = "aero-reviewer"
 BUILD_MODEL = {"short_period_3211": "short_period", "dutch_roll": "lateral"}
 
 
@@ -47,6 +49,7 @@ def aero_set(root: Path) -> AeroSet:
     from ftdb.sim.definition import aircraft_toml
     from ftdb.sim.fleet import AIRCRAFT as FLEET
     from ftdb.sim.sortie import Leg, SortiePlan
+    from ftdb.users import add_user
     from ingest.pipeline import ingest_paths
 
     for sub in ("aircraft", "flights", "truth"):
@@ -55,9 +58,9 @@ def aero_set(root: Path) -> AeroSet:
     ac_file.write_text(aircraft_toml(FLEET[AIRCRAFT], sim_demo.sensor_positions(AIRCRAFT)))
     plan = SortiePlan(
         FLIGHT,
-        (Leg(1500.0, 60.0, "clean", ("short_period_3211", "dutch_roll", "short_period_doublet")),
-         Leg(2000.0, 52.0, "clean", ("short_period_3211", "aileron_doublet")),
-         Leg(2500.0, 68.0, "clean", ("short_period_3211",))),
+        (Leg(1500.0, 66.0, "clean", ("short_period_3211",)),
+         Leg(1500.0, 60.0, "clean", ("short_period_3211", "dutch_roll", "short_period_doublet")),
+         Leg(1500.0, 52.0, "clean", ("short_period_3211", "aileron_doublet"))),
         wind=(3.0, -2.0, 0.0), crew=("A. Pilot",), notes="aero database test set",
     )  # fmt: skip
     if hasattr(sim_demo, "write_flight"):
@@ -75,20 +78,27 @@ def aero_set(root: Path) -> AeroSet:
     mans = query_maneuvers(cat, with_runs=False).sort_values("t_start")
     kinds = [m["kind"] for m in truth["maneuvers"]]
     assert len(mans) == len(kinds), (list(mans["type"]), kinds)
-    with cat.session() as s:
-        cat.get_user(s, "aero-reviewer", role="reviewer")
+    add_user(cat, REVIEWER, "reviewer")  # accepts the runs (four eyes: not their author)
     runs, build, held = {}, [], []
-    for mid, kind in zip(mans["id"], kinds, strict=True):
+    for mid, kind, found in zip(mans["id"], kinds, mans["type"], strict=True):
+        assert found == sim_demo_type(kind), (int(mid), kind, found)
         if kind not in BUILD_MODEL:
             held.append(int(mid))
             continue
         res = run_derivatives(cat, [int(mid)], model=BUILD_MODEL[kind], method="oe")
-        add_review(cat, res.run_id, "accepted", "test set", user="aero-reviewer")
+        add_review(cat, res.run_id, "accepted", "test set", user=REVIEWER)
         runs[res.run_id] = BUILD_MODEL[kind]
         build.append(int(mid))
     cat.close()
     _CACHE["set"] = AeroSet(root, url, data, runs, build, held, truth)
     return _CACHE["set"]
+
+
+def sim_demo_type(kind: str) -> str:
+    """The maneuver type segmentation gives a demo maneuver kind."""
+    from app.demo import KIND_TYPE
+
+    return KIND_TYPE.get(kind, kind)
 
 
 def catalog_copy(src: AeroSet, dest: Path) -> tuple[str, str]:

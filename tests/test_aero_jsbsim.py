@@ -15,7 +15,7 @@ from tests.aero_data import AIRCRAFT, aero_set, catalog_copy
 
 jsbsim = pytest.importorskip("jsbsim")
 
-ALTITUDE, VTAS = 2000.0, 58.0  # m, m/s: inside the flown envelope
+ALTITUDE, VTAS = 1500.0, 58.0  # m, m/s: inside the flown envelope
 FT = 0.3048
 LON = ("Vt", "Alpha", "Theta", "Q")
 LAT = ("Beta", "Phi", "P", "R")

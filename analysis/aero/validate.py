@@ -115,7 +115,7 @@ def fly_maneuver(
     for n, v in controls.items():
         v = np.asarray(v, float)
         inputs[n] = np.interp(grid, t, v) - float(np.mean(v[early]))
-    sim = simulate(aircraft, tp, duration=duration, inputs=inputs, dt=1.0 / (rate * 4), rate=rate)
+    sim = simulate(aircraft, tp, duration=duration, inputs=inputs, dt=1.0 / (rate * 2), rate=rate)
     meas, model, tics = {}, {}, {}
     for n, z in outputs.items():
         z = np.interp(grid, t, np.asarray(z, float))
