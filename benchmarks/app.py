@@ -51,8 +51,20 @@ PAGES = (
 def _use(url: str, data: str) -> None:
     os.environ["FTDB_URL"] = url
     os.environ["FTDB_DATA"] = data
-    os.environ["FTDB_USER"] = "bench"
+    os.environ.pop("FTDB_USER", None)  # the OS login, made an admin of the catalog below
     os.environ.pop("FTDB_CONFIG", None)
+
+
+def _admin(cat: object) -> None:
+    """The synthetic catalog's users are bulk rows (no one of them is this OS login): make the
+    OS login its admin, so that sample.fill may write its runs and reviews."""
+    from sqlalchemy import insert
+
+    from ftdb.models import User
+    from ftdb.permissions import os_login
+
+    with cat.engine.begin() as conn:  # type: ignore[attr-defined]
+        conn.execute(insert(User).values(name=os_login(), role="admin", login=os_login()))
 
 
 def _render(name: str, *, cold: bool) -> float:
@@ -91,7 +103,7 @@ def _browser(url: str, data: str, repeat: int) -> dict[str, tuple[float, float]]
     from app.dashboard import browse
 
     out = {}
-    with browse.serve(url, data, user="bench") as base, browse.browser() as page:
+    with browse.serve(url, data, user=None) as base, browse.browser() as page:
         browse.load_time(page, base, "design")  # static files and imports out of the way
         for name in PAGES:
             path = "" if name == "overview" else name
@@ -129,6 +141,7 @@ def main() -> None:
         if not (args.reuse and (root / "full.db").exists()):
             build(full_url, n_flights=n_flights, n_maneuvers=n_man, seed=0)
             full = Catalog.open(url=full_url, data=str(root / "store"))
+            _admin(full)
             sample.fill(full, n_flights=2, n_maneuvers=200, n_runs=20, seed=0)
         full = Catalog.open(url=full_url, data=str(root / "store"))
         counts = __import__("app.dashboard.queries", fromlist=["counts"]).counts(full)

@@ -44,12 +44,16 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
-def serve(url: str, data: str, *, user: str = "browser", log: Path | None = None,
+def serve(url: str, data: str, *, user: str | None = None, log: Path | None = None,
           timeout: float = 90.0) -> Iterator[str]:  # fmt: skip
     """``ftdb app`` on the catalog ``url`` / store ``data`` on a free port, in its own process
-    group (stopped on exit); yields the base URL once the server answers its health check."""
-    env = dict(os.environ, FTDB_URL=url, FTDB_DATA=data, FTDB_USER=user)
+    group (stopped on exit), as FTDB_USER ``user`` (None: the OS login); yields the base URL
+    once the server answers its health check."""
+    env = dict(os.environ, FTDB_URL=url, FTDB_DATA=data)
     env.pop("FTDB_CONFIG", None)
+    env.pop("FTDB_USER", None)
+    if user:
+        env["FTDB_USER"] = user
     port = free_port()
     cmd = [sys.executable, "-c", "from app.cli import main; main()", "app", "--port", str(port)]
     out = log.open("w") if log else subprocess.DEVNULL

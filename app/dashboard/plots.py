@@ -51,7 +51,7 @@ def stacked(
     widths: Sequence[float] | None = None,
     heights: Sequence[float] | None = None,
     gap: float = 0.03,
-    hgap: float = 0.08,
+    hgap: float = 0.1,
 ) -> go.Figure:
     """An empty grid of subplots in which each column has *one* x axis (``x``, ``x2``, ...,
     the later ones matching ``x``): zooming or panning one subplot moves all of them, and the
