@@ -68,7 +68,12 @@ def test_downgrade_plan_counts_what_is_dropped(catalog: Catalog, capsys) -> None
 
 @pytest.mark.parametrize(
     ("revision", "says"),
-    [("nonesuch", "unknown revision"), ("-99", "only"), ("head", "already")],
+    [
+        ("nonesuch", "unknown revision"),
+        ("-99", "only"),
+        ("head", "already"),
+        ("--yess", "no such option"),
+    ],  # fmt: skip
 )
 def test_downgrade_refuses_what_cannot_be_right(
     catalog: Catalog, capsys, revision: str, says: str

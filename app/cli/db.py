@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import typer
 
-from app.cli.common import YES_OPTION, CliError, confirm, open_catalog, print_json
+from app.cli.common import YES_OPTION, CliError, UsageError, confirm, open_catalog, print_json
 from ftdb.settings import redacted_url
 
 app = typer.Typer(help="Create, upgrade, downgrade and check the catalog schema (Alembic).")
@@ -33,6 +33,8 @@ def downgrade(
     from ftdb import migrate
     from ftdb.db_roles import check_can_migrate
 
+    if revision.startswith("--"):  # unknown options arrive here (so that -1 is a value)
+        raise UsageError(f"no such option: {revision} (see `ftdb db downgrade -h`)")
     cat = open_catalog(require_current=False)
     check_can_migrate(cat)  # admins only
     plan = migrate.downgrade_plan(cat.engine, revision)
