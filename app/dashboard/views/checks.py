@@ -6,7 +6,7 @@ from __future__ import annotations
 import pandas as pd
 import streamlit as st
 
-from app.dashboard import compat, data, plots, queries, ui
+from app.dashboard import compat, compat_joint, data, plots, queries, ui
 from ftdb.catalog import CatalogError
 from ftdb.vocab import VERDICTS
 
@@ -16,11 +16,54 @@ def render() -> None:
 
 
 def _body() -> None:
-    tab_q, tab_c = st.tabs(["Quality verdicts", "Compatibility"])
+    tab_q, tab_c, tab_j = st.tabs(["Quality verdicts", "Compatibility", "Sensor errors (joint)"])
     with tab_q:
         _quality()
     with tab_c:
         _compatibility()
+    with tab_j:
+        _joint()
+
+
+def _joint() -> None:
+    """Sensor errors of the joint fits per flight, with bounds, and their trend."""
+    rows = data.checks(names=[compat_joint.CHECK_NAME], limit=None)
+    if rows.empty:
+        ui.empty("joint compatibility results", "Run `ftdb records compat --joint`.")
+        return
+    checks = [data.check_figures(int(i)) for i in rows["id"]]
+    recs = data.records()
+    record_flight = dict(zip(recs["id"].astype(int), recs["flight_id"], strict=False))
+    fl = data.flights()
+    flights = {int(r["id"]): (r["sortie"], r.get("date")) for r in fl.to_dict("records")}
+    table = compat_joint.sensor_errors(checks, record_flight, flights)
+    if table.empty:
+        ui.empty("joint estimates", "The joint checks hold no estimates.")
+        return
+    st.caption(
+        "Newest joint result per sensor group and scope key: value ± 1σ (Cramér–Rao with the "
+        "input-noise share), angles in deg; limit of |bias| or |K − 1|."
+    )
+    st.dataframe(table.drop(columns=["order"]), hide_index=True, width="stretch",
+                 key="ck_joint_table")  # fmt: skip
+    params = list(dict.fromkeys(table["parameter"]))
+    chosen = st.selectbox("Trend across flights", params, key="ck_joint_param")
+    st.plotly_chart(compat_joint.trend_figure(table, chosen), width="stretch", key="ck_joint_tr")
+    st.caption("±2σ bars; dotted: nominal; dashed: the limits.")
+    by_id = {int(c["id"]): c for c in checks}
+    cid = st.selectbox(
+        "Joint result", sorted(by_id, reverse=True), key="ck_joint_check",
+        format_func=lambda i: f"{i}: {ui.plain(by_id[i]['message'])}",
+    )  # fmt: skip
+    fig = by_id[int(cid)]["figures"]
+    if fig.get("checks"):
+        st.dataframe(pd.DataFrame(fig["checks"]), hide_index=True, width="stretch")
+    st.subheader("Each maneuver's share of the information")
+    st.dataframe(compat_joint.information_table(fig), width="stretch")
+    notes = [*(fig.get("fit") or {}).get("warnings", []), *(fig.get("skipped") or [])]
+    if notes:
+        with st.expander("Fit notes"):
+            st.write("\n".join(f"- {ui.plain(n)}" for n in notes))
 
 
 def _quality() -> None:
@@ -43,6 +86,7 @@ def _quality() -> None:
 
 def _compatibility() -> None:
     comp = data.compatibility_checks()
+    comp = comp[comp["name"] != compat_joint.CHECK_NAME] if len(comp) else comp
     if comp.empty:
         ui.empty("compatibility results", "The compatibility check runs at ingest.")
         return
