@@ -9,6 +9,7 @@ the Mach axis alone. A coefficient no accepted estimate reaches is the predictio
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -24,6 +25,10 @@ from ftdb.sim.aircraft import AERO_TERMS
 POLAR_TERMS = ("CD0", "k")
 #: Aircraft-file ``[predicted.polar]`` key of each polar term.
 POLAR_KEYS = {"CD0": "cd0", "k": "k"}
+
+
+def _float(v: Any) -> float:
+    return math.nan if v is None else float(v)
 
 
 @dataclass(frozen=True)
@@ -56,7 +61,8 @@ class Coefficient:
 
         return {
             "axes": self.grid.to_dict(), "value": arr(self.value),
-            "std_error": arr(self.std_error), "prior": self.prior, "prior_se": self.prior_se,
+            "std_error": arr(self.std_error), "prior": self.prior,
+            "prior_se": self.prior_se if math.isfinite(self.prior_se) else None,
             "prior_source": self.prior_source, "flight": arr(self.flight),
             "flight_se": arr(self.flight_se), "n_points": [int(v) for v in self.n_points.ravel()],
             "flight_weight": arr(self.flight_weight),
@@ -73,7 +79,7 @@ class Coefficient:
 
         return cls(
             name=name, grid=grid, value=arr("value"), std_error=arr("std_error"),
-            prior=float(d["prior"]), prior_se=float(d["prior_se"]),
+            prior=float(d["prior"]), prior_se=_float(d.get("prior_se")),
             prior_source=str(d.get("prior_source", "")), flight=arr("flight"),
             flight_se=arr("flight_se"),
             n_points=np.asarray(d["n_points"], int).reshape(grid.shape),
@@ -118,19 +124,14 @@ class AeroTables:
 
 
 def predicted_terms(predicted: Mapping[str, Any]) -> dict[str, float]:
-    """The aircraft file's ``[predicted]`` as AERO_TERMS values (polar from ``[predicted.polar]``);
-    KeyError naming the missing keys."""
+    """The aircraft file's ``[predicted]`` as AERO_TERMS values (polar from
+    ``[predicted.polar]``); terms it lacks are left out (see :func:`build_tables`)."""
     polar = predicted.get("polar") or {}
     out: dict[str, float] = {}
-    missing = []
     for name in AERO_TERMS:
         src = polar.get(POLAR_KEYS[name]) if name in POLAR_TERMS else predicted.get(name)
-        if src is None:
-            missing.append(f"polar.{POLAR_KEYS[name]}" if name in POLAR_TERMS else name)
-        else:
+        if isinstance(src, int | float) and np.isfinite(src):
             out[name] = float(src)
-    if missing:
-        raise KeyError(f"[predicted] lacks {', '.join(missing)}")
     return out
 
 
@@ -145,20 +146,30 @@ def build_tables(
     floor: float = PRIOR_FLOOR,
     outlier_limit: float = OUTLIER_LIMIT,
 ) -> AeroTables:
-    """Fit and fuse every coefficient of ``predicted`` (AERO_TERMS values).
+    """Fit and fuse every coefficient of AERO_TERMS.
 
-    ``estimates`` has one row per accepted estimate: ``parameter``, ``estimate``,
-    ``std_error``, the grid's axis columns and ``run_id``/``estimate_id``; derivative rows
-    go on ``grid``, polar rows (CD0, k) on ``polar_grid``. Rows of other parameters are ignored.
+    ``predicted``: the prediction per term (:func:`predicted_terms`); a term it lacks is
+    the flight fit alone where estimates reach and 0 elsewhere (``prior_source`` ``"none"``,
+    NaN SE), with a warning. ``estimates`` has one row per accepted estimate: ``parameter``,
+    ``estimate``, ``std_error``, the grid's axis columns and ``run_id``/``estimate_id``;
+    derivative rows go on ``grid``, polar rows (CD0, k) on ``polar_grid``; rows of other
+    parameters are ignored, rows without a finite condition on the axes left out (warned).
     """
     coeffs: dict[str, Coefficient] = {}
     points: list[dict[str, Any]] = []
     warnings: list[str] = []
     for name in AERO_TERMS:
         g = polar_grid if name in POLAR_TERMS else grid
-        prior = float(predicted[name])
+        has_prior = name in predicted
+        prior = float(predicted.get(name, 0.0))
         psd, src = prior_std_error(name, prior, uncertainty, fraction=fraction, floor=floor)
         rows = estimates[estimates["parameter"] == name] if len(estimates) else estimates
+        if len(rows):
+            finite = np.isfinite(rows[list(g.axes)].to_numpy(float)).all(axis=1)
+            if not finite.all():
+                warnings.append(f"{name}: {int((~finite).sum())} estimate(s) without a "
+                                f"{'/'.join(g.axes)} condition left out")  # fmt: skip
+                rows = rows[finite]
         shape = g.shape
         flight = np.full(shape, np.nan)
         flight_se = np.full(shape, np.nan)
@@ -183,11 +194,20 @@ def build_tables(
                     f"{name}: {n_out} of {len(rows)} estimate(s) left out as outliers "
                     f"(|normalised residual| > {outlier_limit:g})"
                 )
-        fused = fuse(flight, flight_se, np.full(shape, prior), np.full(shape, psd))
+        if has_prior:
+            fused = fuse(flight, flight_se, np.full(shape, prior), np.full(shape, psd))
+            value, se, share = fused.value, fused.std_error, fused.flight_weight
+        else:
+            known = np.isfinite(flight)
+            value = np.where(known, flight, 0.0)
+            se, share, psd, src = flight_se, known.astype(float), math.nan, "none"
+            warnings.append(f"{name}: no prediction in the aircraft file; "
+                            + ("flight fit where estimates reach, 0 elsewhere" if known.any()
+                               else "0 everywhere (no flight estimate either)"))  # fmt: skip
         coeffs[name] = Coefficient(
-            name=name, grid=g, value=fused.value, std_error=fused.std_error, prior=prior,
+            name=name, grid=g, value=value, std_error=se, prior=prior,
             prior_se=psd, prior_source=src, flight=flight, flight_se=flight_se,
-            n_points=count, flight_weight=fused.flight_weight,
+            n_points=count, flight_weight=share,
         )  # fmt: skip
     settings = {
         "rule": "inverse-variance fusion per node of the flight table with the prediction",

@@ -150,10 +150,7 @@ def build_database(
             raise RequestError(
                 f"{ac.name} has no configuration {config!r}; use one of {', '.join(names)}"
             )
-        try:
-            predicted = predicted_terms(ac.predicted or {})
-        except KeyError as exc:
-            raise RequestError(f"aircraft {ac.name}: {exc.args[0]}; add them to its file") from None
+        predicted = predicted_terms(ac.predicted or {})
         uncertainty = dict((ac.predicted or {}).get("uncertainty") or {})
         ac_name, ac_id, reference = ac.name, ac.id, names[0]
     frame, notes = accepted_estimates(catalog, ac_name, config)
@@ -288,10 +285,11 @@ def validate_database(
     summary, tables = load_database(catalog, aircraft, configuration=configuration,
                                     version=version)  # fmt: skip
     config = summary["configuration"]
+    # the prediction as the database holds it (0 for a term the aircraft file lacks)
+    predicted = {n: c.prior for n, c in tables.coefficients.items()}
     with catalog.session() as s:
         ac = catalog.aircraft(s, aircraft)
         definition = dict(ac.definition or {})
-        predicted = predicted_terms(ac.predicted or {})
         cfg_ids = {c.name: c.id for c in ac.configurations}
         used = set(s.scalars(select(RunInput.maneuver_id)
                              .where(RunInput.run_id.in_(summary["runs"] or [-1]))))  # fmt: skip
