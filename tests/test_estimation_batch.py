@@ -1,6 +1,7 @@
 """Batch derivatives job (analysis.jobs.batch, `ftdb analyze batch`): one run per maneuver in
-worker processes writing to the catalog (SQLite and PostgreSQL), a bad maneuver recorded as a
-failed run without stopping the batch. Truth: ftdb.sim 6-DOF short-period maneuvers."""
+Dask worker processes writing to the catalog (SQLite and PostgreSQL), a bad maneuver recorded as
+a failed run without stopping the batch, a killed worker losing only its maneuver. Truth:
+ftdb.sim 6-DOF short-period maneuvers."""
 
 from __future__ import annotations
 
@@ -48,7 +49,7 @@ def test_batch_records_every_maneuver_and_a_failed_one(batch_catalog, workers):
     catalog, aero = batch_catalog
     seen = []
     res = run_batch(catalog, "type=short_period", model="short_period", method="oe",
-                    workers=workers, chunksize=2, fixed={"CLq": aero.CLq},
+                    workers=workers, fixed={"CLq": aero.CLq},
                     progress=lambda done, total, item: seen.append((done, total)))  # fmt: skip
     assert [i.maneuver_id for i in res.items] == [1, 2, 3, 4, 5]
     assert (res.n_done, res.n_failed) == (N_GOOD, 1)
@@ -77,7 +78,7 @@ def test_batch_records_every_maneuver_and_a_failed_one(batch_catalog, workers):
 def test_batch_user_model_in_workers_and_cli(batch_catalog, capsys):
     catalog, _ = batch_catalog
     # fresh (spawned) workers import the user's module to find the model
-    res = run_batch(catalog, [1, 2], model=user_model.NAME, workers=2, start_method="spawn",
+    res = run_batch(catalog, [1, 2], model=user_model.NAME, workers=2,
                     plugins=["tests.estimation_user_model"])  # fmt: skip
     assert res.n_done == 2 and all("Mde" in i.estimates for i in res.items)
     code, out, err = _cli(capsys, "analyze", "batch", "-m", "4,5,3", "--workers", "1",
@@ -91,32 +92,33 @@ def test_batch_user_model_in_workers_and_cli(batch_catalog, capsys):
     assert "failed maneuvers" in out and "lacks channel(s) de" in out
 
 
-@pytest.mark.parametrize(("how", "start_method", "cause"),
-                         [("signal", "fork", "signal 9, SIGKILL"),
-                          ("exit", "spawn", "exit code 3")])  # fmt: skip
-def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch, capsys, how,
-                                                     start_method, cause):  # fmt: skip
-    """A worker killed inside maneuver 1's run (estimate made, run not yet written): maneuver
-    1 failed with the cause, its run marked failed (not left 'running'), maneuver 2 of the
-    same chunk and the rest run by the other workers, no run left half-written."""
+@pytest.mark.parametrize("how", ["signal", "exit"])
+def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch, capsys, how):
+    """Every worker that runs maneuver 1 dies inside its run (estimate made, run not yet
+    written; SIGKILL or os._exit): Dask runs it once more, then maneuver 1 is failed with the
+    cause, both of its runs marked failed (none left 'running'); the other maneuvers run on
+    the workers that take the dead one's place."""
     catalog, aero = batch_catalog
     monkeypatch.setattr(derivatives, "write_series", derivatives.write_series)  # restored after
     batch_killer.install()
     monkeypatch.setenv(batch_killer.KILL_ENV, "1")
     monkeypatch.setenv(batch_killer.HOW_ENV, how)
-    res = run_batch(catalog, "type=short_period", workers=2, chunksize=2, fixed={"CLq": aero.CLq},
-                    plugins=["tests.batch_killer"], start_method=start_method)  # fmt: skip
+    res = run_batch(catalog, "type=short_period", workers=2, fixed={"CLq": aero.CLq},
+                    plugins=["tests.batch_killer"])  # fmt: skip
     assert [i.maneuver_id for i in res.items] == [1, 2, 3, 4, 5]
     assert [i.status for i in res.items] == ["failed", "done", "failed", "done", "done"]
     dead = res.items[0]
-    assert f"died ({cause}) while running maneuver 1" in dead.error
+    assert "died while running maneuver 1" in dead.error and "KilledWorker" in dead.error
     assert "lacks channel(s) de" in res.items[2].error
     runs = _runs(catalog)
-    assert len(runs) == N_GOOD + 1  # one run per maneuver
     assert not [r for r in runs.values() if r[0] not in ("done", "failed")]
+    first, second = sorted(i for i, r in runs.items() if r[4] == [1])  # the attempt and retry
+    assert "died while running maneuver 1 (run again by Dask)" in runs[first][1]
+    assert second == dead.run_id
     status, error, path, n_est, inputs = runs[dead.run_id]
     assert (status, inputs, n_est, path) == ("failed", [1], 0, None)
-    assert f"WorkerDiedError: worker process {dead.worker} died ({cause})" in error
+    assert "WorkerDiedError: worker process" in error
+    assert len(runs) == N_GOOD + 2  # one run per maneuver, maneuver 1 twice
     for item in res.items:
         if item.status == "done":
             status, _, path, n_est, inputs = runs[item.run_id]
@@ -127,4 +129,4 @@ def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch,
                               "--plugin", "tests.batch_killer", "--json")  # fmt: skip
         data = json.loads(out)
         assert code == 1 and (data["done"], data["failed"]) == (1, 1), err
-        assert "died (signal 9, SIGKILL) while running maneuver 1" in data["items"][0]["error"]
+        assert "died while running maneuver 1" in data["items"][0]["error"]

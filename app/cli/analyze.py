@@ -448,7 +448,15 @@ def batch(
     maneuvers: str = MANEUVERS_OPTION,
     model: str = MODEL_OPTION,
     method: str = typer.Option("oe", "--method", help=METHOD_HELP),
-    workers: int = typer.Option(1, "--workers", "-w", help="Worker processes (1: in process)."),
+    workers: int = typer.Option(
+        1, "--workers", "-w", help="Worker processes of a local Dask cluster (1: in process)."
+    ),
+    scheduler: str = typer.Option(
+        None,
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="A running Dask scheduler to send the runs to (default: FTDB_SCHEDULER, else local).",
+    ),
     outputs: str = OUTPUTS_OPTION,
     biases: str = BIASES_OPTION,
     absent: str = ABSENT_OPTION,
@@ -467,8 +475,9 @@ def batch(
     force: bool = FORCE_OPTION,
     as_json: bool = JSON_OPTION,
 ) -> None:
-    """One derivatives run per maneuver of a query, in parallel worker processes; each run is
-    written back as it finishes, a failed maneuver is recorded as a failed run with its error."""
+    """One derivatives run per maneuver of a query, as tasks on Dask workers (a local cluster
+    of --workers processes, or --scheduler); each run is written back as it finishes, a failed
+    maneuver is recorded as a failed run with its error."""
 
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
     _precheck(method, model, plugin)
@@ -483,7 +492,8 @@ def batch(
         raise CliError(f"--method must be one of {', '.join(METHODS)}")
     plugins = _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
-    kw = dict(model=model, method=method, workers=workers, plugins=plugins, **opts, **ctl)
+    kw = dict(model=model, method=method, workers=workers, scheduler=scheduler, plugins=plugins,
+              **opts, **ctl)  # fmt: skip
     try:
         if as_json or not sys.stderr.isatty():
             res = run_batch(cat, maneuvers, **kw)
