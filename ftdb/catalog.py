@@ -98,6 +98,10 @@ class PermissionDenied(CatalogError):
     """The user's role does not allow the change (ftdb.vocab.ROLES)."""
 
 
+class DatabaseLocked(CatalogError):
+    """SQLite stayed locked by another writer past its busy timeout (ftdb.races)."""
+
+
 # Roles that may change or delete catalog rows (a viewer only reads; ftdb.permissions).
 EDITOR_ROLES = ("engineer", "reviewer", "admin")
 
@@ -148,6 +152,9 @@ class Catalog:
         self._sessions = make_sessionmaker(self.engine)
         self._store: TimeHistoryStore | None = None
         from ftdb import permissions
+        from ftdb.races import advise_on_lock
+
+        advise_on_lock(self.engine)  # SQLite's "database is locked": one line with advice
 
         permissions.install(self._sessions)  # every write checks the acting user's role
 

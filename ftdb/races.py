@@ -1,11 +1,16 @@
-"""Rows several writers may create at once (a flight two ingests of the same sortie need, an
-aircraft, a user): ``INSERT ... ON CONFLICT DO NOTHING`` on the row's unique key, then read the
-row, so the second writer uses the first one's row instead of failing on the constraint.
+"""Concurrent writers. Rows several writers may create at once (a flight two ingests of the
+same sortie need, an aircraft, a user): ``INSERT ... ON CONFLICT DO NOTHING`` on the row's
+unique key, then read the row, so the second writer uses the first one's row instead of
+failing on the constraint.
 
 On PostgreSQL the losing INSERT waits for the winner's transaction and then does nothing (or
 inserts, when the winner rolled back); on SQLite writers are serialised by the database lock
 and the loser finds the winner's committed row. Other databases fall back to a SAVEPOINT
 around the INSERT, retried once the row is visible.
+
+A SQLite catalog that stays locked past its busy timeout raises
+:class:`ftdb.catalog.DatabaseLocked` (:data:`LOCKED_ADVICE`, one line) instead of the
+driver's error (:func:`advise_on_lock`, installed on every catalog's engine).
 """
 
 from __future__ import annotations
@@ -13,11 +18,30 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from sqlalchemy import inspect, select
+from sqlalchemy import Engine, event, inspect, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 ATTEMPTS = 3
+LOCKED_ADVICE = (
+    "database is locked: another process kept writing to the SQLite catalog past the busy "
+    "timeout; retry, and use PostgreSQL for concurrent writers"
+)
+
+
+def advise_on_lock(engine: Engine) -> None:
+    """On a SQLite engine, raise DatabaseLocked (one line with advice) for 'database is
+    locked' instead of the driver's OperationalError with its statement."""
+    if engine.dialect.name == "sqlite" and not event.contains(engine, "handle_error", _locked):
+        event.listen(engine, "handle_error", _locked)
+
+
+def _locked(ctx: Any) -> BaseException | None:
+    if "database is locked" not in str(ctx.original_exception):
+        return None
+    from ftdb.catalog import DatabaseLocked
+
+    return DatabaseLocked(LOCKED_ADVICE)
 
 
 def _where(model: Any, values: Mapping[str, Any], keys: Sequence[str]) -> Any:

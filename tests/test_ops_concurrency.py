@@ -14,7 +14,7 @@ import pytest
 from sqlalchemy import func, select
 
 from ftdb import migrate
-from ftdb.catalog import Catalog, RequestError
+from ftdb.catalog import Catalog, DatabaseLocked, RequestError
 from ftdb.models import Flight, User
 from ftdb.settings import load_settings
 from tests.cli_run import run_cli
@@ -139,6 +139,10 @@ def test_sqlite_lock_timeout_is_one_line_with_advice(
     holder.execute("BEGIN EXCLUSIVE")
     try:
         code, _, err = run_cli(capsys, "aircraft", "add", str(aircraft))
+        cat = Catalog(load_settings())
+        with pytest.raises(DatabaseLocked, match="use PostgreSQL for concurrent writers"):
+            cat.add_aircraft(dict(AIRCRAFT))  # the API (ingest, dashboard) says the same
+        cat.close()
     finally:
         holder.rollback()
         holder.close()

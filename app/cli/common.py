@@ -90,10 +90,9 @@ def _database_error(exc: BaseException) -> str | None:
             "exists already (run with --debug for the statement)"
         )
     if isinstance(exc, sa.OperationalError) and "database is locked" in detail:
-        return (
-            "database is locked: another process kept writing to the SQLite catalog past the "
-            "busy timeout; retry, and use PostgreSQL for concurrent writers"
-        )
+        from ftdb.races import LOCKED_ADVICE
+
+        return LOCKED_ADVICE
     if isinstance(exc, sa.OperationalError):
         return f"the catalog database is not reachable or failed ({detail})"
     if isinstance(exc, sa.StatementError):  # DataError and binding errors
