@@ -3,7 +3,8 @@ fused tables (``analysis.aero``) -> a new version in ``aero_databases`` with the
 
 An estimate counts when its run's latest run-level review is ``accepted``, its own latest
 review (if any) is not a rejection or repeat, the run did not flag it poorly identified, and
-it has a finite standard error. The bound used is the larger of the run's plain and
+it has a finite standard error; CD0 and k come from drag-polar runs only, every other term
+from derivative runs. The bound used is the larger of the run's plain and
 coloured-residual standard errors.
 """
 
@@ -58,7 +59,9 @@ def accepted_estimates(
     keep = []
     for _, r in frame.iterrows():
         rid, eid = int(r["run_id"]), int(r["estimate_id"])
-        if verdicts.get((rid, None)) != "accepted":
+        # CD0 and k of the database are the drag polar's (a polar run's), not a model term's
+        wrong_kind = (r["parameter"] in POLAR_TERMS) != (r["kind"] == "polar")
+        if verdicts.get((rid, None)) != "accepted" or wrong_kind:
             keep.append(False)
             continue
         own = verdicts.get((rid, eid))
