@@ -32,8 +32,14 @@ STALE_AFTER_S = 300.0
 
 
 def this_host() -> str:
-    """The host name stored with a run (the sweep checks process ids only on this host)."""
-    return socket.gethostname()
+    """Where a run's process id means something: the host name, plus the PID namespace
+    (``name#<inode>``) where Linux shows it, so that containers sharing a host name and a
+    catalog never judge each other's process ids. The sweep checks ids only of this host."""
+    name = socket.gethostname()
+    try:
+        return f"{name}#{os.stat('/proc/self/ns/pid').st_ino}"
+    except OSError:
+        return name
 
 
 def pid_alive(pid: int) -> bool:
