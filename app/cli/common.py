@@ -142,9 +142,10 @@ def print_json(data: Any) -> None:
     from app.display.units import exact_data, json_display
 
     shown = json_display()
-    if shown is not None:
-        data = [shown.record(r) if isinstance(r, dict) else r for r in data] if isinstance(
-            data, list) else shown.record(data) if isinstance(data, dict) else data  # fmt: skip
+    if shown is not None and isinstance(data, dict):
+        data = shown.record(data)
+    elif shown is not None and isinstance(data, list):
+        data = [shown.record(r) if isinstance(r, dict) else r for r in data]
     data = exact_data(json.loads(json.dumps(data, default=_default)))
     sys.stdout.write(json.dumps(data, indent=2) + "\n")
 
