@@ -161,3 +161,18 @@ def test_an_inconsistent_maneuver_is_named(joint):
     (check,) = [c for c in groups["vanes"].checks if c.kind == "consistency"]
     assert "maneuver 3 (chi2" in check.message and groups["vanes"].verdict == "warn"
     assert not [c for c in groups["gyros"].checks if c.kind == "consistency"]
+
+
+def test_docs_worked_example_runs():
+    """docs/compatibility.md: the worked joint example (the python block after its marker)
+    runs and its results hold."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "compatibility.md").read_text()
+    block = text.split("<!-- tested: tests/test_compat_joint.py -->", 1)[1]
+    code = block.split("```python", 1)[1].split("```", 1)[0]
+    ns: dict = {}
+    exec(compile(code, "docs/compatibility.md joint example", "exec"), ns)  # noqa: S102
+    assert set(ns["az"]) == {"record 1", "record 2"}
+    assert sum(ns["shares"].values()) == pytest.approx(1.0)
+    assert ns["corrections"]["alpha_scale"] == ns["scale"].value
