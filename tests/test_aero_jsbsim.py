@@ -37,6 +37,7 @@ def test_jsbsim_trims_and_matches_the_linear_model(tmp_path_factory) -> None:
         definition = dict(cat.aircraft(s, AIRCRAFT).definition)
     cat.close()
     cfg = definition["configurations"][0]
+    cfg["ixz"] = 0.08 * cfg["ix"]  # a product of inertia (both models), for its sign
     thrust_max = float(np.max(definition["thrust"]["thrust"]))
     root = tmp_path_factory.mktemp("jsbsim-root")
     name = write_aircraft(root, "ftdb_light", tables, mass_geometry(definition["geometry"], cfg,

@@ -146,7 +146,8 @@ def aerodynamics_xml(tables: AeroTables, *, title: str = "") -> str:
 @dataclass(frozen=True)
 class MassGeometry:
     """What a complete JSBSim aircraft needs beside the aerodynamics (SI): s [m^2], b, cbar
-    [m], mass [kg], ix, iy, iz, ixz [kg m^2], thrust_max [N] of the engine deck."""
+    [m], mass [kg], ix, iy, iz, ixz [kg m^2] (ixz the product of inertia, integral of x z dm,
+    as in ftdb's equations of motion), thrust_max [N] of the engine deck."""
 
     s: float
     b: float
@@ -196,11 +197,12 @@ def aircraft_xml(name: str, mg: MassGeometry, aerodynamics: str, engine: str) ->
     <location name="EYEPOINT" unit="IN"><x>0</x><y>0</y><z>0</z></location>
     <location name="VRP" unit="IN"><x>0</x><y>0</y><z>0</z></location>
   </metrics>
-  <mass_balance>
+  <mass_balance negated_crossproduct_inertia="true">
+    <!-- JSBSim's ixz here is minus the product of inertia (integral of x z dm) -->
     <ixx unit="SLUG*FT2">{_num(mg.ix * KGM2_SLUGFT2)}</ixx>
     <iyy unit="SLUG*FT2">{_num(mg.iy * KGM2_SLUGFT2)}</iyy>
     <izz unit="SLUG*FT2">{_num(mg.iz * KGM2_SLUGFT2)}</izz>
-    <ixz unit="SLUG*FT2">{_num(mg.ixz * KGM2_SLUGFT2)}</ixz>
+    <ixz unit="SLUG*FT2">{_num(-mg.ixz * KGM2_SLUGFT2)}</ixz>
     <emptywt unit="LBS">{_num(mg.mass * KG2LB)}</emptywt>
     <location name="CG" unit="IN"><x>0</x><y>0</y><z>0</z></location>
   </mass_balance>
