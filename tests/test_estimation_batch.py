@@ -23,9 +23,9 @@ from tests.test_estimation_job import UNITS, _cli, _definition, noisy_short_peri
 N_GOOD = 4
 
 
-@pytest.fixture
-def batch_catalog(catalog):
-    """Four good 10-s short-period maneuvers and, third in id order, one without elevator."""
+def fill_batch_catalog(catalog):
+    """Four good 10-s short-period maneuvers and, third in id order, one without elevator;
+    returns the simulated aircraft's clean aerodynamics (the truth)."""
     catalog.add_aircraft(_definition())
     ac = sim.get_aircraft("ftdb-light")
     tp = sim.trim(ac, altitude=1500.0, vtas=60.0)
@@ -35,7 +35,12 @@ def batch_catalog(catalog):
         if i == 2:
             ch.pop("de")  # the bad maneuver: no elevator channel
         add_maneuver_record(catalog, "ftdb-light", f"B{i}", t, ch, UNITS, "short_period")
-    return catalog, ac.aero_for("clean")
+    return ac.aero_for("clean")
+
+
+@pytest.fixture
+def batch_catalog(catalog):
+    return catalog, fill_batch_catalog(catalog)
 
 
 def _runs(catalog):

@@ -47,6 +47,20 @@ def ingest(
     force: bool = typer.Option(
         False, "--force", help="Ingest again a file already in the catalog (a new version)."
     ),
+    parallel: int = typer.Option(
+        1,
+        "--parallel",
+        "-j",
+        min=1,
+        help="Files at once, on a local Dask cluster of this many processes (1: one by one).",
+    ),
+    scheduler: str | None = typer.Option(
+        None,
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="Ingest on a running Dask scheduler's workers (default: FTDB_SCHEDULER with "
+        "--parallel).",
+    ),
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Ingest PATH... and print a summary (file, status, channels, duration, checks).
@@ -69,7 +83,9 @@ def ingest(
     warnings.simplefilter("ignore", RuntimeWarning)
     show_bar = not as_json and sys.stderr.isatty()
     kwargs = dict(aircraft=aircraft, flight=flight, profile=profile, config=options, force=force)
-    if show_bar:
+    if parallel > 1 or scheduler:
+        results = _parallel(cat, files, fmt, kwargs, parallel, scheduler, show_bar)
+    elif show_bar:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         with Progress(
@@ -123,6 +139,29 @@ def ingest(
         # sys.exit, not typer.Exit: under main()'s standalone_mode=False click would turn
         # typer.Exit into a return value and the exit status would be lost
         sys.exit(1)
+
+
+def _parallel(cat, files, fmt, kwargs, workers: int, scheduler: str | None, show_bar: bool):
+    """The files as Dask tasks (ingest.parallel), one progress line per finished file."""
+    from ingest.parallel import ingest_parallel
+
+    try:
+        if not show_bar:
+            return ingest_parallel(cat, files, workers=workers, scheduler=scheduler, fmt=fmt,
+                                   **kwargs)  # fmt: skip
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+        with Progress(TextColumn("ingest"), BarColumn(), MofNCompleteColumn(),
+                      TextColumn("{task.description}"), transient=True) as bar:  # fmt: skip
+            task = bar.add_task("", total=len(files))
+
+            def done(n: int, total: int, r) -> None:
+                bar.update(task, completed=n, description=f"{Path(r.path).name} {r.status}")
+
+            return ingest_parallel(cat, files, workers=workers, scheduler=scheduler, fmt=fmt,
+                                   done=done, **kwargs)  # fmt: skip
+    except ValueError as exc:  # a scheduler that is not an address
+        raise CliError(str(exc)) from None
 
 
 def _checks_text(counts: dict[str, int]) -> str:
