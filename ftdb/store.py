@@ -77,6 +77,10 @@ __all__ = [
 _TMP_DIR = TMP_DIR
 #: A local file modified less than this long ago [s] is hashed at every read (see _open).
 _FRESH_S = 2.0
+#: Objects up to this size [bytes] are fetched whole, hashed and parsed from memory; larger
+#: ones are hashed as a stream and then read.
+_BUFFER_MAX = 256 << 20
+_STREAM_BLOCK = 8 << 20
 
 
 @dataclass(frozen=True)
@@ -253,11 +257,15 @@ class TimeHistoryStore:
             check_size(key, int(info["size"]), size)
         sig = signature(info)
         if mode == "full" and not VERIFIED.ok(full, sig):
-            data = self.fs.cat_file(full)  # the bytes hashed are the bytes parsed
-            check_hash(key, hashlib.sha256(data).hexdigest())
+            if int(info["size"]) <= _BUFFER_MAX:
+                data = self.fs.cat_file(full)  # the bytes hashed are the bytes parsed
+                check_hash(key, hashlib.sha256(data).hexdigest())
+                VERIFIED.add(full, sig)
+                yield pa.BufferReader(data)
+                return
+            with self.fs.open(full, "rb", block_size=_STREAM_BLOCK) as fh:
+                check_hash(key, sha256_of(fh)[0])  # a large object: streamed, then read
             VERIFIED.add(full, sig)
-            yield pa.BufferReader(data)
-            return
         with self.fs.open(full, "rb") as fh:
             yield fh
 

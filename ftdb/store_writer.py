@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ftdb.store_integrity import VERIFIED, StoreIntegrityError, signature
+from ftdb.store_integrity import VERIFIED, StoreIntegrityError, sha256_of, signature
 
 if TYPE_CHECKING:
     from ftdb.store import TimeHistoryStore
@@ -320,7 +320,8 @@ def _publish(
         got = int(fs.info(tmp)["size"])
         if got != size:
             raise StoreIntegrityError(key, "damaged", f"uploaded {got} bytes of {size}")
-        back = hashlib.sha256(fs.cat_file(tmp)).hexdigest()
+        with fs.open(tmp, "rb", block_size=8 << 20) as fh:
+            back = sha256_of(fh)[0]
         if back != sha:
             raise StoreIntegrityError(key, "damaged", "the uploaded bytes differ from the written")
         fs.copy(tmp, full)

@@ -111,10 +111,10 @@ def test_verified_once_per_file_and_again_when_the_file_changes(store_catalog, m
     calls = []
     real = store_mod.sha256_of
     monkeypatch.setattr(store_mod, "sha256_of", lambda fh: calls.append(1) or real(fh))
+    monkeypatch.setattr(store_mod, "_BUFFER_MAX", 0)  # objects: the streamed (large) path
     for _ in range(3):
         maneuver_data(cat, mid, ["alpha"])
-    # a local file is hashed by sha256_of; an object by hashlib over the bytes fetched
-    assert len(calls) == (1 if cat.store.is_local else 0)
+    assert len(calls) == 1
     data = cat.store.fs.cat_file(cat.store._full(key))
     mid_byte = len(data) // 2
     _rewrite(cat, key, data[:mid_byte] + bytes([data[mid_byte] ^ 1]) + data[mid_byte + 1 :])
