@@ -121,42 +121,15 @@ def monte_carlo(seeds: int) -> list[dict]:
     return figs
 
 
-def _fly_sortie(errors: dict) -> tuple[dict, list[tuple[str, np.ndarray, dict]], str]:
-    """The demo's calm light-aircraft sortie (14 maneuvers) flown with the demo sensors and
-    ``errors`` over theirs; channels read as ingest reads them (GNSS interpolated)."""
-    import dataclasses
-
-    from ftdb.sim import fly_sortie, get_aircraft
-    from ftdb.sim.demo import plans
-    from ftdb.sim.sensors import demo_sensors
-    from ingest.compatibility.step import COMPAT_CHANNELS
-
-    name, plan, turbulence = plans(quick=False)[0]
-    base = demo_sensors(name)
-    sensors = dataclasses.replace(base, errors={**base.errors, **errors})
-    res = fly_sortie(get_aircraft(name), plan, seed=0, turbulence=turbulence, sensors=sensors)
-    tf, fast = res.measured["fast"]
-    tg, gps = res.measured["gps"]
-    out = []
-    for m in res.maneuvers:
-        sel = (tf >= m.t_start - 1e-9) & (tf <= m.t_end + 1e-9)
-        t = tf[sel]
-        ch = {c: fast[c][sel] for c in COMPAT_CHANNELS if c in fast}
-        for c in ("vn", "ve", "vd"):
-            ch[c] = np.interp(t, tg, gps[c], left=np.nan, right=np.nan)
-        out.append((m.maneuver_type, t, ch))
-    return res.truth["sensors"]["errors"], out, name
-
-
 def sortie_figures() -> list[dict]:
     """The 6-DOF demo sortie with large errors against the effective truth: all maneuvers,
     and without those the consistency test names (the remedy its warn gives)."""
     from ingest.compatibility.step import config_from_profile
     from ingest.profiles import builtin_profiles, load_profile
-    from tests.test_compat_large_errors import LARGE
+    from tests.test_compat_large_errors import LARGE, fly_maneuvers
     from tests.test_compat_maneuvers import _effective_truth
 
-    errors, maneuvers, name = _fly_sortie(LARGE)
+    errors, maneuvers, name = fly_maneuvers(LARGE, quick=False)
     config = config_from_profile(load_profile(builtin_profiles()[name]))
     items = [JointManeuver(t, ch, ManeuverKey(i + 1, 1, 1, label=f"{kind} {i + 1}"))
              for i, (kind, t, ch) in enumerate(maneuvers)]  # fmt: skip

@@ -52,22 +52,30 @@ LARGE = {
 }
 
 
-def _fly(errors: dict[str, ChannelError]):
-    name, plan, turbulence = plans(quick=True)[0]
+def fly_maneuvers(errors: dict[str, ChannelError], *, quick: bool = True):
+    """The demo's calm light-aircraft sortie (quick: 3 maneuvers, else 14) flown with the demo
+    sensors and ``errors`` over theirs: (truth errors, [(maneuver type, t, channels)], the
+    aircraft name); channels read as ingest reads them (GNSS interpolated)."""
+    name, plan, turbulence = plans(quick=quick)[0]
     base = demo_sensors(name)
     sensors = dataclasses.replace(base, errors={**base.errors, **errors})
     res = fly_sortie(get_aircraft(name), plan, seed=0, turbulence=turbulence, sensors=sensors)
     tf, fast = res.measured["fast"]
     tg, gps = res.measured["gps"]
-    out = {}
+    out = []
     for m in res.maneuvers:
         sel = (tf >= m.t_start - 1e-9) & (tf <= m.t_end + 1e-9)
         t = tf[sel]
         ch = {c: fast[c][sel] for c in COMPAT_CHANNELS if c in fast}
         for c in ("vn", "ve", "vd"):  # as ingest.pipeline reads a slower group
             ch[c] = np.interp(t, tg, gps[c], left=np.nan, right=np.nan)
-        out[m.maneuver_type] = (t, ch)
+        out.append((m.maneuver_type, t, ch))
     return res.truth["sensors"]["errors"], out, name
+
+
+def _fly(errors: dict[str, ChannelError]):
+    truth, flown, name = fly_maneuvers(errors)
+    return truth, {kind: (t, ch) for kind, t, ch in flown}, name
 
 
 @pytest.fixture(scope="module")
