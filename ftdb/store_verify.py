@@ -16,7 +16,8 @@ from typing import Any
 
 from sqlalchemy import select
 
-from ftdb.models import AnalysisRun, CheckResult, DragPolar, RecordFile, RunInput
+from ftdb.catalog import RequestError
+from ftdb.models import AnalysisRun, CheckResult, DragPolar, Record, RecordFile, RunInput
 from ftdb.store_integrity import StoreIntegrityError
 
 
@@ -131,6 +132,13 @@ def verify_store(
 ) -> VerifyReport:
     """Check every file the catalog points to (``records``: only what concerns those)."""
     t0 = time.perf_counter()
+    if records is not None:
+        records = sorted(set(records))
+        with catalog.session() as s:
+            known = set(s.scalars(select(Record.id).where(Record.id.in_(records))))
+        unknown = [str(r) for r in records if r not in known]
+        if unknown:
+            raise RequestError(f"no record {', '.join(unknown)} (ftdb records list)")
     store = catalog.store
     refs = store_references(catalog, records)
     report = VerifyReport("quick" if quick else "full")

@@ -160,3 +160,5 @@ def test_store_verify_lists_damaged_and_missing_files_with_their_records(
     assert code == 1 and f"missing {key2}" in out and key1 not in out
     code, _out, err = run_cli(capsys, "store", "verify")
     assert code == 2 and "--all" in err
+    code, _out, err = run_cli(capsys, "store", "verify", str(rec3), "999")
+    assert code == 2 and "no record 999" in err
