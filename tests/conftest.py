@@ -124,6 +124,8 @@ def s3_endpoint() -> Iterator[str]:
     server mode on 127.0.0.1)."""
     from tests.s3_server import s3_server
 
+    if not os.environ.get("FTDB_TEST_S3"):
+        pytest.importorskip("moto.server", reason="moto[server] starts the local S3 server")
     with s3_server() as endpoint:
         yield endpoint
 
@@ -136,6 +138,7 @@ def store_url(request: pytest.FixtureRequest, tmp_path: Path, monkeypatch: pytes
         return (tmp_path / "store-folder").as_posix()
     from tests.s3_server import new_store_url, s3_environment
 
+    pytest.importorskip("s3fs", reason="s3fs reaches object storage")
     for key, value in s3_environment(request.getfixturevalue("s3_endpoint")).items():
         monkeypatch.setenv(key, value)
     return new_store_url()
