@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import io
 import json
+import re
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -195,3 +197,22 @@ def test_csv_exports_hold_the_plotted_values() -> None:
     assert list(frame.columns) == ["time [s]", "q measured [deg/s]", "q model [deg/s]",
                                    "q residual [deg/s]"]  # fmt: skip
     np.testing.assert_allclose(frame["q residual [deg/s]"], np.degrees(0.1 * t), rtol=1e-8)
+
+
+def test_the_dashboard_doc_shows_every_page() -> None:
+    """docs/dashboard.md shows a screenshot of every page; each is a small 1280x800 PNG."""
+    from PIL import Image
+
+    repo = Path(__file__).resolve().parents[1]
+    docs = repo / "docs"
+    text = (docs / "dashboard.md").read_text()
+    shown = re.findall(r"\(images/dashboard/([\w-]+)\.png\)", text)
+    # the page keys of main.py's PAGE_LIST (importing main.py would run the app)
+    pages = set(re.findall(r'^    \("(\w+)", \w+, "', (repo / "app/dashboard/main.py").read_text(),
+                           re.MULTILINE))  # fmt: skip
+    assert len(pages) >= 9, pages
+    assert pages <= {s.split("-")[0] for s in shown}, pages - set(shown)
+    for stem in shown:
+        png = docs / "images" / "dashboard" / f"{stem}.png"
+        assert png.stat().st_size < 150_000, png
+        assert Image.open(png).size == (1280, 800), png

@@ -212,13 +212,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("shots", help="screenshots of every page (1280x800 PNG) into OUT_DIR")
     p.add_argument("out", type=Path)
+    p.add_argument("--only", nargs="*", default=None, help="file stems to make (default: all)")
     args = ap.parse_args(argv)
     from ftdb.catalog import Catalog
     from ftdb.settings import load_settings
 
     settings = load_settings()
     cat = Catalog.open(url=settings.url, data=settings.data)
-    shots = doc_shots(cat)
+    shots = [x for x in doc_shots(cat) if not args.only or x[0] in args.only]
     cat.close()
     with serve(settings.url, settings.data) as base, browser() as page:
         for stem, path, focus, tab in shots:
