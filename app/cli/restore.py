@@ -32,8 +32,10 @@ def command(
         f"{sum(summary.tables.values()):,} rows (as the manifest says); "
         f"{summary.store_files} store files verified"
     )
+    if summary.backend == "postgresql":
+        typer.echo("run `ftdb init` to re-apply the users' database grants (not in a backup)")
     if summary.revision not in migrate.heads():
-        typer.echo("the backup's schema is older than this ftdb: run `ftdb db upgrade`")
+        typer.echo("the backup's schema is older than this ftdb: run `ftdb init` to upgrade it")
     if summary.missing:
         typer.echo(
             f"warning: {len(summary.missing)} store file(s) were already missing when the "
