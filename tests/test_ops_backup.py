@@ -94,6 +94,8 @@ def test_backup_restore_round_trip(
     code, out, err = run_cli(capsys, "restore", str(folder))
     assert code == 0, err
     assert "store files verified" in out
+    code, _, err = run_cli(capsys, "init")  # grants (PostgreSQL), schema: as the restore says
+    assert code == 0, err
     assert _counts(second_url) == manifest["tables"]
     restored = Catalog(load_settings(url=second_url, data=store2.as_posix()))
     after = run_summary(restored, run_id)
