@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.aero.export_jsbsim import mass_geometry, write_aircraft
+from analysis.aero.export_jsbsim import airframe_of, write_aircraft
 from analysis.aero.validate import aircraft_model, model_modes
 from analysis.jobs.aero import build_database, load_database
 from ftdb.catalog import Catalog
@@ -40,8 +40,8 @@ def test_jsbsim_trims_and_matches_the_linear_model(tmp_path_factory) -> None:
     cfg["ixz"] = 0.08 * cfg["ix"]  # a product of inertia (both models), for its sign
     thrust_max = float(np.max(definition["thrust"]["thrust"]))
     root = tmp_path_factory.mktemp("jsbsim-root")
-    name = write_aircraft(root, "ftdb_light", tables, mass_geometry(definition["geometry"], cfg,
-                                                                    thrust_max))  # fmt: skip
+    frame = airframe_of(definition["geometry"], cfg)
+    name = write_aircraft(root, "ftdb_light", tables, frame, thrust_max)
 
     # ftdb: the database at the trim condition (alpha, Mach found by iterating the trim)
     aero = tables.at(alpha=0.03, mach=0.17)

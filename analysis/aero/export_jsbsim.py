@@ -18,12 +18,11 @@ right, i.e. minus ftdb's right-trailing-edge-down aileron), so the aileron terms
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import dataclass
 from xml.sax.saxutils import escape
 
 from analysis.aero.database import AeroTables, Coefficient
+from analysis.design.models import Airframe
 
 M2FT = 1.0 / 0.3048
 KG2LB = 1.0 / 0.45359237
@@ -143,23 +142,6 @@ def aerodynamics_xml(tables: AeroTables, *, title: str = "") -> str:
     return "\n".join(out) + "\n"
 
 
-@dataclass(frozen=True)
-class MassGeometry:
-    """What a complete JSBSim aircraft needs beside the aerodynamics (SI): s [m^2], b, cbar
-    [m], mass [kg], ix, iy, iz, ixz [kg m^2] (ixz the product of inertia, integral of x z dm,
-    as in ftdb's equations of motion), thrust_max [N] of the engine deck."""
-
-    s: float
-    b: float
-    cbar: float
-    mass: float
-    ix: float
-    iy: float
-    iz: float
-    ixz: float
-    thrust_max: float
-
-
 def engine_xml(name: str, thrust_max: float) -> str:
     """A plain turbine (no afterburner): thrust = throttle share of ``thrust_max`` [N] at every
     Mach and altitude (flat idle and military tables)."""
@@ -181,10 +163,49 @@ def engine_xml(name: str, thrust_max: float) -> str:
     )
 
 
-def aircraft_xml(name: str, mg: MassGeometry, aerodynamics: str, engine: str) -> str:
+def _contacts() -> str:
+    """Three ground contacts 4 ft below the CG (JSBSim needs some; they never touch in flight)."""
+    out = ["  <ground_reactions>"]
+    for name, x, y, brake in (("NOSE", -3, 0, "NONE"), ("LEFT_MAIN", 1, -3, "LEFT"),
+                              ("RIGHT_MAIN", 1, 3, "RIGHT")):  # fmt: skip
+        out.append(
+            f'    <contact type="BOGEY" name="{name}">\n'
+            f'      <location unit="FT"><x>{x}</x><y>{y}</y><z>-4</z></location>\n'
+            "      <static_friction>0.8</static_friction>"
+            "<dynamic_friction>0.5</dynamic_friction>"
+            '<rolling_friction>0.02</rolling_friction><spring_coeff unit="LBS/FT">5000'
+            '</spring_coeff><damping_coeff unit="LBS/FT/SEC">1000</damping_coeff>'
+            f'<max_steer unit="DEG">0</max_steer><brake_group>{brake}</brake_group>'
+            "<retractable>0</retractable>\n    </contact>"
+        )
+    out.append("  </ground_reactions>\n")
+    return "\n".join(out)
+
+
+def _flight_control() -> str:
+    """Pilot plus trim command of each surface, clipped to +-1 and scaled to radians."""
+    out = ['  <flight_control name="direct">', '    <channel name="surfaces">']
+    for surface, trim, limit, pos in (
+        ("elevator", "pitch", 0.35, "elevator"),
+        ("aileron", "roll", 0.30, "left-aileron"),
+        ("rudder", "yaw", 0.35, "rudder"),
+    ):
+        out.append(
+            f'      <summer name="{surface}-sum"><input>fcs/{surface}-cmd-norm</input>'
+            f"<input>fcs/{trim}-trim-cmd-norm</input><clipto><min>-1</min><max>1</max>"
+            f'</clipto></summer>\n      <aerosurface_scale name="{surface}">'
+            f"<input>fcs/{surface}-sum</input><range><min>-{limit}</min><max>{limit}</max>"
+            f"</range><output>fcs/{pos}-pos-rad</output></aerosurface_scale>"
+        )
+    out += ["    </channel>", "  </flight_control>\n"]
+    return "\n".join(out)
+
+
+def aircraft_xml(name: str, mg: Airframe, aerodynamics: str, engine: str) -> str:
     """A complete JSBSim aircraft file: the CG, aerodynamic reference point and engine at the
     origin, thrust along body x, the flight controls passing the normalised commands to the
-    surfaces (+-0.35 rad elevator and rudder, +-0.30 rad aileron)."""
+    surfaces (+-0.35 rad elevator and rudder, +-0.30 rad aileron). ``mg.ixz`` is the product
+    of inertia (integral of x z dm), as in ftdb's equations of motion."""
     ft = lambda v: _num(v * M2FT)  # noqa: E731
     return f"""<?xml version="1.0"?>
 <fdm_config name="{escape(name)}" version="2.0" release="BETA">
@@ -206,30 +227,7 @@ def aircraft_xml(name: str, mg: MassGeometry, aerodynamics: str, engine: str) ->
     <emptywt unit="LBS">{_num(mg.mass * KG2LB)}</emptywt>
     <location name="CG" unit="IN"><x>0</x><y>0</y><z>0</z></location>
   </mass_balance>
-  <ground_reactions>
-    <contact type="BOGEY" name="NOSE">
-      <location unit="FT"><x>-3</x><y>0</y><z>-4</z></location>
-      <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>
-      <rolling_friction>0.02</rolling_friction><spring_coeff unit="LBS/FT">5000</spring_coeff>
-      <damping_coeff unit="LBS/FT/SEC">1000</damping_coeff><max_steer unit="DEG">0</max_steer>
-      <brake_group>NONE</brake_group><retractable>0</retractable>
-    </contact>
-    <contact type="BOGEY" name="LEFT_MAIN">
-      <location unit="FT"><x>1</x><y>-3</y><z>-4</z></location>
-      <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>
-      <rolling_friction>0.02</rolling_friction><spring_coeff unit="LBS/FT">5000</spring_coeff>
-      <damping_coeff unit="LBS/FT/SEC">1000</damping_coeff><max_steer unit="DEG">0</max_steer>
-      <brake_group>LEFT</brake_group><retractable>0</retractable>
-    </contact>
-    <contact type="BOGEY" name="RIGHT_MAIN">
-      <location unit="FT"><x>1</x><y>3</y><z>-4</z></location>
-      <static_friction>0.8</static_friction><dynamic_friction>0.5</dynamic_friction>
-      <rolling_friction>0.02</rolling_friction><spring_coeff unit="LBS/FT">5000</spring_coeff>
-      <damping_coeff unit="LBS/FT/SEC">1000</damping_coeff><max_steer unit="DEG">0</max_steer>
-      <brake_group>RIGHT</brake_group><retractable>0</retractable>
-    </contact>
-  </ground_reactions>
-  <propulsion>
+{_contacts()}  <propulsion>
     <engine file="{escape(engine)}">
       <location unit="IN"><x>0</x><y>0</y><z>0</z></location>
       <orient unit="DEG"><roll>0</roll><pitch>0</pitch><yaw>0</yaw></orient>
@@ -244,54 +242,32 @@ def aircraft_xml(name: str, mg: MassGeometry, aerodynamics: str, engine: str) ->
       <capacity unit="LBS">1000</capacity><contents unit="LBS">1</contents>
     </tank>
   </propulsion>
-  <flight_control name="direct">
-    <channel name="surfaces">
-      <summer name="elevator-sum"><input>fcs/elevator-cmd-norm</input>
-        <input>fcs/pitch-trim-cmd-norm</input><clipto><min>-1</min><max>1</max></clipto>
-      </summer>
-      <aerosurface_scale name="elevator"><input>fcs/elevator-sum</input>
-        <range><min>-0.35</min><max>0.35</max></range>
-        <output>fcs/elevator-pos-rad</output></aerosurface_scale>
-      <summer name="aileron-sum"><input>fcs/aileron-cmd-norm</input>
-        <input>fcs/roll-trim-cmd-norm</input><clipto><min>-1</min><max>1</max></clipto>
-      </summer>
-      <aerosurface_scale name="aileron"><input>fcs/aileron-sum</input>
-        <range><min>-0.30</min><max>0.30</max></range>
-        <output>fcs/left-aileron-pos-rad</output></aerosurface_scale>
-      <summer name="rudder-sum"><input>fcs/rudder-cmd-norm</input>
-        <input>fcs/yaw-trim-cmd-norm</input><clipto><min>-1</min><max>1</max></clipto>
-      </summer>
-      <aerosurface_scale name="rudder"><input>fcs/rudder-sum</input>
-        <range><min>-0.35</min><max>0.35</max></range>
-        <output>fcs/rudder-pos-rad</output></aerosurface_scale>
-    </channel>
-  </flight_control>
-{aerodynamics}</fdm_config>
+{_flight_control()}{aerodynamics}</fdm_config>
 """
 
 
-def write_aircraft(root, name: str, tables: AeroTables, mg: MassGeometry) -> str:
-    """Write ``root/aircraft/<name>/<name>.xml``, its engine and the direct thruster under
-    ``root/engine``; returns the aircraft name to load (JSBSim root ``root``)."""
+def write_aircraft(root, name: str, tables: AeroTables, airframe: Airframe,
+                   thrust_max: float) -> str:  # fmt: skip
+    """Write ``root/aircraft/<name>/<name>.xml``, its engine (``thrust_max`` [N]) and the
+    direct thruster under ``root/engine``; returns the aircraft name to load (JSBSim root
+    ``root``)."""
     from pathlib import Path
 
     root = Path(root)
     (root / "aircraft" / name).mkdir(parents=True, exist_ok=True)
     (root / "engine").mkdir(parents=True, exist_ok=True)
-    (root / "engine" / f"{name}_engine.xml").write_text(engine_xml(f"{name}_engine", mg.thrust_max))
+    (root / "engine" / f"{name}_engine.xml").write_text(engine_xml(f"{name}_engine", thrust_max))
     (root / "engine" / "direct.xml").write_text('<?xml version="1.0"?>\n<direct name="Direct"/>\n')
     aero = aerodynamics_xml(tables, title=name)
-    text = aircraft_xml(name, mg, aero, f"{name}_engine")
+    text = aircraft_xml(name, airframe, aero, f"{name}_engine")
     (root / "aircraft" / name / f"{name}.xml").write_text(text)
     return name
 
 
-def mass_geometry(geometry: Mapping[str, float], config: Mapping[str, float],
-                  thrust_max: float) -> MassGeometry:  # fmt: skip
-    """MassGeometry from an aircraft's geometry (s, b, cbar) and configuration (mass, ix...)."""
-    return MassGeometry(
+def airframe_of(geometry: Mapping[str, float], config: Mapping[str, float]) -> Airframe:
+    """The Airframe of an aircraft definition's geometry (s, b, cbar) and configuration."""
+    return Airframe(
         s=float(geometry["s"]), b=float(geometry["b"]), cbar=float(geometry["cbar"]),
         mass=float(config["mass"]), ix=float(config["ix"]), iy=float(config["iy"]),
         iz=float(config["iz"]), ixz=float(config.get("ixz") or 0.0),
-        thrust_max=float(thrust_max) if math.isfinite(thrust_max) else 0.0,
     )  # fmt: skip

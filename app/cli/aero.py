@@ -137,8 +137,8 @@ def export(
 
         thrust_max = float(np.max(definition["thrust"]["thrust"]))
         name = summary["aircraft"].replace(" ", "_")
-        mg = export_jsbsim.mass_geometry(definition["geometry"], cfg, thrust_max)
-        export_jsbsim.write_aircraft(out, name, tables, mg)
+        frame = export_jsbsim.airframe_of(definition["geometry"], cfg)
+        export_jsbsim.write_aircraft(out, name, tables, frame, thrust_max)
     typer.echo(f"wrote {out} ({fmt}, {title})")
 
 

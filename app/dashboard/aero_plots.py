@@ -32,6 +32,16 @@ def _axis_label(axis: str) -> tuple[str, float]:
     }[axis]
 
 
+def _with_prediction(fig: go.Figure, x: Sequence[float], prior: float, x_title: str,
+                     name: str, height: int) -> go.Figure:  # fmt: skip
+    """The prediction as a dashed line over ``x``, axis titles and the page's layout."""
+    fig.add_trace(go.Scatter(x=list(x), y=[prior] * len(x), mode="lines", name="predicted",
+                             line={"dash": "dash", "color": "grey"}))  # fmt: skip
+    fig.update_layout(height=height, margin={"l": 60, "r": 20, "t": 30, "b": 50},
+                      xaxis_title=x_title, yaxis_title=f"{name} [per rad]")  # fmt: skip
+    return fig
+
+
 def carpet(
     name: str,
     axes: Sequence[str],
@@ -61,22 +71,7 @@ def carpet(
                 error_y={"type": "data", "array": se, "visible": True},
             )
         )
-    fig.add_trace(
-        go.Scatter(
-            x=[x[0], x[-1]],
-            y=[prior, prior],
-            mode="lines",
-            name="predicted",
-            line={"dash": "dash", "color": "grey"},
-        )
-    )
-    fig.update_layout(
-        height=380,
-        margin={"l": 60, "r": 20, "t": 30, "b": 50},
-        xaxis_title=xl,
-        yaxis_title=f"{name} [per rad]",
-    )
-    return fig
+    return _with_prediction(fig, [x[0], x[-1]], prior, xl, name, 380)
 
 
 def flight_vs_predicted(
@@ -118,22 +113,7 @@ def flight_vs_predicted(
             name="predicted ±2σ",
         )
     )
-    fig.add_trace(
-        go.Scatter(
-            x=xx,
-            y=[prior, prior],
-            mode="lines",
-            name="predicted",
-            line={"dash": "dash", "color": "grey"},
-        )
-    )
-    fig.update_layout(
-        height=360,
-        margin={"l": 60, "r": 20, "t": 30, "b": 50},
-        xaxis_title=xl,
-        yaxis_title=f"{name} [per rad]",
-    )
-    return fig
+    return _with_prediction(fig, xx, prior, xl, name, 360)
 
 
 def proof_of_match(entry: Mapping[str, Any]) -> go.Figure:
