@@ -44,8 +44,12 @@ def accepted_estimates(
     """The estimates that count (module docstring) with their condition, and notes on what was
     left out."""
     frame = estimates_frame(catalog, aircraft=aircraft, status=("done", "warn"))
-    frame = frame[frame["configuration"] == configuration].copy()
     notes: list[str] = []
+    mixed = {int(r) for r, c in zip(frame["run_id"], frame["configuration"], strict=True)
+             if c and "+" in c and configuration in c.split("+")}  # fmt: skip
+    for rid in sorted(mixed):
+        notes.append(f"run {rid}: maneuvers of several configurations, left out")
+    frame = frame[frame["configuration"] == configuration].copy()
     if frame.empty:
         return frame, notes
     run_ids = sorted({int(r) for r in frame["run_id"]})
