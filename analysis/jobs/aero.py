@@ -10,6 +10,7 @@ coloured-residual standard errors.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -159,6 +160,10 @@ def build_database(
             )
         predicted = predicted_terms(ac.predicted or {})
         uncertainty = dict((ac.predicted or {}).get("uncertainty") or {})
+        for key, u in uncertainty.items():
+            if isinstance(u, bool) or not isinstance(u, int | float) or not u > 0 or u == math.inf:
+                raise RequestError(f"aircraft {ac.name} [predicted.uncertainty] {key} = {u!r}: "
+                                   "must be a positive number (1-sigma, per rad)")  # fmt: skip
         ac_name, ac_id, reference = ac.name, ac.id, names[0]
     frame, notes = accepted_estimates(catalog, ac_name, config)
     deriv = frame[~frame["parameter"].isin(POLAR_TERMS)] if len(frame) else frame
