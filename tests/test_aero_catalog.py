@@ -45,5 +45,21 @@ def test_build_store_and_reload(db_url: str, tmp_path) -> None:
         assert s.query(AeroDatabase).count() == 2
     with pytest.raises(RequestError, match="breakpoints"):  # no accepted run in landing
         build_database(cat, sample.AIRCRAFT["name"], configuration="landing")
+    # a prior SE from the aircraft file; a bad one is refused naming the key
+    from ftdb.models.aircraft import Aircraft
+
+    with cat.session() as s:
+        ac = s.query(Aircraft).one()
+        ac.predicted = {**ac.predicted, "uncertainty": {"Cma": 0.01}}
+    third = build_database(cat, sample.AIRCRAFT["name"])
+    _, t3 = load_database(cat, sample.AIRCRAFT["name"], version=third["version"])
+    assert t3.coefficients["Cma"].prior_source == "aircraft file"
+    assert t3.coefficients["Cma"].prior_se == 0.01
+    assert t3.coefficients["Cmq"].prior_source == "default fraction"
+    with cat.session() as s:
+        ac = s.query(Aircraft).one()
+        ac.predicted = {**ac.predicted, "uncertainty": {"Cma": "big"}}
+    with pytest.raises(RequestError, match=r"\[predicted.uncertainty\] Cma = 'big'"):
+        build_database(cat, sample.AIRCRAFT["name"])
     assert ids.aircraft_id
     cat.close()
