@@ -21,6 +21,7 @@ from sqlalchemy import func, select
 from analysis.aero.database import POLAR_TERMS, AeroTables, build_tables, predicted_terms
 from analysis.aero.fit import DEFAULT_STEP, OUTLIER_LIMIT, Grid, default_breakpoints
 from analysis.aero.fusion import PRIOR_FLOOR, PRIOR_FRACTION
+from analysis.jobs.jsonable import finite
 from ftdb.catalog import Catalog, RequestError
 from ftdb.estimates import estimates_frame
 from ftdb.models import AeroDatabase, AeroDatabaseRun, AnalysisRun, Estimate, Review
@@ -192,7 +193,8 @@ def build_database(
         row = AeroDatabase(
             aircraft_id=ac_id, configuration=config, version=int(last or 0) + 1,
             status="warn" if warnings else "done", warnings={"warnings": warnings, "notes": notes},
-            axes=grid.to_dict(), tables=tables.tables_dict(), points={"points": tables.points},
+            axes=grid.to_dict(), tables=tables.tables_dict(),
+            points=finite({"points": tables.points}),
             settings=tables.settings, code_version=code_version(), created_by=who.name,
             runs=[AeroDatabaseRun(run_id=int(r), n_estimates=int(n)) for r, n in used.items()],
         )  # fmt: skip
@@ -349,6 +351,7 @@ def validate_database(
         per.append(entry)
     result = {"maneuvers": [int(m) for m in maneuvers], "per_maneuver": per,
               "summary": summarise(per), "database_version": summary["version"]}  # fmt: skip
+    result = finite(result)  # JSON has no NaN (a measured gap, an undefined TIC)
     if store:
         store_validation(catalog, summary["id"], result, user=user)
     return result

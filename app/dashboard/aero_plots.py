@@ -123,7 +123,7 @@ def proof_of_match(entry: Mapping[str, Any]) -> go.Figure:
     t = entry["updated"]["t"]
     for i, o in enumerate(outs, start=1):
         unit, f = OUTPUT_UNITS.get(o, ("SI", 1.0))
-        meas = np.asarray(entry["updated"]["measured"][o]) * f
+        meas = np.asarray(entry["updated"]["measured"][o], dtype=float) * f
         fig.add_trace(
             go.Scatter(
                 x=t,
@@ -137,7 +137,7 @@ def proof_of_match(entry: Mapping[str, Any]) -> go.Figure:
             col=1,
         )
         for which, colour in (("updated", "#1f77b4"), ("predicted", "#d62728")):
-            y = np.asarray(entry[which]["simulated"][o]) * f
+            y = np.asarray(entry[which]["simulated"][o], dtype=float) * f
             tic = entry[which]["tic"][o]
             fig.add_trace(
                 go.Scatter(
@@ -147,7 +147,7 @@ def proof_of_match(entry: Mapping[str, Any]) -> go.Figure:
                     legendgroup=which,
                     showlegend=i == 1,
                     line={"color": colour, "dash": "dot" if which == "predicted" else "solid"},
-                    hovertext=f"TIC {tic:.3f}",
+                    hovertext="TIC -" if tic is None else f"TIC {tic:.3f}",
                 ),
                 row=i,
                 col=1,

@@ -119,12 +119,10 @@ def _body() -> None:
         )
         return
     sm = val["summary"]
-    st.metric(
-        "Mean TIC updated",
-        f"{sm['updated_mean']:.3f}",
-        delta=f"{sm['updated_mean'] - sm['predicted_mean']:+.3f} vs predicted",
-        delta_color="inverse",
-    )
+    up, pr = sm.get("updated_mean"), sm.get("predicted_mean")
+    if up is not None and pr is not None:
+        st.metric("Mean TIC updated", f"{up:.3f}", delta=f"{up - pr:+.3f} vs predicted",
+                  delta_color="inverse")  # fmt: skip
     tic_rows = [
         {
             "maneuver": m["maneuver"],
