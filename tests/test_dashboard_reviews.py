@@ -71,7 +71,7 @@ def test_three_reviews_in_one_session_land_on_their_run_and_estimate(catalog: Ca
     assert any(o.endswith("— accepted, 1 estimate rejected") for o in labels), labels
     table = next(d.value for d in at.dataframe if "applies_to" in d.value.columns)
     assert list(table["applies_to"]) == ["estimate Cma", "run"]  # newest first
-    assert list(table["reviewer"]) == ["tester", "sample-reviewer"]
+    assert list(table["reviewer"]) == [catalog.user, "sample-reviewer"]  # tester (SQLite)
     assert "reviewer_id" not in table.columns and "estimate_id" not in table.columns
 
 

@@ -95,8 +95,8 @@ def test_estimate_verdicts_roll_up_in_runs_list_and_show(catalog: Catalog, capsy
     assert run_summary(catalog, run_id)["review"] == "accepted"
     reviews = run_summary(catalog, run_id)["reviews"]
     assert [(r["applies_to"], r["verdict"], r["reviewer"]) for r in reviews] == [
-        ("estimate Cma", "accepted", "tester"),
-        ("estimate Cma", "rejected", "tester"),
+        ("estimate Cma", "accepted", catalog.user),  # tester; on PostgreSQL the login
+        ("estimate Cma", "rejected", catalog.user),
         ("run", "accepted", "ann"),
     ]
     with catalog.session() as s:
