@@ -5,7 +5,8 @@ Config file: ``$FTDB_CONFIG`` or ``./ftdb.toml`` (keys ``url``, ``data``, ``user
 strings; any other key, a value of another type or a file that is not TOML is refused with
 :class:`SettingsError` naming the file and key).
 Environment: ``FTDB_URL`` (SQLAlchemy URL of the catalog), ``FTDB_DATA`` (store URL or folder),
-``FTDB_USER`` (name recorded in the audit log), ``FTDB_UNITS`` (the display unit system of
+``FTDB_USER`` (SQLite only: a name for the OS login, see ftdb.permissions; PostgreSQL uses
+the database login), ``FTDB_UNITS`` (the display unit system of
 tables and CSV: one of ``UNIT_SYSTEMS``, default si).
 """
 
