@@ -46,6 +46,8 @@ __all__ = [
     "check_derivatives",
     "check_request",
     "METHODS",
+    "demo_plan",
+    "demo_run",
     "demo_runs",
     "import_plugins",
     "run_derivatives",
@@ -265,12 +267,12 @@ def _demo_method(ids: Sequence[int], flags: Sequence[Any], quick: bool) -> tuple
     return "fem", f"turbulence flagged on maneuver(s) {which}: filter error"
 
 
-def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
-    """Derivatives of the demo catalog: per aircraft and configuration, one run per model over
-    its short-period (and lateral) maneuvers (at most 2 maneuvers when ``quick``), by output
-    error, or by filter error where segmentation flagged turbulence (not when ``quick``);
-    the summary says which and why (``method_reason``). A failed run is stored as failed; its
-    error is in the returned summary."""
+def demo_plan(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
+    """The derivative runs of the demo catalog, not yet run: per aircraft and configuration,
+    one per model over its short-period (and lateral) maneuvers (at most 2 maneuvers when
+    ``quick``), by output error, or by filter error where segmentation flagged turbulence (not
+    when ``quick``); each summary says which and why (``method_reason``). ``demo_run`` runs
+    one."""
     from ftdb.query import ManeuverFilter, query_maneuvers
 
     out: list[dict[str, Any]] = []
@@ -282,19 +284,31 @@ def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
             group = group.iloc[: 2 if quick else 6]
             ids = [int(i) for i in group["id"]]
             method, reason = _demo_method(ids, list(group["quality_flags"]), quick)
-            summary: dict[str, Any] = {
+            out.append({
                 "kind": "derivatives", "method": method, "method_reason": reason,
                 "model": model, "aircraft": aircraft, "configuration": config, "maneuvers": ids,
-            }  # fmt: skip
-            try:
-                res = run_derivatives(catalog, ids, model=model, method=method)
-            except (EstimationError, CatalogError) as exc:
-                summary.update(status="failed", error=str(exc))
-            else:
-                summary.update(status="warn" if res.warnings else "done",
-                               warnings=list(res.warnings), run_id=res.run_id,
-                               estimates=res.estimates,
-                               levels=res.modes.get("levels"),
-                               poorly_identified=list(res.poorly_identified))  # fmt: skip
-            out.append(summary)
+            })  # fmt: skip
     return out
+
+
+def demo_run(catalog: Catalog, item: Mapping[str, Any]) -> dict[str, Any]:
+    """Run one ``demo_plan`` item; its summary with status, warnings, run id and estimates.
+    A failed run is stored as failed; its error is in the summary."""
+    summary = dict(item)
+    try:
+        res = run_derivatives(catalog, list(item["maneuvers"]), model=item["model"],
+                              method=item["method"])  # fmt: skip
+    except (EstimationError, CatalogError) as exc:
+        summary.update(status="failed", error=str(exc))
+    else:
+        summary.update(status="warn" if res.warnings else "done",
+                       warnings=list(res.warnings), run_id=res.run_id,
+                       estimates=res.estimates,
+                       levels=res.modes.get("levels"),
+                       poorly_identified=list(res.poorly_identified))  # fmt: skip
+    return summary
+
+
+def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
+    """Every ``demo_plan`` run, one after another (``ftdb demo`` runs them in parallel)."""
+    return [demo_run(catalog, item) for item in demo_plan(catalog, quick=quick)]

@@ -264,27 +264,33 @@ def run_polar(
 DEMO_TYPES = ("roller_coaster", "windup_turn", "slowdown", "level_accel_decel")
 
 
-def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
-    """Polars of the demo catalog: per aircraft and configuration, one run over its drag
-    maneuvers with the direct method (and one with the model-based method unless ``quick``).
-    A run that fails is stored as failed; its error is in the returned summary."""
+def demo_plan(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
+    """The polar runs of the demo catalog, not yet run: per aircraft and configuration, one
+    over its drag maneuvers with the direct method (and one with the model-based method
+    unless ``quick``). ``demo_run`` runs one."""
     df = query_maneuvers(catalog, ManeuverFilter(type=list(DEMO_TYPES)), with_runs=False)
     out: list[dict[str, Any]] = []
     for (aircraft, config), group in df.groupby(["aircraft", "configuration"], dropna=False):
         ids = [int(i) for i in group["id"]]
         for method in ("direct",) if quick else METHODS:
-            summary: dict[str, Any] = {
-                "kind": "polar",
-                "method": method,
-                "aircraft": aircraft,
-                "configuration": config,
-                "maneuvers": ids,
-            }
-            try:
-                res = run_polar(catalog, ids, method=method)
-            except (PolarError, CatalogError, ThrustTableError) as exc:
-                summary.update(status="failed", error=str(exc))
-            else:
-                summary.update(status="done", run_id=res.run_id, bands=list(res.bands))
-            out.append(summary)
+            out.append({"kind": "polar", "method": method, "aircraft": aircraft,
+                        "configuration": config, "maneuvers": ids})  # fmt: skip
     return out
+
+
+def demo_run(catalog: Catalog, item: Mapping[str, Any]) -> dict[str, Any]:
+    """Run one ``demo_plan`` item; its summary with status, run id and bands. A run that
+    fails is stored as failed; its error is in the summary."""
+    summary = dict(item)
+    try:
+        res = run_polar(catalog, list(item["maneuvers"]), method=item["method"])
+    except (PolarError, CatalogError, ThrustTableError) as exc:
+        summary.update(status="failed", error=str(exc))
+    else:
+        summary.update(status="done", run_id=res.run_id, bands=list(res.bands))
+    return summary
+
+
+def demo_runs(catalog: Catalog, *, quick: bool = False) -> list[dict[str, Any]]:
+    """Every ``demo_plan`` run, one after another (``ftdb demo`` runs them in parallel)."""
+    return [demo_run(catalog, item) for item in demo_plan(catalog, quick=quick)]

@@ -20,7 +20,8 @@ def command(
 ) -> None:
     """Simulate sorties of two aircraft (6-DOF, known derivatives, drag polar and sensor
     errors), write them as real files with a separate truth file, then initialise the
-    catalog, add the aircraft, ingest the flights and run the analyses."""
+    catalog, add the aircraft, ingest the flights, check their compatibility and run the
+    analyses, in parallel where they do not depend on each other (one line per step)."""
     from app.demo import run_demo
 
     cat = open_catalog(require_current=False)

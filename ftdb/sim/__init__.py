@@ -11,7 +11,8 @@ Public API (stable; see docs/simulation.md):
   -> SortieResult`` with ``SortiePlan(name, legs=(Leg(altitude, vtas, config, maneuvers),))``
 - ``inputs``: step, pulse, doublet, multistep, sweep, multisine, bank_to_bank, ramp
 - ``SensorModel``, ``ChannelError``, ``RateGroup``, ``demo_sensors(name)``
-- ``linearize(aircraft, trim_point)`` and ``modes(...)``; ``ftdb.sim.demo.generate``.
+- ``linearize(aircraft, trim_point)`` and ``modes(...)``; ``ftdb.sim.demo.generate`` (or, one
+  sortie at a time, ``write_aircraft``, ``flight_jobs`` and ``write_flight``).
 
 Everything is SI (m, s, kg, N, Pa, K, rad). Importing this package loads numpy and scipy only.
 """

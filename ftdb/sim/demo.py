@@ -94,7 +94,8 @@ CONTROL_SURFACE = {"de": "elevator", "da": "aileron", "dr": "rudder"}
 
 @dataclass(frozen=True)
 class DemoFlight:
-    """One written flight: name, aircraft, files (relative to the demo folder), summary."""
+    """One written flight: name, aircraft, files (relative to the demo folder), summary,
+    and the time [s] spent flying it and writing its files."""
 
     name: str
     aircraft: str
@@ -105,6 +106,8 @@ class DemoFlight:
     duration: float
     n_maneuvers: int
     turbulence: bool
+    simulate_s: float = 0.0
+    write_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -239,11 +242,51 @@ def _dump(path: Path, obj) -> None:
     path.write_text(json.dumps(obj, indent=1, sort_keys=False, allow_nan=False) + "\n")
 
 
-def _flight_job(job) -> DemoFlight:
-    out, i, name, plan, turb, seed = job
+@dataclass(frozen=True)
+class FlightJob:
+    """One demo sortie to fly and write: where, which plan, turbulence sigma [m/s], seed."""
+
+    out_dir: Path
+    index: int
+    aircraft: str
+    plan: SortiePlan
+    turbulence: float | None
+    seed: int
+
+    @property
+    def cost(self) -> tuple[int, bool]:
+        """Sort key, largest first: maneuvers flown, then the jet (its climbs take longer)."""
+        return (sum(len(leg.maneuvers) for leg in self.plan.legs), self.aircraft == "ftdb-jet")
+
+
+def flight_jobs(out_dir: str | Path, *, quick: bool = False, seed: int = 0) -> list[FlightJob]:
+    """The demo sorties of ``plans(quick)`` as jobs for ``write_flight``, in plan order."""
+    return [FlightJob(Path(out_dir), i, name, plan, turb, seed)
+            for i, (name, plan, turb) in enumerate(plans(quick))]  # fmt: skip
+
+
+def write_aircraft(out_dir: str | Path) -> tuple[str, ...]:
+    """Write the aircraft definitions; their paths relative to ``out_dir``."""
+    out = Path(out_dir)
+    (out / "aircraft").mkdir(parents=True, exist_ok=True)
+    files = []
+    for name, ac in AIRCRAFT.items():
+        (out / "aircraft" / f"{name}.toml").write_text(aircraft_toml(ac, sensor_positions(name)))
+        files.append(f"aircraft/{name}.toml")
+    return tuple(files)
+
+
+def write_flight(job: FlightJob) -> DemoFlight:
+    """Fly one sortie and write its CSV, sidecar and truth file (deterministic for a seed)."""
+    out, i, name, plan, turb, seed = (job.out_dir, job.index, job.aircraft, job.plan,
+                                      job.turbulence, job.seed)  # fmt: skip
+    for sub in ("flights", "truth"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
     ac = get_aircraft(name)
+    t0 = time.perf_counter()
     res = fly_sortie(ac, plan, seed=seed * 1000 + i, turbulence=turb,
                      sensors=demo_sensors(name))  # fmt: skip
+    t1 = time.perf_counter()
     flight = plan.name
     write_csv(out / "flights" / f"{flight}.csv", res, name)
     configs = list(dict.fromkeys(leg.config for leg in plan.legs))
@@ -275,6 +318,7 @@ def _flight_job(job) -> DemoFlight:
         name=flight, aircraft=name, sortie=plan.name, csv=f"flights/{flight}.csv",
         sidecar=f"flights/{flight}.flight.json", truth=f"truth/{flight}.truth.json",
         duration=float(res.t[-1]), n_maneuvers=len(res.maneuvers), turbulence=turb is not None,
+        simulate_s=t1 - t0, write_s=time.perf_counter() - t1,
     )  # fmt: skip
 
 
@@ -289,24 +333,18 @@ def generate(
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
-    for sub in ("aircraft", "flights", "truth"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
-    ac_files = []
-    for name, ac in AIRCRAFT.items():
-        (out / "aircraft" / f"{name}.toml").write_text(aircraft_toml(ac, sensor_positions(name)))
-        ac_files.append(f"aircraft/{name}.toml")
-    jobs = [(out, i, name, plan, turb, seed) for i, (name, plan, turb) in enumerate(plans(quick))]
+    ac_files = write_aircraft(out)
+    jobs = flight_jobs(out, quick=quick, seed=seed)
     n_workers = (1 if quick else min(2, os.cpu_count() or 1)) if workers is None else workers
     if n_workers > 1:
         from concurrent.futures import ProcessPoolExecutor
 
-        # longest sorties first (jet phugoids and climbs), results back in plan order
-        order = sorted(range(len(jobs)), key=lambda i: (jobs[i][2] != "ftdb-jet",
-                                                        -len(jobs[i][3].legs)))  # fmt: skip
+        # largest sorties first, results back in plan order
+        order = sorted(range(len(jobs)), key=lambda i: jobs[i].cost, reverse=True)
         with ProcessPoolExecutor(max_workers=n_workers) as pool:
-            futures = {i: pool.submit(_flight_job, jobs[i]) for i in order}
+            futures = {i: pool.submit(write_flight, jobs[i]) for i in order}
             flights = [futures[i].result() for i in range(len(jobs))]
     else:
-        flights = [_flight_job(job) for job in jobs]
-    return DemoManifest(out_dir=out, aircraft=tuple(ac_files), flights=tuple(flights),
+        flights = [write_flight(job) for job in jobs]
+    return DemoManifest(out_dir=out, aircraft=ac_files, flights=tuple(flights),
                         seed=seed, quick=quick, elapsed=time.perf_counter() - t0)  # fmt: skip
