@@ -184,10 +184,11 @@ class Catalog:
         from ftdb import migrate  # Alembic loads only when the schema is touched
         from ftdb.db_roles import after_upgrade, check_can_migrate
 
-        check_can_migrate(self)
-        migrate.upgrade(self.engine, revision)
-        if migrate.is_current(self.engine):
-            after_upgrade(self)
+        with migrate.migration_lock(self.engine):  # two inits at once take turns, wholly
+            check_can_migrate(self)
+            migrate.upgrade(self.engine, revision)
+            if migrate.is_current(self.engine):
+                after_upgrade(self)
         _ = self.store
 
     def require_current(self) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -42,11 +43,30 @@ def upgrade(engine: Engine, revision: str = "head") -> None:
 _PG_LOCK_KEY = 0x2F5D3C1A7B9E4D21
 
 
+_HELD = threading.local()  # the catalogs whose migration lock this thread holds
+
+
 @contextmanager
 def migration_lock(engine: Engine) -> Iterator[None]:
     """Hold the catalog's migration lock: a PostgreSQL advisory lock, or on SQLite an
     exclusive ``flock`` of ``<database>.migrate-lock`` beside the file (one host, as SQLite
-    itself); an in-memory database needs none."""
+    itself); an in-memory database needs none. Re-entrant within a thread (``Catalog.init``
+    holds it around ``upgrade``, which takes it too)."""
+    key = engine.url.render_as_string(hide_password=True)
+    held: set[str] = _HELD.__dict__.setdefault("urls", set())
+    if key in held:
+        yield
+        return
+    held.add(key)
+    try:
+        with _lock(engine):
+            yield
+    finally:
+        held.discard(key)
+
+
+@contextmanager
+def _lock(engine: Engine) -> Iterator[None]:
     from sqlalchemy import text
 
     if engine.dialect.name == "postgresql":
