@@ -554,9 +554,12 @@ class Catalog:
         with self.session() as s:
             return session_store_keys(s)
 
-    def gc_store(self, *, dry_run: bool = False) -> list[str]:
-        """Remove store files that no catalog row references."""
-        return self.store.gc(self.referenced_store_keys(), dry_run=dry_run)
+    def gc_store(self, *, dry_run: bool = False, grace_s: float = 0.0) -> list[str]:
+        """Remove store files that no catalog row references, except files younger than
+        ``grace_s`` and those of running ingests (their leases, ``ftdb.store_gc``)."""
+        from ftdb.store_gc import collect_garbage
+
+        return collect_garbage(self, grace_s=grace_s, dry_run=dry_run).removed
 
 
 def session_store_keys(s: Session) -> set[str]:
