@@ -133,9 +133,9 @@ def test_cli_whole_record_recovers_the_injected_sensor_errors(demo, capsys) -> N
     # the analyses pick the corrections up (no maneuver check: the record's)
     with cat.session() as s:
         mid = s.scalars(select(Maneuver.id).where(Maneuver.record_id == record_id)).first()
-    corr = sensor_corrections(cat, record_id, mid)
-    assert corr["alpha_scale"] == pytest.approx(params["alpha_scale"]["value"], rel=1e-12)
-    assert corr["q_bias"] == pytest.approx(params["q_bias"]["value"], rel=1e-12)
+    corr = sensor_corrections(cat, record_id, mid)  # the CLI's JSON: 12 significant digits
+    assert corr["alpha_scale"] == pytest.approx(params["alpha_scale"]["value"], rel=1e-10)
+    assert corr["q_bias"] == pytest.approx(params["q_bias"]["value"], rel=1e-10)
     frame = cat.store.read_frame(check["store_path"])
     assert {"alpha_vane", "alpha_vane_reconstructed", "vn_reconstructed"} <= set(frame.columns)
     assert check["store_path"] not in cat.gc_store(dry_run=True)

@@ -52,8 +52,8 @@ def test_cli_joint_over_the_sortie(demo, capsys) -> None:  # noqa: F811
         assert p["free"], name
         assert abs(p["value"] - true) < 3.0 * p["std_error"], (name, p["value"], true)
     # the analyses apply the joint values, and say so
-    corr = sensor_corrections(cat, record_id, mids[0])
-    assert corr["alpha_scale"] == params["alpha_scale"]["value"]
+    corr = sensor_corrections(cat, record_id, mids[0])  # the CLI's JSON: 12 digits
+    assert corr["alpha_scale"] == pytest.approx(params["alpha_scale"]["value"], rel=1e-10)
     rec = recorded_corrections(cat, record_id, mids[0])
     ids = sorted(c["id"] for c in data["checks"])
     assert sorted(rec["compat_source"]["joint_checks"]) == ids
