@@ -36,7 +36,7 @@ from analysis.polar.result import PolarFit
 from analysis.thrust import ThrustTable, ThrustTableError
 from ftdb.catalog import Catalog, CatalogError
 from ftdb.query import ManeuverFilter, query_maneuvers
-from ftdb.runs import apply_sensor_corrections, sensor_corrections
+from ftdb.runs import apply_sensor_corrections, recorded_corrections, sensor_corrections
 
 __all__ = ["PolarJobResult", "run_polar"]
 
@@ -209,6 +209,12 @@ def run_polar(
         "criteria": (criteria or FilterCriteria()).__dict__,
         "configurations": sorted({str(i.configuration) for i in infos}),
         "corrections": {str(k): v for k, v in loaded[0][3].items()},
+        # where the corrections come from (joint and single compatibility checks)
+        "corrections_source": recorded_corrections(catalog, loaded[0][1].record_id, ids[0]).get(
+            "compat_source"
+        )
+        if use_compatibility and not corrections
+        else None,
     }
     data = [m for x in loaded for m in x[0]]
     data_ids = [i for i, x in zip(ids, loaded, strict=True) for _ in x[0]]
