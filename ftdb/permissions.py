@@ -54,6 +54,7 @@ ACTIONS: dict[str, str] = {
     "accept": "reviewer",  # accept a run or an estimate (never one's own run)
     "users": "admin",
     "migrate": "admin",
+    "maintain": "admin",  # store gc, backups and restores
 }
 
 _ACTING: ContextVar[str | None] = ContextVar("ftdb_acting_as", default=None)
@@ -237,6 +238,7 @@ ACTION_WORDS: dict[str, str] = {
     "accept": "accept runs",
     "users": "manage users",
     "migrate": "migrate the catalog",
+    "maintain": "run maintenance (store gc, backup, restore)",
     "delete": "delete records or flights",
     "move": "move records",
     "design": "store input designs",
