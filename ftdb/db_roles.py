@@ -38,25 +38,38 @@ def check_can_migrate(catalog: Catalog) -> None:
     """PermissionDenied unless who runs the migration may: an admin, or anyone when the
     catalog has no admin yet (new, or from before roles). Read with plain SQL: the schema
     may be older than the models."""
-    try:
-        with catalog.engine.connect() as conn:
-            rows = conn.execute(text("SELECT name, role FROM users")).all()
-    except SQLAlchemyError:
+    rows = _user_rows(catalog)
+    if rows is None:
         return  # no users table: a new catalog
-    admins = {name for name, role in rows if role == "admin"}
+    admins = {name for name, role, _ in rows if role == "admin"}
     if not admins:
         return
-    name = identity(catalog) if is_postgres(catalog) else _sqlite_name(catalog)
-    if name not in admins:
-        role = dict(rows).get(name, "not a user")
+    if is_postgres(catalog):
+        name = identity(catalog)
+        ok = name in admins
+    else:  # the name, or a new alias of an admin's OS login (ftdb.permissions)
+        name, me = catalog.settings.user or os_login(), os_login()
+        logins = {n: lg for n, _, lg in rows}
+        mine = name not in logins or logins[name] == me or (logins[name] is None and name == me)
+        ok = name in admins or (mine and any(r == "admin" and me in (n, lg) for n, r, lg in rows))
+    if not ok:
+        role = {n: r for n, r, _ in rows}.get(name, "not a user")
         raise PermissionDenied(
             f"{name} ({role}) may not migrate the catalog: needs role admin "
             f"(admins: {', '.join(sorted(admins))})"
         )
 
 
-def _sqlite_name(catalog: Catalog) -> str:
-    return catalog.settings.user or os_login()
+def _user_rows(catalog: Catalog) -> list[tuple[str, str, str | None]] | None:
+    """(name, role, login) of every user, read with plain SQL (login None before 0004);
+    None without a users table."""
+    for sql in ("SELECT name, role, login FROM users", "SELECT name, role, NULL FROM users"):
+        try:
+            with catalog.engine.connect() as conn:
+                return [(str(n), str(r), lg) for n, r, lg in conn.execute(text(sql))]
+        except SQLAlchemyError:
+            continue
+    return None
 
 
 def after_upgrade(catalog: Catalog) -> None:
