@@ -21,8 +21,7 @@ CONFIG_VALUES: dict[str, tuple[str, str]] = {
     "speed_brake": ("retracted", "extended"),
 }
 
-# Analysis runs: the statuses ftdb.runs.RunRecorder writes and the kinds the jobs write.
-RUN_STATUSES = ("running", "done", "warn", "failed")
+# Analysis runs: the kinds the jobs write (their statuses: ftdb.vocab.RUN_STATUSES).
 RUN_KINDS = ("derivatives", "polar")
 
 # The aircraft definition file (docs/aircraft.md): top-level keys, tables, their keys.
