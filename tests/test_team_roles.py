@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import create_engine, func, select, text
 from sqlalchemy.engine import make_url
-from sqlalchemy.exc import ProgrammingError
+from sqlalchemy.exc import OperationalError, ProgrammingError
 
 from ftdb.catalog import Catalog, PermissionDenied
 from ftdb.models import AnalysisRun, AuditEntry, Maneuver, Record, Review, User
@@ -276,3 +276,12 @@ def test_raw_sql_as_a_viewer_is_refused_by_postgresql(team: Team) -> None:
             assert c.execute(text("SELECT name FROM aircraft")).scalar() == "team-jet"
     with team.engine_of(eng).begin() as c:  # an engineer writes catalog tables
         c.execute(text("UPDATE aircraft SET type = 'trainer'"))
+    # A new role brings its GRANTs; a disabled user can no longer log in.
+    from ftdb.users import set_disabled, set_role
+
+    set_role(cat, viewer, "engineer")
+    with team.engine_of(viewer).begin() as c:
+        c.execute(text("UPDATE aircraft SET type = 'glider'"))
+    set_disabled(cat, eng)
+    with pytest.raises(OperationalError, match="not permitted to log in"):
+        team.engine_of(eng).connect()
