@@ -58,13 +58,16 @@ def _use(url: str, data: str) -> None:
 def _admin(cat: object) -> None:
     """The synthetic catalog's users are bulk rows (no one of them is this OS login): make the
     OS login its admin, so that sample.fill may write its runs and reviews."""
-    from sqlalchemy import insert
+    from sqlalchemy import insert, update
 
     from ftdb.models import User
     from ftdb.permissions import os_login
 
+    me = os_login()
     with cat.engine.begin() as conn:  # type: ignore[attr-defined]
-        conn.execute(insert(User).values(name=os_login(), role="admin", login=os_login()))
+        done = conn.execute(update(User).where(User.name == me).values(role="admin", login=me))
+        if not done.rowcount:
+            conn.execute(insert(User).values(name=me, role="admin", login=me))
 
 
 def _render(name: str, *, cold: bool) -> float:

@@ -420,21 +420,27 @@ def test_permalinks_open_without_an_exception(server, browser_page) -> None:
         )
         tp = s.scalar(select(TestPoint.id).order_by(TestPoint.id.desc()))
         assert s.scalar(select(func.count()).where(DragPolar.run_id == polar_run))
+    # (link, page heading, picker or text, what it shows); the other links: test_dashboard_links
     links = [
-        (f"flights?record={record}&t0=30&t1=90", "Flights and records", "time since record"),
-        (f"maneuvers?maneuver={mid}", "Maneuvers", f"Maneuver {mid}:"),
-        (f"maneuvers?test_point={tp}", "Maneuvers", f"test point {tp}"),
-        (f"estimates?run={run_id}", "Estimates", f"Reviewing run {run_id} ("),
-        (f"estimates?run={polar_run}", "Estimates", f"Reviewing run {polar_run} ("),
-        (f"polars?run={polar_run}", "Drag polars", f"{polar_run}: model"),
-        (f"testpoints?test_point={tp}", "Test points", f"{tp}: "),
+        (f"flights?record={record}&t0=30&t1=90", "Flights and records", "Record", f"{record}: "),
+        (f"maneuvers?maneuver={mid}", "Maneuvers", None, f"Maneuver {mid}:"),
+        (f"estimates?run={run_id}", "Estimates", "Run", f"{run_id}: "),
+        (f"polars?run={polar_run}", "Drag polars", "Polar run", f"{polar_run}: model"),
+        (f"testpoints?test_point={tp}", "Test points", "Test point", f"{tp}: "),
     ]
-    for path, heading, text in links:
+    for path, heading, picker, text in links:
         page.goto(f"{base}/{path}")
         page.get_by_role("heading", name=heading, exact=True).first.wait_for()
         _settle(page)
         _no_errors(page)
-        assert page.get_by_text(text).count() >= 1, (path, text)
+        if picker:
+            box = page.locator('[data-testid="stSelectbox"]').filter(
+                has=page.get_by_text(picker, exact=True)
+            )
+            shown = box.first.locator("input").first.input_value()  # the picked option
+            assert shown.startswith(text), (path, text, shown)
+        else:
+            assert page.get_by_text(text).count() >= 1, (path, text)
         key = path.split("?")[1].split("&")[0]
         assert key in page.url, (path, page.url)  # the link stays the page's URL
         titles = [t for t in _layout_titles(page) if t]
