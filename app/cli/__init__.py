@@ -70,6 +70,7 @@ SUBCOMMANDS: tuple[tuple[str, str, bool], ...] = (
     ("runs", "runs", True),
     ("design", "design", True),
     ("aero", "aero", True),
+    ("report", "report", True),
     ("store", "store", True),
     ("users", "users", True),
     ("backup", "backup", False),
