@@ -61,6 +61,7 @@ def test_headers_cells_and_exact_values() -> None:
     assert si.cell("x", 0.05) == "0.05" and si.cell("x", -1.23e-5) == "-1.230e-05"
     assert si.cell("runs", [2, 21]) == "2, 21" and si.cell("x", None) == ""
     assert significant(12345.678) == "12346" and significant(-0.0) == "0"
+    assert si.cell("t_start", 0.0) == "0.00" and si.cell("t_start", -0.001) == "0.00"
     # CSV/JSON: full precision without float noise; JSON converted keys carry the unit
     assert exact(13.920000000000002) == 13.92 and exact(0.1 + 0.2) == 0.3
     assert exact(math.inf) == math.inf and exact(3) == 3 and exact("a") == "a"

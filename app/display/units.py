@@ -124,7 +124,7 @@ def significant(value: float, digits: int = TABLE_DIGITS) -> str:
 
 def _fixed(value: float, decimals: int) -> str:
     text = f"{value:.{decimals}f}"
-    return "0" if text.lstrip("-").strip("0.") == "" else text
+    return text.lstrip("-") if text.lstrip("-").strip("0.") == "" else text  # no "-0.00"
 
 
 def configuration_label(cfg: Mapping[str, Any] | str | None, row: Mapping[str, Any] = {}) -> str:
