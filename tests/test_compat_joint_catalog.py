@@ -81,6 +81,18 @@ def test_joint_takes_precedence_over_single_checks(demo) -> None:  # noqa: F811
     q_bias = next(q for q in gyro["figures"]["parameters"] if q["name"] == "q_bias")
     assert q_bias["maneuver_id"] == mid and after["q_bias"] == q_bias["value"]
     assert after["compat_source"]["checks"]  # the whole-record check gives what is left
+    # an analysis applies them and records where they came from
+    from analysis.jobs.derivatives import run_derivatives
+    from ftdb.runs import run_summary
+
+    with cat.session() as s:
+        q = select(Maneuver.id).where(Maneuver.record_id == record_id)
+        sp = s.scalars(q.where(Maneuver.type == "short_period")).first()
+    res = run_derivatives(cat, [sp], method="ee")
+    p = run_summary(cat, res.run_id)["parameters"]
+    used = p["corrections_by_maneuver"][str(sp)]
+    assert p["corrected"] and used["alpha_scale"] == pytest.approx(after["alpha_scale"])
+    assert set(used["compat_source"]["joint_checks"]) <= {c["id"] for c in run.checks}
 
 
 def test_bad_joint_requests_are_refused(demo, capsys) -> None:  # noqa: F811
