@@ -55,6 +55,7 @@ def open_client(catalog: Catalog, workers: int) -> Any:
     """A ``distributed.Client`` on a new local cluster of ``workers`` processes (one thread
     each; ``workers=1``: one thread of this process, sharing ``catalog``). ``close_client``
     stops it."""
+    import dask
     from distributed import Client, LocalCluster
 
     if workers < 1:
@@ -67,10 +68,12 @@ def open_client(catalog: Catalog, workers: int) -> Any:
     # one thread of this process (in-process comms), or worker processes on the loopback;
     # the scheduler's HTTP routes (health, no dashboard without bokeh) on a free local port
     where = {"host": "127.0.0.1"} if workers > 1 else {}
-    cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=workers > 1,
-        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, **where,
-    )  # fmt: skip
+    # no statistical profiler sampling the task threads (CPU the demo does not need)
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=workers > 1,
+            dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, **where,
+        )  # fmt: skip
     return Client(cluster, set_as_default=False)
 
 
