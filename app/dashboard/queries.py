@@ -44,7 +44,7 @@ from .run_queries import RUN_SERIES_KEYS as RUN_SERIES_KEYS
 from .run_queries import _frame
 from .run_queries import estimates_across as estimates_across
 from .run_queries import faired_curve as faired_curve
-from .run_queries import maneuver_links as maneuver_links
+from .run_queries import maneuver_runs as maneuver_runs
 from .run_queries import pair_series as pair_series
 from .run_queries import parameters as parameters
 from .run_queries import polar_curve as polar_curve
@@ -165,11 +165,13 @@ def checks(
     cat: Catalog,
     *,
     record_id: int | None = None,
+    maneuver_id: int | None = None,
     verdicts: Sequence[str] | None = None,
     names: Sequence[str] | None = None,
     limit: int | None = 2000,
 ) -> pd.DataFrame:
-    """Check results (newest first), optionally of one record, some verdicts or check names."""
+    """Check results (newest first), optionally of one record or maneuver, some verdicts or
+    check names."""
     q = (
         select(
             CheckResult.id,
@@ -187,6 +189,8 @@ def checks(
     )
     if record_id is not None:
         q = q.where(CheckResult.record_id == record_id)
+    if maneuver_id is not None:
+        q = q.where(CheckResult.maneuver_id == maneuver_id)
     if verdicts:
         q = q.where(CheckResult.verdict.in_(list(verdicts)))
     if names:

@@ -15,7 +15,6 @@ from ftdb.catalog import Catalog, CatalogError
 from ftdb.models import (
     Aircraft,
     AnalysisRun,
-    CheckResult,
     Configuration,
     DragPolar,
     Estimate,
@@ -58,9 +57,8 @@ def runs(cat: Catalog, *, kind: str | None = None, limit: int | None = 5000) -> 
     return df
 
 
-def maneuver_links(cat: Catalog, maneuver_id: int) -> dict[str, pd.DataFrame]:
-    """What refers to one maneuver: the analysis runs that used it (with review status) and
-    its check results (compatibility and any other per-maneuver check), newest first."""
+def maneuver_runs(cat: Catalog, maneuver_id: int) -> pd.DataFrame:
+    """The analysis runs that used one maneuver, with their review status, newest first."""
     q = (
         select(AnalysisRun.id, AnalysisRun.kind, AnalysisRun.method, AnalysisRun.model,
                AnalysisRun.status, AnalysisRun.started_at)
@@ -68,17 +66,11 @@ def maneuver_links(cat: Catalog, maneuver_id: int) -> dict[str, pd.DataFrame]:
         .where(RunInput.maneuver_id == maneuver_id)
         .order_by(AnalysisRun.id.desc())
     )  # fmt: skip
-    runs_df = _frame(cat, q)
+    df = _frame(cat, q)
     with cat.session() as s:
-        verdict = review_status(s, runs_df["id"].tolist() if len(runs_df) else [])
-    runs_df["review"] = [verdict.get(int(i), "") for i in runs_df["id"]] if len(runs_df) else []
-    checks_q = (
-        select(CheckResult.id, CheckResult.record_id, CheckResult.name, CheckResult.channel,
-               CheckResult.verdict, CheckResult.message, CheckResult.created_at)
-        .where(CheckResult.maneuver_id == maneuver_id)
-        .order_by(CheckResult.id.desc())
-    )  # fmt: skip
-    return {"runs": runs_df, "checks": _frame(cat, checks_q)}
+        verdict = review_status(s, df["id"].tolist() if len(df) else [])
+    df["review"] = [verdict.get(int(i), "") for i in df["id"]] if len(df) else []
+    return df
 
 
 def run_kinds(cat: Catalog) -> list[str]:

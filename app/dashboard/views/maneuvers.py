@@ -234,7 +234,6 @@ def _maneuver(mid: int) -> None:
     if row.empty:
         return
     r = row.iloc[0]
-    links = data.maneuver_links(mid)
     c1, c2 = st.columns([5, 1])
     c1.subheader(f"Maneuver {mid}: {ui.plain(r['type'])}")
     if "mn_focus" in st.session_state and c2.button("Close", key="mn_focus_close"):
@@ -250,7 +249,7 @@ def _maneuver(mid: int) -> None:
     )
     left, right = st.columns(2)
     with left:
-        runs = links["runs"]
+        runs = data.maneuver_runs(mid)
         st.markdown(f"**Analysis runs on this maneuver** ({len(runs)})")
         if runs.empty:
             st.caption("No run used this maneuver yet.")
@@ -267,9 +266,10 @@ def _maneuver(mid: int) -> None:
             if c2.button("Open the run", key=f"mn_run_open_{mid}"):
                 ui.goto("estimates", params={"run": int(rid)}, open_run=int(rid))
     with right:
-        chk = links["checks"]
+        chk = data.checks(maneuver_id=mid)
         st.markdown(f"**Checks of this maneuver** ({len(chk)})")
         if chk.empty:
             st.caption("No check result names this maneuver.")
         else:
-            st.dataframe(chk, hide_index=True, width="stretch")
+            cols = ["id", "name", "channel", "verdict", "message", "created_at"]
+            st.dataframe(chk[cols], hide_index=True, width="stretch")
