@@ -49,9 +49,8 @@ def check_can_migrate(catalog: Catalog) -> None:
         ok = name in admins
     else:  # the name, or a new alias of an admin's OS login (ftdb.permissions)
         name, me = catalog.settings.user or os_login(), os_login()
-        logins = {n: lg for n, _, lg in rows}
-        mine = name not in logins or logins[name] == me or (logins[name] is None and name == me)
-        ok = name in admins or (mine and any(r == "admin" and me in (n, lg) for n, r, lg in rows))
+        new = name not in {n for n, _, _ in rows}
+        ok = name in admins or (new and any(r == "admin" and me in (n, lg) for n, r, lg in rows))
     if not ok:
         role = {n: r for n, r, _ in rows}.get(name, "not a user")
         raise PermissionDenied(
