@@ -5,15 +5,13 @@ review; the reviews and their audit entries carry their names, not the server's 
 from __future__ import annotations
 
 import os
-import signal
-import subprocess
-import sys
 from collections.abc import Iterator
 
 import pytest
 from sqlalchemy import select
 
-from tests.test_dashboard_browser import ARGS, CHROMIUM, SHOTS, _free_port, _wait_healthy
+from tests.app_server import running_app
+from tests.test_dashboard_browser import ARGS, CHROMIUM, SHOTS
 
 PASSWORD = "correct horse battery"
 
@@ -40,24 +38,10 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, obje
     ids = sample.fill(cat, n_flights=1, n_maneuvers=10, n_runs=3)
     for name in ("alice", "bob"):
         add_user(cat, name, "reviewer", password=PASSWORD)
-    port = _free_port()
-    cmd = [sys.executable, "-c", "from app.cli import main; main()", "app", "--port", str(port)]
-    log = (root / "server.log").open("w")
-    proc = subprocess.Popen(
-        cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
-    )
-    base = f"http://127.0.0.1:{port}"
     try:
-        _wait_healthy(base, proc)
-        yield base, cat, ids
+        with running_app(root, env) as base:
+            yield base, cat, ids
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-        log.close()
         cat.close()
 
 
