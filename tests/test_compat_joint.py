@@ -176,3 +176,21 @@ def test_docs_worked_example_runs():
     assert set(ns["az"]) == {"record 1", "record 2"}
     assert sum(ns["shares"].values()) == pytest.approx(1.0)
     assert ns["corrections"]["alpha_scale"] == ns["scale"].value
+
+
+def test_filter_error_stage_for_turbulent_maneuvers(six):
+    """``auto``: output error first, then filter error for a maneuver marked turbulent (in
+    calm air the filter's gust intensity goes to its floor and the estimates stay those of
+    output error within their standard errors)."""
+    import dataclasses
+
+    ms = [dataclasses.replace(six[0], turbulent=True), six[1], six[2]]
+    oe = fit_joint(ms, config=CompatibilityConfig(method="output_error"))
+    fe = fit_joint(ms, config=CompatibilityConfig(method="auto"))
+    assert fe.method == "output_error, then filter_error" and oe.method == "output_error"
+    assert [m.method for m in fe.maneuvers] == ["filter_error", "output_error", "output_error"]
+    assert fe.converged
+    for p in fe.shared:
+        q = oe.estimate(p.name, p.key)
+        assert abs(p.value - _truth(p.name)) < 3 * p.std_error, p.name
+        assert abs(p.value - q.value) < q.std_error, p.name

@@ -472,6 +472,41 @@ def _em_noise(
     return _Noise(rvar, max(sigma, SIGMA_FLOOR), tau)
 
 
+def linearise_block(
+    prob: _Problem, xv: np.ndarray, order: Sequence[str], mask: np.ndarray, block: int
+) -> tuple[_Model, np.ndarray]:
+    """The error-state model at ``xv`` and the (N, outputs, 1 + P) residual and sensitivity
+    columns of a one-window problem."""
+    seg = prob.segments[0]
+    vals = prob.segment_values(xv, 0)
+    y, sens = prob.evaluate(xv, 0, sensitivities=True)
+    assert sens is not None
+    mod = _Model(seg, vals, order, prob.geometry, prob.gravity, block)
+    res = np.zeros((len(seg.t), len(order), 1 + prob.size))
+    for j, o in enumerate(order):
+        z = np.asarray(seg.outputs[o], float)
+        ok = mask[:, j] > 0
+        res[ok, j, 0] = _residual(o, z[ok], y[o][ok])
+        res[ok, j, 1:] = sens[o][ok]
+    return mod, res
+
+
+def initial_noise(
+    seg: SegmentData, order: Sequence[str], mask: np.ndarray, config: CompatibilityConfig,
+    vt: float,
+) -> _Noise:  # fmt: skip
+    """Start values of the noise parameters: measurement noise from each output's second
+    differences, the configured gust intensity and the time constant L / V."""
+    zs = np.column_stack([np.asarray(seg.outputs[o], float) for o in order])
+    rvar = {}
+    for j, o in enumerate(order):
+        ok = mask[:, j] > 0
+        s0 = float(input_noise_sigma(zs[ok, j][:, None])[0]) if ok.sum() > 10 else 1.0
+        rvar[o] = max(s0**2, NOISE_FLOOR.get(o, 1e-15) ** 2)
+    tau0 = config.turbulence_length / max(vt, 1.0)
+    return _Noise(rvar, float(config.turbulence_sigma), float(tau0))
+
+
 def fit_filter_error(
     seg: SegmentData,
     start: Mapping[str, float],
@@ -503,28 +538,11 @@ def fit_filter_error(
     vt = float(np.nanmedian(seg.outputs["vtas"]))
 
     def linearise(xv: np.ndarray) -> tuple[_Model, np.ndarray]:
-        vals = prob.segment_values(xv, 0)
-        y, sens = prob.evaluate(xv, 0, sensitivities=True)
-        assert sens is not None
-        mod = _Model(seg, vals, order, geometry, gravity, block)
-        res = np.zeros((n, len(order), 1 + len(labels)))
-        for j, o in enumerate(order):
-            z = np.asarray(seg.outputs[o], float)
-            ok = mask[:, j] > 0
-            res[ok, j, 0] = _residual(o, z[ok], y[o][ok])
-            res[ok, j, 1:] = sens[o][ok]
-        return mod, res
+        return linearise_block(prob, xv, order, mask, block)
 
     model, res = linearise(x)
     if noise is None:
-        zs = np.column_stack([np.asarray(seg.outputs[o], float) for o in order])
-        rvar = {}
-        for j, o in enumerate(order):
-            ok = mask[:, j] > 0
-            s0 = float(input_noise_sigma(zs[ok, j][:, None])[0]) if ok.sum() > 10 else 1.0
-            rvar[o] = max(s0**2, NOISE_FLOOR.get(o, 1e-15) ** 2)
-        tau0 = config.turbulence_length / max(vt, 1.0)
-        noise = _Noise(rvar, float(config.turbulence_sigma), float(tau0))
+        noise = initial_noise(seg, order, mask, config, vt)
     warnings: list[str] = []
     converged = False
     it = 0

@@ -52,11 +52,13 @@ GROUP_CHANNELS: dict[str, tuple[str, ...]] = {
 
 @dataclass(frozen=True)
 class JointManeuver:
-    """One maneuver's samples (as for ``reconstruct``) and where it sits."""
+    """One maneuver's samples (as for ``reconstruct``), where it sits, and whether
+    segmentation flagged turbulence on it (``method="auto"``: filter error for it)."""
 
     t: np.ndarray
     channels: Mapping[str, np.ndarray]
     key: ManeuverKey = field(default_factory=lambda: ManeuverKey(None))
+    turbulent: bool = False
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,7 @@ class JointManeuverFit:
     parameters: tuple[ParameterEstimate, ...]
     fits: tuple[ChannelFit, ...]
     noise_std: Mapping[str, float]
+    method: str = "output_error"
 
 
 @dataclass(frozen=True)
@@ -206,8 +209,11 @@ def fit_joint(
     """Joint output-error fit of ``maneuvers`` (see the module docstring).
 
     ``config`` as for ``reconstruct`` (its free set, fixed values, wind and initial-state
-    options apply to every maneuver; the single-maneuver identifiability rule does not: a
-    shared parameter is identified by the maneuvers together). With the default free set, a
+    options apply to every maneuver; ``method``: ``output_error``, ``filter_error`` (output
+    error first, then filter error for every maneuver) or ``auto`` (then filter error for
+    the maneuvers marked ``turbulent``, output error for the others); the single-maneuver
+    identifiability rule does not apply: a shared parameter is identified by the maneuvers
+    together). With the default free set, a
     shared parameter the maneuvers together cannot tell from others is held at its nominal
     value and named in the warnings; with an explicit ``free`` it raises. A maneuver whose
     channels do not allow the check raises ``CompatibilityError`` naming it.
@@ -235,10 +241,12 @@ def fit_joint(
     ]
     held: set[tuple[str, str]] = set()
     notes: list[str] = []
+    rough = [config.method == "filter_error" or (config.method == "auto" and m.turbulent)
+             for m in maneuvers]  # fmt: skip
     while True:
         lay = _layout(setups, keys, sharing, held)
         try:
-            sol = _solve(lay, segments, starts, config)
+            sol = _solve(lay, segments, starts, config, rough)
             break
         except CompatibilityError as exc:
             drop = _to_hold(exc.parameters) if config.free is None else None
@@ -251,7 +259,7 @@ def fit_joint(
                 f"from these maneuvers (with {others})"
             )
     return _result(lay, sol, setups, segments, starts, keys, labels, sharing, config, held,
-                   notes)  # fmt: skip
+                   notes, rough)  # fmt: skip
 
 
 def _to_hold(involved: Sequence[str]) -> tuple[str, str] | None:
@@ -269,7 +277,9 @@ def _solve(
     segments: Sequence[Any],
     starts: Sequence[Mapping[str, float]],
     config: CompatibilityConfig,
+    rough: Sequence[bool] = (),
 ) -> BlockSolution:
+    """Output error over all maneuvers, then filter error for the ``rough`` ones."""
     index = {sk: i for i, sk in enumerate(lay.shared)}
     xs0 = np.zeros(len(lay.shared))
     seen = set()
@@ -285,11 +295,17 @@ def _solve(
         blocks.append(Block(prob, np.array(pos, dtype=int)))
         xl0.append(np.array([start[n] for n in own], dtype=float))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return solve_blocks(
+        sol = solve_blocks(
             blocks, xs0, xl0, labels=lay.labels(), max_iterations=config.max_iterations,
             tolerance=config.tolerance, max_correlation=config.max_correlation,
             input_noise=config.input_noise_draws > 0,
+            colored_lag=config.max_lag_fraction if config.colored_residuals else None,
         )  # fmt: skip
+        if any(rough):
+            from .joint_filter import refine_filter_error
+
+            sol = refine_filter_error(blocks, sol, rough, labels=lay.labels(), config=config)
+    return sol
 
 
 def _channel_fits(
@@ -320,6 +336,7 @@ def _result(
     config: CompatibilityConfig,
     held: set[tuple[str, str]],
     notes: list[str],
+    rough: Sequence[bool] = (),
 ) -> JointResult:
     se = np.sqrt(np.clip(np.diag(sol.cov_shared), 0.0, None))
     total = sol.contribution.sum(axis=0)
@@ -365,6 +382,7 @@ def _result(
             labels[k], keys[k], float(p.t[0]), float(p.t[-1]), tuple(params),
             _channel_fits(seg, sol.residuals[k], prob_masks, p.sources),
             {n: float(np.sqrt(v)) for n, v in sol.rvar[k].items()},
+            "filter_error" if rough and rough[k] else "output_error",
         ))  # fmt: skip
     groups = _group_verdicts(shared, fits_out, config, sol.converged,
                              _consistency(lay, sol, labels))  # fmt: skip
@@ -373,6 +391,7 @@ def _result(
         shared=tuple(shared), maneuvers=tuple(fits_out), groups=groups, sharing=sharing,
         converged=sol.converged, iterations=sol.iterations,
         warnings=(*notes, *sol.warnings), covariance=sol.cov_shared, covariance_names=names,
+        method="output_error, then filter_error" if any(rough) else "output_error",
     )  # fmt: skip
 
 

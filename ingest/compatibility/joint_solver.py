@@ -28,6 +28,7 @@ from .estimator import (
     _information,
     _noise_variance,
     _Problem,
+    _residual_correlation_information,
     _residuals,
     _scaled_input_gradients,
     _weighted_cost,
@@ -153,9 +154,7 @@ def _step(
     return step_n / ds, steps, ds
 
 
-def _cost(
-    blocks: Sequence[Block], xs: np.ndarray, xl: Sequence[np.ndarray]
-) -> tuple[float, list]:
+def _cost(blocks: Sequence[Block], xs: np.ndarray, xl: Sequence[np.ndarray]) -> tuple[float, list]:
     """Weighted cost at (xs, xl) and each maneuver's residuals."""
     total, res = 0.0, []
     for b, x in zip(blocks, xl, strict=True):
@@ -181,8 +180,13 @@ def solve_blocks(
     tolerance: float = 1e-8,
     max_correlation: float = 0.99999,
     input_noise: bool = True,
+    colored_lag: float | None = None,
 ) -> BlockSolution:
     """Estimate the shared (``xs0``, named ``labels``) and per-maneuver (``xl0``) parameters.
+
+    ``colored_lag``: correct the shared parameters' covariance for residual autocorrelation
+    (lags up to that fraction of each maneuver; ``estimator._residual_correlation_information``
+    per maneuver, reduced as the information is: C = S^-1 (sum T_k C_k T_k') S^-1).
 
     Raises ``CompatibilityError`` (naming shared labels) when the reduced information shows
     shared parameters without influence or linearly dependent on others."""
@@ -233,7 +237,7 @@ def solve_blocks(
             converged, ml_cost = True, ml_new
             break
         ml_cost = ml_new
-    return _statistics(blocks, xs, xl, size, it, converged, warnings, input_noise)
+    return _statistics(blocks, xs, xl, size, it, converged, warnings, input_noise, colored_lag)
 
 
 def _statistics(
@@ -245,6 +249,7 @@ def _statistics(
     converged: bool,
     warnings: list[str],
     input_noise: bool,
+    colored_lag: float | None = None,
 ) -> BlockSolution:
     """Covariances and information shares at the estimate."""
     lin, evals, res = [], [], []
@@ -270,6 +275,13 @@ def _statistics(
         inv + bk @ c[np.ix_(b.shared, b.shared)] @ bk.T
         for b, inv, bk in zip(blocks, ill, bs, strict=True)
     ]
+    if colored_lag is not None and size:
+        wc = np.zeros((size, size))
+        for b, x, bk in zip(blocks, xl, bs, strict=True):
+            ck = _residual_correlation_information(b.prob, b.vector(xs, x), b.rvar, colored_lag)
+            t = np.hstack((np.eye(len(b.shared)), -bk.T))
+            wc[np.ix_(b.shared, b.shared)] += t @ ck @ t.T
+        c = c @ wc @ c.T
     noise_parts: list[np.ndarray] = []
     c_plain = c
     if input_noise:

@@ -13,7 +13,7 @@ before any single-maneuver check (``ftdb.runs.sensor_corrections``).
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -93,7 +93,7 @@ def joint_figures(res: JointResult, group: GroupVerdict, extra: Mapping[str, Any
     per_maneuver = [
         {
             "maneuver_id": m.key.maneuver_id, "record_id": m.key.record_id,
-            "t_start": m.t_start, "t_end": m.t_end,
+            "t_start": m.t_start, "t_end": m.t_end, "method": m.method,
             "fits": {f.name: {"rms": _num(f.rms), "tic": _num(f.tic), "n": f.n_samples}
                      for f in m.fits},
             "parameters": {p.name: [_num(p.value), _num(p.std_error)] for p in m.parameters},
@@ -210,13 +210,12 @@ def _gather(
             skipped.append(f"maneuver {m.id} ({m.type}): {exc}")
             continue
         key = ManeuverKey(m.id, m.record_id, m.flight_id, None, f"maneuver {m.id}")
-        out.append(JointManeuver(t, chans, key))
+        rough = "turbulence" in (getattr(m, "quality_flags", None) or ())
+        out.append(JointManeuver(t, chans, key, turbulent=rough))
     return out, skipped
 
 
 def _campaigns(s: Any, items: list[JointManeuver]) -> list[JointManeuver]:
-    from dataclasses import replace
-
     from ftdb.models import Flight
 
     cache: dict[int, int | None] = {}
@@ -229,6 +228,29 @@ def _campaigns(s: Any, items: list[JointManeuver]) -> list[JointManeuver]:
         key = replace(jm.key, campaign_id=cache.get(fid) if fid is not None else None)
         out.append(replace(jm, key=key))
     return out
+
+
+def _turbulence(
+    config: CompatibilityConfig,
+    items: Sequence[JointManeuver],
+    settings: Mapping[str, Any],
+    notes: list[str],
+) -> CompatibilityConfig:
+    """The config for maneuvers flagged turbulent: filter error for them (``auto``, after
+    output error), or, with ``method=output_error``, coloured-residual standard errors."""
+    rough = [jm.key.maneuver_id for jm in items if jm.turbulent]
+    if not rough:
+        return config
+    if config.method == "output_error":
+        notes.append("output error: turbulence flagged on some maneuvers, gusts taken as noise")
+        if "colored_residuals" not in settings:
+            notes.append("standard errors corrected for coloured residuals (turbulence)")
+            return replace(config, colored_residuals=True)
+        return config
+    if config.method == "auto":
+        notes.append(f"filter error (after output error) for the {len(rough)} maneuvers "
+                     "flagged turbulent")  # fmt: skip
+    return config
 
 
 def _store(
@@ -292,9 +314,7 @@ def run_joint(
                 "no maneuver the check can use: " + "; ".join(skipped[:3]) if skipped else ""
             )
         items = _campaigns(s, items)
-        used = {jm.key.maneuver_id for jm in items}
-        if any("turbulence" in (m.quality_flags or ()) for m in rows if m.id in used):
-            notes.append("output error: turbulence flagged on some maneuvers, gusts taken as noise")
+        config = _turbulence(config, items, settings, notes)
         res = fit_joint(items, config=config, sharing=shares)
         request = {
             "run": "request",
@@ -351,6 +371,7 @@ def post_ingest_joint(ctx: Any) -> None:
         items, skipped = _gather({ctx.record.id: ctx.read_window}, rows, config)
         if not items:
             raise CompatibilityError("no maneuver the check can use")
+        config = _turbulence(config, items, {}, ctx.notes)
         res = fit_joint(items, config=config, sharing=shares)
     except CompatibilityError as exc:
         msg = f"joint compatibility could not run: {str(exc)[:300]}"
