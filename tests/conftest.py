@@ -79,13 +79,32 @@ def shared_formats() -> Path:
     return SHARED_FORMATS
 
 
+def _share(value: str) -> tuple[int, int]:
+    k, _, n = value.partition("/")
+    if not (k.isdigit() and n.isdigit() and int(k) < int(n)):
+        raise pytest.UsageError(f"FTDB_TEST_SHARE={value!r}: give K/N with 0 <= K < N")
+    return int(k), int(n)
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """With FTDB_TEST_ONLY_DB=1 keep only the tests that use a catalog database (CI runs the
-    whole suite on SQLite, then these again on PostgreSQL)."""
-    if os.environ.get("FTDB_TEST_ONLY_DB") != "1":
+    """Which tests this process runs. With FTDB_TEST_ONLY_DB=1 only the tests that use a
+    catalog database (CI runs them on SQLite and on PostgreSQL). With FTDB_TEST_SHARE=K/N the
+    tests that use no catalog database are split by module into N shares and only share K
+    runs here (CI's two processes each take one, besides their database tests). Unset: all."""
+    only_db = os.environ.get("FTDB_TEST_ONLY_DB") == "1"
+    share = os.environ.get("FTDB_TEST_SHARE")
+    if not only_db and not share:
         return
-    keep = [i for i in items if "db_url" in getattr(i, "fixturenames", ())]
-    drop = [i for i in items if "db_url" not in getattr(i, "fixturenames", ())]
+    modules = sorted({i.nodeid.split("::")[0] for i in items})
+    if share:
+        k, n = _share(share)
+        mine = {m for j, m in enumerate(modules) if j % n == k}
+    else:  # only the database tests
+        mine = set()
+    keep, drop = [], []
+    for i in items:
+        uses_db = "db_url" in getattr(i, "fixturenames", ())
+        (keep if uses_db or i.nodeid.split("::")[0] in mine else drop).append(i)
     if drop:
         config.hook.pytest_deselected(items=drop)
     items[:] = keep
