@@ -5,15 +5,8 @@ point to its maneuvers, and saves a screenshot of each page under artifacts/scre
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
-import signal
-import socket
-import subprocess
-import sys
-import time
-import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -50,30 +43,10 @@ pytestmark = [
 ]
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_healthy(url: str, proc: subprocess.Popen, timeout: float = 60.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if proc.poll() is not None:
-            raise RuntimeError(f"ftdb app exited with {proc.returncode}")
-        try:
-            with urllib.request.urlopen(f"{url}/_stcore/health", timeout=2) as r:
-                if r.status == 200:
-                    return
-        except OSError:
-            time.sleep(0.3)
-    raise TimeoutError("ftdb app did not come up")
-
-
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory, demo_catalog) -> Iterator[tuple[str, object]]:
     """`ftdb app` on a sample catalog in a subprocess on a free port; yields (url, catalog)."""
-    from app.dashboard import sample
+    from app.dashboard import browse, sample
     from ftdb.catalog import Catalog
 
     root = tmp_path_factory.mktemp("browser")
@@ -83,32 +56,15 @@ def server(tmp_path_factory: pytest.TempPathFactory, demo_catalog) -> Iterator[t
         shutil.copy2(f, root / f.name)
     shutil.copytree(demo_catalog.data, root / "store")
     url_db = f"sqlite:///{(root / 'catalog.db').as_posix()}"
-    env = dict(os.environ, FTDB_URL=url_db, FTDB_DATA=(root / "store").as_posix())
-    env["FTDB_USER"] = "browser-tester"
-    env.pop("FTDB_CONFIG", None)
     cat = Catalog.open(url=url_db, data=(root / "store").as_posix())
     cat.init()
     _model_polar(cat)
     sample.fill(cat, n_flights=2, n_maneuvers=80)
-    port = _free_port()
-    cmd = [sys.executable, "-c", "from app.cli import main; main()", "app", "--port", str(port)]
-    log = (root / "server.log").open("w")
-    proc = subprocess.Popen(
-        cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True
-    )
-    base = f"http://127.0.0.1:{port}"
     try:
-        _wait_healthy(base, proc)
-        yield base, cat
+        with browse.serve(url_db, (root / "store").as_posix(), user="browser-tester",
+                          log=root / "server.log", cwd=root) as base:  # fmt: skip
+            yield base, cat
     finally:
-        with_group = proc.poll() is None
-        if with_group:
-            os.killpg(proc.pid, signal.SIGTERM)
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-        log.close()
         cat.close()
 
 

@@ -133,6 +133,10 @@ def test_axis_titles_carry_units_and_subplots_are_linked(populated) -> None:
     assert series["xaxis2"]["matches"] == "x"  # residual column zooms with the outputs
     ys = _titles(series, "yaxis")
     assert ys == ["alpha [deg]", "residual [deg]", "q [deg/s]", "residual [deg/s]"], ys
+    assert not [x for x in lays if "lag [s]" in str(x)]  # one of the two views at a time
+    at.segmented_control(key="es_series_view").set_value("Residual diagnostics").run()
+    assert not problems(at)
+    lays = _layouts(at)
     resid = next(x for x in lays if "lag [s]" in str(x))
     titles = _titles(resid, "xaxis") + _titles(resid, "yaxis")
     assert {"lag [s]", "frequency [Hz]", "q residual [deg/s]", "density [1/(deg/s)]",

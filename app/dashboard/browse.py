@@ -45,7 +45,7 @@ def free_port() -> int:
 
 @contextlib.contextmanager
 def serve(url: str, data: str, *, user: str | None = None, log: Path | None = None,
-          timeout: float = 90.0) -> Iterator[str]:  # fmt: skip
+          cwd: Path | None = None, timeout: float = 90.0) -> Iterator[str]:  # fmt: skip
     """``ftdb app`` on the catalog ``url`` / store ``data`` on a free port, in its own process
     group (stopped on exit), as FTDB_USER ``user`` (None: the OS login); yields the base URL
     once the server answers its health check."""
@@ -58,7 +58,8 @@ def serve(url: str, data: str, *, user: str | None = None, log: Path | None = No
     cmd = [sys.executable, "-c", "from app.cli import main; main()", "app", "--port", str(port)]
     out = log.open("w") if log else subprocess.DEVNULL
     repo = Path(__file__).resolve().parents[2]
-    proc = subprocess.Popen(cmd, cwd=repo, env=env, stdout=out, stderr=subprocess.STDOUT,
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(repo), env.get("PYTHONPATH")]))
+    proc = subprocess.Popen(cmd, cwd=cwd or repo, env=env, stdout=out, stderr=subprocess.STDOUT,
                             start_new_session=True)  # fmt: skip
     base = f"http://127.0.0.1:{port}"
     try:
@@ -137,13 +138,13 @@ def optimise_png(png: bytes) -> bytes:
 
 def screenshot(page: Any, base: str, path: str, out: Path, *, focus: str | None = None,
                tab: str | None = None) -> Path:  # fmt: skip
-    """Open ``path``, optionally a tab, scroll ``focus`` (a CSS selector) to the top of the
-    view, and save a :data:`SIZE` PNG at ``out``."""
+    """Open ``path``, optionally click ``tab`` (a tab or an option), scroll ``focus`` (a CSS
+    selector) to the top of the view, and save a :data:`SIZE` PNG at ``out``."""
     page.goto(f"{base}/{path}")
     page.locator("h1").first.wait_for()
     settle(page)
-    if tab:
-        page.get_by_role("tab", name=tab, exact=True).first.click()
+    if tab:  # a tab or an option of a segmented control
+        page.get_by_text(tab, exact=True).first.click()
         settle(page)
     if focus:
         target = page.locator(f"{focus} >> visible=true").first
@@ -190,16 +191,11 @@ def doc_shots(cat: Any) -> list[tuple[str, str, str | None, str | None]]:
         ]
     shots += [("checks", "checks", None, None)]
     if run:
-        shots += [
-            ("estimates", f"estimates?run={run}", None, None),
-            ("estimates-fit", f"estimates?run={run}", '[data-testid="stTabs"]', None),
-            (
-                "estimates-residuals",
-                f"estimates?run={run}",
-                '[data-testid="stTabs"]',
-                "Residual diagnostics",
-            ),
-        ]
+        fit = 'h3:has-text("Measured and model outputs")'
+        shots += [("estimates", f"estimates?run={run}", None, None),
+                  ("estimates-fit", f"estimates?run={run}", fit, None),
+                  ("estimates-residuals", f"estimates?run={run}", fit,
+                   "Residual diagnostics")]  # fmt: skip
     shots += [(f"polars-{k}", f"polars?run={v}", plot, None) for k, v in sorted(polar.items())]
     shots += [("aero", "aero", None, None), ("design", "design", None, None),
               ("testpoints", f"testpoints?test_point={tp}" if tp else "testpoints", None, None),

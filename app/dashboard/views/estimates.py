@@ -16,6 +16,7 @@ from ftdb.catalog import CatalogError
 from ftdb.reviews import MAX_COMMENT, estimate_name
 
 VIEWS = ("One run", "Across runs")
+SERIES_VIEWS = ("Time histories", "Residual diagnostics")
 MAX_RUNS = 500
 X_AXES = {
     "Mach": ("mach", "Mach number [-]", 1.0),
@@ -288,8 +289,12 @@ def _series(run: dict[str, Any]) -> None:
         st.info("The stored time histories have no measured/model column pairs.")
         return
     units = {p["output"]: _unit(p["output"]) for p in pairs}
-    tab_t, tab_r = st.tabs(["Time histories", "Residual diagnostics"])
-    with tab_t:
+    # One of the two drawn at a time (tabs would build and send both figures on every run).
+    key = "es_series_view"
+    if st.session_state.get(key) not in SERIES_VIEWS:
+        st.session_state[key] = SERIES_VIEWS[0]
+    shown = st.segmented_control("Show", SERIES_VIEWS, key=key)
+    if shown != SERIES_VIEWS[1]:
         st.plotly_chart(plots.measured_vs_model(t, pairs, units), width="stretch", key="es_series")
         if label.endswith("(validation)"):
             st.caption("Held-out maneuver predicted with the estimates (initial states and "
@@ -301,14 +306,14 @@ def _series(run: dict[str, Any]) -> None:
             mime="text/csv",
             key=f"es_series_csv_{run['id']}",
         )
-    with tab_r:
+    else:
         fig, diag = residual_plots.figure(t, pairs, units)
         if not diag:
             st.info("No residuals with enough samples to diagnose.")
             return
         st.plotly_chart(fig, width="stretch", key="es_resid")
         st.caption(
-            "White residuals keep about 5 % of the autocorrelation lags inside ±1.96/√N; "
+            "For white residuals about 5 % of the autocorrelation lags fall outside ±1.96/√N; "
             + "; ".join(f"{k}: {100 * d['outside']:.0f} % of lags outside (N = {d['n']})"
                         for k, d in diag.items())
             + ". Coloured residuals make the plain Cramér–Rao bounds optimistic."
