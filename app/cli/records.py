@@ -185,7 +185,9 @@ def compat(
         [],
         "--set",
         help="KEY=VALUE of the check's configuration, e.g. attitude_biases=on, "
-        "input_scale_factors=on, estimate_wind=off, colored_residuals=on. Repeatable.",
+        "input_scale_factors=on, estimate_wind=off (wind held at zero or its --fix values), "
+        "calm_air=on, initial_states=first_sample, colored_residuals=on, "
+        "method=output_error. Repeatable.",
     ),
     profile: str | None = typer.Option(
         None,
