@@ -170,8 +170,8 @@ def _snapshot(
     cov = []
     for cid in campaign_ids:
         rows = coverage(cat, cid)
-        name = rows[0]["campaign"] if rows else str(cid)
-        cov.append({"campaign": name, "rows": rows, "summary": coverage_summary(rows)})
+        camp = rows[0]["campaign"] if rows else str(cid)
+        cov.append({"campaign": camp, "rows": rows, "summary": coverage_summary(rows)})
     return {
         "kind": kind,
         "name": name,
