@@ -278,6 +278,10 @@ class RunRecorder:
             s.add(run)
             s.flush()
             self.run_id = run.id
+            self.catalog.audit(s, "analysis_run", run.id, "create", {
+                "kind": self.kind, "method": self.method, "model": self.model,
+                "inputs": len(self.inputs),
+            })  # fmt: skip
         self._heartbeat = Heartbeat(self.catalog.engine, self.run_id).start()
         return self
 
