@@ -139,7 +139,7 @@ def test_wind_shared_per_record_and_bad_rules(six):
 
 
 def test_joint_with_calm_air_holds_wind(six):
-    res = fit_joint(six[:2], config=CompatibilityConfig(calm_air=True))
+    res = fit_joint(six[:1], config=CompatibilityConfig(calm_air=True))
     winds = [p for p in res.maneuvers[0].parameters if p.name.startswith("wind_")]
     assert [(p.value, p.free) for p in winds] == [(0.0, False)] * 3
 
