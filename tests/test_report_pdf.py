@@ -18,7 +18,7 @@ from sqlalchemy import func, select, update
 from app.report import data, html, pdf
 from app.report.write import file_stem, write_report
 from ftdb.catalog import Catalog, RequestError
-from ftdb.models import AnalysisRun, Flight, Maneuver, RunInput
+from ftdb.models import AnalysisRun, CheckResult, Flight, Maneuver, Record, RunInput
 from ftdb.reviews import add_review
 from ftdb.runs import run_summary
 from ftdb.settings import load_settings
@@ -110,6 +110,19 @@ def test_pdf_sections_and_numbers_equal_the_catalog(reported: Reported, cat: Cat
         flight_id = s.scalar(select(Flight.id).where(Flight.sortie == reported.sortie))
         n_man = s.scalar(select(func.count()).where(Maneuver.flight_id == flight_id))
     assert f"\n{n_man} maneuvers.\n" in text
+    with cat.session() as s:  # verdict counts per check, as in the catalog
+        counts = s.execute(
+            select(CheckResult.name, CheckResult.verdict, func.count())
+            .join(Record, Record.id == CheckResult.record_id)
+            .where(Record.flight_id == flight_id)
+            .group_by(CheckResult.name, CheckResult.verdict)
+        ).all()
+    by_check: dict[str, dict[str, int]] = {}
+    for name, verdict, n in counts:
+        by_check.setdefault(name, {})[verdict] = n
+    assert "compatibility" in by_check
+    for name, n in by_check.items():
+        assert f"\n{name} {n.get('pass', 0)} {n.get('warn', 0)} {n.get('fail', 0)}\n" in text
     run = run_summary(cat, reported.accepted)
     est = next(e for e in run["estimates"] if e["parameter"] == "Cma")
     man = run["inputs"][0]["maneuver_id"]
