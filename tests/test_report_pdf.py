@@ -18,7 +18,7 @@ from sqlalchemy import func, select, update
 from app.report import data, html, pdf
 from app.report.write import file_stem, write_report
 from ftdb.catalog import Catalog, RequestError
-from ftdb.models import AnalysisRun, CheckResult, Flight, Maneuver, Record, RunInput
+from ftdb.models import Aircraft, AnalysisRun, CheckResult, Flight, Maneuver, Record, RunInput
 from ftdb.reviews import add_review
 from ftdb.runs import run_summary
 from ftdb.settings import load_settings
@@ -94,6 +94,13 @@ def reported(demo_catalog, tmp_path_factory: pytest.TempPathFactory) -> Reported
     return prepare(demo_catalog.root / "catalog.db", demo_catalog.data, root)
 
 
+def cat_predicted(cat: Catalog, run_id: int, parameter: str) -> float:
+    """The predicted value of a derivative of the run's aircraft (its aircraft file)."""
+    with cat.session() as s:
+        ac_id = s.get(AnalysisRun, run_id).aircraft_id
+        return float(s.get(Aircraft, ac_id).predicted[parameter])
+
+
 @pytest.fixture
 def cat(reported: Reported):
     c = Catalog(load_settings(url=reported.url, data=reported.data))
@@ -126,9 +133,13 @@ def test_pdf_sections_and_numbers_equal_the_catalog(reported: Reported, cat: Cat
     run = run_summary(cat, reported.accepted)
     est = next(e for e in run["estimates"] if e["parameter"] == "Cma")
     man = run["inputs"][0]["maneuver_id"]
-    row = (f"\n{reported.accepted} {man} Cma {html.VALUE_FMT.format(est['value'])} "
-           f"{html.SE_FMT.format(est['std_error'])} 1/rad")  # fmt: skip
-    assert row in text, row
+    pred = cat_predicted(cat, reported.accepted, "Cma")
+    row = (f"{reported.accepted} {man} Cma {html.VALUE_FMT.format(est['value'])} "
+           f"{html.SE_FMT.format(est['std_error'])} 1/rad "
+           f"{html.interval(est['value'], est['std_error'])} {html.VALUE_FMT.format(pred)} "
+           f"{html.num((est['value'] - pred) / est['std_error'], '{:.1f}')} accepted")  # fmt: skip
+    flat = " ".join(text.split())  # a cell that wraps breaks its row over lines
+    assert f" {unicodedata.normalize('NFKC', row)} " in flat, row
     rows = coverage(cat, reported.campaign)
     s = coverage_summary(rows)
     assert s["accepted"] >= 1  # the accepted run's maneuver flew a test point

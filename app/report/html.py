@@ -71,6 +71,13 @@ def num(value: float | None, fmt: str = "{:.4g}") -> str:
     return "—" if value is None else fmt.format(value)
 
 
+def interval(value: float | None, se: float | None) -> str:
+    """``lo … hi``: value ± 2 SE (— without an SE)."""
+    if value is None or se is None:
+        return "—"
+    return f"{value - 2 * se:.4g} … {value + 2 * se:.4g}"
+
+
 def script_json(text: str) -> str:
     """JSON safe inside a ``<script>`` element (no ``</script>``, no HTML entities)."""
     return (
@@ -253,12 +260,13 @@ def _estimates(page: Page, snap: Mapping[str, Any]) -> None:
             continue
         page.add(f"<h3>{esc(axis.capitalize())}</h3>")
         page.table(
-            ["run", "maneuver", "parameter", "estimate", "SE", "unit", "predicted",
-             "(est − pred)/SE", "review"],
+            ["run", "maneuver", "parameter", "estimate", "SE", "unit", "±2σ interval",
+             "predicted", "(est − pred)/SE", "review"],
             [[e["run_id"], e["maneuver_id"], e["parameter"], num(e["value"], VALUE_FMT),
-              num(e["std_error"], SE_FMT), e["unit"], num(e["predicted"], VALUE_FMT),
-              num(e["z"], "{:.1f}"), e["review"] or "—"] for e in sub],
-            numeric=(0, 1, 3, 4, 6, 7),
+              num(e["std_error"], SE_FMT), e["unit"], interval(e["value"], e["std_error"]),
+              num(e["predicted"], VALUE_FMT), num(e["z"], "{:.1f}"), e["review"] or "—"]
+             for e in sub],
+            numeric=(0, 1, 3, 4, 7, 8),
         )  # fmt: skip
         page.figure(figures.estimates_figure(axis, sub))
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ftdb.catalog import RequestError
+from ftdb.catalog import CatalogError, RequestError
 
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
         "--disable-component-update", "--disable-sync", "--no-first-run"]  # fmt: skip
@@ -72,10 +72,13 @@ def print_pdf(html_path: Path, pdf_path: Path) -> list[str]:
             page.wait_for_function("() => document.body.dataset.ready", timeout=TIMEOUT_MS)
             state = page.evaluate(STATE_JS)
             if state[0] != "1":
-                raise RequestError(f"{html_path}: the figures did not draw: {state[1]}")
+                raise CatalogError(f"{html_path}: the figures did not draw: {state[1]}")
             if foreign:
                 raise RequestError(f"{html_path}: the page asked for {foreign[0]}; not printed")
             page.pdf(path=str(tmp), format="A4", print_background=True, margin=MARGIN)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         finally:
             browser.close()
     tmp.replace(pdf_path)
