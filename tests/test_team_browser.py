@@ -4,13 +4,11 @@ review; the reviews and their audit entries carry their names, not the server's 
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 
 import pytest
 from sqlalchemy import select
 
-from tests.app_server import running_app
 from tests.test_dashboard_browser import ARGS, CHROMIUM, SHOTS
 
 PASSWORD = "correct horse battery"
@@ -24,22 +22,20 @@ pytestmark = [
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[str, object, object]]:
     """`ftdb app` on a small sample catalog with two reviewers who have passwords."""
-    from app.dashboard import sample
+    from app.dashboard import browse, sample
     from ftdb.catalog import Catalog
     from ftdb.users import add_user
 
     root = tmp_path_factory.mktemp("team-browser")
     url = f"sqlite:///{(root / 'catalog.db').as_posix()}"
     data = (root / "store").as_posix()
-    env = {k: v for k, v in os.environ.items() if k not in ("FTDB_USER", "FTDB_CONFIG")}
-    env.update(FTDB_URL=url, FTDB_DATA=data)
     cat = Catalog.open(url=url, data=data)
     cat.init()
     ids = sample.fill(cat, n_flights=1, n_maneuvers=10, n_runs=3)
     for name in ("alice", "bob"):
         add_user(cat, name, "reviewer", password=PASSWORD)
-    try:
-        with running_app(root, env) as base:
+    try:  # the server runs as the OS login: the catalog's admin, acting for who signs in
+        with browse.serve(url, data, log=root / "server.log", cwd=root) as base:
             yield base, cat, ids
     finally:
         cat.close()
