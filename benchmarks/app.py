@@ -209,6 +209,7 @@ def main() -> None:
         catalog=counts,
         backend="sqlite",
         cpu_count=os.cpu_count(),
+        load_average_1_5_15_min=[round(x, 1) for x in os.getloadavg()],
     )
 
 
