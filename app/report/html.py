@@ -11,7 +11,6 @@ When every figure is drawn the body gets ``data-ready="1"`` (``data-ready="error
 from __future__ import annotations
 
 import html
-import json
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -353,8 +352,3 @@ SECTION_RENDERERS: dict[str, Callable[[Page, Mapping[str, Any]], None]] = {
     "handling": _handling,
     "reviews": _reviews,
 }
-
-
-def dumps(snap: Mapping[str, Any]) -> str:
-    """The snapshot as JSON (what the HTML was made from)."""
-    return json.dumps(snap, indent=1, sort_keys=True)
