@@ -152,7 +152,7 @@ def test_delete_record_refuses_runs_then_orphans_them(light: Catalog, capsys) ->
     code, out, _ = run_cli(capsys, "runs", "show", str(run_id), "--json")
     assert code == 0 and f"maneuver {mids[0]}" in json.loads(out)["inputs"][0]["removed"]
     (entry,) = _audit(light, "delete")
-    assert (entry.entity, entry.entity_id, entry.user_name) == ("record", rid, "tester")
+    assert (entry.entity, entry.entity_id, entry.user_name) == ("record", rid, light.user)
     assert entry.changes["maneuvers"] == 2 and entry.changes["runs_marked"] == [run_id]
     assert [m.id for m in _maneuvers(light, other)]  # the other record untouched
 
@@ -177,7 +177,10 @@ def test_delete_flight_and_permissions(light: Catalog, capsys) -> None:
     assert entries == {("record", rid), ("flight", fid)}
     code, out, _ = run_cli(capsys, "records", "audit", "--json")
     shown = [(e["entity"], e["entity_id"], e["action"], e["user"]) for e in json.loads(out)]
-    assert shown[:2] == [("flight", fid, "delete", "tester"), ("record", rid, "delete", "tester")]
+    assert shown[:2] == [
+        ("flight", fid, "delete", light.user),
+        ("record", rid, "delete", light.user),
+    ]
 
 
 def test_set_record_moves_and_rederives(light: Catalog, capsys) -> None:
@@ -199,7 +202,7 @@ def test_set_record_moves_and_rederives(light: Catalog, capsys) -> None:
         assert (m.mass, m.cg_mac) == (5200.0, 0.32)
         assert (m.altitude, m.mach) == (3000.0, 0.3)  # measured condition kept
     (entry,) = _audit(light, "set")
-    assert entry.user_name == "tester" and entry.changes["runs_using_maneuvers"] == [run_id]
+    assert entry.user_name == light.user and entry.changes["runs_using_maneuvers"] == [run_id]
     assert entry.changes["flight_id"][0] != entry.changes["flight_id"][1]
     # the record's configuration is preferred among the matching ones; a bad name is refused
     before = _counts(light)

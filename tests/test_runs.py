@@ -59,13 +59,14 @@ def test_run_done_and_failed(catalog: Catalog) -> None:
 
 def test_review_is_audited_and_listed(catalog: Catalog, capsys) -> None:
     from ftdb.models import AuditEntry
+    from ftdb.permissions import acting_as
     from ftdb.runs import add_review, list_runs
     from tests.test_cli_core import run as cli
 
     mid = _setup(catalog)
     d = maneuver_data(catalog, mid, ["alpha"])
-    with RunRecorder(catalog, kind="derivatives", method="ee", inputs=[d]) as r:
-        r.add_estimate("CLa", 5.0, 0.1)
+    with acting_as("ann"), RunRecorder(catalog, kind="derivatives", method="ee", inputs=[d]) as r:
+        r.add_estimate("CLa", 5.0, 0.1)  # ann's run: four eyes let the others review it
     with pytest.raises(CatalogError, match="verdict must be one of"):
         add_review(catalog, r.run_id, "maybe")
     add_review(catalog, r.run_id, "rejected", "noisy", user="bob")
@@ -74,10 +75,8 @@ def test_review_is_audited_and_listed(catalog: Catalog, capsys) -> None:
     rows = list_runs(catalog)
     assert rows[0]["review"] == "accepted" and rows[0]["maneuvers"] == 1
     with catalog.session() as s:
-        assert [e.user_name for e in s.query(AuditEntry).order_by(AuditEntry.id)] == [
-            "bob",
-            "tester",
-        ]
+        names = [e.user_name for e in s.query(AuditEntry).order_by(AuditEntry.id)]
+    assert names == ["ann", "bob", catalog.user]
 
 
 def _compat(catalog: Catalog, rec_id: int, mid: int | None, verdict: str, params) -> None:

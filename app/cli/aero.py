@@ -76,7 +76,9 @@ def list_(
 @app.command()
 def show(
     aircraft: str = typer.Argument(..., help="Aircraft name or id."),
-    configuration: str = typer.Option(None, "--configuration", "-c"),
+    configuration: str = typer.Option(
+        None, "--configuration", "-c", help="Configuration (default: the reference, first)."
+    ),
     version: int = typer.Option(None, "--version", help="Version (default: newest)."),
     as_json: bool = JSON_OPTION,
 ) -> None:
@@ -109,8 +111,10 @@ def export(
     out: Path = typer.Option(..., "--out", "-o", help="Output file (folder for jsbsim-aircraft)."),
     fmt: str = typer.Option("jsbsim", "--format", "-f",
                             help="jsbsim (<aerodynamics> XML), csv, npz, jsbsim-aircraft."),
-    configuration: str = typer.Option(None, "--configuration", "-c"),
-    version: int = typer.Option(None, "--version"),
+    configuration: str = typer.Option(
+        None, "--configuration", "-c", help="Configuration (default: the reference, first)."
+    ),
+    version: int = typer.Option(None, "--version", help="Database version (default: newest)."),
 ) -> None:  # fmt: skip
     """Write a database version for a simulator."""
     if fmt not in (*FORMATS, "jsbsim-aircraft"):
@@ -146,8 +150,10 @@ def export(
 def validate(
     aircraft: str = typer.Argument(..., help="Aircraft name or id."),
     maneuvers: list[int] = typer.Argument(..., help="Held-out maneuver ids."),
-    configuration: str = typer.Option(None, "--configuration", "-c"),
-    version: int = typer.Option(None, "--version"),
+    configuration: str = typer.Option(
+        None, "--configuration", "-c", help="Configuration (default: the reference, first)."
+    ),
+    version: int = typer.Option(None, "--version", help="Database version (default: newest)."),
     as_json: bool = JSON_OPTION,
 ) -> None:
     """Fly the updated and the predicted model with the measured inputs; TIC per output."""
