@@ -148,7 +148,7 @@ def test_delete_record_refuses_runs_then_orphans_them(light: Catalog, capsys) ->
         (ri,) = run.inputs
         assert ri.maneuver_id is None and ri.record_id is None and ri.data_hash == "ab" * 32
         assert f"maneuver {mids[0]}" in ri.removed and f"record {rid}" in ri.removed
-        assert "by tester" in ri.removed
+        assert f"by {light.user}" in ri.removed
     code, out, _ = run_cli(capsys, "runs", "show", str(run_id), "--json")
     assert code == 0 and f"maneuver {mids[0]}" in json.loads(out)["inputs"][0]["removed"]
     (entry,) = _audit(light, "delete")
