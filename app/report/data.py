@@ -53,7 +53,13 @@ def _num(v: Any) -> float | None:
 
 
 def _iso(v: Any) -> str | None:
-    return v.isoformat() if isinstance(v, dt.date | dt.datetime) else None
+    """A date as ``YYYY-MM-DD``; a time as UTC ``YYYY-MM-DD HH:MM:SS`` (the catalog stores UTC:
+    naive on SQLite, aware on PostgreSQL)."""
+    if isinstance(v, dt.datetime):
+        if v.tzinfo is not None:
+            v = v.astimezone(dt.UTC).replace(tzinfo=None)
+        return v.replace(microsecond=0).isoformat(sep=" ")
+    return v.isoformat() if isinstance(v, dt.date) else None
 
 
 def listed(meta: dict[str, Any] | None) -> list[str]:
@@ -274,7 +280,8 @@ def _maneuvers(s: Any, flight_ids: Sequence[int]) -> list[dict[str, Any]]:
 
 
 def _scalar_figures(figures: dict[str, Any] | None) -> dict[str, Any]:
-    """The first :data:`MAX_FIGURES` scalar figures of a check (numbers and short strings)."""
+    """Up to :data:`MAX_FIGURES` scalar figures of a check (numbers and short strings, by
+    name), or a compatibility check's estimated parameters with their standard errors."""
     out: dict[str, Any] = {}
     params = (figures or {}).get("parameters")
     if isinstance(params, list):  # a compatibility check: its estimated biases and factors
@@ -285,7 +292,7 @@ def _scalar_figures(figures: dict[str, Any] | None) -> dict[str, Any]:
                 se_text = f" ± {se:.2g}" if se is not None else ""
                 out[str(p.get("name"))] = f"{value:.4g}{se_text} {p.get('unit') or ''}".strip()
         return out
-    for k, v in (figures or {}).items():
+    for k, v in sorted((figures or {}).items()):  # JSON objects keep no order on PostgreSQL
         if len(out) >= MAX_FIGURES:
             break
         if isinstance(v, bool) or v is None:
@@ -417,7 +424,7 @@ def _handling(s: Any, run_ids: Sequence[int]) -> list[dict[str, Any]]:
         levels = modes.get("levels") or {}
         if not levels:
             continue
-        for key, mode in modes.items():
+        for key, mode in sorted(modes.items()):
             if not isinstance(mode, dict) or key == "levels":
                 continue
             out.append(
