@@ -22,6 +22,14 @@ from ftdb.catalog import Catalog
 from ftdb.settings import Settings
 
 MAX_WORKERS = 4
+# Dask's background work kept small (CPU the demo's tasks need): no statistical profiler on
+# the task threads, the event-loop tick and the resource and memory monitors less often
+QUIET = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 _CATALOGS: dict[tuple[str, str, str], Catalog] = {}
 
 
@@ -68,13 +76,12 @@ def open_client(catalog: Catalog, workers: int) -> Any:
     # one thread of this process (in-process comms), or worker processes on the loopback;
     # the scheduler's HTTP routes (health, no dashboard without bokeh) on a free local port
     where = {"host": "127.0.0.1"} if workers > 1 else {}
-    # no statistical profiler sampling the task threads (CPU the demo does not need)
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    with dask.config.set(QUIET):
         cluster = LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=workers > 1,
             dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, **where,
         )  # fmt: skip
-    return Client(cluster, set_as_default=False)
+        return Client(cluster, set_as_default=False)
 
 
 def close_client(client: Any, catalog: Catalog) -> None:
