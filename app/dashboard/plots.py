@@ -437,6 +437,51 @@ def coverage(
     return _layout(fig, height=360, title=title, clickmode="event+select")
 
 
+def coverage_grid(
+    panels: Sequence[tuple[str, Any]],
+    *,
+    mach_range: tuple[float, float],
+    altitude_range: tuple[float, float],
+    columns: int = 3,
+) -> go.Figure:
+    """Several coverage panels (title, test points) in one figure, ``columns`` per row, every
+    panel on the same Mach [-] and altitude [m] ranges; one legend entry per status.
+    customdata = test point id (select points in any panel)."""
+    n = max(len(panels), 1)
+    ncol = min(columns, n)
+    nrow = -(-n // ncol)
+    fig = make_subplots(rows=nrow, cols=ncol, subplot_titles=[t for t, _ in panels],
+                        horizontal_spacing=0.06,
+                        vertical_spacing=min(0.5 / nrow, 0.12))  # fmt: skip
+    seen: set[str] = set()
+    for i, (_, df) in enumerate(panels):
+        row, col = i // ncol + 1, i % ncol + 1
+        for status, colour in STATUS_COLOURS.items():
+            g = df[df["status"] == status]
+            if g.empty:
+                continue
+            fig.add_trace(
+                go.Scatter(
+                    x=g["mach"], y=g["altitude"], mode="markers", name=status,
+                    legendgroup=status, showlegend=status not in seen,
+                    marker={"size": 12, "color": colour, "symbol": "square"},
+                    customdata=g["test_point_id"], text=g["name"],
+                    hovertemplate="%{text}<br>Mach %{x:.2f}<br>%{y:.0f} m<extra></extra>",
+                ),
+                row=row, col=col,
+            )  # fmt: skip
+            seen.add(status)
+        fig.update_xaxes(range=mach_range, row=row, col=col, title_text="Mach number [-]",
+                         title_standoff=4)  # fmt: skip
+        fig.update_yaxes(range=altitude_range, row=row, col=col,
+                         title_text="pressure altitude [m]" if col == 1 else None)  # fmt: skip
+    fig.update_annotations(font_size=11)
+    _layout(fig, height=260 * nrow + 100, clickmode="event+select")
+    fig.update_layout(legend={"orientation": "v", "x": 1.01, "y": 1.0, "yanchor": "top",
+                              "title": {"text": "status"}}, margin={"r": 110})  # fmt: skip
+    return fig
+
+
 def design_signal(time: np.ndarray, signals: Mapping[str, np.ndarray]) -> go.Figure:
     """Designed commands [deg or as given] against time [s]."""
     fig = go.Figure()

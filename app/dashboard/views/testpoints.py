@@ -9,7 +9,7 @@ import streamlit as st
 from app.dashboard import data, plots, ui
 
 MAX_PANELS = 24
-PANEL_COLUMNS = 2
+PANEL_COLUMNS = 3
 TABLE_UNITS = {
     "altitude": st.column_config.NumberColumn("altitude [m]", format="%.0f"),
     "mach": st.column_config.NumberColumn("Mach [-]", format="%.3f"),
@@ -81,19 +81,18 @@ def _body() -> None:
         )
         panels = panels[:MAX_PANELS]
     picked: list[int] = []
-    grid = st.columns(PANEL_COLUMNS)
-    for i, (c, t) in enumerate(panels):
-        g = sub[(sub["config_label"] == c) & (sub["maneuver_type"] == t)]
-        fig = plots.coverage(g, title=f"{t} — {c}", **ranges)
-        event = grid[i % PANEL_COLUMNS].plotly_chart(
-            fig,
+    if panels:
+        grid = [(f"{t} — {c}", sub[(sub["config_label"] == c) & (sub["maneuver_type"] == t)])
+                for c, t in panels]  # fmt: skip
+        event = st.plotly_chart(
+            plots.coverage_grid(grid, columns=PANEL_COLUMNS, **ranges),
             width="stretch",
-            key=f"tp_plot_{c}_{t}",
+            key="tp_plot",
             on_select="rerun",
             selection_mode=("points", "box"),
         )
         points = list(getattr(getattr(event, "selection", None), "points", []) or [])
-        picked += [int(p["customdata"]) for p in points if p.get("customdata") is not None]
+        picked = [int(p["customdata"]) for p in points if p.get("customdata") is not None]
     st.caption("Every panel has the same axes: the campaign's Mach and altitude span.")
     st.subheader("Test points")
     table = sub if not picked else sub[sub["test_point_id"].isin(picked)]
