@@ -19,6 +19,7 @@ from datetime import UTC, datetime, timedelta
 from typing import Any
 
 from sqlalchemy import Engine, select, update
+from sqlalchemy.exc import DBAPIError
 
 from ftdb.models import AnalysisRun, utcnow
 from ftdb.settings import redact
@@ -116,6 +117,11 @@ def abandon_reason(
     return None
 
 
+def _sqlstate(exc: DBAPIError) -> str | None:
+    orig = getattr(exc, "orig", None)
+    return getattr(orig, "sqlstate", None) or getattr(orig, "pgcode", None)
+
+
 def sweep_abandoned(engine: Engine, *, stale_after: float = STALE_AFTER_S) -> list[dict[str, Any]]:
     """Mark every running run whose process died as abandoned (with the reason in ``error``);
     returns ``[{"id", "reason"}]`` of the runs marked. A run that finishes meanwhile keeps its
@@ -132,12 +138,19 @@ def sweep_abandoned(engine: Engine, *, stale_after: float = STALE_AFTER_S) -> li
         reason = abandon_reason(row, now=now, host=host, stale_after=stale_after)
         if reason is None:
             continue
-        with engine.begin() as conn:
-            done = conn.execute(
-                update(AnalysisRun)
-                .where(AnalysisRun.id == row.id, AnalysisRun.status == "running")
-                .values(status="abandoned", error=f"abandoned: {reason}", finished_at=now)
-            ).rowcount
+        try:
+            with engine.begin() as conn:
+                done = conn.execute(
+                    update(AnalysisRun)
+                    .where(AnalysisRun.id == row.id, AnalysisRun.status == "running")
+                    .values(status="abandoned", error=f"abandoned: {reason}", finished_at=now)
+                ).rowcount
+        except DBAPIError as exc:
+            if _sqlstate(exc) != "42501":  # not "insufficient privilege"
+                raise
+            # a PostgreSQL login that may not write (a viewer): the next writer marks them
+            log.info("runs sweep skipped: this login may not update analysis runs")
+            return marked
         if done:
             marked.append({"id": row.id, "reason": reason})
     return marked

@@ -286,3 +286,27 @@ def test_raw_sql_as_a_viewer_is_refused_by_postgresql(team: Team) -> None:
     set_disabled(cat, eng)
     with pytest.raises(OperationalError, match="not permitted to log in"):
         team.engine_of(eng).connect()
+
+
+def test_a_viewer_lists_runs_while_a_dead_run_waits_for_a_writer(team: Team) -> None:
+    """The sweep of abandoned runs is a write: a PostgreSQL viewer's `runs list` leaves a dead
+    run for the next writer instead of failing on the database's permission error."""
+    if not team.pg:
+        pytest.skip("database GRANTs: PostgreSQL only")
+    from sqlalchemy import update
+
+    cat = team.catalog
+    with RunRecorder(cat, kind="derivatives", method="ee", inputs=[]) as r:
+        r.add_estimate("CLa", 5.0, 0.1)
+    with cat.engine.begin() as c:  # as if its process had died on this host
+        c.execute(update(AnalysisRun).where(AnalysisRun.id == r.run_id)
+                  .values(status="running", pid=2**22 + 12345))  # fmt: skip
+    viewer = team.add("viewer")
+    code, out = team.cli(viewer, "runs", "list", "--json")
+    assert code == 0, out
+    with cat.session() as s:
+        assert s.get(AnalysisRun, r.run_id).status == "running"
+    code, out = team.cli(team.add("engineer"), "runs", "sweep", "--json")
+    assert code == 0, out
+    with cat.session() as s:
+        assert s.get(AnalysisRun, r.run_id).status == "abandoned"
