@@ -163,9 +163,8 @@ def test_page_one_renders_to_png(reported: Reported, tmp_path: Path) -> None:
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     width, height = struct.unpack(">II", png[16:24])
     assert (width, height) == pytest.approx((331, 468), abs=2)  # A4 at 40 dpi
-    from PIL import Image
-
-    with Image.open(tmp_path / "p1.png") as im:
+    image = pytest.importorskip("PIL.Image", reason="Pillow reads the PNG's pixels")
+    with image.open(tmp_path / "p1.png") as im:
         dark = sum(im.convert("L").histogram()[:128])
     assert dark > 500  # text was drawn, not a blank page
 
