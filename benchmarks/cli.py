@@ -3,7 +3,9 @@ wrapper around an analysis.
 
 Every command runs as a subprocess of the console script beside this interpreter (as a user
 runs it) on a throwaway SQLite catalog holding one 60-s 10-Hz longitudinal maneuver
-(``benchmarks.estimation_speed.longitudinal_case``); medians of N runs.
+(``benchmarks.estimation_speed.longitudinal_case``); medians of N runs after one warm-up run
+of each. The children run without ``PYTHONDONTWRITEBYTECODE`` (an installed ftdb has its
+modules byte-compiled; with it set, every run compiles ~60 project modules again).
 
 (a) `ftdb --help`: wall [s]; target <= 0.3 s. Baseline: `python -c pass` (interpreter start).
 (b) a usage error, `ftdb analyze derivatives -m ID --model bogus` (exit 1, one line): wall;
@@ -95,15 +97,20 @@ def figures(quick: bool) -> list[dict]:
     with tempfile.TemporaryDirectory(prefix="ftdb-cli-bench-") as tmp:
         cat, mid = build_catalog(Path(tmp), man)
         env = {**os.environ, "FTDB_URL": cat.settings.url, "FTDB_DATA": cat.settings.data}
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         _estimator_cpu(cat, mid)  # warm-up: imports and caches of this process
+        help_args, list_args = [*FTDB, "--help"], [*FTDB, "flights", "list"]
+        bogus = [*FTDB, "analyze", "derivatives", "-m", str(mid), "--model", "bogus"]
+        job_args = [*FTDB, "analyze", "derivatives", "-m", str(mid), *JOB_ARGS]
+        for args, codes in ((help_args, (0,)), (bogus, (1,)), (list_args, (0,)), (job_args, (0,))):
+            _child(args, env, codes)  # warm-up: byte-compiled modules, file caches
         base, helps, errors, lists, jobs, in_run = [], [], [], [], [], []
         for _ in range(n):
             base.append(_child([sys.executable, "-c", "pass"], env))
-            helps.append(_child([*FTDB, "--help"], env))
-            errors.append(_child([*FTDB, "analyze", "derivatives", "-m", str(mid), "--model",
-                                  "bogus"], env, codes=(1,)))  # fmt: skip
-            lists.append(_child([*FTDB, "flights", "list"], env))
-            jobs.append(_child([*FTDB, "analyze", "derivatives", "-m", str(mid), *JOB_ARGS], env))
+            helps.append(_child(help_args, env))
+            errors.append(_child(bogus, env, codes=(1,)))
+            lists.append(_child(list_args, env))
+            jobs.append(_child(job_args, env))
             in_run.append(_estimator_cpu(cat, mid))
         assert "--model must be one of" in errors[0][3], errors[0][3]
         run = json.loads(jobs[0][2])
