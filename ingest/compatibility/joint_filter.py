@@ -5,9 +5,10 @@ named turbulent get the filter-error method of ``filter_error`` (gust as Gauss-M
 states, inertial-sensor noise as process noise, noise parameters by expectation-
 maximisation), each with its own noise parameters; the calm ones keep output error with
 their noise covariance. Every iteration takes from each maneuver its information and
-gradient — the filtered Gram of residual and sensitivities (``filter_error._forward``) for a
-turbulent one, ``estimator._information`` for a calm one — and solves the shared and
-per-maneuver steps by the same Schur complement (``joint_solver._step``). Standard errors:
+gradient — the filtered Gram of residual and sensitivities
+(``filter_kalman.filter_forward``) for a turbulent one, ``estimator._information`` for a
+calm one — and solves the shared and per-maneuver steps by the same Schur complement
+(``joint_solver._step``). Standard errors:
 the reduced information's inverse (the filter's innovations carry the gust) plus the calm
 maneuvers' input-noise share of the output-error stage (a turbulent maneuver's input noise
 is process noise of its filter).
@@ -22,16 +23,8 @@ import numpy as np
 
 from .config import CompatibilityConfig
 from .estimator import _check_identifiable, _information, input_noise_sigma
-from .filter_error import (
-    SIGMA_FLOOR,
-    _em_noise,
-    _forward,
-    _Model,
-    _Noise,
-    _smooth,
-    initial_noise,
-    linearise_block,
-)
+from .filter_kalman import em_noise, filter_forward, rts_smooth
+from .filter_model import SIGMA_FLOOR, ErrorModel, Noise, initial_noise, linearise_block
 from .joint_solver import Block, BlockSolution, _inverse, _reduced, _split, _step
 
 __all__ = ["refine_filter_error"]
@@ -41,10 +34,10 @@ __all__ = ["refine_filter_error"]
 class _State:
     """Filter-error state of one turbulent maneuver."""
 
-    model: _Model
+    model: ErrorModel
     res: np.ndarray
     lin_x: np.ndarray
-    noise: _Noise
+    noise: Noise
     mask: np.ndarray
     order: tuple[str, ...]
     q_rates: np.ndarray
@@ -69,7 +62,7 @@ def _start(b: Block, x: np.ndarray, config: CompatibilityConfig) -> _State:
 def _filtered(st: _State, x: np.ndarray) -> tuple[dict, np.ndarray]:
     cur = st.res.copy()
     cur[:, :, 0] -= st.res[:, :, 1:] @ (x - st.lin_x)
-    return _forward(st.model, st.order, cur, st.mask, st.noise, st.q_rates, st.q_accel), cur
+    return filter_forward(st.model, st.order, cur, st.mask, st.noise, st.q_rates, st.q_accel), cur
 
 
 def refine_filter_error(
@@ -117,11 +110,11 @@ def refine_filter_error(
                 continue
             out, cur = o
             cols = np.r_[1.0, -stepk]
-            xsm, ps, lag = _smooth(out["x_post"] @ cols, out["x_prior"] @ cols, out["p_post"],
-                                   out["p_prior"], out["phi_b"])  # fmt: skip
+            xsm, ps, lag = rts_smooth(out["x_post"] @ cols, out["x_prior"] @ cols, out["p_post"],
+                                      out["p_prior"], out["phi_b"])  # fmt: skip
             r_new = cur[:, :, 0] - cur[:, :, 1:] @ stepk
-            new = _em_noise(st.model, st.order, r_new, st.mask, out["heff"], xsm, ps, lag,
-                            st.noise)  # fmt: skip
+            new = em_noise(st.model, st.order, r_new, st.mask, out["heff"], xsm, ps, lag,
+                           st.noise)  # fmt: skip
             calm = new.sigma <= SIGMA_FLOOR and st.noise.sigma <= 1.5 * SIGMA_FLOOR
             if not calm:
                 change = max(
