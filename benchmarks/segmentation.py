@@ -15,7 +15,7 @@ Records (built in memory, written to a throwaway SQLite catalog and store, 100 H
 
 For each record: ``segment()`` on the channels as ``ftdb maneuvers detect`` reads them (CPU
 time ``time.process_time()`` and wall time, medians over ``--runs``), the baseline is reading
-those channels of the record from the store (``ingest.segmentation.step._read_record``, same
+those channels of the record from the store (``ingest.segmentation.step.read_record``, same
 medians), and ``detect_record`` end to end (read, segment, store the maneuvers) once.
 Figures: CPU per hour of data for each length (target <= 2 s/h: under a tenth of the 21 s
 wall time of ingesting a 1-hour 220-channel CSV in benchmarks/results/ingest.json, so that
@@ -51,7 +51,7 @@ from benchmarks._common import figure, write_results  # noqa: E402
 from ftdb.catalog import Catalog  # noqa: E402
 from ftdb.settings import load_settings  # noqa: E402
 from ingest.segmentation.segment import segment  # noqa: E402
-from ingest.segmentation.step import READ_CHANNELS, _read_record, detect_record  # noqa: E402
+from ingest.segmentation.step import READ_CHANNELS, detect_record, read_record  # noqa: E402
 
 RATE = 100.0  # Hz
 TARGET_PER_HOUR = 2.0  # s CPU per hour of 100-Hz data
@@ -188,7 +188,7 @@ def measure(cat: Catalog, kind: str, aircraft: str, base, hours: float, runs: in
     del t, ch
     gc.collect()
     names = [c for c in READ_CHANNELS if c in base[1]]
-    read_cpu, read_wall, (t, ch) = timed(lambda: _read_record(cat, rec_id, names), runs)
+    read_cpu, read_wall, (t, ch) = timed(lambda: read_record(cat, rec_id, names), runs)
     seg_cpu, seg_wall, seg = timed(lambda: segment(t, ch), runs)
     w0 = time.perf_counter()
     detect_record(cat, rec_id, replace=True)

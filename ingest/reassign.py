@@ -21,7 +21,7 @@ from ftdb.lifecycle import set_record as _set_record
 from ingest.segmentation.condition import flight_condition
 from ingest.segmentation.configuration import match_configuration, measured_configuration
 from ingest.segmentation.segment import TRIM_WINDOW
-from ingest.segmentation.step import _configurations, _read_record
+from ingest.segmentation.step import aircraft_configurations, read_record
 
 __all__ = ["set_record"]
 
@@ -37,8 +37,8 @@ def _derive(catalog: Catalog) -> Any:
     def derive(s: Any, rec: Any, ac: Any, cfg: Any, mans: list[Any]) -> dict[int, dict[str, Any]]:
         have = set(s.scalars(select(Channel.name).where(Channel.record_id == rec.id)))
         names = [c for c in CHANNELS if c in have]
-        t, ch = _read_record(catalog, rec.id, names) if names else (np.empty(0), {})
-        candidates = _configurations(s, ac.id)
+        t, ch = read_record(catalog, rec.id, names) if names else (np.empty(0), {})
+        candidates = aircraft_configurations(s, ac.id)
         preferred = [cfg.name] if cfg is not None else []
         out: dict[int, dict[str, Any]] = {}
         for m in mans:

@@ -20,7 +20,15 @@ from ingest.segmentation.configuration import ConfigurationInfo
 from ingest.segmentation.events import CONTROLS
 from ingest.segmentation.segment import DetectedManeuver, Segmentation, segment
 
-__all__ = ["READ_CHANNELS", "DetectResult", "detect_record", "post_ingest_step", "to_spec"]
+__all__ = [
+    "READ_CHANNELS",
+    "DetectResult",
+    "aircraft_configurations",
+    "detect_record",
+    "post_ingest_step",
+    "read_record",
+    "to_spec",
+]
 
 READ_CHANNELS = (
     *CONTROLS,
@@ -59,7 +67,9 @@ class DetectResult:
     notes: tuple[str, ...] = field(default_factory=tuple)
 
 
-def _configurations(session: Any, aircraft_id: int | None) -> list[ConfigurationInfo]:
+def aircraft_configurations(session: Any, aircraft_id: int | None) -> list[ConfigurationInfo]:
+    """The aircraft's configurations, in catalog order, as segmentation matches them (none
+    without an aircraft)."""
     from sqlalchemy import select
 
     from ftdb.models import Configuration
@@ -122,7 +132,7 @@ def _segment(
 ) -> Segmentation:
     from ftdb.store import segments_of
 
-    cfgs = _configurations(session, aircraft.id if aircraft is not None else None)
+    cfgs = aircraft_configurations(session, aircraft.id if aircraft is not None else None)
     return segment(t, ch, configurations=cfgs, preferred=preferred, declared=declared,
                    limits=_limits(aircraft),
                    segments=segments_of(record.meta, record.duration))  # fmt: skip
@@ -174,7 +184,7 @@ def _post_ingest(ctx: Any) -> None:
     ctx.notes.extend(f"segmentation: {n}" for n in seg.notes)
 
 
-def _read_record(catalog: Any, record_id: int, names: Sequence[str]):
+def read_record(catalog: Any, record_id: int, names: Sequence[str]):
     """(t [s], channels) of a record on the time base of its fastest group."""
     frames = catalog.read_channels(record_id, list(names))
     if not frames:
@@ -250,7 +260,7 @@ def detect_record(catalog: Any, record_id: int, *, replace: bool = False) -> Det
         sidecar = _sidecar_of(rec)
     if not have & set(CONTROLS):
         raise CatalogError(f"record {record_id} has no control channel (de, da, dr, throttle)")
-    t, ch = _read_record(catalog, record_id, [c for c in READ_CHANNELS if c in have])
+    t, ch = read_record(catalog, record_id, [c for c in READ_CHANNELS if c in have])
     with catalog.session() as s:
         rec = s.get(Record, record_id)
         seg = _segment(t, ch, s, aircraft, _preferred(cfg, sidecar), declared, rec)
