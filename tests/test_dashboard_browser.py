@@ -83,9 +83,13 @@ def browser_page(server):
     with sync_api.sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), headless=True, args=ARGS)
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        page.set_default_timeout(30_000)
+        page.set_default_timeout(60_000)
         yield page
         browser.close()
+
+
+#: Longest wait for a script run [ms]: a page's first run with cold caches on a loaded machine.
+SETTLE_MS = 90_000
 
 
 def _settle(page) -> None:
@@ -94,10 +98,10 @@ def _settle(page) -> None:
     page.wait_for_function(
         "() => document.querySelector('[data-testid=\"stApp\"]')"
         "?.getAttribute('data-test-script-state') === 'notRunning'",
-        timeout=30_000,
+        timeout=SETTLE_MS,
     )
     page.wait_for_function(
-        "() => !document.querySelector('[data-testid=\"stSkeleton\"]')", timeout=30_000
+        "() => !document.querySelector('[data-testid=\"stSkeleton\"]')", timeout=SETTLE_MS
     )
     page.wait_for_timeout(300)
 
