@@ -28,7 +28,7 @@ for k, (csv, prof) in enumerate(files):
     if k and time.time() > until:
         break
     try:
-        r = ingest_path(cat, csv, profile=prof)
+        r = ingest_path(cat, csv, profile=prof, aircraft="test-ac")
         done.append(r.record_id) if r.status == "ingested" else errors.append(r.error)
     except Exception as e:
         errors.append(f"{type(e).__name__}: {e}")
@@ -78,9 +78,33 @@ print(json.dumps({"times": times, "errors": errors}))
 """
 
 
+ANALYST = """
+import json, random, sys, time
+from ftdb.catalog import Catalog
+from ftdb.query import query_maneuvers
+from analysis.jobs.derivatives import run_derivatives
+cat = Catalog.open(); runs = []; errors = []
+until = time.time() + float(sys.argv[1])
+while not runs or time.time() < until:
+    df = query_maneuvers(cat, type="short_period")
+    if not len(df):
+        time.sleep(1.0)
+        if time.time() > until + 60:
+            break
+        continue
+    mid = int(random.choice(list(df["id"])))
+    try:
+        runs.append(run_derivatives(cat, [mid], method="ee").run_id)
+    except Exception as e:  # a failed run is recorded on the run; the error counted here
+        errors.append(f"{type(e).__name__}: {e}"[:200])
+        runs.append(None)
+print(json.dumps({"runs": runs, "errors": errors}))
+"""
+
+
 def mixed_load(
     root: Path,
-    pg: str,
+    pg: str | None,
     seconds: float,
     *,
     env_of: Callable[[str, str], dict[str, str]],
@@ -95,14 +119,26 @@ def mixed_load(
     from tests.ingest_fixtures import write_flight
 
     name = f"ftdb_rel_{uuid.uuid4().hex[:8]}"
-    pg = pg.replace("postgresql://", "postgresql+psycopg://", 1)
-    admin = sa.create_engine(pg, isolation_level="AUTOCOMMIT")
-    with admin.connect() as c:
-        c.execute(sa.text(f'CREATE DATABASE "{name}"'))
-    url = pg.rsplit("/", 1)[0] + f"/{name}"
+    admin = None
+    if pg is None:  # SQLite: one file, writers take turns
+        root.mkdir(parents=True, exist_ok=True)
+        url = f"sqlite:///{root / 'load.db'}"
+    else:
+        pg = pg.replace("postgresql://", "postgresql+psycopg://", 1)
+        admin = sa.create_engine(pg, isolation_level="AUTOCOMMIT")
+        with admin.connect() as c:
+            c.execute(sa.text(f'CREATE DATABASE "{name}"'))
+        url = pg.rsplit("/", 1)[0] + f"/{name}"
     env = env_of(url, str(root / "store"))
     try:
         ftdb(env, "init")
+        from ftdb.catalog import Catalog
+        from ftdb.settings import load_settings
+        from tests.ingest_fixtures import AIRCRAFT
+
+        setup = Catalog(load_settings(url=url, data=str(root / "store")))
+        setup.add_aircraft(AIRCRAFT)  # the files' aircraft, so that analyses can run
+        setup.close()
         per_writer = max(3, int(seconds / 6))
         plans = []
         for w in range(writers):
@@ -125,6 +161,9 @@ def mixed_load(
                              cwd=REPO)
             for _ in range(readers)
         ]  # fmt: skip
+        procs.append(subprocess.Popen([sys.executable, "-c", ANALYST, str(seconds)], env=env,
+                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                      cwd=REPO))  # fmt: skip
         gc_runs = gc_tracebacks = 0
         while time.time() < until or any(p.poll() is None for p in procs[:writers]):
             g = ftdb(env, "store", "gc", "--grace", "0", "--json")  # leases alone protect
@@ -133,7 +172,7 @@ def mixed_load(
             time.sleep(2.0)
         outs = [p.communicate(timeout=seconds + 600) for p in procs]
         results = [json.loads(o.strip().splitlines()[-1]) if o.strip() else {} for o, _ in outs]
-        w_res, r_res = results[:writers], results[writers:]
+        w_res, r_res, a_res = results[:writers], results[writers:-1], results[-1]
         done = sorted(i for r in w_res for i in r.get("done", []))
         errors = [e for r in w_res for e in r.get("errors", [])]
         times = sorted(t for r in r_res for t in r.get("times", []))
@@ -152,10 +191,13 @@ def mixed_load(
             "page_p95_s": times[int(0.95 * (len(times) - 1))] if times else None,
             "page_median_s": times[len(times) // 2] if times else None,
             "gc_runs": gc_runs,
+            "analysis_runs": len(a_res.get("runs", [])),
+            "analysis_errors": a_res.get("errors", [])[:5],
             "tracebacks": tracebacks,
             "consistency": consistency(env),
         }
     finally:
-        with admin.connect() as c:
-            c.execute(sa.text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-        admin.dispose()
+        if admin is not None:
+            with admin.connect() as c:
+                c.execute(sa.text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+            admin.dispose()

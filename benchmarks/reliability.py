@@ -205,7 +205,7 @@ def kills(root: Path, n: int, seed: int = 0) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- 3. load
 
 
-def load(root: Path, pg: str, seconds: float) -> dict:
+def load(root: Path, pg: str | None, seconds: float) -> dict:
     from benchmarks._load import mixed_load
 
     return mixed_load(root, pg, seconds, env_of=_env, ftdb=ftdb, consistency=consistency)
@@ -228,17 +228,20 @@ def main() -> None:
         print(f"fuzz: {fz['files']} files, {len(fz['defects'])} defects", flush=True)
         kl = kills(root / "kill", n=6 if quick else 24)
         print(f"kills: {kl['kills']}, consistency {kl['consistency']}", flush=True)
+        ls = load(root / "load-sqlite", None, 15.0 if quick else 60.0)
+        print(f"load on SQLite: {ls['ingested']} ingested, {ls['lost']} lost", flush=True)
         ld = load(root / "load", args.pg, 20.0 if quick else 300.0)
     finally:
         shutil.rmtree(root, ignore_errors=True)
-    c_all = [fz["consistency"], kl["consistency"], ld["consistency"]]
+    c_all = [fz["consistency"], kl["consistency"], ls["consistency"], ld["consistency"]]
     n_kills = sum(kl["kills"].values())
     tracebacks = (
-        len(fz["defects"]) + fz["ingest_tracebacks"] + ld["tracebacks"]
+        len(fz["defects"]) + fz["ingest_tracebacks"] + ld["tracebacks"] + ls["tracebacks"]
         + sum(c["tracebacks"] for c in c_all)
     )  # fmt: skip
     # a check that could not run (-1) counts as a finding, never as "none found"
-    lost = max(ld["lost"], 0) + sum(_found(c["damaged_or_missing"]) for c in c_all)
+    lost = max(ld["lost"], 0) + max(ls["lost"], 0)
+    lost += sum(_found(c["damaged_or_missing"]) for c in c_all)
     stuck = sum(_found(c["stuck_runs"]) for c in c_all)
     figs = [
         figure("fuzzed files", fz["files"], "files", None, ">= 200 (full)",
@@ -253,7 +256,12 @@ def main() -> None:
         figure("mixed load p95 page time", ld["page_p95_s"] or float("nan"), "s",
                ld["page_median_s"], "reported (baseline: median)", ld["page_p95_s"] is not None,
                writers=ld["writers"], readers=ld["readers"], seconds=ld["seconds"],
-               ingested=ld["ingested"], writer_errors=ld["writer_errors"]),
+               ingested=ld["ingested"], writer_errors=ld["writer_errors"],
+               analysis_runs=ld["analysis_runs"]),
+        figure("mixed load on SQLite: p95 page time", ls["page_p95_s"] or float("nan"), "s",
+               ls["page_median_s"], "reported (baseline: median)", ls["page_p95_s"] is not None,
+               ingested=ls["ingested"], writer_errors=ls["writer_errors"],
+               analysis_runs=ls["analysis_runs"]),
     ]  # fmt: skip
     write_results(
         "reliability_quick" if quick else "reliability",
@@ -261,7 +269,7 @@ def main() -> None:
         quick=quick,
         wall_time_s=time.perf_counter() - t_start,
         load_average=os.getloadavg(),
-        parts={"fuzz": fz, "kills": kl, "load": ld},
+        parts={"fuzz": fz, "kills": kl, "load": ld, "load_sqlite": ls},
     )
 
 
