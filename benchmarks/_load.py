@@ -80,19 +80,28 @@ print(json.dumps({"times": times, "errors": errors}))
 
 ANALYST = """
 import json, random, sys, time
+from sqlalchemy import exists, select
 from ftdb.catalog import Catalog
-from ftdb.query import query_maneuvers
+from ftdb.maneuvers import ManeuverSpec, add_maneuvers
+from ftdb.models import Maneuver, Record
 from analysis.jobs.derivatives import run_derivatives
 cat = Catalog.open(); runs = []; errors = []
 until = time.time() + float(sys.argv[1])
 while not runs or time.time() < until:
-    df = query_maneuvers(cat, type="short_period")
-    if not len(df):
+    with cat.session() as s:  # label a window of a new record as a maneuver, then analyse it
+        bare = ~exists().where(Maneuver.record_id == Record.id)
+        recs = s.scalars(select(Record).where(bare)).all()
+        if not recs:
+            mid = None
+        else:
+            (m,) = add_maneuvers(s, random.choice(recs), [ManeuverSpec(2.0, 18.0, "short_period")])
+            s.flush()
+            mid = m.id
+    if mid is None:
         time.sleep(1.0)
         if time.time() > until + 60:
             break
         continue
-    mid = int(random.choice(list(df["id"])))
     try:
         runs.append(run_derivatives(cat, [mid], method="ee").run_id)
     except Exception as e:  # a failed run is recorded on the run; the error counted here
@@ -137,7 +146,9 @@ def mixed_load(
         from tests.ingest_fixtures import AIRCRAFT
 
         setup = Catalog(load_settings(url=url, data=str(root / "store")))
-        setup.add_aircraft(AIRCRAFT)  # the files' aircraft, so that analyses can run
+        inertias = {"ix": 1300.0, "iy": 1800.0, "iz": 2600.0, "ixz": 0.0}
+        ac = {**AIRCRAFT, "configurations": [{**c, **inertias} for c in AIRCRAFT["configurations"]]}
+        setup.add_aircraft(ac)  # the files' aircraft, with inertias so that analyses run
         setup.close()
         per_writer = max(3, int(seconds / 6))
         plans = []
