@@ -22,9 +22,14 @@ from ftdb.catalog import Catalog
 from ftdb.settings import Settings
 
 MAX_WORKERS = 4
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # Dask's background work kept small (CPU the demo's tasks need): no statistical profiler on
 # the task threads, the event-loop tick and the resource and memory monitors less often
 QUIET = {
+    # Dask's default MALLOC_TRIM_THRESHOLD_ turns off glibc's dynamic mmap threshold: every
+    # large numpy temporary is then mapped and unmapped, page-faulting on each use (the
+    # compatibility fits took 1.5x the CPU time on a worker)
+    "distributed.nanny.pre-spawn-environ": {k: 1 for k in THREAD_VARS},
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "500ms",
     "distributed.admin.system-monitor.interval": "2s",
