@@ -443,43 +443,54 @@ def coverage_grid(
     mach_range: tuple[float, float],
     altitude_range: tuple[float, float],
     columns: int = 3,
-) -> go.Figure:
+) -> dict[str, Any]:
     """Several coverage panels (title, test points) in one figure, ``columns`` per row, every
-    panel on the same Mach [-] and altitude [m] ranges; one legend entry per status.
-    customdata = test point id (select points in any panel)."""
+    panel on the same Mach [-] and altitude [m] ranges; one legend entry per status;
+    customdata = test point id (select points in any panel). Built as a plain figure dict
+    (plotly's validation of some hundred traces and axes would take a second)."""
     n = max(len(panels), 1)
     ncol = min(columns, n)
     nrow = -(-n // ncol)
-    fig = make_subplots(rows=nrow, cols=ncol, subplot_titles=[t for t, _ in panels],
-                        horizontal_spacing=0.06,
-                        vertical_spacing=min(0.5 / nrow, 0.12))  # fmt: skip
+    hgap, vgap = 0.06, min(0.5 / nrow, 0.12)
+    w, h = (1.0 - hgap * (ncol - 1)) / ncol, (1.0 - vgap * (nrow - 1)) / nrow
+    data: list[dict[str, Any]] = []
+    layout: dict[str, Any] = {"annotations": []}
     seen: set[str] = set()
-    for i, (_, df) in enumerate(panels):
-        row, col = i // ncol + 1, i % ncol + 1
+    for i, (title, df) in enumerate(panels):
+        row, col = divmod(i, ncol)
+        k = "" if i == 0 else str(i + 1)
+        x0, y1 = col * (w + hgap), 1.0 - row * (h + vgap)
+        layout[f"xaxis{k}"] = {"domain": [x0, x0 + w], "anchor": f"y{k}", "range": list(mach_range),
+                               "title": {"text": "Mach number [-]", "standoff": 4}}  # fmt: skip
+        ytitle = "pressure altitude [m]" if col == 0 else ""
+        layout[f"yaxis{k}"] = {"domain": [max(y1 - h, 0.0), y1], "anchor": f"x{k}",
+                               "range": list(altitude_range),
+                               "title": {"text": ytitle}}  # fmt: skip
+        layout["annotations"].append(
+            {"text": str(title), "x": x0 + w / 2, "y": y1, "xref": "paper", "yref": "paper",
+             "xanchor": "center", "yanchor": "bottom", "showarrow": False, "font": {"size": 11}}
+        )  # fmt: skip
         for status, colour in STATUS_COLOURS.items():
             g = df[df["status"] == status]
             if g.empty:
                 continue
-            fig.add_trace(
-                go.Scatter(
-                    x=g["mach"], y=g["altitude"], mode="markers", name=status,
-                    legendgroup=status, showlegend=status not in seen,
-                    marker={"size": 12, "color": colour, "symbol": "square"},
-                    customdata=g["test_point_id"], text=g["name"],
-                    hovertemplate="%{text}<br>Mach %{x:.2f}<br>%{y:.0f} m<extra></extra>",
-                ),
-                row=row, col=col,
+            data.append(
+                {"type": "scatter", "mode": "markers", "name": status, "legendgroup": status,
+                 "showlegend": status not in seen, "xaxis": f"x{k}", "yaxis": f"y{k}",
+                 "x": g["mach"].tolist(), "y": g["altitude"].tolist(),
+                 "customdata": [int(v) for v in g["test_point_id"]],
+                 "text": [str(v) for v in g["name"]],
+                 "marker": {"size": 12, "color": colour, "symbol": "square"},
+                 "hovertemplate": "%{text}<br>Mach %{x:.2f}<br>%{y:.0f} m<extra></extra>"}
             )  # fmt: skip
             seen.add(status)
-        fig.update_xaxes(range=mach_range, row=row, col=col, title_text="Mach number [-]",
-                         title_standoff=4)  # fmt: skip
-        fig.update_yaxes(range=altitude_range, row=row, col=col,
-                         title_text="pressure altitude [m]" if col == 1 else None)  # fmt: skip
-    fig.update_annotations(font_size=11)
-    _layout(fig, height=260 * nrow + 100, clickmode="event+select")
-    fig.update_layout(legend={"orientation": "v", "x": 1.01, "y": 1.0, "yanchor": "top",
-                              "title": {"text": "status"}}, margin={"r": 110})  # fmt: skip
-    return fig
+    layout.update(
+        height=260 * nrow + 100, clickmode="event+select",
+        margin={"l": 60, "r": 110, "t": 40, "b": 50},
+        legend={"orientation": "v", "x": 1.01, "y": 1.0, "yanchor": "top",
+                "title": {"text": "status"}},
+    )  # fmt: skip
+    return {"data": data, "layout": layout}
 
 
 def design_signal(time: np.ndarray, signals: Mapping[str, np.ndarray]) -> go.Figure:
