@@ -68,12 +68,12 @@ def ingest(
     Each failed file is one line `error: FILE...` on stderr (no table when every file failed).
     Exit status 1 when any file failed; failed files leave catalog and store unchanged.
     """
-    from ingest.pipeline import ingest_paths, iter_files
-
     options = parse_key_values(config)
     missing = [str(p) for p in paths if not p.exists()]
-    if missing:
+    if missing:  # answered before the pipeline's imports (numpy, pyarrow, the readers)
         raise CliError(f"{missing[0]}: no such file or folder")
+    from ingest.pipeline import ingest_paths, iter_files
+
     cat = open_catalog()
     files = iter_files(paths)
     if not files:
