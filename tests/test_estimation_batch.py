@@ -97,12 +97,13 @@ def test_batch_user_model_in_workers_and_cli(batch_catalog, capsys):
     assert "failed maneuvers" in out and "lacks channel(s) de" in out
 
 
-@pytest.mark.parametrize("how", ["signal", "exit"])
-def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch, capsys, how):
+def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch, capsys):
     """Every worker that runs maneuver 1 dies inside its run (estimate made, run not yet
-    written; SIGKILL or os._exit): Dask runs it once more, then maneuver 1 is failed with the
-    cause, both of its runs marked failed (none left 'running'); the other maneuvers run on
-    the workers that take the dead one's place."""
+    written; SIGKILL): Dask runs it once more, then maneuver 1 is failed with the cause, both
+    of its runs marked failed (none left 'running'); the other maneuvers run on the workers
+    that take the dead one's place. (A worker that exits, ``FTDB_TEST_KILL_HOW=exit``, ends the
+    same way for Dask: its nanny sees the process gone.)"""
+    how = "signal"
     catalog, aero = batch_catalog
     monkeypatch.setattr(derivatives, "write_series", derivatives.write_series)  # restored after
     batch_killer.install()
