@@ -152,7 +152,7 @@ def test_maneuver_overlay_and_relabel_is_audited(catalog: Catalog) -> None:
             select(AuditEntry).where(AuditEntry.entity == "maneuver", AuditEntry.entity_id == first)
         ).one()
     assert m.type == "other" and m.source == "manual"
-    assert entry.changes["type"][1] == "other" and entry.user_name == "tester"
+    assert entry.changes["type"][1] == "other" and entry.user_name == catalog.user
 
 
 def test_review_writes_a_review_row_and_audit_entry(catalog: Catalog) -> None:

@@ -241,7 +241,8 @@ def test_every_write_is_audited_with_the_real_identity(team: Team, tmp_path: Pat
     assert got[("record", "ingest")] == (eng, real[eng])
     assert got[("maneuver", "relabel")] == (eng, real[eng])
     assert got[("review", "create")] == (rev, real[rev])
-    assert got[("analysis_run", "create")] == (eng, real[eng])
+    # the run was made by this test's login acting for the engineer: that login is recorded
+    assert got[("analysis_run", "create")] == (eng, login(cat) if team.pg else real[eng])
     assert got[("user", "create")][0] == login(cat) if team.pg else cat.user
     # The run itself: its author is the engineer (recorded on the row, not by a variable).
     with cat.session() as s:
