@@ -124,6 +124,9 @@ class DemoManifest:
 
 LIGHT_ALL = ("short_period_3211", "short_period_doublet", "phugoid", "aileron_doublet",
              "bank_to_bank", "dutch_roll", "multisine")  # fmt: skip
+#: The last leg of FTL-001 and FTJ-001: a third clean condition for the aero database
+#: (issue 19), flown after the others so that the earlier legs stay as they were.
+THIRD_CLEAN = ("short_period_3211", "aileron_doublet", "dutch_roll")
 
 
 def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
@@ -149,9 +152,10 @@ def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
              Leg(2000.0, 52.0, "clean", ("short_period_3211", "dutch_roll", "roller_coaster",
                                          "windup_turn")),
              Leg(1500.0, 38.0, "landing", ("short_period_3211", "aileron_doublet",
-                                           "dutch_roll"))),
+                                           "dutch_roll")),
+             Leg(1000.0, 68.0, "clean", THIRD_CLEAN)),
             wind=(3.0, -2.0, 0.0), date="2026-03-02", crew=("A. Pilot", "B. Engineer"),
-            notes="stability and control: clean at two conditions, landing configuration"),
+            notes="stability and control: clean at three conditions, landing configuration"),
          None),
         ("ftdb-light", SortiePlan(
             "FTL-002",
@@ -169,9 +173,10 @@ def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
              Leg(7500.0, 200.0, "clean", ("short_period_3211", "dutch_roll",
                                           "roller_coaster", "windup_turn")),
              Leg(5000.0, 110.0, "approach", ("short_period_3211", "aileron_doublet",
-                                             "dutch_roll"))),
+                                             "dutch_roll")),
+             Leg(4500.0, 170.0, "clean", THIRD_CLEAN)),
             wind=(-6.0, 5.0, 0.0), date="2026-03-03", crew=("C. Pilot", "D. Engineer"),
-            notes="stability and control at M 0.6 and 7.5 km; approach configuration"), None),
+            notes="stability and control at M 0.53, 0.6 and 0.65; approach configuration"), None),
         ("ftdb-jet", SortiePlan(
             "FTJ-002",
             (Leg(7000.0, 180.0, "clean-light", ("short_period_3211", "aileron_doublet",
