@@ -14,7 +14,7 @@ import tomllib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session, selectinload
@@ -33,6 +33,9 @@ from ftdb.models import (
 )
 from ftdb.settings import Settings, load_settings, redacted_url
 from ftdb.store import TimeHistoryStore
+
+if TYPE_CHECKING:
+    from ftdb.leases import StoreLeaseHolder
 
 _VERSIONS_DIR = Path(__file__).resolve().parent.parent / "migrations" / "versions"
 
@@ -168,6 +171,13 @@ class Catalog:
         if self._store is None:
             self._store = TimeHistoryStore(self.settings.data)
         return self._store
+
+    def store_lease(self, purpose: str) -> StoreLeaseHolder:
+        """A lease announcing that this process writes store files until the catalog rows that
+        point to them are committed (``with catalog.store_lease("..."):``; ``ftdb.leases``)."""
+        from ftdb.leases import StoreLeaseHolder
+
+        return StoreLeaseHolder(self.engine, purpose, holder=self.settings.user)
 
     @property
     def user(self) -> str:

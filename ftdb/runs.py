@@ -34,6 +34,7 @@ from sqlalchemy import select
 
 import ftdb
 from ftdb.catalog import Catalog, CatalogError
+from ftdb.leases import StoreLeaseHolder
 from ftdb.liveness import Heartbeat, sweep_abandoned, this_host
 from ftdb.models import (
     AnalysisRun,
@@ -223,6 +224,7 @@ class RunRecorder:
         self.warnings: list[str] = []
         self.run_id: int | None = None
         self._heartbeat: Heartbeat | None = None
+        self._lease: StoreLeaseHolder | None = None
         self._t0 = 0.0
 
     def add_estimate(
@@ -283,6 +285,8 @@ class RunRecorder:
                 "inputs": len(self.inputs),
             })  # fmt: skip
         self._heartbeat = Heartbeat(self.catalog.engine, self.run_id).start()
+        # the run's store files (series, points) are gc-protected until its row is committed
+        self._lease = self.catalog.store_lease(f"{self.kind} run {self.run_id}").take()
         return self
 
     def __exit__(
@@ -294,22 +298,26 @@ class RunRecorder:
         elapsed = time.perf_counter() - self._t0
         if self._heartbeat is not None:
             self._heartbeat.stop()
-        with self.catalog.session() as s:
-            run = s.get(AnalysisRun, self.run_id)
-            assert run is not None
-            run.finished_at = utcnow()
-            run.duration_s = elapsed
-            run.result = self.result
-            run.store_path = self.store_path
-            if exc is None:
-                run.status = "warn" if self.warnings else "done"
-                if self.warnings:
-                    run.result = {**(self.result or {}), "warnings": list(self.warnings)}
-                for e in self._estimates:
-                    run.estimates.append(Estimate(**e))
-            else:
-                run.status = "failed"
-                run.error = f"{type(exc).__name__}: {exc}"
+        try:
+            with self.catalog.session() as s:
+                run = s.get(AnalysisRun, self.run_id)
+                assert run is not None
+                run.finished_at = utcnow()
+                run.duration_s = elapsed
+                run.result = self.result
+                run.store_path = self.store_path
+                if exc is None:
+                    run.status = "warn" if self.warnings else "done"
+                    if self.warnings:
+                        run.result = {**(self.result or {}), "warnings": list(self.warnings)}
+                    for e in self._estimates:
+                        run.estimates.append(Estimate(**e))
+                else:
+                    run.status = "failed"
+                    run.error = f"{type(exc).__name__}: {exc}"
+        finally:
+            if self._lease is not None:
+                self._lease.release()
         return False  # re-raise
 
 

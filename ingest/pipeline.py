@@ -35,7 +35,6 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from ftdb.leases import StoreLeaseHolder
 from ftdb.permissions import check as check_permission
 from ingest import post_steps
 from ingest.conventions import aircraft_sign_convention, apply_sign_conventions
@@ -184,7 +183,7 @@ def ingest_path(
     gc.freeze()
     try:
         # announced to `ftdb store gc` before the first file is written, until the commit
-        with StoreLeaseHolder(catalog.engine, f"ingest {p.name}", holder=catalog.settings.user):
+        with catalog.store_lease(f"ingest {p.name}"):
             return _ingest(
                 catalog, p, identity, aircraft, flight, profile, options, fmt, report, t_start
             )

@@ -154,3 +154,52 @@ def test_a_viewer_may_list_but_not_remove_orphans(catalog: Catalog, capsys, monk
     assert catalog.store.keys() == [key]
     code, out, _ = run_cli(capsys, "store", "gc", "--grace", "0", "--dry-run")
     assert code == 0 and f"would remove {key}" in out
+
+
+def _gc_after_every_write(cat: Catalog, monkeypatch) -> list[list[str]]:
+    """Run gc with no grace period right after each store write (what a busy team's
+    ``ftdb store gc --grace 0`` can do between a file's write and its row's commit)."""
+    removed: list[list[str]] = []
+    write = cat.store.write
+
+    def write_then_gc(*args, **kwargs):
+        stored = write(*args, **kwargs)
+        removed.append(collect_garbage(cat, grace_s=0.0).removed)
+        return stored
+
+    monkeypatch.setattr(cat.store, "write", write_then_gc)
+    return removed
+
+
+def test_gc_between_an_analysis_runs_write_and_its_commit_keeps_the_file(
+    catalog: Catalog, monkeypatch
+) -> None:
+    from ftdb.runs import RunRecorder
+
+    removed = _gc_after_every_write(catalog, monkeypatch)
+    with RunRecorder(catalog, kind="derivatives", method="oe", model="test") as run:
+        t = seconds_to_ns(np.arange(10) / 10.0)
+        run.store_path = catalog.store.write(make_table(t, {"a": np.arange(10.0)})).path
+        assert [x.purpose for x in live_leases(catalog.engine)] == [f"derivatives run {run.run_id}"]
+    assert removed == [[]] and catalog.store.exists(run.store_path)
+    assert run.store_path in catalog.referenced_store_keys()
+    assert live_leases(catalog.engine) == []  # released after the commit
+
+
+def test_gc_between_a_compat_checks_write_and_its_commit_keeps_the_file(
+    catalog: Catalog, tmp_path: Path, monkeypatch
+) -> None:
+    from ingest.compatibility import run_on_record
+    from ingest.pipeline import ingest_path
+
+    csv, prof, _ = write_flight(tmp_path / "c", duration=30.0)
+    sidecar = '{"maneuvers": [{"t_start": 2.0, "t_end": 28.0, "type": "multisine"}]}'
+    csv.with_name(csv.stem + ".flight.json").write_text(sidecar)
+    res = ingest_path(catalog, csv, profile=prof, config={"compat": "off"})
+    assert res.status == "ingested", res.error
+    removed = _gc_after_every_write(catalog, monkeypatch)
+    run = run_on_record(catalog, int(res.record_id), profile=prof)
+    paths = [c["store_path"] for c in run.checks]
+    assert paths and all(paths) and removed == [[]] * len(paths)
+    assert all(catalog.store.exists(p) for p in paths)
+    assert set(paths) <= catalog.referenced_store_keys()

@@ -508,7 +508,8 @@ def run_on_record(
         raise CompatibilityError("window_s must be positive")
     notes: list[str] = []
     strict = free is not None or bool(fixed) or bool(settings)
-    with catalog.session() as s:
+    # the checks' signal files are gc-protected until their rows are committed
+    with catalog.store_lease(f"compatibility record {record_id}"), catalog.session() as s:
         rec = s.get(Record, int(record_id))
         if rec is None:
             raise CompatibilityError(f"no record {record_id}")
