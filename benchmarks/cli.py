@@ -8,7 +8,7 @@ of each. The children run without ``PYTHONDONTWRITEBYTECODE`` (an installed ftdb
 modules byte-compiled; with it set, every run compiles ~60 project modules again).
 
 (a) `ftdb --help`: wall [s]; target <= 0.3 s. Baseline: `python -c pass` (interpreter start).
-(b) a usage error, `ftdb analyze derivatives -m ID --model bogus` (exit 1, one line): wall;
+(b) a usage error, `ftdb analyze derivatives -m ID --model bogus` (exit 2, one line): wall;
     target <= 0.3 s; baseline `python -c pass`.
 (c) `ftdb flights list`: wall; target <= 1 s (a catalog query and a table); baseline
     `python -c pass`.
@@ -102,13 +102,13 @@ def figures(quick: bool) -> list[dict]:
         help_args, list_args = [*FTDB, "--help"], [*FTDB, "flights", "list"]
         bogus = [*FTDB, "analyze", "derivatives", "-m", str(mid), "--model", "bogus"]
         job_args = [*FTDB, "analyze", "derivatives", "-m", str(mid), *JOB_ARGS]
-        for args, codes in ((help_args, (0,)), (bogus, (1,)), (list_args, (0,)), (job_args, (0,))):
+        for args, codes in ((help_args, (0,)), (bogus, (2,)), (list_args, (0,)), (job_args, (0,))):
             _child(args, env, codes)  # warm-up: byte-compiled modules, file caches
         base, helps, errors, lists, jobs, in_run = [], [], [], [], [], []
         for _ in range(n):
             base.append(_child([sys.executable, "-c", "pass"], env))
             helps.append(_child(help_args, env))
-            errors.append(_child(bogus, env, codes=(1,)))
+            errors.append(_child(bogus, env, codes=(2,)))
             lists.append(_child(list_args, env))
             jobs.append(_child(job_args, env))
             in_run.append(_estimator_cpu(cat, mid))

@@ -296,7 +296,7 @@ def test_options_left_unset_build_no_pydantic_adapter() -> None:
         "    main(['analyze', 'derivatives', '-m', '1', '--max-iter', '5', '--tol', '1e-3',\n"
         "          '--method', 'nope'])\n"
         "except SystemExit as exc:\n"
-        "    assert exc.code == 1, exc.code\n"
+        "    assert exc.code == 2, exc.code\n"
         "assert 'pydantic' not in sys.modules\n"
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)

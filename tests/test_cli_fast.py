@@ -24,10 +24,10 @@ def test_help_and_usage_errors_load_no_heavy_library(tmp_path: Path) -> None:
     calls = [
         (["--help"], 0, "Commands:"),
         (["analyze", "derivatives", "-h"], 0, "--max-iter INTEGER"),
-        (["analyze", "derivatives", "-m", "1", "--model", "bogus"], 1, "--model must be one of"),
-        (["analyze", "derivatives", "-m", "1", "--method", "xx"], 1, "--method must be one of"),
+        (["analyze", "derivatives", "-m", "1", "--model", "bogus"], 2, "--model must be one of"),
+        (["analyze", "derivatives", "-m", "1", "--method", "xx"], 2, "--method must be one of"),
         (["analyze", "derivatives", "-m", "1", "--model", "no.toml"], 2, "no such model file"),
-        (["analyze", "derivatives", "-m", "1", "--max-iter", "0"], 1, "--max-iter must be at"),
+        (["analyze", "derivatives", "-m", "1", "--max-iter", "0"], 2, "--max-iter must be at"),
         (["analyze", "polar", "-m", "1", "--bands", "x"], 2, "--bands 'x': use a width"),
         (["design", "3211", "-A", "0.1", "--omega-n", "3", "--axis", "bogus"], 2, "not an axis"),
         (["design", "sweep", "-A", "0.1", "--duration", "5", "--band", "1"], 1, "--band expects"),

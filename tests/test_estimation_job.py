@@ -145,4 +145,4 @@ def test_cli_analyze_derivatives(filled, capsys):
     data = json.loads(out)
     assert data["method"] == "ee" and "Cma" in data["estimates"]
     code, _, err = _cli(capsys, "analyze", "derivatives", "-m", "1", "--method", "nope")
-    assert code == 1 and "--method must be one of" in err
+    assert code == 2 and "--method must be one of" in err

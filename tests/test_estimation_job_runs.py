@@ -174,7 +174,7 @@ def test_cli_swr_validate_raw_outputs(three, capsys):
     assert code == 0, err
     assert "Mde" in out
     code, _, err = _cli(capsys, "analyze", "derivatives", "-m", "1", "--model", "nope")
-    assert code == 1 and "model must be one of" in err
+    assert code == 2 and "model must be one of" in err
 
 
 def test_dashboard_shows_a_real_runs_fit(three):

@@ -145,7 +145,7 @@ def test_cli_analyze_polar(filled, capsys) -> None:
     code, out, _ = _cli(capsys, "analyze", "polar", "--maneuvers", "type=roller_coaster")
     assert code == 0 and "CD0" in out
     code, _, err = _cli(capsys, "analyze", "polar", "-m", "1", "--method", "nope")
-    assert code == 1 and err.startswith("error: --method must be one of direct, model")
+    assert code == 2 and err.startswith("error: --method must be one of direct, model")
     code, _, err = _cli(capsys, "analyze", "polar", "-m", "type=slowdown")
     assert code == 1 and "no maneuvers match" in err
 

@@ -85,7 +85,7 @@ def polar(
 
     The sample criteria (--min-qbar ...) reject samples; the result counts them per reason."""
     if method not in POLAR_METHODS:
-        raise CliError(f"--method must be one of {', '.join(POLAR_METHODS)}, not {method!r}")
+        raise UsageError(f"--method must be one of {', '.join(POLAR_METHODS)}, not {method!r}")
     polar_bands = _bands(bands)
     from analysis.jobs.polar import run_polar
     from analysis.polar import FilterCriteria
@@ -248,12 +248,12 @@ def _precheck(method: str, model: str, plugin: list[str] | None) -> None:
     imports: an unknown method, a missing model file, an unknown model name (without --plugin,
     which may register it; the job checks again after importing it)."""
     if method not in DERIVATIVE_METHODS:
-        raise CliError(f"--method must be one of {', '.join(DERIVATIVE_METHODS)}, not {method!r}")
+        raise UsageError(f"--method must be one of {', '.join(DERIVATIVE_METHODS)}, not {method!r}")
     if model.lower().endswith(".toml"):
         if not Path(model).is_file():
             raise UsageError(f"--model {model}: no such model file")
     elif not plugin and model not in _known_models():
-        raise CliError(
+        raise UsageError(
             f"--model must be one of {', '.join(_known_models())}, a model file FILE.toml "
             f"(docs/models.md) or a model of --plugin; not {model!r}"
         )
@@ -300,11 +300,11 @@ def _model_fits(cat, maneuvers: str, model: str) -> None:
 def _controls(start, x0, max_iter, tol, gain, interpolation, noise, force) -> dict:
     """Run-control keywords of the job; values checked before the heavy imports."""
     if interpolation is not None and interpolation not in ("linear", "hold"):
-        raise CliError(f"--interpolation must be linear or hold, not {interpolation!r}")
+        raise UsageError(f"--interpolation must be linear or hold, not {interpolation!r}")
     if max_iter is not None and max_iter < 1:
-        raise CliError(f"--max-iter must be at least 1, not {max_iter}")
+        raise UsageError(f"--max-iter must be at least 1, not {max_iter}")
     if tol is not None and not tol > 0:
-        raise CliError(f"--tol must be positive, not {tol}")
+        raise UsageError(f"--tol must be positive, not {tol}")
     return {"start": start, "x0": x0, "max_iter": max_iter, "tol": tol, "gain": gain,
             "interpolation": interpolation, "noise": noise, "force": force}  # fmt: skip
 
@@ -323,9 +323,9 @@ def _job_options(
     from analysis.estimation.models import is_model_file
 
     if not is_model_file(model) and model not in available_models():
-        raise CliError(
+        raise UsageError(
             f"--model must be one of {', '.join(available_models())}, a model file FILE.toml "
-            f"(docs/models.md) or a model of --plugin"
+            f"(docs/models.md) or a model of --plugin; not {model!r}"
         )
     return {
         "bias_free": split_names(biases), "absent": split_names(absent), "fixed": _fixed(fix),
@@ -389,7 +389,7 @@ def derivatives(
     from analysis.jobs.derivatives import METHODS, check_derivatives, run_derivatives
 
     if method not in METHODS:
-        raise CliError(f"--method must be one of {', '.join(METHODS)}")
+        raise UsageError(f"--method must be one of {', '.join(METHODS)}, not {method!r}")
     _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     line = IterationLine(f"{model} ({method})", enabled=not as_json and not check)
@@ -489,7 +489,7 @@ def batch(
     from analysis.jobs.derivatives import METHODS
 
     if method not in METHODS:
-        raise CliError(f"--method must be one of {', '.join(METHODS)}")
+        raise UsageError(f"--method must be one of {', '.join(METHODS)}, not {method!r}")
     plugins = _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     kw = dict(model=model, method=method, workers=workers, scheduler=scheduler, plugins=plugins,
