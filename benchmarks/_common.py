@@ -61,17 +61,49 @@ def write_results(name: str, figures: list[dict[str, Any]], **meta: Any) -> Path
     return path
 
 
-def run_group(name: str, figures: Callable[[bool], list[dict[str, Any]]], doc: str) -> Path:
-    """Command line of a benchmark group: ``[--quick]``, then its figures written as
-    NAME.json (NAME_quick.json) with the wall time and the load average."""
+PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
+"""Default server of ``--pg`` (where throwaway databases may be created)."""
+
+Figures = list[dict[str, Any]]
+
+
+def run_group(
+    name: str,
+    figures: Callable[..., Figures | tuple[Figures, dict[str, Any]]],
+    doc: str,
+    *,
+    pg: bool = False,
+    scratch: str | None = None,
+    quick_help: str = "smaller data, under a minute",
+) -> Path:
+    """Command line of a benchmark group: ``[--quick]``, then ``figures(quick)`` (a list of
+    figures, or ``(figures, extra meta)``) written as NAME.json (NAME_quick.json) with the
+    wall time and the load average.
+
+    ``pg`` adds ``--pg URL`` (default ``$FTDB_BENCH_PG``, else :data:`PG_ADMIN`), passed as
+    ``figures(quick, pg=URL)``; ``scratch`` makes a temporary folder of that prefix, passed
+    as ``root=`` and removed afterwards (also on an error).
+    """
     import argparse
     import os
+    import shutil
+    import tempfile
 
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller data, under a minute")
-    quick = ap.parse_args().quick
+    ap.add_argument("--quick", action="store_true", help=quick_help)
+    if pg:
+        ap.add_argument("--pg", default=os.environ.get("FTDB_BENCH_PG", PG_ADMIN),
+                        help="PostgreSQL server URL for throwaway databases")  # fmt: skip
+    args = ap.parse_args()
+    quick, kw = args.quick, ({"pg": args.pg} if pg else {})
     t0 = time.perf_counter()
-    figs = figures(quick)
+    root = Path(tempfile.mkdtemp(prefix=scratch)) if scratch is not None else None
+    try:
+        got = figures(quick, **kw, **({} if root is None else {"root": root}))
+    finally:
+        if root is not None:
+            shutil.rmtree(root, ignore_errors=True)
+    figs, extra = got if isinstance(got, tuple) else (got, {})
     return write_results(
         f"{name}_quick" if quick else name,
         figs,
@@ -79,6 +111,7 @@ def run_group(name: str, figures: Callable[[bool], list[dict[str, Any]]], doc: s
         wall_time_s=time.perf_counter() - t0,
         load_average=os.getloadavg(),
         note="the machine's 2 cores are shared with other work; wall times include its load",
+        **extra,
     )
 
 

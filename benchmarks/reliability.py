@@ -19,7 +19,6 @@ Figures go to benchmarks/results/reliability.json (reliability_quick.json with -
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import random
@@ -27,7 +26,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -35,10 +33,9 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks._common import figure, write_results  # noqa: E402
+from benchmarks._common import figure, run_group  # noqa: E402
 
 FTDB = [sys.executable, "-c", "from app.cli import main; main()"]
-PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
 
 
 def _env(url: str, data: str) -> dict[str, str]:
@@ -215,24 +212,15 @@ def _found(n: int) -> int:
     return n if n >= 0 else 1
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="the same kinds, smaller, < 1 min")
-    ap.add_argument("--pg", default=os.environ.get("FTDB_BENCH_PG", PG_ADMIN))
-    args = ap.parse_args()
-    quick = args.quick
-    t_start = time.perf_counter()
-    root = Path(tempfile.mkdtemp(prefix="ftdb-reliability-"))
-    try:
-        fz = fuzz(root / "fuzz", per_file=3 if quick else 12, ingest_every=6 if quick else 4)
-        print(f"fuzz: {fz['files']} files, {len(fz['defects'])} defects", flush=True)
-        kl = kills(root / "kill", n=6 if quick else 24)
-        print(f"kills: {kl['kills']}, consistency {kl['consistency']}", flush=True)
-        ls = load(root / "load-sqlite", None, 15.0 if quick else 60.0)
-        print(f"load on SQLite: {ls['ingested']} ingested, {ls['lost']} lost", flush=True)
-        ld = load(root / "load", args.pg, 20.0 if quick else 300.0)
-    finally:
-        shutil.rmtree(root, ignore_errors=True)
+def figures(quick: bool, pg: str, root: Path) -> tuple[list[dict], dict[str, Any]]:
+    """The three parts in the scratch folder ``root``; (figures, {"parts": their details})."""
+    fz = fuzz(root / "fuzz", per_file=3 if quick else 12, ingest_every=6 if quick else 4)
+    print(f"fuzz: {fz['files']} files, {len(fz['defects'])} defects", flush=True)
+    kl = kills(root / "kill", n=6 if quick else 24)
+    print(f"kills: {kl['kills']}, consistency {kl['consistency']}", flush=True)
+    ls = load(root / "load-sqlite", None, 15.0 if quick else 60.0)
+    print(f"load on SQLite: {ls['ingested']} ingested, {ls['lost']} lost", flush=True)
+    ld = load(root / "load", pg, 20.0 if quick else 300.0)
     c_all = [fz["consistency"], kl["consistency"], ls["consistency"], ld["consistency"]]
     n_kills = sum(kl["kills"].values())
     tracebacks = (
@@ -263,15 +251,9 @@ def main() -> None:
                ingested=ls["ingested"], writer_errors=ls["writer_errors"],
                analysis_runs=ls["analysis_runs"]),
     ]  # fmt: skip
-    write_results(
-        "reliability_quick" if quick else "reliability",
-        figs,
-        quick=quick,
-        wall_time_s=time.perf_counter() - t_start,
-        load_average=os.getloadavg(),
-        parts={"fuzz": fz, "kills": kl, "load": ld, "load_sqlite": ls},
-    )
+    return figs, {"parts": {"fuzz": fz, "kills": kl, "load": ld, "load_sqlite": ls}}
 
 
 if __name__ == "__main__":
-    main()
+    run_group("reliability", figures, __doc__, pg=True, scratch="ftdb-reliability-",
+              quick_help="the same kinds, smaller, < 1 min")  # fmt: skip

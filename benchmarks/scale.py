@@ -12,19 +12,16 @@ Figures go to benchmarks/results/scale.json (scale_quick.json with --quick).
 
 from __future__ import annotations
 
-import argparse
 import os
-import shutil
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from benchmarks._common import figure, write_results  # noqa: E402
-from benchmarks.reliability import PG_ADMIN, _env, consistency, ftdb  # noqa: E402
+from benchmarks._common import figure, run_group  # noqa: E402
+from benchmarks.reliability import _env, consistency, ftdb  # noqa: E402
 
 
 def _catalog(root: Path, n: int):
@@ -70,23 +67,14 @@ def throughput(root: Path, n: int) -> dict:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="smaller, under a minute or two")
-    ap.add_argument("--pg", default=os.environ.get("FTDB_BENCH_PG", PG_ADMIN))
-    args = ap.parse_args()
-    quick = args.quick
-    t_start = time.perf_counter()
-    root = Path(tempfile.mkdtemp(prefix="ftdb-scale-"))
-    try:
-        tp = throughput(root / "batch", 24 if quick else 200)
-        print(f"batch: {tp}", flush=True)
-        from benchmarks._load import mixed_load
+def figures(quick: bool, pg: str, root: Path) -> tuple[list[dict], dict]:
+    """Both parts in the scratch folder ``root``; (figures, {"consistency": the load's})."""
+    tp = throughput(root / "batch", 24 if quick else 200)
+    print(f"batch: {tp}", flush=True)
+    from benchmarks._load import mixed_load
 
-        ld = mixed_load(root / "load", args.pg, 20.0 if quick else 300.0, env_of=_env,
-                        ftdb=ftdb, consistency=consistency, pages=True)  # fmt: skip
-    finally:
-        shutil.rmtree(root, ignore_errors=True)
+    ld = mixed_load(root / "load", pg, 20.0 if quick else 300.0, env_of=_env, ftdb=ftdb,
+                    consistency=consistency, pages=True)  # fmt: skip
     speedup = tp[2]["per_s"] / tp[1]["per_s"]
     lost = max(ld["lost"], 0) + max(ld["consistency"]["damaged_or_missing"], 0)
     figs = [
@@ -100,10 +88,9 @@ def main() -> None:
                ld["page_median_s"], "reported (baseline: median)",
                ld["page_p95_s"] is not None, page_errors=ld["reader_errors"]),
     ]  # fmt: skip
-    write_results("scale_quick" if quick else "scale", figs, quick=quick,
-                  wall_time_s=time.perf_counter() - t_start, load_average=os.getloadavg(),
-                  consistency=ld["consistency"])  # fmt: skip
+    return figs, {"consistency": ld["consistency"]}
 
 
 if __name__ == "__main__":
-    main()
+    run_group("scale", figures, __doc__, pg=True, scratch="ftdb-scale-",
+              quick_help="smaller, under a minute or two")  # fmt: skip
