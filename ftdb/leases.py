@@ -1,12 +1,14 @@
-"""Store leases: a running ingest announces that it writes files, so gc leaves them alone.
+"""Store leases: a running writer announces that it writes files, so gc leaves them alone.
 
-An ingest takes a lease (a ``store_leases`` row, committed at once in a transaction of its
-own) before it writes its first store file and releases it after its catalog transaction has
-committed or rolled back. While a lease is live, ``ftdb store gc`` keeps every unreferenced
-file modified since the lease started (less :data:`CLOCK_SLACK_S`, for the clocks of other
-hosts and of an object store). A daemon thread renews the lease every :data:`RENEW_S`
-seconds; a lease lapses when ``expires_at`` has passed (a killed holder: :data:`TTL_S` after
-its last renewal) or at once when its holder was a process of this host that is gone.
+An ingest, an analysis run (``ftdb.runs.RunRecorder``) or a compatibility check takes a lease (a
+``store_leases`` row, committed at once in a transaction of its own; ``Catalog.store_lease``)
+before it writes its first store file and releases it after the catalog transaction that
+references the files has committed or rolled back. While a lease is live, ``ftdb store gc``
+keeps every unreferenced file modified since the lease started (less :data:`CLOCK_SLACK_S`, for
+the clocks of other hosts and of an object store). A daemon thread renews the lease every
+:data:`RENEW_S` seconds; a lease lapses when ``expires_at`` has passed (a killed holder:
+:data:`TTL_S` after its last renewal) or at once when its holder was a process of this host that
+is gone.
 """
 
 from __future__ import annotations

@@ -443,7 +443,7 @@ class TimeHistoryStore:
         mtime: float | None, grace_s: float, protect_since: float | None, now: float
     ) -> str | None:
         if protect_since is not None and (mtime is None or mtime >= protect_since):
-            return "written during a running ingest (lease)"
+            return "written while a writer held a lease"
         if grace_s > 0 and (mtime is None or now - mtime < grace_s):
             return f"younger than the grace period ({grace_s:g} s)"
         return None

@@ -1,11 +1,11 @@
 """`ftdb store gc`: remove the store files no catalog row points to, safely while others work.
 
 A file is kept when a catalog row references it, when it is younger than the grace period
-(default :data:`DEFAULT_GRACE_S`: files an analysis or a check wrote just before committing
-the row that will point to them), or when a live ingest lease (``ftdb.leases``) covers it.
-The order makes the check sound for ingests: the files are listed first, then the leases,
-then the references; a file seen in the listing was written under a lease taken before it,
-which is either still live (protected) or released after its transaction ended (the file is
+(default :data:`DEFAULT_GRACE_S`), or when a live lease (``ftdb.leases``) covers it: ingests,
+analysis runs and compatibility checks hold one from before their first file until the row that
+points to it is committed. The order makes the check sound: the files are listed first, then the
+leases, then the references; a file seen in the listing was written under a lease taken before
+it, which is either still live (protected) or released after its transaction ended (the file is
 referenced, or it is an orphan of a rollback).
 """
 

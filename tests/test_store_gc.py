@@ -107,7 +107,7 @@ def test_gc_during_an_ingest_deletes_nothing_of_it_and_the_ingest_commits_comple
         assert written  # the ingest's files, not referenced yet
         code, out, err = run_cli(capsys, "store", "gc", "--grace", "0")
         assert code == 0, err
-        assert "removed 0 orphan file(s)" in out and "1 ingest(s) running" in out
+        assert "removed 0 orphan file(s)" in out and "1 writer(s) running (leases)" in out
         assert catalog.store.keys() == written
         go.write_text("1")
         stdout, stderr = proc.communicate(timeout=120)

@@ -32,7 +32,7 @@ def gc(
     """Remove store files no catalog row references (left by interrupted ingests).
 
     Never removes a file younger than the grace period, nor one written since a running
-    ingest took its lease."""
+    ingest, analysis or compatibility check took its lease."""
     from ftdb.store_gc import collect_garbage
 
     rep = collect_garbage(open_catalog(), grace_s=parse_duration(grace), dry_run=dry_run)
@@ -50,7 +50,7 @@ def gc(
     for key in rep.removed:
         typer.echo(f"{verb} {key}")
     kept = f"; kept {len(rep.kept)} unreferenced file(s) (young or leased)" if rep.kept else ""
-    live = f"; {len(rep.leases)} ingest(s) running" if rep.leases else ""
+    live = f"; {len(rep.leases)} writer(s) running (leases)" if rep.leases else ""
     typer.echo(f"{verb} {len(rep.removed)} orphan file(s){kept}{live}")
 
 
