@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 from sqlalchemy import create_engine, text
-from sqlalchemy.engine import make_url
+from sqlalchemy.engine import URL, make_url
 
 from ftdb.catalog import Catalog
 from ftdb.settings import load_settings
@@ -31,6 +31,23 @@ def backend() -> str:
     return "sqlite" if value == "sqlite" else make_url(value).get_backend_name()
 
 
+@contextlib.contextmanager
+def throwaway_database(admin: str | URL, prefix: str = "ftdb_t") -> Iterator[str]:
+    """A new empty PostgreSQL database named ``PREFIX_<random>`` on the server of ``admin``
+    (a URL whose database may create others); yields its URL, drops it (WITH FORCE) after."""
+    admin_url = make_url(admin).set(drivername="postgresql+psycopg")
+    name = f"{prefix}_{uuid.uuid4().hex[:12]}"
+    engine = create_engine(admin_url, isolation_level="AUTOCOMMIT")
+    with engine.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    try:
+        yield admin_url.set(database=name).render_as_string(hide_password=False)
+    finally:
+        with engine.connect() as conn:
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+        engine.dispose()
+
+
 @pytest.fixture
 def db_url(tmp_path: Path) -> Iterator[str]:
     """The URL of an empty catalog database on the backend under test."""
@@ -38,17 +55,8 @@ def db_url(tmp_path: Path) -> Iterator[str]:
     if value == "sqlite":
         yield f"sqlite:///{(tmp_path / 'catalog.db').as_posix()}"
         return
-    admin_url = make_url(value).set(drivername="postgresql+psycopg")
-    name = f"ftdb_t_{uuid.uuid4().hex[:12]}"
-    admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
-    with admin.connect() as conn:
-        conn.execute(text(f'CREATE DATABASE "{name}"'))
-    try:
-        yield admin_url.set(database=name).render_as_string(hide_password=False)
-    finally:
-        with admin.connect() as conn:
-            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-        admin.dispose()
+    with throwaway_database(value) as url:
+        yield url
 
 
 @pytest.fixture

@@ -6,14 +6,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
 import pytest
-from sqlalchemy import create_engine, text
 from sqlalchemy.engine import make_url
 
 from ftdb.backup import MANIFEST, table_counts
@@ -21,6 +19,7 @@ from ftdb.catalog import Catalog
 from ftdb.runs import RunRecorder, run_summary
 from ftdb.settings import load_settings
 from tests.cli_run import run_cli
+from tests.conftest import throwaway_database
 
 AIRCRAFT = {"name": "ops-jet", "geometry": {"s": 20.0, "b": 9.0, "cbar": 2.4}}
 
@@ -31,17 +30,8 @@ def second_url(db_url: str, tmp_path: Path) -> Iterator[str]:
     if db_url.startswith("sqlite"):
         yield f"sqlite:///{(tmp_path / 'restored.db').as_posix()}"
         return
-    admin_url = make_url(db_url).set(database="postgres")
-    name = f"ftdb_r_{uuid.uuid4().hex[:12]}"
-    admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
-    with admin.connect() as conn:
-        conn.execute(text(f'CREATE DATABASE "{name}"'))
-    try:
-        yield admin_url.set(database=name).render_as_string(hide_password=False)
-    finally:
-        with admin.connect() as conn:
-            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
-        admin.dispose()
+    with throwaway_database(make_url(db_url).set(database="postgres"), "ftdb_r") as url:
+        yield url
 
 
 def _fill(cat: Catalog) -> int:
