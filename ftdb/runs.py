@@ -22,6 +22,7 @@ import hashlib
 import os
 import subprocess
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
@@ -376,13 +377,52 @@ def run_summary(catalog: Catalog, run_id: int) -> dict[str, Any]:
         }
 
 
+#: The columns of :func:`list_runs`, in order (see :func:`run_rows`).
+LIST_FIELDS = ("id", "kind", "method", "model", "status", "maneuvers", "review", "duration_s",
+               "code_version", "started_at", "error")  # fmt: skip
+
+
+def run_rows(
+    s: Any,
+    runs: Sequence[AnalysisRun],
+    fields: Sequence[str] = LIST_FIELDS,
+    *,
+    maneuver_ids: bool = False,
+    unreviewed: str | None = None,
+) -> list[dict[str, Any]]:
+    """One plain row a run (in the order of ``runs``) with ``fields`` in order: an
+    ``AnalysisRun`` column, ``"maneuvers"`` (its number of inputs, or with ``maneuver_ids``
+    the maneuver ids of its inputs in input order) or ``"review"`` (the roll-up of
+    ``ftdb.reviews.review_status``, ``unreviewed`` when there is no review). ``s``: a session."""
+    ids = [r.id for r in runs]
+    inputs: dict[int, list[int | None]] = {}
+    if ids and "maneuvers" in fields:
+        q = (
+            select(RunInput.run_id, RunInput.maneuver_id)
+            .where(RunInput.run_id.in_(ids))
+            .order_by(RunInput.id)
+        )
+        for rid, mid in s.execute(q).tuples():
+            inputs.setdefault(rid, []).append(mid)
+    verdict = review_status(s, ids) if "review" in fields else {}
+
+    def value(r: AnalysisRun, name: str) -> Any:
+        if name == "maneuvers":
+            got = inputs.get(r.id, [])
+            return [int(m) for m in got if m is not None] if maneuver_ids else len(got)
+        if name == "review":
+            return verdict.get(r.id, unreviewed)
+        return getattr(r, name)
+
+    return [{name: value(r, name) for name in fields} for r in runs]
+
+
 def list_runs(
     catalog: Catalog, *, kind: str | None = None, status: str | None = None, limit: int = 200
 ) -> list[dict[str, Any]]:
-    """Recent analysis runs with their input count and review status (ftdb.reviews.rollup);
-    running runs whose process died are marked abandoned first (``ftdb.liveness``)."""
-    from sqlalchemy import func
-
+    """Recent analysis runs (newest first; :data:`LIST_FIELDS` of :func:`run_rows`: input
+    count, review status); running runs whose process died are marked abandoned first
+    (``ftdb.liveness``)."""
     sweep_abandoned(catalog.engine)
     with catalog.session() as s:
         q = select(AnalysisRun).order_by(AnalysisRun.id.desc()).limit(limit)
@@ -390,34 +430,7 @@ def list_runs(
             q = q.where(AnalysisRun.kind == kind)
         if status:
             q = q.where(AnalysisRun.status == status)
-        runs = s.scalars(q).all()
-        ids = [r.id for r in runs]
-        n_inputs = dict(
-            s.execute(
-                select(RunInput.run_id, func.count())
-                .where(RunInput.run_id.in_(ids))
-                .group_by(RunInput.run_id)
-            )
-            .tuples()
-            .all()
-        )
-        verdict = review_status(s, ids)
-        return [
-            {
-                "id": r.id,
-                "kind": r.kind,
-                "method": r.method,
-                "model": r.model,
-                "status": r.status,
-                "maneuvers": n_inputs.get(r.id, 0),
-                "review": verdict.get(r.id),
-                "duration_s": r.duration_s,
-                "code_version": r.code_version,
-                "started_at": r.started_at,
-                "error": r.error,
-            }
-            for r in runs
-        ]
+        return run_rows(s, s.scalars(q).all())
 
 
 # Channels whose compatibility-check biases and scale factors the analysis jobs apply.

@@ -31,7 +31,8 @@ from ftdb.models import (
     RunInput,
     TestPoint,
 )
-from ftdb.reviews import list_reviews, review_status
+from ftdb.reviews import list_reviews
+from ftdb.runs import run_rows
 
 #: Parameter name prefixes of the lateral-directional axis (the rest of a derivatives run is
 #: longitudinal); polar runs form their own axis.
@@ -340,6 +341,11 @@ def _checks(s: Any, flight_ids: Sequence[int]) -> dict[str, Any]:
             "items": items}  # fmt: skip
 
 
+#: A report's run row (``ftdb.runs.run_rows``: the maneuver ids of its inputs, its review).
+RUN_FIELDS = ("id", "kind", "method", "model", "status", "error", "aircraft_id", "maneuvers",
+              "review", "created_by", "started_at")  # fmt: skip
+
+
 def _runs(s: Any, man_ids: Sequence[int]) -> list[dict[str, Any]]:
     """The analysis runs that used any of the maneuvers, with their inputs and review."""
     if not man_ids:
@@ -350,30 +356,10 @@ def _runs(s: Any, man_ids: Sequence[int]) -> list[dict[str, Any]]:
     runs = s.scalars(
         select(AnalysisRun).where(AnalysisRun.id.in_(ids)).order_by(AnalysisRun.id)
     ).all()
-    inputs: dict[int, list[int]] = {}
-    for rid, mid in s.execute(
-        select(RunInput.run_id, RunInput.maneuver_id)
-        .where(RunInput.run_id.in_(ids), RunInput.maneuver_id.is_not(None))
-        .order_by(RunInput.id)
-    ).tuples():
-        inputs.setdefault(rid, []).append(int(mid))
-    verdict = review_status(s, list(ids))
-    return [
-        {
-            "id": r.id,
-            "kind": r.kind,
-            "method": r.method,
-            "model": r.model,
-            "status": r.status,
-            "error": r.error,
-            "aircraft_id": r.aircraft_id,
-            "maneuvers": inputs.get(r.id, []),
-            "review": verdict.get(r.id, ""),
-            "created_by": r.created_by,
-            "started_at": _iso(r.started_at),
-        }
-        for r in runs
-    ]
+    rows = run_rows(s, runs, RUN_FIELDS, maneuver_ids=True, unreviewed="")
+    for row in rows:
+        row["started_at"] = _iso(row["started_at"])
+    return rows
 
 
 def _estimates(
