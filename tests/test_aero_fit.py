@@ -58,9 +58,56 @@ def test_scatter_beyond_the_bounds_widens_the_node_error() -> None:
     se = np.full(4, 0.01)  # bounds far smaller than the scatter
     fit = fit_table(GRID, x, y, se, outlier_limit=1e9)
     j = (1, 1)
-    assert fit.std_error_internal[j] == pytest.approx(0.005)
+    # four repeats: the Birge ratio scales the bounds to the scatter before the fit
+    assert fit.repeats.dof == 3 and fit.repeats.ratio == pytest.approx(np.std(y, ddof=1) / 0.01)
+    assert fit.std_error_internal[j] == pytest.approx(np.std(y, ddof=1) / 2.0)
     assert fit.std_error[j] == pytest.approx(np.std(y, ddof=1) / 2.0)
     assert np.isnan(fit.value[0, 0]) and fit.n_points[0, 0] == 0
+
+
+def _repeat_trial(rng: np.random.Generator, scatter: float, bound: float):
+    """Four repeats at each of three conditions of a constant truth 1.0: estimates scattered
+    by ``scatter``, each reporting ``bound``."""
+    x = np.repeat([[0.02, 0.3], [0.05, 0.4], [0.08, 0.5]], 4, axis=0)
+    y = 1.0 + scatter * rng.standard_normal(len(x))
+    return fit_table(GRID, x, y, np.full(len(x), bound), outlier_limit=1e9)
+
+
+def test_repeats_scattering_beyond_their_bounds_scale_the_table_se_honestly() -> None:
+    """Bounds 3x too small: the Birge ratio finds about 3 (9 dof) and the scaled table covers
+    the truth like a 2-sigma bound should (>= 90 % of the reached nodes, 150 trials); with
+    honest bounds the ratio stays near 1 and the test for scatter fires about 5 % of the time."""
+    rng = np.random.default_rng(3)
+    ratios, covered, nodes, fired = [], 0, 0, 0
+    for _ in range(150):
+        fit = _repeat_trial(rng, 0.03, 0.01)
+        ratios.append(fit.repeats.ratio)
+        reached = fit.n_points > 0
+        covered += int(np.sum(np.abs(fit.value[reached] - 1.0) <= 2 * fit.std_error[reached]))
+        nodes += int(reached.sum())
+    assert np.median(ratios) == pytest.approx(3.0 * math.sqrt(0.9), rel=0.15)  # E sqrt(chi2/9)
+    assert covered / nodes >= 0.90, covered / nodes
+    for _ in range(150):
+        fit = _repeat_trial(rng, 0.01, 0.01)
+        fired += int(fit.repeats.p_value < 0.05)
+        assert fit.repeats.scale == max(1.0, fit.repeats.ratio)
+    assert fired <= 20  # 5 % expected: 7.5 of 150
+    single = fit_table(GRID, np.array([[0.02, 0.3], [0.08, 0.5]]), np.array([1.0, 2.0]),
+                       np.array([0.01, 0.01]))  # fmt: skip
+    assert single.repeats.dof == 0 and math.isnan(single.repeats.ratio)
+    assert single.repeats.scale == 1.0
+
+
+def test_the_database_says_when_it_scaled_the_bounds() -> None:
+    rows = pd.DataFrame({
+        "parameter": ["Cma"] * 4, "estimate": [-0.60, -0.70, -0.61, -0.69],
+        "std_error": [0.01] * 4, "alpha": [0.05] * 4, "mach": [0.4] * 4,
+        "run_id": [1, 2, 3, 4], "estimate_id": [1, 2, 3, 4],
+    })  # fmt: skip
+    t = build_tables(rows, _predicted(), GRID, Grid(("mach",), (GRID.breakpoints[1],)))
+    rep = t.settings["diagnostics"]["Cma"]["repeats"]
+    assert rep["dof"] == 3 and rep["scale"] == pytest.approx(rep["ratio"]) and rep["ratio"] > 4
+    assert any(w.startswith("Cma: repeated estimates scatter") for w in t.warnings)
 
 
 def test_fusion_is_inverse_variance_and_keeps_the_prior_without_data() -> None:

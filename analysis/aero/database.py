@@ -25,6 +25,8 @@ from ftdb.sim.aircraft import AERO_TERMS
 POLAR_TERMS = ("CD0", "k")
 #: Aircraft-file ``[predicted.polar]`` key of each polar term.
 POLAR_KEYS = {"CD0": "cd0", "k": "k"}
+#: A repeat scatter less likely than this from bounds that hold is warned.
+REPEAT_P = 0.05
 
 
 def _float(v: Any) -> float:
@@ -158,6 +160,7 @@ def build_tables(
     coeffs: dict[str, Coefficient] = {}
     points: list[dict[str, Any]] = []
     warnings: list[str] = []
+    diagnostics: dict[str, dict[str, Any]] = {}
     for name in AERO_TERMS:
         g = polar_grid if name in POLAR_TERMS else grid
         has_prior = name in predicted
@@ -188,6 +191,15 @@ def build_tables(
                     "fitted": float(fit.fitted[k]), "residual": float(fit.residual[k]),
                     "outlier": bool(fit.outlier[k]),
                 })  # fmt: skip
+            if fit.repeats is not None and fit.repeats.dof > 0:
+                rep = fit.repeats
+                diagnostics[name] = {"repeats": rep.to_dict()}
+                if rep.p_value < REPEAT_P:
+                    warnings.append(
+                        f"{name}: repeated estimates scatter {rep.ratio:.2g} times their "
+                        f"standard errors (chi2 {rep.chi2:.3g} on {rep.dof} dof, p "
+                        f"{rep.p_value:.2g}); every bound scaled by {rep.scale:.2g}"
+                    )
             if fit.outlier.any():
                 n_out = int(fit.outlier.sum())
                 warnings.append(
@@ -213,5 +225,7 @@ def build_tables(
         "rule": "inverse-variance fusion per node of the flight table with the prediction",
         "prior_fraction": fraction, "prior_floor": floor, "outlier_limit": outlier_limit,
         "axes": list(grid.axes), "polar_axes": list(polar_grid.axes),
+        "repeat_rule": "bounds scaled by the Birge ratio of repeats when above 1",
+        "diagnostics": diagnostics,
     }  # fmt: skip
     return AeroTables(coeffs, points, settings, tuple(warnings))

@@ -14,6 +14,12 @@ An estimate whose normalised residual |y_i - f(x_i)| / sqrt(s_i^2 + SE_f(x_i)^2)
 interpolated table f exceeds the limit (default 3) is flagged an outlier and left out (the
 worst first, then refit, until none is left). Nodes no estimate reaches have NaN value and SE
 (no flight data).
+
+Repeats: estimates at the same condition (within a quarter of the breakpoint spacing on every
+axis) must agree within their bounds. Their scatter about each group's bound-weighted mean,
+chi2 = sum (y_i - ybar_g)^2 / s_i^2 on sum (n_g - 1) degrees of freedom, gives the Birge ratio
+R = sqrt(chi2 / dof); when R > 1 every bound is scaled by R and the table refitted (the same
+estimates used), so the table's SE covers the between-run scatter the runs' own bounds miss.
 """
 
 from __future__ import annotations
@@ -26,6 +32,8 @@ import numpy as np
 
 #: Normalised residual above which an estimate is an outlier.
 OUTLIER_LIMIT = 3.0
+#: Estimates closer than this fraction of the breakpoint spacing on every axis are repeats.
+REPEAT_TOLERANCE = 0.25
 
 
 @dataclass(frozen=True)
@@ -113,6 +121,54 @@ class TableFit:
     fitted: np.ndarray
     residual: np.ndarray
     outlier: np.ndarray
+    repeats: Scatter | None = None
+
+
+@dataclass(frozen=True)
+class Scatter:
+    """Scatter of repeated estimates: groups of 2+, chi2 about their means, its degrees of
+    freedom, the Birge ratio sqrt(chi2/dof) (NaN without repeats), the chance of a chi2 this
+    large from bounds that hold, and the factor applied to every bound (max(1, ratio))."""
+
+    groups: int
+    chi2: float
+    dof: int
+    ratio: float
+    p_value: float
+    scale: float
+
+    def to_dict(self) -> dict[str, float | int | None]:
+        """JSON-ready (NaN as None)."""
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in self.__dict__.items()}  # fmt: skip
+
+
+def repeat_scatter(grid: Grid, coords: np.ndarray, values: np.ndarray,
+                   std_errors: np.ndarray) -> Scatter:  # fmt: skip
+    """Scatter of the repeats among the estimates (module docstring, "Repeats")."""
+    from scipy.stats import chi2 as chi2_dist
+
+    x = np.atleast_2d(np.asarray(coords, float))
+    y, s = np.asarray(values, float), np.asarray(std_errors, float)
+    tol = REPEAT_TOLERANCE * np.array([np.mean(np.diff(bp)) for bp in grid.breakpoints])
+    group = np.arange(len(y))
+    for i in range(len(y)):  # link every pair within the tolerance (single linkage)
+        near = np.flatnonzero(np.all(np.abs(x - x[i]) <= tol, axis=1))
+        group[np.isin(group, group[near])] = group[i]
+    chi2, dof, n_groups = 0.0, 0, 0
+    for g in np.unique(group):
+        sel = group == g
+        if sel.sum() < 2:
+            continue
+        w = 1.0 / s[sel] ** 2
+        mean = (w * y[sel]).sum() / w.sum()
+        chi2 += float((w * (y[sel] - mean) ** 2).sum())
+        dof += int(sel.sum()) - 1
+        n_groups += 1
+    if dof == 0:
+        return Scatter(0, 0.0, 0, math.nan, math.nan, 1.0)
+    ratio = math.sqrt(chi2 / dof)
+    return Scatter(n_groups, chi2, dof, ratio, float(chi2_dist.sf(chi2, dof)), max(1.0, ratio))
 
 
 def _nodes(grid: Grid, x: np.ndarray, b: np.ndarray, y: np.ndarray, s: np.ndarray,
@@ -188,9 +244,16 @@ def fit_table(
             break
         worst = int(np.argmax(np.where(new, np.abs(resid), -1.0)))
         use[worst] = False
+    repeats = repeat_scatter(grid, x[use], y[use], s[use])
+    if repeats.scale > 1.0:  # repeats disagree beyond their bounds: widen every bound
+        s = s * repeats.scale
+        theta, se, internal, count, n_eff = _nodes(grid, x, b, y, s, use)
+        fitted = b @ np.nan_to_num(theta)
+        resid = (y - fitted) / np.sqrt(s**2 + (b @ np.nan_to_num(se)) ** 2)
     shape = grid.shape
     return TableFit(
         value=theta.reshape(shape), std_error=se.reshape(shape),
         std_error_internal=internal.reshape(shape), n_points=count.reshape(shape),
         n_eff=n_eff.reshape(shape), fitted=fitted, residual=resid, outlier=~use,
+        repeats=repeats,
     )  # fmt: skip

@@ -215,6 +215,7 @@ def database_summary(row: AeroDatabase, aircraft: str) -> dict[str, Any]:
         "notes": list((row.warnings or {}).get("notes", [])),
         "axes": dict(row.axes), "runs": [r.run_id for r in row.runs],
         "n_estimates": sum(r.n_estimates for r in row.runs),
+        "diagnostics": dict((row.settings or {}).get("diagnostics") or {}),
         "validation": dict(row.validation or {}), "created_at": row.created_at,
         "created_by": row.created_by, "code_version": row.code_version,
     }  # fmt: skip

@@ -272,3 +272,11 @@ def get_aircraft(name: str) -> AircraftModel:
         return AIRCRAFT[name]
     except KeyError:
         raise KeyError(f"unknown aircraft {name!r}; have {sorted(AIRCRAFT)}") from None
+
+
+def aero_truth(name: str, config: str = "clean", **condition: float) -> dict[str, float]:
+    """The simulator's exact aerodynamic terms (AERO_TERMS, per rad) of an aircraft and
+    configuration at a flight condition (axis name -> SI value: alpha, mach, ...). The demo
+    models are linear with constant derivatives, so the condition does not change them; it
+    is taken so that a check against truth reads the truth where each table node lies."""
+    return get_aircraft(name).aero_for(config).as_dict()
