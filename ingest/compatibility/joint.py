@@ -12,8 +12,9 @@ and scope key (``GroupVerdict``). Pure: arrays in, dataclasses out.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -37,6 +38,7 @@ __all__ = [
     "JointResult",
     "SharedEstimate",
     "fit_joint",
+    "joint_config",
 ]
 
 # Output channels whose residuals a sensor group's verdict includes.
@@ -137,6 +139,7 @@ class JointResult:
     covariance: np.ndarray
     covariance_names: tuple[str, ...]
     method: str = "output_error"
+    gravity: float = 9.80665
 
     @property
     def verdict(self) -> str:
@@ -149,6 +152,33 @@ class JointResult:
         if len(hits) != 1:
             raise KeyError(f"{name} [{key}]: {len(hits)} estimates")
         return hits[0]
+
+    def combined_std_error(self, weights: Mapping[str, float], key: str | None = None) -> float:
+        """Standard error of sum(w * estimate) over shared ``weights`` (name -> w; names of
+        scope key ``key``, the only one if None), from the joint covariance."""
+        index = {lab: i for i, lab in enumerate(self.covariance_names)}
+        pos, w = [], []
+        for name, wi in weights.items():
+            pos.append(index[f"{name}@{self.estimate(name, key).key}"])
+            w.append(float(wi))
+        c = self.covariance[np.ix_(pos, pos)]
+        return float(np.sqrt(max(float(np.asarray(w) @ c @ np.asarray(w)), 0.0)))
+
+    def single_fit_std_error(self, name: str, theta: float = 0.0, key: str | None = None) -> float:
+        """Standard error of what a single-maneuver check (attitude biases not estimated)
+        calls ``name``: with the attitude biases free here, ``ax_bias`` there is
+        ``ax_bias - g cos(theta) theta_bias``, ``ay_bias`` is ``ay_bias + g cos(theta)
+        phi_bias`` and ``alpha_bias`` is ``alpha_bias - alpha_scale theta_bias`` (vertical
+        wind fixed; ``theta`` [rad] the maneuver's mean pitch attitude), else ``name`` alone."""
+        free = {p.name for p in self.shared if p.free and (key is None or p.key == key)}
+        g = self.gravity * math.cos(theta)
+        scale = self.estimate("alpha_scale", key).value if "alpha_scale" in free else 1.0
+        terms = {"ax_bias": ("theta_bias", -g), "ay_bias": ("phi_bias", g),
+                 "alpha_bias": ("theta_bias", -scale)}  # fmt: skip
+        weights = {name: 1.0}
+        if name in terms and terms[name][0] in free:
+            weights[terms[name][0]] = terms[name][1]
+        return self.combined_std_error(weights, key)
 
     def sensor_values(self, index: int) -> dict[str, float]:
         """Sensor biases and scale factors that apply to maneuver ``index`` (shared values of
@@ -218,18 +248,21 @@ def fit_joint(
     value and named in the warnings; with an explicit ``free`` it raises. A maneuver whose
     channels do not allow the check raises ``CompatibilityError`` naming it.
     """
-    config = config or CompatibilityConfig()
     sharing = sharing or Sharing()
+    config = joint_config(config or CompatibilityConfig(), sharing)
     if not maneuvers:
         raise CompatibilityError("a joint fit needs at least one maneuver")
     keys = [m.key for m in maneuvers]
     labels = [_label(k, i) for i, k in enumerate(keys)]
-    setups, segments = [], []
+    setups, segments, heads = [], [], []
     for m, label in zip(maneuvers, labels, strict=True):
         try:
             p = _setup(m.t, m.channels, config)
             setups.append(p)
             segments.append(window_segment(p, slice(None), config))
+            n_head = int(np.searchsorted(p.t, p.t[0] + HEAD_S))
+            heads.append(window_segment(p, slice(0, n_head), config) if n_head < len(p.t)
+                         else segments[-1])  # fmt: skip
         except CompatibilityError as exc:
             err = CompatibilityError(f"{label}: {exc.problem}", channel=exc.channel)
             err.parameters = exc.parameters
@@ -246,7 +279,9 @@ def fit_joint(
     while True:
         lay = _layout(setups, keys, sharing, held)
         try:
-            sol = _solve(lay, segments, starts, config, rough)
+            long = any(h is not g for h, g in zip(heads, segments, strict=True))
+            head = _head_start(lay, heads, starts, config) if long else starts
+            sol = _solve(lay, segments, head, config, rough)
             break
         except CompatibilityError as exc:
             drop = _to_hold(exc.parameters) if config.free is None else None
@@ -260,6 +295,60 @@ def fit_joint(
             )
     return _result(lay, sol, setups, segments, starts, keys, labels, sharing, config, held,
                    notes, rough)  # fmt: skip
+
+
+def joint_config(config: CompatibilityConfig, sharing: Sharing) -> CompatibilityConfig:
+    """``config`` as the sharing rules make it: names of ``fixed`` scope held (at
+    ``config.values`` or nominal; the vertical wind by default), and with the default free set
+    the attitude biases estimated unless ``attitude`` is ``fixed``. An explicit ``free`` naming
+    a parameter of ``fixed`` scope is refused."""
+    held = sharing.held()
+    if config.free is not None:
+        clash = tuple(n for n in config.free if n in held)
+        if clash:
+            raise CompatibilityError(
+                f"free parameters whose sharing scope is 'fixed': give them a scope "
+                f"(e.g. --share {'wind_d' if 'wind_d' in clash else group_of(clash[0])}=flight)"
+                " or leave them out of free",
+                parameters=clash,
+            )
+    extra = tuple(n for n in held if n not in config.fixed)
+    attitude = config.attitude_biases or (
+        config.free is None and sharing.scope("theta_bias") != "fixed"
+    )
+    if not extra and attitude == config.attitude_biases:
+        return config
+    return replace(config, fixed=(*config.fixed, *extra), attitude_biases=attitude)
+
+
+# Maneuvers longer than this [s] are first fitted over their first HEAD_S seconds: over a
+# long maneuver (a 2-minute phugoid) the uncorrected gyro biases turn the attitude by tens of
+# degrees, so Gauss-Newton from the nominal values takes 60-70 iterations or stalls; the
+# short heads give start values from which it converges in a few.
+HEAD_S = 30.0
+
+
+def _head_start(
+    lay: _Layout,
+    heads: Sequence[Any],
+    starts: Sequence[Mapping[str, float]],
+    config: CompatibilityConfig,
+) -> list[dict[str, float]]:
+    """Start values from an output-error fit over the maneuvers' first ``HEAD_S`` seconds
+    (``starts`` unchanged if the heads alone cannot identify the parameters)."""
+    try:
+        pre = _solve(lay, heads, starts, replace(config, input_noise_draws=0,
+                                                 colored_residuals=False))  # fmt: skip
+    except CompatibilityError:
+        return [dict(s) for s in starts]
+    index = {sk: i for i, sk in enumerate(lay.shared)}
+    out = []
+    for k, (start, (shared, own)) in enumerate(zip(starts, lay.per, strict=True)):
+        s = dict(start)
+        s.update({sk[0]: float(pre.xs[index[sk]]) for sk in shared})
+        s.update({n: float(pre.xl[k][j]) for j, n in enumerate(own)})
+        out.append(s)
+    return out
 
 
 def _to_hold(involved: Sequence[str]) -> tuple[str, str] | None:
@@ -392,6 +481,7 @@ def _result(
         converged=sol.converged, iterations=sol.iterations,
         warnings=(*notes, *sol.warnings), covariance=sol.cov_shared, covariance_names=names,
         method="output_error, then filter_error" if any(rough) else "output_error",
+        gravity=config.gravity,
     )  # fmt: skip
 
 

@@ -3,10 +3,18 @@
 Sensor parameters belong to sensor groups (``SENSOR_GROUPS``); a group's scope says over
 which maneuvers its parameters take one value: ``campaign`` (every maneuver of the fit of
 the same campaign; records without a campaign count as one), ``flight``, ``record`` or
-``maneuver`` (one value per maneuver, as a single-maneuver fit). The wind (``wind``) is
-``maneuver`` (one constant wind per maneuver, the default), ``record`` or ``flight``.
+``maneuver`` (one value per maneuver, as a single-maneuver fit), or ``fixed`` (not estimated:
+held at ``config.values`` or nominal). The horizontal wind (``wind``: ``wind_n wind_e``) and
+the vertical wind (``wind_d``) take ``maneuver``, ``record``, ``flight`` or ``fixed``.
 Initial states are always per maneuver. Written in the channel profile as
 ``[compatibility.sharing]``, e.g. ``vanes = "flight"``, ``accelerometers = "record"``.
+
+The defaults are data (``DEFAULT_RULES``), after standard practice (Jategaonkar 2015,
+ch. 10; Klein & Morelli 2006, ch. 10): the vertical wind is not estimated (it is the alpha
+bias plus the pitch-attitude bias in another form, ``alpha = theta - gamma``), the horizontal
+wind is one constant per maneuver, the attitude biases are estimated (the maneuvers together
+tell them from the accelerometer and vane biases, which a single maneuver cannot) and every
+sensor group is shared over the campaign.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 __all__ = [
+    "DEFAULT_RULES",
     "SCOPES",
     "SENSOR_GROUPS",
     "WIND_SCOPES",
@@ -33,9 +42,11 @@ SENSOR_GROUPS: dict[str, tuple[str, ...]] = {
     "attitude": ("phi_bias", "theta_bias", "psi_bias"),
     "altitude": ("h_bias",),
 }
-SCOPES: tuple[str, ...] = ("campaign", "flight", "record", "maneuver")
-WIND_SCOPES: tuple[str, ...] = ("maneuver", "record", "flight")
+SCOPES: tuple[str, ...] = ("campaign", "flight", "record", "maneuver", "fixed")
+WIND_SCOPES: tuple[str, ...] = ("maneuver", "record", "flight", "fixed")
 WIND: tuple[str, ...] = ("wind_n", "wind_e", "wind_d")
+# The rules a fit uses where neither the profile nor the request says otherwise.
+DEFAULT_RULES: dict[str, str] = {"default": "campaign", "wind": "maneuver", "wind_d": "fixed"}
 
 
 def group_of(name: str) -> str | None:
@@ -72,11 +83,13 @@ class ManeuverKey:
 
 @dataclass(frozen=True)
 class Sharing:
-    """Scope per sensor group (groups not named: ``default``) and of the wind."""
+    """Scope per sensor group (groups not named: ``default``), of the horizontal wind
+    (``wind``) and of the vertical wind (``wind_d``)."""
 
     groups: Mapping[str, str] = field(default_factory=dict)
-    default: str = "campaign"
-    wind: str = "maneuver"
+    default: str = DEFAULT_RULES["default"]
+    wind: str = DEFAULT_RULES["wind"]
+    wind_d: str = DEFAULT_RULES["wind_d"]
 
     def __post_init__(self) -> None:
         for group, scope in self.groups.items():
@@ -90,13 +103,16 @@ class Sharing:
                 )
         if self.default not in SCOPES:
             raise ValueError(f"sharing: default = {self.default!r}: expected one of {SCOPES}")
-        if self.wind not in WIND_SCOPES:
-            raise ValueError(
-                f"sharing: wind = {self.wind!r}: expected one of {', '.join(WIND_SCOPES)}"
-            )
+        for key, scope in (("wind", self.wind), ("wind_d", self.wind_d)):
+            if scope not in WIND_SCOPES:
+                raise ValueError(
+                    f"sharing: {key} = {scope!r}: expected one of {', '.join(WIND_SCOPES)}"
+                )
 
     def scope(self, name: str) -> str:
         """The scope of parameter ``name`` (sensor parameter or wind component)."""
+        if name == "wind_d":
+            return self.wind_d
         if name in WIND:
             return self.wind
         group = group_of(name)
@@ -104,20 +120,26 @@ class Sharing:
             return "maneuver"
         return self.groups.get(group, self.default)
 
+    def held(self) -> tuple[str, ...]:
+        """Sensor parameters and wind components whose scope is ``fixed`` (not estimated)."""
+        names = [n for g, ns in SENSOR_GROUPS.items() for n in ns
+                 if self.groups.get(g, self.default) == "fixed"]  # fmt: skip
+        return (*names, *(w for w in WIND if self.scope(w) == "fixed"))
+
     def to_dict(self) -> dict[str, Any]:
         """JSON form (stored with the joint check)."""
         return {
             "default": self.default,
             "wind": self.wind,
+            "wind_d": self.wind_d,
             **{g: self.groups.get(g, self.default) for g in SENSOR_GROUPS},
         }
 
 
 def parse_sharing(table: Mapping[str, Any] | None, **overrides: str) -> Sharing:
-    """Sharing rules from a profile's ``[compatibility.sharing]`` table (``default``, ``wind``
-    and sensor-group names as keys) with ``overrides`` (same keys) on top; a bad key or scope
-    raises ``ValueError`` naming it."""
+    """Sharing rules from a profile's ``[compatibility.sharing]`` table (``default``, ``wind``,
+    ``wind_d`` and sensor-group names as keys) with ``overrides`` (same keys) on top, over
+    ``DEFAULT_RULES``; a bad key or scope raises ``ValueError`` naming it."""
     items = {**dict(table or {}), **{k: v for k, v in overrides.items() if v is not None}}
-    default = str(items.pop("default", "campaign"))
-    wind = str(items.pop("wind", "maneuver"))
-    return Sharing({str(k): str(v) for k, v in items.items()}, default=default, wind=wind)
+    top = {k: str(items.pop(k, v)) for k, v in DEFAULT_RULES.items()}
+    return Sharing({str(k): str(v) for k, v in items.items()}, **top)
