@@ -11,13 +11,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 from sqlalchemy import ColumnElement, Float, Integer, Select, Text, and_, cast, func, select
 
 from ftdb.catalog import Catalog, RequestError, superseded_records
-from ftdb.frames import Kind, frame_from_columns
 from ftdb.guards import CONFIG_VALUES, check_choice, check_limit, check_range, unknown
 from ftdb.models import (
     Aircraft,
@@ -28,6 +26,11 @@ from ftdb.models import (
     RunInput,
 )
 from ftdb.vocab import MANEUVER_TYPES
+
+if TYPE_CHECKING:  # pandas (~0.3 s) loads when a query makes its frame, not with the module
+    import pandas as pd
+
+    from ftdb.frames import Kind
 
 SOURCES = ("auto", "sidecar", "manual")
 
@@ -291,6 +294,10 @@ def query_maneuvers(
     with catalog.engine.connect().execution_options(isolation_level="AUTOCOMMIT") as conn:
         filt.check_names(conn)
         rows = conn.execute(stmt).all()
+    import pandas as pd
+
+    from ftdb.frames import frame_from_columns
+
     names = [*COLUMNS, "runs"] if with_runs else list(COLUMNS)
     if not rows:  # as pandas makes it: object columns
         df = pd.DataFrame([], columns=list(COLUMNS))

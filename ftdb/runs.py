@@ -27,10 +27,9 @@ from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 from sqlalchemy import select
 
 import ftdb
@@ -50,6 +49,9 @@ from ftdb.reviews import REVIEW_VERDICTS as REVIEW_VERDICTS  # re-exported
 from ftdb.reviews import add_review as add_review  # re-exported
 from ftdb.reviews import list_reviews, review_status
 from ftdb.store_integrity import StoreIntegrityError
+
+if TYPE_CHECKING:  # pandas loads with the first frame made (the store's reads make them)
+    import pandas as pd
 
 
 @cache
@@ -108,6 +110,8 @@ class ManeuverData:
             if fastest is None:
                 raise CatalogError(f"maneuver {self.maneuver_id} has no samples")
             t = fastest.index.to_numpy()
+        import pandas as pd
+
         out = {}
         for n in names:
             tn, vn = self.channel(n)
