@@ -13,12 +13,16 @@ Figures per set and shared parameter: scatter / mean reported SE over the seeds 
 0.7-1.5), |mean - truth| / SE of the mean (bias, < 3), the fraction of seeds whose estimate
 lies within 2 SE of the truth (coverage, >= 0.9; 0.95 for a calibrated Gaussian bound),
 and the median ratio of the joint SE to the best single maneuver's (the default single
-check, identifiability rule on; target <= 0.5). 6-DOF part: the demo's light sortie
-(ftdb.sim, the calm light-aircraft sortie, 14 maneuvers) flown with the ``large`` errors on the
-demo sensors, checked against the effective truth of tests/test_compat_maneuvers.py
-(attitude biases go into the accelerometer biases): the largest |estimate - truth| / SE
-(target <= 2) and the SE ratio to the best single maneuver, over all 14 maneuvers and
-without those the consistency test names. Speed: a 1-hour record's twenty
+check, identifiability rule on; like with like: ``JointResult.single_fit_std_error``; target
+<= 0.5). 6-DOF part: the demo's calm sorties FTL-001 and FTJ-001 (ftdb.sim.demo.plans(),
+every maneuver) flown with the ``large`` errors of tests/test_compat_large_errors.py on the
+demo sensors, fitted with the default free set (attitude biases estimated by the joint fit,
+vertical wind fixed at its true 0), with the profile's sharing rules (horizontal wind per
+flight) and with the library default (per maneuver): the largest |estimate - truth| / SE
+against the injected errors and the constant wind (target <= 2), the largest ratio of a
+joint SE to the best single maneuver's (target <= 0.5; it is sqrt of the best maneuver's
+information share, so the shares are listed), and the maneuvers the consistency test
+names. Speed: a 1-hour record's twenty
 30-s maneuvers (50 Hz), CPU time of the joint fit (target <= 20 s) against the sum of the
 twenty single fits (ratio <= 1.2), medians of three.
 
@@ -77,14 +81,25 @@ def flight(seed: int, errors: dict[str, float], n: int = 8, duration: float = 20
     return out
 
 
-def _best_single(maneuvers, config) -> dict[str, float]:
-    best: dict[str, float] = {}
+def _best_single(maneuvers, config) -> dict[str, tuple[float, float]]:
+    """Per sensor parameter the smallest single-check standard error and that maneuver's
+    mean pitch attitude [rad] (for ``JointResult.single_fit_std_error``)."""
+    best: dict[str, tuple[float, float]] = {}
     for m in maneuvers:
         res = reconstruct(m.t, m.channels, config=config)
+        theta = float(np.nanmean(m.channels["theta"]))
         for p in res.parameters:
-            if p.free and p.channel is not None and np.isfinite(p.std_error):
-                best[p.name] = min(best.get(p.name, np.inf), p.std_error)
+            ok = p.free and p.channel is not None and np.isfinite(p.std_error)
+            if ok and p.std_error < best.get(p.name, (np.inf, 0.0))[0]:
+                best[p.name] = (p.std_error, theta)
     return best
+
+
+def _ratios(res, best) -> dict[str, float]:
+    """Joint SE / best single SE, like with like (the single checks' ax, ay and alpha biases
+    hold the attitude biases the joint fit estimates apart)."""
+    return {p.name: res.single_fit_std_error(p.name, best[p.name][1], p.key) / best[p.name][0]
+            for p in res.shared if p.free and p.name in best}  # fmt: skip
 
 
 def monte_carlo(seeds: int) -> list[dict]:
@@ -96,11 +111,11 @@ def monte_carlo(seeds: int) -> list[dict]:
         for seed in range(seeds):
             ms = flight(seed, errors)
             res = fit_joint(ms, config=config)
-            best = _best_single(ms, config)
+            rs = _ratios(res, _best_single(ms, config))
             for p in res.shared:
                 est.setdefault(p.name, []).append((p.value, p.std_error))
-                if p.name in best:
-                    ratios.setdefault(p.name, []).append(p.std_error / best[p.name])
+                if p.name in rs:
+                    ratios.setdefault(p.name, []).append(rs[p.name])
         for name, rows in est.items():
             v, se = np.array(rows).T
             truth = _truth(name, errors)
@@ -121,48 +136,65 @@ def monte_carlo(seeds: int) -> list[dict]:
     return figs
 
 
+SORTIES = {0: "FTL-001", 2: "FTJ-001"}  # calm-air sorties of ftdb.sim.demo.plans()
+
+
+def _sortie_truth(errors: dict, name: str) -> float:
+    """The injected error of parameter ``name`` (attitude biases estimated, wind_d fixed at
+    its true 0: no effective shifts)."""
+    channel, kind = name.rsplit("_", 1)
+    src = {"alpha": "alpha_vane", "beta": "beta_vane"}.get(channel, channel)
+    return float(errors.get(src, {}).get(kind, 1.0 if kind == "scale" else 0.0))
+
+
 def sortie_figures() -> list[dict]:
-    """The 6-DOF demo sortie with large errors against the effective truth: all maneuvers,
-    and without those the consistency test names (the remedy its warn gives)."""
+    """The calm 6-DOF demo sorties flown with large errors on the demo sensors: every
+    maneuver, the profile's sharing rules (horizontal wind per flight) and the library
+    default (per maneuver); |estimate - truth| / SE, SE against the best single maneuver
+    (like with like), each parameter's largest information share and the maneuvers the
+    consistency test names."""
+    from ftdb.sim.demo import plans
+    from ingest.compatibility.sharing import Sharing, parse_sharing
     from ingest.compatibility.step import config_from_profile
     from ingest.profiles import builtin_profiles, load_profile
     from tests.test_compat_large_errors import LARGE, fly_maneuvers
-    from tests.test_compat_maneuvers import _effective_truth
 
-    errors, maneuvers, name = fly_maneuvers(LARGE, quick=False)
-    config = config_from_profile(load_profile(builtin_profiles()[name]))
-    items = [JointManeuver(t, ch, ManeuverKey(i + 1, 1, 1, label=f"{kind} {i + 1}"))
-             for i, (kind, t, ch) in enumerate(maneuvers)]  # fmt: skip
-    best = _best_single(items, config)
-    allch = {k: np.concatenate([ch[k] for _, _, ch in maneuvers])
-             for k in ("theta", "alpha_vane", "beta_vane", "vtas", "vn")}  # fmt: skip
-
-    class _Free:  # the joint fit frees wind_d per maneuver and every air-data scale factor
-        parameters = [type("P", (), {"name": n, "free": True})() for n in
-                      ("wind_d", "alpha_scale", "beta_scale", "vtas_scale")]  # fmt: skip
-
-    truth = _effective_truth(_Free, errors, allch)
     figs = []
-    res = fit_joint(items, config=config)
-    odd = sorted({lab for g in res.groups for lab, _, _, p in g.consistency if p < 1e-3})
-    for what, fit in (
-        ("all maneuvers", res),
-        (
-            "inconsistent left out",
-            fit_joint([m for m in items if m.key.label not in odd], config=config),
-        ),
-    ):
-        zs = {p.name: abs(p.value - truth[p.name]) / p.std_error for p in fit.shared if p.free}
-        worst = max(zs, key=zs.get)
-        ratio = statistics.median(p.std_error / best[p.name] for p in fit.shared
-                                  if p.name in best)  # fmt: skip
-        figs += [
-            figure(f"6-DOF large errors, {what}: max |estimate - truth| / SE", zs[worst], "1",
-                   None, "<= 2", zs[worst] <= 2.0, parameter=worst, left_out=odd,
-                   z={k: round(v, 2) for k, v in zs.items()}),
-            figure(f"6-DOF large errors, {what}: median SE joint / best single", ratio, "1",
-                   1.0, "<= 0.5", ratio <= 0.5, maneuvers=len(fit.maneuvers)),
-        ]  # fmt: skip
+    for index, sortie in SORTIES.items():
+        errors, maneuvers, name = fly_maneuvers(LARGE, quick=False, sortie=index)
+        prof = load_profile(builtin_profiles()[name])
+        config = config_from_profile(prof)
+        wind = plans()[index][1].wind
+        items = [JointManeuver(t, ch, ManeuverKey(i + 1, 1, 1, label=f"{kind} {i + 1}"))
+                 for i, (kind, t, ch) in enumerate(maneuvers)]  # fmt: skip
+        best = _best_single(items, config)
+        rules = {"profile rules": parse_sharing(dict(prof.compatibility).get("sharing")),
+                 "wind per maneuver": Sharing()}  # fmt: skip
+        for what, sharing in rules.items():
+            t0 = time.process_time()
+            res = fit_joint(items, config=config, sharing=sharing)
+            cpu = time.process_time() - t0
+            truth = {p.name: _sortie_truth(errors, p.name) for p in res.shared}
+            truth.update({w: v for w, v in zip(("wind_n", "wind_e"), wind, strict=False)})
+            zs = {p.name: abs(p.value - truth[p.name]) / p.std_error
+                  for p in res.shared if p.free}  # fmt: skip
+            worst = max(zs, key=zs.get)
+            rs = _ratios(res, best)
+            shares = {p.name: round(max(p.information.values()), 2)
+                      for p in res.shared if p.free and p.information}  # fmt: skip
+            odd = sorted({f"{g.group}: {lab}" for g in res.groups
+                          for lab, _, _, p in g.consistency if p < 1e-3})  # fmt: skip
+            pre = f"6-DOF {sortie} large errors, {what}"
+            figs += [
+                figure(f"{pre}: max |estimate - truth| / SE", zs[worst], "1", None, "<= 2",
+                       zs[worst] <= 2.0, parameter=worst, converged=res.converged,
+                       iterations=res.iterations, cpu_s=round(cpu, 2), inconsistent=odd,
+                       z={k: round(v, 2) for k, v in zs.items()}),
+                figure(f"{pre}: max SE joint / best single", max(rs.values()), "1", 1.0,
+                       "<= 0.5", max(rs.values()) <= 0.5, maneuvers=len(items),
+                       median=round(statistics.median(rs.values()), 3),
+                       ratio={k: round(v, 2) for k, v in rs.items()}, max_share=shares),
+            ]  # fmt: skip
     return figs
 
 

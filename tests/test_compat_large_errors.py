@@ -52,11 +52,12 @@ LARGE = {
 }
 
 
-def fly_maneuvers(errors: dict[str, ChannelError], *, quick: bool = True):
-    """The demo's calm light-aircraft sortie (quick: 3 maneuvers, else 14) flown with the demo
-    sensors and ``errors`` over theirs: (truth errors, [(maneuver type, t, channels)], the
-    aircraft name); channels read as ingest reads them (GNSS interpolated)."""
-    name, plan, turbulence = plans(quick=quick)[0]
+def fly_maneuvers(errors: dict[str, ChannelError], *, quick: bool = True, sortie: int = 0):
+    """Demo sortie ``sortie`` of ``plans(quick)`` (0: the calm light-aircraft sortie, quick: 3
+    maneuvers, else FTL-001) flown with the demo sensors and ``errors`` over theirs: (truth
+    errors, [(maneuver type, t, channels)], the aircraft name); channels read as ingest reads
+    them (GNSS interpolated)."""
+    name, plan, turbulence = plans(quick=quick)[sortie]
     base = demo_sensors(name)
     sensors = dataclasses.replace(base, errors={**base.errors, **errors})
     res = fly_sortie(get_aircraft(name), plan, seed=0, turbulence=turbulence, sensors=sensors)
