@@ -23,6 +23,7 @@ import os
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -41,8 +42,6 @@ LATERAL = ("dutch_roll", "aileron_roll")
 
 def fly(root: Path, quick: bool) -> dict[str, float]:
     """Write the aircraft files and the two sorties (in parallel); seconds per flight."""
-    from concurrent.futures import ProcessPoolExecutor
-
     from ftdb.sim import demo
 
     demo.write_aircraft(root)
@@ -72,11 +71,39 @@ def plan_runs(cat: Any, aircraft: str) -> list[tuple[str, list[int], float]]:
     return runs
 
 
+def analyse(settings: Any, job: tuple[str, str, list[int], float]) -> tuple[int | None, Any]:
+    """One output-error run in a worker process: (run id, its warnings), or (None, the error)."""
+    from analysis.jobs.derivatives import run_derivatives
+    from ftdb.catalog import Catalog
+
+    _, model, ids, _ = job
+    cat = Catalog(settings)
+    try:
+        res = run_derivatives(cat, ids, model=model, method="oe")
+    except Exception as exc:  # noqa: BLE001 - reported, the benchmark goes on
+        return None, str(exc)
+    finally:
+        cat.close()
+    return res.run_id, list(res.warnings)
+
+
+def flight_conditions(tables: Any) -> list[dict[str, float]]:
+    """The distinct flight conditions (mean alpha [rad], Mach) of the derivative estimates."""
+    import numpy as np
+
+    from analysis.aero.fit import condition_groups
+
+    pts = [p for p in tables.points if p["parameter"] not in ("CD0", "k")]
+    x = np.array([[p[a] for a in tables.grid.axes] for p in pts])
+    groups = condition_groups(tables.grid, x)
+    return [{a: round(float(x[groups == g, d].mean()), 4) for d, a in enumerate(tables.grid.axes)}
+            for g in np.unique(groups)]  # fmt: skip
+
+
 def run_all(root: Path, quick: bool) -> dict[str, Any]:
     """The whole path; returns what the figures need."""
     from analysis.aero.accuracy import estimate_check, truth_check
     from analysis.jobs.aero import build_database, load_database
-    from analysis.jobs.derivatives import run_derivatives
     from ftdb.catalog import Catalog
     from ftdb.reviews import add_review
     from ftdb.settings import load_settings
@@ -100,17 +127,21 @@ def run_all(root: Path, quick: bool) -> dict[str, Any]:
     t_ingest = time.perf_counter()
     add_user(cat, REVIEWER, "reviewer")
     out: dict[str, Any] = {"aircraft": {}, "simulate_s": sim_s}
+    planned = {ac: plan_runs(cat, ac) for ac in FLIGHTS.values()}
+    jobs = [(ac, model, ids, mach) for ac, items in planned.items() for model, ids, mach in items]
+    with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+        done = list(pool.map(analyse, [cat.settings] * len(jobs), jobs))
     for aircraft in FLIGHTS.values():
         runs, failures = [], []
-        for model, ids, mach in plan_runs(cat, aircraft):
-            try:
-                res = run_derivatives(cat, ids, model=model, method="oe")
-            except Exception as exc:  # noqa: BLE001 - reported, the benchmark goes on
-                failures.append(f"{model} {ids}: {exc}")
+        for (ac, model, ids, mach), (run_id, outcome) in zip(jobs, done, strict=True):
+            if ac != aircraft:
                 continue
-            add_review(cat, res.run_id, "accepted", "aero benchmark", user=REVIEWER)
-            runs.append({"run": res.run_id, "model": model, "maneuvers": ids, "mach": mach,
-                         "warnings": list(res.warnings)})  # fmt: skip
+            if run_id is None:
+                failures.append(f"{model} {ids}: {outcome}")
+                continue
+            add_review(cat, run_id, "accepted", "aero benchmark", user=REVIEWER)
+            runs.append({"run": run_id, "model": model, "maneuvers": ids, "mach": mach,
+                         "warnings": outcome})  # fmt: skip
         summary = build_database(cat, aircraft, configuration=CONFIG)
         _, tables = load_database(cat, aircraft, configuration=CONFIG)
 
@@ -118,7 +149,7 @@ def run_all(root: Path, quick: bool) -> dict[str, Any]:
             return aero_truth(_ac, CONFIG, **cond)
 
         check = truth_check(tables, truth)
-        conditions = sorted({(round(p["alpha"], 4), round(p["mach"], 3)) for p in tables.points})
+        conditions = flight_conditions(tables)
         out["aircraft"][aircraft] = {
             "runs": runs, "failures": failures, "conditions": conditions,
             "warnings": summary["warnings"], "check": check,

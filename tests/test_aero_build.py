@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from analysis.aero.accuracy import truth_check
 from analysis.jobs.aero import accepted_estimates, build_database, load_database
 from ftdb.catalog import Catalog, RequestError
 from ftdb.reviews import add_review
@@ -55,6 +56,23 @@ def test_tabulated_derivatives_keep_the_estimates_consistency_with_truth(built) 
     assert not bad, (bad, table_z)
 
 
+@pytest.mark.xfail(
+    strict=True,
+    reason="estimates biased beyond their bounds (docs/aero.md, "
+    "Accuracy): CLa, Cma, CYb, Cnb; strict, so it fails once they are not",
+)
+def test_every_tabulated_derivative_is_within_2_se_of_truth(built) -> None:
+    """Issue 19's done-when in full: every node with flight data within 2 table SE of the
+    simulator's truth, every node without it the prediction (analysis.aero.accuracy)."""
+    st, cat, _ = built
+    _, tables = load_database(cat, AIRCRAFT)
+    check = truth_check(tables, lambda **_: truth_clean(st))
+    assert check["n_prior_equal"] == check["n_prior_nodes"] > 0
+    worst = {n: round(c["max_abs_z"], 1) for n, c in check["coefficients"].items()
+             if c["max_abs_z"] > 2.0}  # fmt: skip
+    assert check["n_flight_nodes"] > 0 and not worst, worst
+
+
 def test_without_flight_data_the_table_is_the_prediction(built) -> None:
     _, cat, _ = built
     _, tables = load_database(cat, AIRCRAFT)
@@ -63,6 +81,9 @@ def test_without_flight_data_the_table_is_the_prediction(built) -> None:
     for name in ("CLq", "Cmadot", "CYp", "Clda"):  # no accepted estimate of these
         c = tables.coefficients[name]
         assert np.all(c.value == predicted[name]) and np.all(c.n_points == 0), name
+    st = built[0]
+    check = truth_check(tables, lambda **_: truth_clean(st))
+    assert check["n_prior_equal"] == check["n_prior_nodes"] > 0
     cma = tables.coefficients["Cma"]
     empty = cma.n_points == 0
     assert empty.any() and (~empty).any()

@@ -143,18 +143,25 @@ class Scatter:
                 for k, v in self.__dict__.items()}  # fmt: skip
 
 
+def condition_groups(grid: Grid, coords: np.ndarray) -> np.ndarray:
+    """A label per point: points linked by steps within REPEAT_TOLERANCE of the breakpoint
+    spacing on every axis share one (one flight condition)."""
+    x = np.atleast_2d(np.asarray(coords, float))
+    tol = REPEAT_TOLERANCE * np.array([np.mean(np.diff(bp)) for bp in grid.breakpoints])
+    group = np.arange(len(x))
+    for i in range(len(x)):  # single linkage
+        near = np.flatnonzero(np.all(np.abs(x - x[i]) <= tol, axis=1))
+        group[np.isin(group, group[near])] = group[i]
+    return group
+
+
 def repeat_scatter(grid: Grid, coords: np.ndarray, values: np.ndarray,
                    std_errors: np.ndarray) -> Scatter:  # fmt: skip
     """Scatter of the repeats among the estimates (module docstring, "Repeats")."""
     from scipy.stats import chi2 as chi2_dist
 
-    x = np.atleast_2d(np.asarray(coords, float))
     y, s = np.asarray(values, float), np.asarray(std_errors, float)
-    tol = REPEAT_TOLERANCE * np.array([np.mean(np.diff(bp)) for bp in grid.breakpoints])
-    group = np.arange(len(y))
-    for i in range(len(y)):  # link every pair within the tolerance (single linkage)
-        near = np.flatnonzero(np.all(np.abs(x - x[i]) <= tol, axis=1))
-        group[np.isin(group, group[near])] = group[i]
+    group = condition_groups(grid, coords)
     chi2, dof, n_groups = 0.0, 0, 0
     for g in np.unique(group):
         sel = group == g
