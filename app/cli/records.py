@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import typer
 
 from app.cli.common import (
@@ -155,9 +157,10 @@ def compat(
         [],
         "--share",
         help="With --joint: GROUP=SCOPE over the profile's [compatibility.sharing], e.g. "
-        "vanes=flight, accelerometers=record, wind=maneuver (groups vanes, airspeed, "
-        "accelerometers, gyros, attitude, altitude; scopes campaign, flight, record, "
-        "maneuver). Repeatable.",
+        "vanes=flight, accelerometers=record, wind=maneuver, wind_d=flight (groups vanes, "
+        "airspeed, accelerometers, gyros, attitude, altitude; scopes campaign, flight, "
+        "record, maneuver, fixed; wind (horizontal) and wind_d: maneuver, record, flight, "
+        "fixed; default wind_d=fixed). Repeatable.",
     ),
     whole: bool = typer.Option(
         False, "--whole", help="One fit over the whole record, in windows (see --window)."
@@ -202,7 +205,7 @@ def compat(
     reconstructed time histories (the analyses then apply the corrections). With --joint,
     one fit over several maneuvers, records, a flight or a campaign (its corrections then
     take precedence)."""
-    from ingest.compatibility import CompatibilityError, run_on_record
+    from ingest.compatibility import run_on_record
 
     record_ids = list(record_ids or [])
     if joint:
@@ -216,17 +219,11 @@ def compat(
     if len(record_ids) != 1:
         raise CliError("give one record id (several records: add --joint)")
     record_id = record_ids[0]
-    try:
-        res = run_on_record(
-            open_catalog(), record_id, maneuver_ids=_ids(maneuvers), whole_record=whole,
-            window_s=window, free=split_names(free), fixed=_fixed(fix),
-            settings=parse_key_values(settings, "--set"), profile=profile, priors=priors,
-        )  # fmt: skip
-    except CompatibilityError as exc:
-        raise CliError(str(exc)) from exc
-    if as_json:
-        print_json(res.to_dict())
-        return
+    res = _call(
+        run_on_record, open_catalog(), record_id, maneuver_ids=_ids(maneuvers),
+        whole_record=whole, window_s=window, free=split_names(free), fixed=_fixed(fix),
+        settings=parse_key_values(settings, "--set"), profile=profile, priors=priors,
+    )  # fmt: skip
     with_priors = any(c["figures"].get("priors") for c in res.checks)
     rows = [
         {
@@ -240,24 +237,38 @@ def compat(
         }
         for c in res.checks
     ]
-    emit(rows, False, title=f"record {record_id}: compatibility")
     params = [
-        {
-            "check": c["id"],
-            "parameter": p["name"],
-            "value": p["value"],
-            "std error": p["std_error"],
-            "unit": p["unit"],
-            "free": p["free"],
-        }
+        {"check": c["id"], "parameter": p["name"], "value": p["value"],
+         "std error": p["std_error"], "unit": p["unit"], "free": p["free"]}
         for c in res.checks
         for p in c["figures"].get("parameters", [])
         if p.get("channel")
-    ]
+    ]  # fmt: skip
+    _report(res, as_json, rows, f"record {record_id}: compatibility", params, res.notes)
+
+
+def _call(fn: Any, *args: Any, **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)``, a ``CompatibilityError`` as a one-line CLI error."""
+    from ingest.compatibility import CompatibilityError
+
+    try:
+        return fn(*args, **kwargs)
+    except CompatibilityError as exc:
+        raise CliError(str(exc)) from exc
+
+
+def _report(
+    res: Any, as_json: bool, rows: list[dict], title: str, params: list[dict], notes: Any
+) -> None:
+    """Print a compatibility run: its JSON, or the checks, the sensor errors and notes."""
+    if as_json:
+        print_json(res.to_dict())
+        return
+    emit(rows, False, title=title)
     if params:
         emit(params, False, title="sensor errors (measured = scale * true + bias; SI)")
-    for note in res.notes:
-        typer.echo(f"note: {note}")
+    for line in notes:
+        typer.echo(f"note: {line}")
 
 
 def _compat_joint(
@@ -273,30 +284,22 @@ def _compat_joint(
     as_json: bool,
 ) -> None:
     """`ftdb records compat --joint`: the joint fit and its per-group results."""
-    from ingest.compatibility import CompatibilityError
     from ingest.compatibility.joint_step import run_joint
 
     if record_ids and maneuver_ids:
         raise CliError("--joint: give records or --maneuvers, not both")
-    try:
-        res = run_joint(
-            open_catalog(), record_ids=record_ids, maneuver_ids=maneuver_ids or (),
-            flight=flight, campaign=campaign, free=split_names(free), fixed=_fixed(fix),
-            settings=parse_key_values(settings, "--set"), profile=profile,
-            sharing=parse_key_values(share, "--share"),
-        )  # fmt: skip
-    except CompatibilityError as exc:
-        raise CliError(str(exc)) from exc
-    if as_json:
-        print_json(res.to_dict())
-        return
+    res = _call(
+        run_joint, open_catalog(), record_ids=record_ids, maneuver_ids=maneuver_ids or (),
+        flight=flight, campaign=campaign, free=split_names(free), fixed=_fixed(fix),
+        settings=parse_key_values(settings, "--set"), profile=profile,
+        sharing=parse_key_values(share, "--share"),
+    )  # fmt: skip
     rows = [
         {"check": c["id"], "group": c["group"], "key": c["key"], "verdict": c["verdict"],
          "maneuvers": len(c["figures"].get("maneuvers") or []), "message": c["message"]}
         for c in res.checks
     ]  # fmt: skip
     title = f"joint compatibility: {len(res.maneuvers)} maneuvers of records "
-    emit(rows, False, title=title + ", ".join(map(str, res.records)))
     params = [
         {
             "group": c["group"], "key": p["key"], "parameter": p["name"], "value": p["value"],
@@ -306,10 +309,8 @@ def _compat_joint(
         for c in res.checks
         for p in c["figures"].get("parameters", [])
     ]  # fmt: skip
-    if params:
-        emit(params, False, title="sensor errors (measured = scale * true + bias; SI)")
-    for line in (*res.skipped, *res.notes):
-        typer.echo(f"note: {line}")
+    _report(res, as_json, rows, title + ", ".join(map(str, res.records)), params,
+            (*res.skipped, *res.notes))  # fmt: skip
 
 
 def _fixed(text: str | None) -> dict[str, float]:
