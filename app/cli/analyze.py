@@ -345,6 +345,23 @@ def _plugins(plugin: list[str] | None) -> list[str]:
     return list(plugin or [])
 
 
+def _prepare(
+    maneuvers: str, method: str, model: str, plugin: list[str] | None, force: bool
+) -> tuple[Any, list[str]]:
+    """The request checks of both derivatives commands, in order: method and model names,
+    the catalog, the model against the maneuvers (unless ``force``), the jobs' methods, the
+    plugins (imported); returns (catalog, plugin modules)."""
+    _precheck(method, model, plugin)
+    cat = open_catalog()
+    if not force:
+        _model_fits(cat, maneuvers, model)
+    from analysis.jobs.derivatives import METHODS
+
+    if method not in METHODS:
+        raise UsageError(f"--method must be one of {', '.join(METHODS)}, not {method!r}")
+    return cat, _plugins(plugin)
+
+
 @app.command("derivatives")
 def derivatives(
     maneuvers: str = MANEUVERS_OPTION,
@@ -381,16 +398,10 @@ def derivatives(
     fit quality, modal characteristics (MIL-F-8785C levels) and, in the store, the measured and
     model time histories with residuals."""
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
-    _precheck(method, model, plugin)
-    cat = open_catalog()
-    if not force:
-        _model_fits(cat, maneuvers, model)
+    cat, _ = _prepare(maneuvers, method, model, plugin, force)
     from analysis.estimation import EstimationError
-    from analysis.jobs.derivatives import METHODS, check_derivatives, run_derivatives
+    from analysis.jobs.derivatives import check_derivatives, run_derivatives
 
-    if method not in METHODS:
-        raise UsageError(f"--method must be one of {', '.join(METHODS)}, not {method!r}")
-    _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     line = IterationLine(f"{model} ({method})", enabled=not as_json and not check)
     extra = {"progress": line} if line.active else {}
@@ -480,17 +491,10 @@ def batch(
     maneuver is recorded as a failed run with its error."""
 
     ctl = _controls(start, x0, max_iter, tol, gain, interpolation, noise, force)
-    _precheck(method, model, plugin)
-    cat = open_catalog()
-    if not force:
-        _model_fits(cat, maneuvers, model)
+    cat, plugins = _prepare(maneuvers, method, model, plugin, force)
     from analysis.estimation import EstimationError
     from analysis.jobs.batch import run_batch
-    from analysis.jobs.derivatives import METHODS
 
-    if method not in METHODS:
-        raise UsageError(f"--method must be one of {', '.join(METHODS)}, not {method!r}")
-    plugins = _plugins(plugin)
     opts = _job_options(model, biases, absent, fix, outputs, corrected, no_compat, moment_biases)
     kw = dict(model=model, method=method, workers=workers, scheduler=scheduler, plugins=plugins,
               **opts, **ctl)  # fmt: skip
