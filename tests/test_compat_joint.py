@@ -15,10 +15,15 @@ import numpy as np
 import pytest
 
 from ingest.compatibility import CompatibilityConfig, reconstruct
-from ingest.compatibility.estimator import _information, _Problem
+from ingest.compatibility.estimator import Problem, information_matrix
 from ingest.compatibility.joint import JointManeuver, fit_joint
-from ingest.compatibility.joint_solver import Block, _step
-from ingest.compatibility.reconstruct import _setup, _start_locals, sensor_start, window_segment
+from ingest.compatibility.joint_solver import Block, damped_step
+from ingest.compatibility.reconstruct import (
+    sensor_start,
+    setup_maneuver,
+    start_locals,
+    window_segment,
+)
 from ingest.compatibility.sharing import ManeuverKey, Sharing, parse_sharing
 from ingest.compatibility.synthetic import kinematic_flight
 
@@ -90,13 +95,13 @@ def test_block_step_equals_dense_solve(six):
     own = ("u0", "v0", "w0", "phi0", "theta0", "psi0", "h0", "wind_n", "wind_e", "wind_d")
     blocks, lin = [], []
     for m in six[:3]:
-        p = _setup(m.t, m.channels, cfg)
+        p = setup_maneuver(m.t, m.channels, cfg)
         seg = window_segment(p, slice(None), cfg)
-        start = {**sensor_start(cfg), **_start_locals(seg.outputs, sensor_start(cfg), {})}
-        prob = _Problem([seg], [start], shared, own, cfg.geometry, cfg.gravity)
+        start = {**sensor_start(cfg), **start_locals(seg.outputs, sensor_start(cfg), {})}
+        prob = Problem([seg], [start], shared, own, cfg.geometry, cfg.gravity)
         blocks.append(Block(prob, np.arange(len(shared))))
         rvar = {o: 1.0 for o in seg.outputs}
-        a, g, _ = _information(prob, prob.initial_vector(), rvar)
+        a, g, _ = information_matrix(prob, prob.initial_vector(), rvar)
         lin.append((a, g))
     ns, nl = len(shared), len(own)
     size = ns + 3 * nl
@@ -106,7 +111,7 @@ def test_block_step_equals_dense_solve(six):
         m_full[np.ix_(idx, idx)] += a
         g_full[idx] += g
     dense = np.linalg.solve(m_full, g_full)
-    step_s, steps_l, _ = _step(blocks, lin, ns, 0.0)
+    step_s, steps_l, _ = damped_step(blocks, lin, ns, 0.0)
     block = np.concatenate([step_s, *steps_l])
     assert np.allclose(block, dense, rtol=1e-6, atol=1e-9 * np.abs(dense).max())
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from ingest.compatibility import CompatibilityConfig, CompatibilityError, reconstruct
-from ingest.compatibility.step import _coerce_settings, config_from_profile
+from ingest.compatibility.step import coerce_settings, config_from_profile
 from ingest.compatibility.synthetic import kinematic_flight
 
 ERRORS = {"alpha_bias": 0.02, "beta_bias": -0.015, "q_bias": 0.002, "az_bias": 0.1}
@@ -73,8 +73,6 @@ def test_initial_states_first_sample(calm):
         assert not p[name].free
     assert abs(p["phi0"].value - calm.true["phi"][0]) < 0.01
     assert np.isclose(p["u0"].value, calm.true["vtas"][0] * np.cos(calm.true["alpha"][0]), atol=2)
-    assert _coerce_settings({"initial_states": "first_sample"}) == {
-        "initial_states": "first_sample"
-    }
+    assert coerce_settings({"initial_states": "first_sample"}) == {"initial_states": "first_sample"}
     with pytest.raises(CompatibilityError, match="initial_states"):
-        _coerce_settings({"initial_states": "guess"})
+        coerce_settings({"initial_states": "guess"})

@@ -28,7 +28,22 @@ from .kinematics import (
 )
 from .parameters import PARAMETERS
 
-__all__ = ["OutputErrorFit", "fit_output_error"]
+__all__ = [
+    "OutputErrorFit",
+    "Problem",
+    "check_identifiable",
+    "consider_share",
+    "extended_problem",
+    "fit_output_error",
+    "gram_matrix",
+    "information_matrix",
+    "output_noise_variance",
+    "output_residual",
+    "output_residuals",
+    "residual_correlation_information",
+    "scaled_input_gradients",
+    "weighted_cost",
+]
 
 ANGLE_WRAPPED = frozenset({"psi"})
 # Parameters that act on one output only, y = K s + b, and not on the states.
@@ -76,12 +91,12 @@ class OutputErrorFit:
     considered: Mapping[str, float] | None = None
 
 
-def _residual(name: str, z: np.ndarray, y: np.ndarray) -> np.ndarray:
+def output_residual(name: str, z: np.ndarray, y: np.ndarray) -> np.ndarray:
     d = z - y
     return wrap_angle(d) if name in ANGLE_WRAPPED else d
 
 
-class _Problem:
+class Problem:
     def __init__(
         self,
         segments: Sequence[SegmentData],
@@ -177,20 +192,20 @@ def _output_order(name: str) -> int:
     return order.index(name) if name in order else len(order)
 
 
-def _residuals(prob: _Problem, x: np.ndarray) -> list[dict[str, np.ndarray]]:
+def output_residuals(prob: Problem, x: np.ndarray) -> list[dict[str, np.ndarray]]:
     out = []
     for k, seg in enumerate(prob.segments):
         y, _ = prob.evaluate(x, k, sensitivities=False)
         out.append(
             {
-                n: np.where(prob.masks[k][n], _residual(n, seg.outputs[n], y[n]), 0.0)
+                n: np.where(prob.masks[k][n], output_residual(n, seg.outputs[n], y[n]), 0.0)
                 for n in seg.outputs
             }
         )
     return out
 
 
-def _noise_variance(prob: _Problem, res: list[dict[str, np.ndarray]]) -> dict[str, float]:
+def output_noise_variance(prob: Problem, res: list[dict[str, np.ndarray]]) -> dict[str, float]:
     r = {}
     for n in prob.outputs:
         ss = sum(float(np.sum(v[n] ** 2)) for v in res if n in v)
@@ -198,11 +213,11 @@ def _noise_variance(prob: _Problem, res: list[dict[str, np.ndarray]]) -> dict[st
     return r
 
 
-def _weighted_cost(res: list[dict[str, np.ndarray]], rvar: Mapping[str, float]) -> float:
+def weighted_cost(res: list[dict[str, np.ndarray]], rvar: Mapping[str, float]) -> float:
     return 0.5 * sum(float(np.sum(v**2)) / rvar[n] for seg in res for n, v in seg.items())
 
 
-def _gram(a: np.ndarray, block: int = 256) -> np.ndarray:
+def gram_matrix(a: np.ndarray, block: int = 256) -> np.ndarray:
     """a' a for a tall (K, P) array, as a sum of products of row blocks: each block product is
     below OpenBLAS' threading threshold. One threaded product costs 3-5 times the CPU time of
     the whole fit on a loaded 2-core machine (the threads spin), per-output einsums 5 times
@@ -213,8 +228,8 @@ def _gram(a: np.ndarray, block: int = 256) -> np.ndarray:
     return np.matmul(head.transpose(0, 2, 1), head).sum(axis=0) + tail.T @ tail
 
 
-def _information(
-    prob: _Problem, x: np.ndarray, rvar: Mapping[str, float], evaluations: list | None = None
+def information_matrix(
+    prob: Problem, x: np.ndarray, rvar: Mapping[str, float], evaluations: list | None = None
 ) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
     """Fisher information M, gradient g = sum S' R^-1 v, and the residuals at x; the outputs
     and sensitivities of each window are appended to ``evaluations`` when given."""
@@ -231,13 +246,13 @@ def _information(
         ws, vs = [], []
         for n in seg.outputs:
             mask = prob.masks[k][n]
-            v = np.where(mask, _residual(n, seg.outputs[n], y[n]), 0.0)
+            v = np.where(mask, output_residual(n, seg.outputs[n], y[n]), 0.0)
             rk[n] = v
             scale = 1.0 / np.sqrt(rvar[n])
             ws.append(sens[n][mask] * scale)
             vs.append(v[mask] * scale)
         w_all = np.concatenate(ws)  # W = R^-1/2 S, all outputs stacked
-        m[np.ix_(idx, idx)] += _gram(w_all)
+        m[np.ix_(idx, idx)] += gram_matrix(w_all)
         g[idx] += np.einsum("ki,k->i", w_all, np.concatenate(vs))
         res.append(rk)
     return m, g, res
@@ -265,8 +280,8 @@ def lagged_information(v: np.ndarray, w: np.ndarray, max_lag: int) -> np.ndarray
     return 0.5 * (c + c.T)
 
 
-def _residual_correlation_information(
-    prob: _Problem, x: np.ndarray, rvar: Mapping[str, float], max_lag_fraction: float
+def residual_correlation_information(
+    prob: Problem, x: np.ndarray, rvar: Mapping[str, float], max_lag_fraction: float
 ) -> np.ndarray:
     """C = sum_k w(k) sum_i W(i)' Rvv(k) W(i-k), W = R^-1 S, with the residual auto- and
     cross-correlations Rvv(k) estimated from the residuals and a Bartlett lag window up to
@@ -279,7 +294,10 @@ def _residual_correlation_information(
         names = list(seg.outputs)
         n = len(seg.t)
         v = np.stack(
-            [np.where(prob.masks[k][o], _residual(o, seg.outputs[o], y[o]), 0.0) for o in names]
+            [
+                np.where(prob.masks[k][o], output_residual(o, seg.outputs[o], y[o]), 0.0)
+                for o in names
+            ]
         )  # (ny, N)
         w = np.stack(
             [np.where(prob.masks[k][o][:, None], sens[o], 0.0) / rvar[o] for o in names]
@@ -298,8 +316,8 @@ def input_noise_sigma(x: np.ndarray) -> np.ndarray:
     return 1.4826 * mad / np.sqrt(6.0)
 
 
-def _scaled_input_gradients(
-    prob: _Problem, k: int, vals: Mapping[str, float], weights: Mapping[str, np.ndarray]
+def scaled_input_gradients(
+    prob: Problem, k: int, vals: Mapping[str, float], weights: Mapping[str, np.ndarray]
 ) -> np.ndarray:
     """(P, 6 N) gradients of window k's weighted output changes (weights (P, N) per output)
     with respect to its measured inputs ax..r, each input's column times its noise level
@@ -314,7 +332,7 @@ def _scaled_input_gradients(
 
 
 def _input_noise_covariance(
-    prob: _Problem,
+    prob: Problem,
     x: np.ndarray,
     rvar: Mapping[str, float],
     minv: np.ndarray,
@@ -333,11 +351,11 @@ def _input_noise_covariance(
         weights = {
             o: np.where(prob.masks[k][o], sens[o].T, 0.0) / rvar[o] for o in seg.outputs
         }  # (P_k, N): lambda_o = R^-1 S_o
-        g = _scaled_input_gradients(prob, k, prob.segment_values(x, k), weights)
+        g = scaled_input_gradients(prob, k, prob.segment_values(x, k), weights)
         if gradients is not None:
             gradients.append(g)
         idx = prob.index(k)
-        info[np.ix_(idx, idx)] += _gram(g.T)
+        info[np.ix_(idx, idx)] += gram_matrix(g.T)
     return minv @ info @ minv.T
 
 
@@ -349,7 +367,7 @@ SCALED_OUTPUTS: tuple[str, ...] = ("alpha", "beta", "vtas")
 
 
 def _input_noise_bias(
-    prob: _Problem,
+    prob: Problem,
     x: np.ndarray,
     rvar: Mapping[str, float],
     minv: np.ndarray,
@@ -388,7 +406,7 @@ def _input_noise_bias(
             at = np.unique(np.r_[rows[::BIAS_ROW_STEP], rows[-1]])
             unit = np.zeros((len(at), n))
             unit[np.arange(len(at)), at] = 1.0
-            jc = _scaled_input_gradients(prob, k, vals, {c: unit})  # rows of J_c at ``at``
+            jc = scaled_input_gradients(prob, k, vals, {c: unit})  # rows of J_c at ``at``
             s_c = sens[c][at]
             eps = jc - s_c[:, st] @ a[st]
             per_sample = np.sum(eps * (jc - s_c @ a), axis=1)
@@ -397,9 +415,9 @@ def _input_noise_bias(
     return minv @ e
 
 
-def _extended_problem(
-    prob: _Problem, x: np.ndarray, consider: Mapping[str, float]
-) -> tuple[_Problem, np.ndarray, np.ndarray, list[int], np.ndarray]:
+def extended_problem(
+    prob: Problem, x: np.ndarray, consider: Mapping[str, float]
+) -> tuple[Problem, np.ndarray, np.ndarray, list[int], np.ndarray]:
     """The problem with the consider parameters appended (globals after the free globals,
     locals after the free locals), its vector at x, the positions of the free parameters in
     it, the columns of window k's free parameters in its sensitivities (the same for every
@@ -407,7 +425,7 @@ def _extended_problem(
     cg = tuple(n for n in consider if not PARAMETERS[n].local)
     cl = tuple(n for n in consider if PARAMETERS[n].local)
     start = [prob.segment_values(x, k) for k in range(prob.nseg)]
-    ext = _Problem(prob.segments, start, prob.gf + cg, prob.lf + cl, prob.geometry, prob.gravity)
+    ext = Problem(prob.segments, start, prob.gf + cg, prob.lf + cl, prob.geometry, prob.gravity)
     ng, nl, ngx, nlx = len(prob.gf), len(prob.lf), len(ext.gf), len(ext.lf)
     local = [ngx + k * nlx + np.arange(nl) for k in range(prob.nseg)]
     free = np.concatenate([np.arange(ng), *local]).astype(int)
@@ -417,8 +435,8 @@ def _extended_problem(
     return ext, ext.initial_vector(), free, columns, prior
 
 
-def _consider_share(
-    ext: _Problem, m_ext: np.ndarray, free: np.ndarray, prior: np.ndarray
+def consider_share(
+    ext: Problem, m_ext: np.ndarray, free: np.ndarray, prior: np.ndarray
 ) -> np.ndarray:
     """(M_ff^-1 M_fc) P_c (M_ff^-1 M_fc)': the free estimates' covariance caused by the
     consider parameters' prior variances P_c (diagonal), M_fc the free-consider block of the
@@ -449,7 +467,7 @@ def normalised_inverse(mn: np.ndarray, ridge: float = 1e-10) -> np.ndarray:
     return np.linalg.inv(mn + ridge * np.eye(mn.shape[0]))
 
 
-def _check_identifiable(m: np.ndarray, labels: Sequence[str], max_correlation: float) -> list[str]:
+def check_identifiable(m: np.ndarray, labels: Sequence[str], max_correlation: float) -> list[str]:
     """Raise CompatibilityError for parameters without influence or linearly dependent ones;
     return warnings for strongly correlated pairs."""
     d = np.sqrt(np.diag(m))
@@ -516,14 +534,14 @@ def fit_output_error(
     scale factor by a tenth of a standard error or more (the demo Dutch roll's alpha_scale
     0.13 SE, across its warn threshold), where the second-order expansion is least sure.
     ``consider``: fixed parameters (name -> prior standard deviation) whose uncertainty is
-    added to the free estimates' covariance (``_consider_share``); their sensitivities come
+    added to the free estimates' covariance (``consider_share``); their sensitivities come
     from the same final tangent-model evaluation as the free ones'.
     """
-    prob = _Problem(segments, start, global_free, local_free, geometry, gravity)
+    prob = Problem(segments, start, global_free, local_free, geometry, gravity)
     labels = prob.labels()
     x = prob.initial_vector()
-    res = _residuals(prob, x)
-    rvar = _noise_variance(prob, res)
+    res = output_residuals(prob, x)
+    rvar = output_noise_variance(prob, res)
     lam = 1e-3
     converged = False
     warnings: list[str] = []
@@ -531,10 +549,10 @@ def fit_output_error(
     it = 0
     m = np.eye(prob.size)
     for it in range(1, max_iterations + 1):
-        m, g, res = _information(prob, x, rvar)
+        m, g, res = information_matrix(prob, x, rvar)
         if it == 1:
-            warnings = _check_identifiable(m, labels, max_correlation)
-        cost = _weighted_cost(res, rvar)
+            warnings = check_identifiable(m, labels, max_correlation)
+        cost = weighted_cost(res, rvar)
         d = np.sqrt(np.diag(m))
         mn = m / np.outer(d, d)
         gn = g / d
@@ -543,11 +561,11 @@ def fit_output_error(
             step = np.linalg.solve(mn + lam * np.eye(prob.size), gn) / d
             x_try = x + step
             try:
-                res_try = _residuals(prob, x_try)
+                res_try = output_residuals(prob, x_try)
             except FloatingPointError:
                 lam *= 10.0
                 continue
-            cost_try = _weighted_cost(res_try, rvar)
+            cost_try = weighted_cost(res_try, rvar)
             if np.isfinite(cost_try) and cost_try <= cost:
                 accepted = True
                 break
@@ -557,7 +575,7 @@ def fit_output_error(
             break
         lam = max(lam / 10.0, 1e-9)
         x = x_try
-        rvar_new = _noise_variance(prob, res_try)
+        rvar_new = output_noise_variance(prob, res_try)
         ml_new = 0.5 * sum(prob.nobs[n] * np.log(rvar_new[n]) for n in prob.outputs)
         rvar = rvar_new
         small_step = bool(np.all(np.abs(step) * d < 1e-3))
@@ -570,16 +588,16 @@ def fit_output_error(
     evaluations: list = []
     consider = {n: float(v) for n, v in (consider or {}).items() if n not in prob.gf + prob.lf}
     if consider:
-        ext, x_ext, free, columns, prior = _extended_problem(prob, x, consider)
+        ext, x_ext, free, columns, prior = extended_problem(prob, x, consider)
         ext_eval: list = []
-        m_ext, _, res = _information(ext, x_ext, rvar, ext_eval)
+        m_ext, _, res = information_matrix(ext, x_ext, rvar, ext_eval)
         m = m_ext[np.ix_(free, free)]
         evaluations = [(y, {o: s[:, columns] for o, s in sens.items()}) for y, sens in ext_eval]
     else:
-        m, _, res = _information(prob, x, rvar, evaluations)
+        m, _, res = information_matrix(prob, x, rvar, evaluations)
     cov = np.linalg.inv(m)
     if colored_residuals:
-        c = _residual_correlation_information(prob, x, rvar, max_lag_fraction)
+        c = residual_correlation_information(prob, x, rvar, max_lag_fraction)
         cov = cov @ c @ cov
     if input_noise:
         minv = np.linalg.inv(m)
@@ -591,7 +609,7 @@ def fit_output_error(
     cov_plain = se_plain = None
     if consider:
         cov_plain, se_plain = cov, se
-        cov = cov + _consider_share(ext, m_ext, free, prior)
+        cov = cov + consider_share(ext, m_ext, free, prior)
         se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return OutputErrorFit(
         names=labels,
@@ -609,3 +627,14 @@ def fit_output_error(
         covariance_plain=cov_plain,
         considered=consider or None,
     )
+
+
+# Former private names, still imported by filter_*.py and joint_filter.py (they follow the
+# public names in their own change; requests.md).
+_Problem = Problem
+_residual = output_residual
+_gram = gram_matrix
+_information = information_matrix
+_check_identifiable = check_identifiable
+_consider_share = consider_share
+_extended_problem = extended_problem

@@ -21,11 +21,11 @@ import numpy as np
 
 from .config import CompatibilityConfig
 from .errors import CompatibilityError
-from .estimator import _Problem
+from .estimator import Problem
 from .joint_solver import Block, BlockSolution, solve_blocks
 from .kinematics import wrap_angle
 from .parameters import PARAMETERS, local_names
-from .reconstruct import _FIX_ORDER, _setup, _start_locals, sensor_start, window_segment
+from .reconstruct import FIX_ORDER, sensor_start, setup_maneuver, start_locals, window_segment
 from .result import ChannelFit, LimitCheck, ParameterEstimate
 from .sharing import SENSOR_GROUPS, WIND, ManeuverKey, Sharing, group_of
 from .verdict import judge, worst
@@ -257,7 +257,7 @@ def fit_joint(
     setups, segments, heads = [], [], []
     for m, label in zip(maneuvers, labels, strict=True):
         try:
-            p = _setup(m.t, m.channels, config)
+            p = setup_maneuver(m.t, m.channels, config)
             setups.append(p)
             segments.append(window_segment(p, slice(None), config))
             n_head = int(np.searchsorted(p.t, p.t[0] + HEAD_S))
@@ -269,7 +269,7 @@ def fit_joint(
             raise err from None
     sensor = sensor_start(config)
     starts = [
-        {**sensor, **_start_locals(seg.outputs, sensor, config.values, p.local_free)}
+        {**sensor, **start_locals(seg.outputs, sensor, config.values, p.local_free)}
         for p, seg in zip(setups, segments, strict=True)
     ]
     held: set[tuple[str, str]] = set()
@@ -353,7 +353,7 @@ def _head_start(
 
 def _to_hold(involved: Sequence[str]) -> tuple[str, str] | None:
     """The shared (name, key) to hold first among those an identifiability error names."""
-    for name in _FIX_ORDER:
+    for name in FIX_ORDER:
         for label in involved:
             base, _, key = label.partition("@")
             if base == name:
@@ -379,7 +379,7 @@ def _solve(
                 xs0[index[sk]] = start[sk[0]]
                 seen.add(sk)
         names = [sk[0] for sk in shared]
-        prob = _Problem([seg], [start], names, own, config.geometry, config.gravity)
+        prob = Problem([seg], [start], names, own, config.geometry, config.gravity)
         pos = [index[sk] for sk in shared]
         blocks.append(Block(prob, np.array(pos, dtype=int)))
         xl0.append(np.array([start[n] for n in own], dtype=float))

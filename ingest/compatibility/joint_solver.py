@@ -1,9 +1,9 @@
 """Block Gauss-Newton of a joint output-error fit: shared parameters plus per-maneuver blocks.
 
-Each maneuver k is a one-window problem of the single-maneuver estimator (``estimator._Problem``)
+Each maneuver k is a one-window problem of the single-maneuver estimator (``estimator.Problem``)
 whose free names are the shared parameters it sees (positions ``shared`` in the shared vector)
 followed by its own (initial states, wind, per-maneuver sensor parameters). Its information
-A_k = S_k' R_k^-1 S_k and gradient are those of ``estimator._information``, R_k its own noise
+A_k = S_k' R_k^-1 S_k and gradient are those of ``estimator.information_matrix``, R_k its own noise
 covariance re-estimated after every accepted step. The normal equations are solved by
 eliminating the per-maneuver blocks (Schur complement):
     (M_ss - sum_k A_sl,k A_ll,k^-1 A_ls,k) d_s = g_s - sum_k A_sl,k A_ll,k^-1 g_l,k,
@@ -12,7 +12,7 @@ so one iteration costs one evaluation per maneuver plus a solve of the shared si
 the number of maneuvers. Levenberg-Marquardt damping on the unit-diagonal scaled system.
 Covariances: C_ss = (reduced M)^-1, C_ll,k = A_ll^-1 + B_k C_ss B_k' (B_k = A_ll^-1 A_ls),
 plus the exact linearised share of white noise on the measured inputs
-(``estimator._scaled_input_gradients``), for the shared and the per-maneuver parameters.
+(``estimator.scaled_input_gradients``), for the shared and the per-maneuver parameters.
 """
 
 from __future__ import annotations
@@ -23,18 +23,26 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .estimator import (
-    _check_identifiable,
-    _gram,
-    _information,
-    _noise_variance,
-    _Problem,
-    _residual_correlation_information,
-    _residuals,
-    _scaled_input_gradients,
-    _weighted_cost,
+    Problem,
+    check_identifiable,
+    gram_matrix,
+    information_matrix,
+    output_noise_variance,
+    output_residuals,
+    residual_correlation_information,
+    scaled_input_gradients,
+    weighted_cost,
 )
 
-__all__ = ["Block", "BlockSolution", "solve_blocks"]
+__all__ = [
+    "Block",
+    "BlockSolution",
+    "damped_step",
+    "reduced_information",
+    "scaled_inverse",
+    "solve_blocks",
+    "split_blocks",
+]
 
 
 @dataclass
@@ -42,7 +50,7 @@ class Block:
     """One maneuver: its one-window problem (free names: ``prob.gf`` shared, ``prob.lf`` own),
     the positions of ``prob.gf`` in the shared vector, and its noise variance per output."""
 
-    prob: _Problem
+    prob: Problem
     shared: np.ndarray
     rvar: dict[str, float] = field(default_factory=dict)
 
@@ -82,11 +90,11 @@ class BlockSolution:
     cov_plain: np.ndarray | None = None
 
 
-def _split(a: np.ndarray, ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def split_blocks(a: np.ndarray, ns: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return a[:ns, :ns], a[:ns, ns:], a[ns:, ns:]
 
 
-def _reduced(
+def reduced_information(
     blocks: Sequence[Block], lin: Sequence[tuple[np.ndarray, np.ndarray]], size: int
 ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """Reduced information of the shared parameters, reduced gradient, and each maneuver's
@@ -96,8 +104,8 @@ def _reduced(
     parts = []
     for b, (a, g) in zip(blocks, lin, strict=True):
         ns = len(b.shared)
-        a_ss, a_sl, a_ll = _split(a, ns)
-        inv = _inverse(a_ll)
+        a_ss, a_sl, a_ll = split_blocks(a, ns)
+        inv = scaled_inverse(a_ll)
         x = a_sl @ inv
         part = a_ss - x @ a_sl.T
         s[np.ix_(b.shared, b.shared)] += part
@@ -106,7 +114,7 @@ def _reduced(
     return s, r, parts
 
 
-def _inverse(a: np.ndarray) -> np.ndarray:
+def scaled_inverse(a: np.ndarray) -> np.ndarray:
     """Inverse of a small information block, scaled to unit diagonal (a tiny ridge: a
     direction the data do not see gets a huge variance, not zero)."""
     if a.size == 0:
@@ -115,7 +123,7 @@ def _inverse(a: np.ndarray) -> np.ndarray:
     return np.linalg.inv(a / np.outer(d, d) + 1e-10 * np.eye(len(d))) / np.outer(d, d)
 
 
-def _step(
+def damped_step(
     blocks: Sequence[Block],
     lin: Sequence[tuple[np.ndarray, np.ndarray]],
     size: int,
@@ -131,7 +139,7 @@ def _step(
     keep = []
     for b, (a, g) in zip(blocks, lin, strict=True):
         ns = len(b.shared)
-        a_ss, a_sl, a_ll = _split(a, ns)
+        a_ss, a_sl, a_ll = split_blocks(a, ns)
         d_s = ds[b.shared]
         dl = np.sqrt(np.clip(np.diag(a_ll), 1e-300, None))
         all_n = a_ll / np.outer(dl, dl) + lam * np.eye(len(dl))
@@ -158,8 +166,8 @@ def _cost(blocks: Sequence[Block], xs: np.ndarray, xl: Sequence[np.ndarray]) -> 
     """Weighted cost at (xs, xl) and each maneuver's residuals."""
     total, res = 0.0, []
     for b, x in zip(blocks, xl, strict=True):
-        r = _residuals(b.prob, b.vector(xs, x))
-        total += _weighted_cost(r, b.rvar)
+        r = output_residuals(b.prob, b.vector(xs, x))
+        total += weighted_cost(r, b.rvar)
         res.append(r)
     return total, res
 
@@ -185,7 +193,7 @@ def solve_blocks(
     """Estimate the shared (``xs0``, named ``labels``) and per-maneuver (``xl0``) parameters.
 
     ``colored_lag``: correct the shared parameters' covariance for residual autocorrelation
-    (lags up to that fraction of each maneuver; ``estimator._residual_correlation_information``
+    (lags up to that fraction of each maneuver; ``estimator.residual_correlation_information``
     per maneuver, reduced as the information is: C = S^-1 (sum T_k C_k T_k') S^-1).
 
     Raises ``CompatibilityError`` (naming shared labels) when the reduced information shows
@@ -193,20 +201,22 @@ def solve_blocks(
     size = len(xs0)
     xs, xl = np.array(xs0, float), [np.array(x, float) for x in xl0]
     for b, x in zip(blocks, xl, strict=True):
-        b.rvar = _noise_variance(b.prob, _residuals(b.prob, b.vector(xs, x)))
+        b.rvar = output_noise_variance(b.prob, output_residuals(b.prob, b.vector(xs, x)))
     lam, ml_cost, converged, it = 1e-3, np.inf, False, 0
     warnings: list[str] = []
     for it in range(1, max_iterations + 1):
         lin, cost = [], 0.0
         for b, x in zip(blocks, xl, strict=True):
-            m, g, res = _information(b.prob, b.vector(xs, x), b.rvar)
+            m, g, res = information_matrix(b.prob, b.vector(xs, x), b.rvar)
             lin.append((m, g))
-            cost += _weighted_cost(res, b.rvar)
+            cost += weighted_cost(res, b.rvar)
         if it == 1 and size:
-            warnings = _check_identifiable(_reduced(blocks, lin, size)[0], labels, max_correlation)
+            warnings = check_identifiable(
+                reduced_information(blocks, lin, size)[0], labels, max_correlation
+            )
         accepted = False
         for _ in range(12):
-            step_s, steps_l, ds = _step(blocks, lin, size, lam)
+            step_s, steps_l, ds = damped_step(blocks, lin, size, lam)
             xs_try = xs + step_s
             xl_try = [x + d for x, d in zip(xl, steps_l, strict=True)]
             try:
@@ -219,14 +229,14 @@ def solve_blocks(
                 break
             lam *= 10.0
         if not accepted:
-            _, r, _ = _reduced(blocks, lin, size)
-            d = np.sqrt(np.clip(np.diag(_reduced(blocks, lin, size)[0]), 1e-300, None))
+            _, r, _ = reduced_information(blocks, lin, size)
+            d = np.sqrt(np.clip(np.diag(reduced_information(blocks, lin, size)[0]), 1e-300, None))
             converged = bool(np.max(np.abs(r / d), initial=0.0) < 1e-6 * max(1.0, cost))
             break
         lam = max(lam / 10.0, 1e-9)
         xs, xl = xs_try, xl_try
         for b, r in zip(blocks, res_try, strict=True):
-            b.rvar = _noise_variance(b.prob, r)
+            b.rvar = output_noise_variance(b.prob, r)
         ml_new = _ml(blocks)
         dls = [np.sqrt(np.clip(np.diag(a)[len(b.shared) :], 0, None)) for b, (a, _) in
                zip(blocks, lin, strict=True)]  # fmt: skip
@@ -255,19 +265,19 @@ def _statistics(
     lin, evals, res = [], [], []
     for b, x in zip(blocks, xl, strict=True):
         ev: list = []
-        m, g, r = _information(b.prob, b.vector(xs, x), b.rvar, ev)
+        m, g, r = information_matrix(b.prob, b.vector(xs, x), b.rvar, ev)
         lin.append((m, g))
         evals.append(ev[0])
         res.append(r[0])
-    s, _, parts = _reduced(blocks, lin, size)
-    c = _inverse(s) if size else np.zeros((0, 0))
+    s, _, parts = reduced_information(blocks, lin, size)
+    c = scaled_inverse(s) if size else np.zeros((0, 0))
     contribution = np.zeros((len(blocks), size))
     bs, ill, scores = [], [], []
     for k, (b, (a, g), part) in enumerate(zip(blocks, lin, parts, strict=True)):
         contribution[k, b.shared] = np.diag(part)
         ns = len(b.shared)
-        _, a_sl, a_ll = _split(a, ns)
-        inv = _inverse(a_ll)
+        _, a_sl, a_ll = split_blocks(a, ns)
+        inv = scaled_inverse(a_ll)
         ill.append(inv)
         bs.append(inv @ a_sl.T)
         scores.append(g[:ns] - a_sl @ (inv @ g[ns:]))
@@ -278,7 +288,7 @@ def _statistics(
     if colored_lag is not None and size:
         wc = np.zeros((size, size))
         for b, x, bk in zip(blocks, xl, bs, strict=True):
-            ck = _residual_correlation_information(b.prob, b.vector(xs, x), b.rvar, colored_lag)
+            ck = residual_correlation_information(b.prob, b.vector(xs, x), b.rvar, colored_lag)
             t = np.hstack((np.eye(len(b.shared)), -bk.T))
             wc[np.ix_(b.shared, b.shared)] += t @ ck @ t.T
         c = c @ wc @ c.T
@@ -292,9 +302,9 @@ def _statistics(
             weights = {
                 o: np.where(b.prob.masks[0][o], sens[o].T, 0.0) / b.rvar[o] for o in seg.outputs
             }
-            gk = _scaled_input_gradients(b.prob, 0, b.prob.segment_values(b.vector(xs, x), 0),
+            gk = scaled_input_gradients(b.prob, 0, b.prob.segment_values(b.vector(xs, x), 0),
                                          weights)  # fmt: skip
-            q = _gram(gk.T)
+            q = gram_matrix(gk.T)
             ns = len(b.shared)
             t = np.hstack((np.eye(ns), -bk.T))  # eliminates the maneuver's own parameters
             w[np.ix_(b.shared, b.shared)] += t @ q @ t.T
@@ -325,3 +335,10 @@ def _statistics(
         noise_parts=tuple(noise_parts),
         cov_plain=c_plain,
     )
+
+
+# Former private names, still imported by joint_filter.py (requests.md).
+_inverse = scaled_inverse
+_reduced = reduced_information
+_split = split_blocks
+_step = damped_step

@@ -24,15 +24,15 @@ from ingest.quality import CheckResult
 from .config import CompatibilityConfig
 from .errors import CompatibilityError
 from .joint import GroupVerdict, JointManeuver, JointResult, fit_joint
-from .reconstruct import _setup
+from .reconstruct import setup_maneuver
 from .sharing import ManeuverKey, Sharing, parse_sharing
 from .step import (
     COMPAT_CHANNELS,
-    _check_names,
-    _coerce_settings,
-    _resolve_profile,
+    check_names,
+    coerce_settings,
     config_from_profile,
     record_context,
+    resolve_profile,
 )
 
 __all__ = ["CHECK_NAME", "JointRun", "joint_figures", "post_ingest_joint", "run_joint"]
@@ -185,7 +185,7 @@ def _instrumentation(s: Any, records: Sequence[Any], profile: Any, notes: list[s
             f"records were ingested with different profiles ({', '.join(map(str, names))}): "
             "give --profile FILE if they share the instrumentation"
         )
-    return _resolve_profile(records[0], profile, notes)
+    return resolve_profile(records[0], profile, notes)
 
 
 def _sharing_of(prof: Any, overrides: Mapping[str, str] | None) -> Sharing:
@@ -205,7 +205,7 @@ def _gather(
     for m in rows:
         t, chans = reads[m.record_id](COMPAT_CHANNELS, m.t_start, m.t_end)
         try:
-            _setup(t, chans, config)
+            setup_maneuver(t, chans, config)
         except CompatibilityError as exc:
             skipped.append(f"maneuver {m.id} ({m.type}): {exc}")
             continue
@@ -294,8 +294,8 @@ def run_joint(
     from ftdb.models import Record
 
     fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
-    _check_names(free, fixed)
-    settings = _coerce_settings(settings)
+    check_names(free, fixed)
+    settings = coerce_settings(settings)
     notes: list[str] = []
     with catalog.session() as s:
         rows = _select(s, record_ids, maneuver_ids, flight, campaign)

@@ -18,7 +18,16 @@ from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names,
 from .result import ChannelFit, CompatibilityResult, LimitCheck, ParameterEstimate
 from .verdict import judge, limit_of
 
-__all__ = ["reconstruct", "reconstruct_record"]
+__all__ = [
+    "FIX_ORDER",
+    "Priors",
+    "first_to_fix",
+    "reconstruct",
+    "reconstruct_record",
+    "setup_maneuver",
+    "start_locals",
+    "unidentified_parameters",
+]
 
 REQUIRED: tuple[str, ...] = ACCEL_CHANNELS + GYRO_CHANNELS + ("vtas", "phi", "theta")
 MIN_SAMPLES = 20
@@ -158,7 +167,7 @@ def _free_sets(
 
 # Order in which default-set parameters are given up when unidentifiable: scale factors, then
 # attitude and air-data biases (never initial states, wind or inertial biases).
-_FIX_ORDER: tuple[str, ...] = (
+FIX_ORDER: tuple[str, ...] = (
     "vtas_scale", "beta_scale", "alpha_scale",
     "ax_scale", "ay_scale", "az_scale", "p_scale", "q_scale", "r_scale",
     "psi_bias", "phi_bias", "theta_bias", "h_bias",
@@ -166,9 +175,9 @@ _FIX_ORDER: tuple[str, ...] = (
 )  # fmt: skip
 
 
-def _first_to_fix(involved: tuple[str, ...]) -> str | None:
+def first_to_fix(involved: tuple[str, ...]) -> str | None:
     """The parameter to fix first among those an identifiability error names."""
-    for name in _FIX_ORDER:
+    for name in FIX_ORDER:
         if name in involved:
             return name
     return None
@@ -193,7 +202,7 @@ def _give_up_order(config: CompatibilityConfig) -> tuple[str, ...]:
     return _GIVE_UP + known + _AIR_BIASES + _INERTIAL_BIASES
 
 
-def _unidentified(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str, str]:
+def unidentified_parameters(fit: OutputErrorFit, config: CompatibilityConfig) -> dict[str, str]:
     """Free parameters a single-maneuver fit does not identify, name -> reason.
 
     Works on the fit's information matrix M, fixing one parameter at a time (fixing =
@@ -288,7 +297,7 @@ def _prior_sigma(
     return None if limit is None else limit * UNIFORM_SIGMA
 
 
-class _Priors:
+class Priors:
     """The consider parameters of one fit: fixed ones given a prior standard error, and those
     the identifiability rule fixes (prior sigma from ``prior_std_errors``, else limit /
     sqrt(3); see ``_prior_sigma``). Shared by output and filter error."""
@@ -320,7 +329,7 @@ def _first(a: np.ndarray, k: int = 5) -> float:
     return float(np.median(f[:k])) if len(f) else float("nan")
 
 
-def _start_locals(
+def start_locals(
     outputs: Mapping[str, np.ndarray],
     sensor: Mapping[str, float],
     given: Mapping[str, float],
@@ -377,7 +386,7 @@ def _start_locals(
 
 @dataclass(frozen=True)
 class _Setup:
-    """What both reconstructions start from (``_setup``)."""
+    """What both reconstructions start from (``setup_maneuver``)."""
 
     t: np.ndarray
     inputs: dict[str, np.ndarray]
@@ -390,7 +399,7 @@ class _Setup:
     local_free: tuple[str, ...]
 
 
-def _setup(
+def setup_maneuver(
     t: np.ndarray, channels: Mapping[str, np.ndarray], config: CompatibilityConfig
 ) -> _Setup:
     """Channels prepared, slower interpolated outputs marked, names checked, free sets; shared
@@ -418,7 +427,7 @@ def sensor_start(config: CompatibilityConfig) -> dict[str, float]:
 
 
 def window_segment(p: _Setup, sl: slice, config: CompatibilityConfig) -> SegmentData:
-    """The model's data of samples ``sl`` of a prepared maneuver (``_setup``)."""
+    """The model's data of samples ``sl`` of a prepared maneuver (``setup_maneuver``)."""
     accel = np.column_stack([p.inputs[c] for c in ACCEL_CHANNELS])[sl]
     rates = np.column_stack([p.inputs[c] for c in GYRO_CHANNELS])[sl]
     tt = p.t[sl]
@@ -446,7 +455,7 @@ def _run(
     window_s: float | None,
     prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
-    p = _setup(t, channels, config)
+    p = setup_maneuver(t, channels, config)
     t, outputs, sources = p.t, p.outputs, p.sources
     fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
     global_free, local_free = p.global_free, p.local_free
@@ -469,12 +478,12 @@ def _run(
     for i0, i1 in bounds:
         seg = window_segment(p, slice(i0, i1), config)
         segments.append(seg)
-        starts.append({**sensor, **_start_locals(seg.outputs, sensor, config.values, local_free)})
+        starts.append({**sensor, **start_locals(seg.outputs, sensor, config.values, local_free)})
     # With the default free set, parameters this maneuver cannot identify (a scale factor
     # without excitation, a bias confounded with a state) are fixed one by one and named in
     # the warnings; an explicit free set is taken as given and raises instead.
     fixed_notes: list[str] = []
-    priors = _Priors(config, prior_std_errors)
+    priors = Priors(config, prior_std_errors)
 
     def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]) -> tuple[OutputErrorFit, ...]:
         nonlocal fixed_notes
@@ -499,7 +508,7 @@ def _run(
                     )
                 return out, gfree
             except CompatibilityError as exc:
-                drop = None if config.free is not None else _first_to_fix(exc.parameters)
+                drop = None if config.free is not None else first_to_fix(exc.parameters)
                 if drop is None:
                     raise
                 gfree = tuple(n for n in gfree if n != drop)
@@ -515,7 +524,7 @@ def _run(
     reasons: dict[str, str] = {}
     if config.free is None and config.identify and len(segments) == 1:
         for _ in range(3):
-            drops = _unidentified(fit, config)
+            drops = unidentified_parameters(fit, config)
             if not drops:
                 break
             for name, why in drops.items():
@@ -696,3 +705,12 @@ def reconstruct_record(
     if window_s <= 0:
         raise CompatibilityError("window_s must be positive")
     return _run(t, channels, config or CompatibilityConfig(), float(window_s), prior_std_errors)
+
+
+# Former private names, still imported by filter_error.py and filter_fit.py (requests.md).
+_FIX_ORDER = FIX_ORDER
+_first_to_fix = first_to_fix
+_Priors = Priors
+_setup = setup_maneuver
+_start_locals = start_locals
+_unidentified = unidentified_parameters

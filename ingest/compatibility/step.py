@@ -326,7 +326,7 @@ def post_ingest_step(ctx: Any) -> None:
     post_ingest_joint(ctx)
 
 
-def _resolve_profile(record: Any, profile: Any, notes: list[str]) -> Any:
+def resolve_profile(record: Any, profile: Any, notes: list[str]) -> Any:
     """The profile given, else the built-in one the record was ingested with, else None."""
     from ingest.profiles import ProfileError, builtin_profiles, load_profile
 
@@ -356,7 +356,7 @@ def _resolve_profile(record: Any, profile: Any, notes: list[str]) -> Any:
     return prof
 
 
-def _check_names(free: Sequence[str] | None, fixed: Mapping[str, float]) -> None:
+def check_names(free: Sequence[str] | None, fixed: Mapping[str, float]) -> None:
     names = [*(free or ()), *fixed]
     unknown = tuple(dict.fromkeys(n for n in names if n not in PARAMETERS))
     if unknown:
@@ -379,7 +379,7 @@ def settings_names() -> tuple[str, ...]:
     return tuple(f.name for f in fields(CompatibilityConfig) if f.name not in _NOT_SETTINGS)
 
 
-def _coerce_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
+def coerce_settings(settings: Mapping[str, Any] | None) -> dict[str, Any]:
     """Settings with values of the field's type (strings such as ``on``/``off``/``0.5`` from
     the command line converted); an unknown name or a bad value raises CompatibilityError."""
     out: dict[str, Any] = {}
@@ -494,8 +494,8 @@ def run_on_record(
 
     fixed = {str(k): float(v) for k, v in (fixed or {}).items()}
     free = None if free is None else tuple(free)
-    _check_names(free, fixed)
-    settings = _coerce_settings(settings)
+    check_names(free, fixed)
+    settings = coerce_settings(settings)
     if whole_record and maneuver_ids:
         raise CompatibilityError("give maneuvers or the whole record, not both")
     if priors is not None:
@@ -533,7 +533,7 @@ def run_on_record(
                     f"record {rec.id} has no maneuvers: check the whole record instead"
                 )
             targets = [_target(m) for m in rows.values()]
-        prof = _resolve_profile(rec, profile, notes)
+        prof = resolve_profile(rec, profile, notes)
         calm = bool(((rec.meta or {}).get("values") or {}).get("calm_air", False))
         config = config_from_profile(
             prof, free=free, fixed=fixed, settings=settings, notes=notes, calm_air=calm
