@@ -57,7 +57,9 @@ def test_short_period_cma_against_6dof_truth(catalog, predicted):
     params = run_summary(catalog, res.run_id)["parameters"]
     e = res.estimates
     if predicted:
-        assert params["predicted_fixed"] == {"Cmadot": pytest.approx(pred.Cmadot, rel=1e-6)}
+        assert params["predicted_fixed"] == {
+            k: pytest.approx(getattr(pred, k), rel=1e-6) for k in ("CLq", "CLadot", "Cmadot")
+        }
         for k in ("CLa", "Cma", "Cmde"):
             assert e[k] == pytest.approx(getattr(aero, k), rel=0.05), k
         assert e["Cmq"] == pytest.approx(aero.Cmq, rel=0.10)
@@ -74,5 +76,6 @@ def test_predicted_fixed_yields_to_the_caller(catalog):
     aero = sim.get_aircraft("ftdb-light").aero_for("clean")
     for kw in ({"absent": ("Cmadot",)}, {"predicted_fixed": ()}):
         res = run_derivatives(catalog, "type=short_period", model="short_period", **kw)
-        assert run_summary(catalog, res.run_id)["parameters"]["predicted_fixed"] == {}, kw
+        fixed = run_summary(catalog, res.run_id)["parameters"]["predicted_fixed"]
+        assert "Cmadot" not in fixed, kw
         assert res.estimates["Cma"] / aero.Cma < 0.85, kw

@@ -56,12 +56,15 @@ def old():
 # the Python short period carried speed terms its equations never used (always 0); the file
 # leaves them out
 _DROPPED = {"CLV", "CDV", "CmV"}
+# the file adds CLadot, "predicted" (left out, 0, outside the derivatives job)
+_ADDED = {"CLadot"}
 
 
 def _close(a: dict[str, float], b: dict[str, float], rel: float) -> None:
-    assert set(a) <= set(b) and set(b) - set(a) <= _DROPPED
+    assert set(a) - set(b) <= _ADDED and set(b) - set(a) <= _DROPPED
     assert all(b[k] == 0.0 for k in set(b) - set(a))
-    for k in a:
+    assert all(a[k] == 0.0 for k in set(a) - set(b))
+    for k in set(a) & set(b):
         assert a[k] == pytest.approx(b[k], rel=rel, abs=1e-12), k
 
 
@@ -106,14 +109,13 @@ def test_longitudinal_file_matches_python_model(old):
     outs = ("vtas", "alpha", "theta", "q", "ax", "az", "qdot")
     new_m = longitudinal(outputs=outs, speed_terms=True, alpha_dot=True)
     old_m = old.longitudinal(outputs=outs, speed_terms=True, alpha_dot=True)
-    assert new_m.parameter_names == old_m.parameter_names or set(new_m.parameter_names) == set(
-        old_m.parameter_names
-    )
+    assert set(new_m.parameter_names) - _ADDED == set(old_m.parameter_names)
     x = rng.normal(size=(4, 9, 4)) * 0.1 + np.array([60.0, 0.05, 0.05, 0.0])
     u = {k: rng.normal(size=9) * 0.1 for k in ("de", "thrust")}
     u |= {"vtas": 60 + rng.normal(size=9), "qbar": 2000 + rng.normal(size=9),
           "v_ref": np.full(9, 58.0)}  # fmt: skip
     p = {k: v + 0.1 * rng.normal() for k, v in new_m.values().items()}
+    p |= {k: 0.0 for k in _ADDED}  # the old model has no such term
     c = dict(AIRCRAFT)
     fn, fo = new_m.state_fn(x, u, p, c), old_m.state_fn(x, u, p, c)
     np.testing.assert_allclose(fn, fo, rtol=1e-12, atol=1e-14)
@@ -245,7 +247,8 @@ def test_good_model_files_load_and_hash(tmp_path):
     for name in ("short_period", "longitudinal", "lateral"):
         assert name in available_models()
         assert builtin_file(name).model.parameter_names == get_model(name).parameter_names
-    assert get_model("short_period").predicted == ("Cmadot",)
+    assert get_model("short_period").predicted == ("CLq", "CLadot", "Cmadot")
+    assert get_model("lateral").predicted == ("CYp", "CYda")
     # outputs chosen at load time (the job's --outputs), checked against the structure
     assert load_model_file(path, outputs=("alpha", "q", "nz")).model.outputs == ("alpha", "q", "nz")
     with pytest.raises(EstimationError, match=r"sp\.toml: outputs: unknown output\(s\) \['ay'\]"):

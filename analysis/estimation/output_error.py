@@ -17,7 +17,9 @@ is below ``tol_param``; raise EstimationError after ``max_iter`` iterations, whe
 reduces J from the start values, or when the simulation diverges.
 
 Cramer-Rao bounds: Cov(theta) ~ M^-1 at the optimum with the final R; standard errors are the
-square roots of its diagonal; the correlation matrix is reported for every estimate. Beside them
+square roots of its diagonal; the correlation matrix (of M^-1, what the data separate) is
+reported for every estimate. Fixed parameters given with an uncertainty (``consider``) add
+S Pc S' to the covariance (``analysis.estimation.consider``). Beside them
 (``std_errors_corrected``) the bounds corrected for coloured residuals
 (``analysis.estimation.colored``, Morelli's method), from the same final sensitivities.
 Initial states and output biases are nuisance parameters per maneuver; several maneuvers share
@@ -33,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from analysis.estimation.colored import corrected_covariance, std_from
+from analysis.estimation.consider import check_consider, consider_covariance
 from analysis.estimation.data import AircraftConstants, Maneuver
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
@@ -218,6 +221,7 @@ def output_error(
     fd_step: float = 1e-5,
     raise_on_max_iter: bool = True,
     progress: Callable[[int, float], None] | None = None,
+    consider: Mapping[str, float] | None = None,
     _gain: np.ndarray | None = None,
     _method: str = "output_error",
 ) -> OutputErrorResult:
@@ -229,11 +233,16 @@ def output_error(
     EstimationError for a missing channel, a singular information matrix (naming the
     parameters), divergence, or no convergence in ``max_iter`` iterations.
     ``progress(iteration, cost)``, when given, is called after each accepted iteration.
+    ``consider`` maps fixed parameters to the 1-sigma uncertainty of their fixed values: the
+    reported covariance and standard errors (plain and corrected) include it,
+    P + S Pc S' (``analysis.estimation.consider``); the noise-only ones are in
+    ``extra["std_errors_noise_only"]``, the terms in ``extra["consider"]``.
     """
     t_start = time.perf_counter()
     mans = _as_list(maneuvers)
     c = constants_dict(aircraft)
     model.check_constants(c)
+    cons_sigma = check_consider(model, consider or {})
     preps = [
         prepare(model, m, constant_inputs=constant_inputs, interpolation=interpolation, constants=c)
         for m in mans
@@ -358,9 +367,13 @@ def output_error(
     m, _ = prob.normal_equations(sens, res, cols, w)
     singular_check(m, lay.names)
     cov = np.linalg.inv(m)
-    std = np.sqrt(np.diag(cov))
-    corr_all = cov / np.outer(std, std)
     cov_c, lag = corrected_covariance(cov, sens, res, cols, w)
+    std_noise = np.sqrt(np.diag(cov))
+    # the identifiability diagnostics (correlation) are the data's: noise-only covariance
+    corr_all = cov / np.outer(std_noise, std_noise)
+    cons = consider_covariance(prob, th, w, cons_sigma)
+    cov, cov_c = cov + cons.added, cov_c + cons.added
+    std = np.sqrt(np.diag(cov))
     std_c = std_from(cov_c)
     ng = lay.n_global
     estimates = dict(vals)
@@ -410,7 +423,9 @@ def output_error(
         start_method=used,
         wall_time_s=time.perf_counter() - t_start,
         extra={"full_covariance": cov, "full_covariance_corrected": cov_c,
-               "labels": tuple(lay.names)},
+               "labels": tuple(lay.names),
+               "std_errors_noise_only": {n: float(std_noise[j]) for j, n in enumerate(prob.free)},
+               "consider": cons.summary(tuple(prob.free))},
         std_errors_corrected={n: float(std_c[j]) for j, n in enumerate(prob.free)},
         covariance_corrected=cov_c[:ng, :ng],
         correction_lag=lag,

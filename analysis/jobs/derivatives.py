@@ -146,10 +146,15 @@ def run_derivatives(
     (``accelerations_at_cg``) from ``accel_position`` [m, body axes from the CG], by
     default the aircraft definition's ``[sensor_positions] accelerometer``; ``(0, 0, 0)``
     uses them as recorded. ``predicted_fixed`` names terms fixed at the aircraft's predicted
-    value (``[predicted]``) when the caller neither frees, fixes nor removes them (default
-    ``PREDICTED_FIXED``: Cmadot of the short-period and longitudinal models, which the data
-    cannot separate from Cmq and which, left out, shifts Cma; ``()``: none); the values used
-    are in the run parameters (``predicted_fixed``). With ``store_series`` the measured and
+    value (``[predicted]``) when the caller neither frees, fixes nor removes them (default:
+    the model's ``predicted`` terms, for the built-in models CLq, CLadot and Cmadot of the
+    short-period and longitudinal models and CYp, CYda of the lateral one; ``()``: none);
+    unless ``force``, the terms of a control input that does not move on the maneuvers are
+    fixed there too (``analysis.jobs.derivatives_prior``). The prediction's 1-sigma
+    (``[predicted.uncertainty]``, else 20 % of its magnitude) is carried into the standard
+    errors of oe and soe (consider covariance; noise-only ones in the diagnostics); a term
+    to fix without a prediction is left out and the run warns. The values used are in the
+    run parameters (``predicted_fixed``, ``priors``). With ``store_series`` the measured and
     model time histories and residuals are written to one store file (``store_path``).
     ``tags`` are extra entries for the run's parameters (the batch job writes its id there).
     Run controls (output error, stabilised output error, filter error; a control the method
@@ -211,7 +216,7 @@ def run_derivatives(
                 run.store_path = write_series(catalog, series, _output_units(mdl))
             run.result = finite({**e.result, "fit": e.fit, "modes": modes,
                                   "validation": validation})  # fmt: skip
-            for reason in check_warnings(e.result):  # fit diagnostics that warn: status warn
+            for reason in [*p.priors.warnings, *check_warnings(e.result)]:  # status warn
                 run.warn(reason)
     except Exception as exc:
         # the run is stored as failed; let callers (the batch) know which run holds the error

@@ -139,6 +139,10 @@ def _estimate(
     est = {k: res.estimates[k] for k in res.names}
     sd = dict(res.std_errors)
     result = {"correlation": {"names": list(res.names), "matrix": res.correlation.tolist()}}
+    extra = getattr(res, "extra", None) or {}
+    if extra.get("consider"):  # the fixed terms' uncertainty in the bounds (consider)
+        result["consider"] = extra["consider"]
+        result["std_errors_noise_only"] = extra["std_errors_noise_only"]
     result.update(bounds_and_diagnostics(method, res=res, model=mdl, maneuvers=mans,
                                          aircraft=consts))  # fmt: skip
     outs = tuple(mdl.outputs)

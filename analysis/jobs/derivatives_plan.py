@@ -23,6 +23,7 @@ from analysis.jobs.derivatives_controls import (
     resolve_start,
     x0_options,
 )
+from analysis.jobs.derivatives_prior import Priors, resolve_priors
 from analysis.jobs.derivatives_setup import (
     DEFAULT_ABSENT,
     DEFAULT_ABSENT_REGRESSION,
@@ -31,12 +32,10 @@ from analysis.jobs.derivatives_setup import (
     MEASURED_RATES,
     MOMENT_BIASES,
     OPTIONAL,
-    PREDICTED_FIXED,
     _build_model,
     _constants,
     _definition_position,
     _load,
-    _predicted_fixes,
     accelerations_at_cg,
     check_request,
     with_maneuver_constants,
@@ -69,6 +68,7 @@ class Plan:
     start: dict[str, float] | None
     options: dict[str, Any]
     params: dict[str, Any]
+    priors: Priors
 
     def summary(self) -> dict[str, Any]:
         """Plain-JSON view of what the run would do."""
@@ -147,12 +147,6 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     if len({i.name for i in infos}) > 1:
         raise EstimationError("maneuvers of different aircraft cannot share one estimate")
     info = infos[0]
-    pf_names = job["predicted_fixed"]
-    pf_names = PREDICTED_FIXED.get(model, mdl.predicted) if pf_names is None else pf_names
-    pf = _predicted_fixes(base_mdl, pf_names, info.predicted, [*(absent or ()), *(fixed or {})])
-    if pf:
-        base_mdl = base_mdl.with_parameters(fixed=pf)
-        mdl = with_maneuver_constants(base_mdl, mb)
     accel_position = job["accel_position"]
     if accel_position is not None:
         acc_pos = tuple(float(v) for v in accel_position)
@@ -161,10 +155,19 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     else:
         acc_pos = _definition_position(info.definition)
     mans = [accelerations_at_cg(m, acc_pos) for segs, _, _ in loaded for m in segs]
+    pf_names = job["predicted_fixed"]
+    pf_names = mdl.predicted if pf_names is None else pf_names
+    chosen = [*(absent or ()), *(fixed or {})]
+    priors = resolve_priors(base_mdl, pf_names, info.predicted, chosen, mans,
+                            unexcited=not job["force"])  # fmt: skip
+    pf = priors.fixed
+    if pf or priors.absent:
+        base_mdl = base_mdl.with_parameters(fixed=pf, absent=priors.absent)
+        mdl = with_maneuver_constants(base_mdl, mb)
     man_ids = [raw.maneuver_id for segs, raw, _ in loaded for _ in segs]
     val = [(raw.maneuver_id, accelerations_at_cg(m, acc_pos))
            for segs, raw, _ in val_loaded for m in segs]  # fmt: skip
-    mass = np.concatenate([m["mass"] for m in mans]) if all(m.has("mass") for m in mans) else None
+    mass, mass_source = _mass(catalog, mans, man_ids)
     required = tuple(k for k in INERTIAL if k in mdl.constants)  # only those the model uses
     consts = _constants(infos, mass, required)
     if not job["force"]:
@@ -175,6 +178,8 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
                                          "interpolation": job["interpolation"], "gain": gain,
                                          "noise": noise}, mdl)  # fmt: skip
     options.update(x0_options(x0, mdl, mans) if method in ("oe", "soe") else {})
+    if method in ("oe", "soe") and priors.sigma:
+        options["consider"] = dict(priors.sigma)
     if start_what != "ee":
         options["start_method"] = "model"  # parameters without a start value: the model's
     measured = sorted({c for m in mans for c in MEASURED_RATES if m.has(c)})
@@ -194,10 +199,12 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
         "absent": list(ab),
         "fixed": dict(fixed or {}),
         "predicted_fixed": pf,
+        "priors": priors.record(),
         "moment_biases": list(mb),
         "accel_position": None if acc_pos is None else list(acc_pos),
         "configurations": sorted({str(i.configuration) for i in infos}),
         "constants": constants_used(mdl, consts),
+        "mass_source": mass_source,
         "constants_from_record": sorted({k for i in infos for k in i.record_values}),
         "corrected": bool(use_compat),
         "corrections": loaded[0][2],
@@ -213,7 +220,24 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
         params.update(f_in=job["f_in"], f_out=job["f_out"])
     params.update(job["tags"] or {})
     return Plan(ids, man_ids, mans, val, raws, mdl, base_mdl, mb, biases, info, consts,
-                start_what, start, options, params)  # fmt: skip
+                start_what, start, options, params, priors)  # fmt: skip
+
+
+def _mass(catalog: Catalog, mans: list[Maneuver], man_ids: list[int]):
+    """(mass samples [kg] or None, where from): a ``mass`` channel when every maneuver has
+    one, else each maneuver's catalog mass (its flight condition: the configuration's
+    take-off mass less the fuel burnt, from ``fuel_mass``), else None (the configuration's)."""
+    from ftdb.models import Maneuver as ManeuverRow
+
+    if all(m.has("mass") for m in mans):
+        return np.concatenate([m["mass"] for m in mans]), "mass channel"
+    with catalog.session() as s:
+        rows = {i: s.get(ManeuverRow, i) for i in set(man_ids)}
+        vals = {i: (r.mass if r is not None else None) for i, r in rows.items()}
+    if all(v is not None and np.isfinite(v) and v > 0 for v in vals.values()):
+        return np.concatenate([np.full(m.n, float(vals[i])) for m, i in
+                               zip(mans, man_ids, strict=True)]), "maneuver condition"  # fmt: skip
+    return None, "configuration"
 
 
 def constants_used(model: Model, consts: AircraftConstants) -> dict[str, float]:

@@ -40,19 +40,13 @@ DEFAULT_BIASES = {"short_period": ("q", "az"), "lateral": ("beta", "ay"), "longi
 # (x0[beta] + d, bias[beta] - d, CY0 - CYb d, Cl0 - Clb d, Cn0 - Cnb d) leaves every output
 # unchanged when all of them are free (a singular information matrix). Equation error has
 # no such shift (beta is a regressor): every equation keeps its constant term there.
-DEFAULT_ABSENT = {"lateral": ("CYp", "CYda", "CY0")}
-DEFAULT_ABSENT_REGRESSION = {"lateral": ("CYp", "CYda")}
+DEFAULT_ABSENT = {"lateral": ("CY0",)}  # CYp, CYda: predicted (lateral.toml)
+DEFAULT_ABSENT_REGRESSION: dict[str, tuple[str, ...]] = {}
 MOMENT_BIASES = {"lateral": ("Cl0", "Cn0")}
 FLIGHT_PHASE = {"short_period": "A", "lateral": "A", "longitudinal": "B"}
 INERTIAL = ("mass", "ix", "iy", "iz")
-# Terms fixed at the aircraft's predicted value ([predicted] of its definition) unless the
-# caller frees, fixes or removes them. Cmadot: alpha' = q + Z_alpha alpha + ..., so a short
-# period identifies Cmq + Cmadot and Cma + Cmadot Z_alpha cbar/(2V), not Cmadot itself
-# (free, it scattered by 20-180 % on the demo). Left out, Cma is that effective value: the
-# demo's short-period Cma was 7-37 % too small in magnitude (light clean-aft -0.19 for
-# -0.30), the more so the lower the speed and the smaller Cma (Klein & Morelli 2006, sec.
-# 6.x and 8.x: alpha-dot derivatives are fixed at predicted values).
-PREDICTED_FIXED = {"short_period": ("Cmadot",), "longitudinal": ("Cmadot",)}
+# Terms fixed at the aircraft's predicted value: each model's own ``predicted`` terms (the
+# built-in files: analysis/estimation/models/builtin/*.toml), see analysis.jobs.derivatives_prior.
 
 
 def import_plugins(modules: Sequence[str] | None) -> None:
@@ -257,25 +251,6 @@ def _constants(
 
 def _optional(value: Any) -> float | None:
     return None if value is None else float(value)
-
-
-def _predicted_fixes(
-    model: Model,
-    names: Sequence[str],
-    predicted: Mapping[str, Any],
-    chosen: Sequence[str],
-) -> dict[str, float]:
-    """Values of ``names`` from the aircraft's ``predicted`` database for the terms of
-    ``model`` that are not free and that the caller did not choose (``chosen``: the names
-    given as absent or fixed)."""
-    out: dict[str, float] = {}
-    for n in names:
-        if n not in model.parameter_names or n in chosen or model.parameter(n).status == "free":
-            continue
-        v = predicted.get(n)
-        if isinstance(v, int | float) and np.isfinite(v):
-            out[n] = float(v)
-    return out
 
 
 def with_maneuver_constants(model: Model, names: Sequence[str]) -> Model:

@@ -204,6 +204,7 @@ def build_aero_model(spec: ModelSpec) -> Model:
         param_transform=transform,
         predicted=predicted,
         constant_defaults=s.defaults,
+        regressors={n: r for terms in spec.coefficients.values() for n, r in terms.items()},
     )
 
 

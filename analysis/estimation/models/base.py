@@ -121,7 +121,8 @@ class Model:
     ``constants`` names the aircraft constants the equations use (others may be unknown);
     ``constant_defaults`` gives values for those a caller may leave out (e.g. ``g``);
     ``predicted`` names the parameters to fix at the aircraft's predicted values (absent when
-    there is none).
+    there is none); ``regressors`` gives, where known, the regressor each parameter
+    multiplies (``"de"``, ``"qhat"``, ``"1"`` ...), so a job can tell the terms of an input.
     """
 
     name: str
@@ -141,6 +142,7 @@ class Model:
     input_fn: Callable[[Mapping[str, object], Mapping[str, float]], dict[str, object]] | None = None
     predicted: tuple[str, ...] = ()
     constant_defaults: Mapping[str, float] = field(default_factory=dict)
+    regressors: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if len(self.state_channels) != len(self.states):

@@ -175,14 +175,17 @@ def longitudinal(
 def lateral(
     *,
     outputs: Sequence[str] = ("beta", "p", "r", "phi", "ay"),
-    absent: Sequence[str] = ("CYp", "CYda"),
+    absent: Sequence[str] = (),
 ) -> Model:
     """Built-in lateral-directional model (``builtin/lateral.toml``); ``absent`` names the
-    terms left out (default CYp, CYda), every other term is free."""
+    terms left out; CYp and CYda, unless named there, are ``predicted`` (fixed at the
+    aircraft's prediction by the derivatives job, else left out); every other term is free."""
     base = builtin_file("lateral").spec
     names = [n for t in base.coefficients.values() for n in t]
     unknown = [a for a in absent if a not in names]
     if unknown:
         raise EstimationError(f"lateral: unknown parameter(s) {unknown} in absent (has: {names})")
-    statuses = {n: ("absent" if n in absent else "free") for n in names}
+    predicted = {n for n, ps in base.parameters.items() if ps.status == "predicted"}
+    statuses = {n: ("absent" if n in absent else "free") for n in names
+                if n in absent or n not in predicted}  # fmt: skip
     return _builtin("lateral", {"outputs": list(outputs)}, statuses)
