@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ingest.compatibility import CompatibilityConfig, reconstruct
+from ingest.compatibility import CompatibilityConfig, CompatibilityError, reconstruct
 from ingest.compatibility.estimator import Problem, information_matrix
 from ingest.compatibility.joint import JointManeuver, fit_joint
 from ingest.compatibility.joint_solver import Block, damped_step
@@ -208,3 +208,27 @@ def test_filter_error_stage_for_turbulent_maneuvers(six):
         q = oe.estimate(p.name, p.key)
         assert abs(p.value - _truth(p.name)) < 3 * p.std_error, p.name
         assert abs(p.value - q.value) < q.std_error, p.name
+
+
+def test_default_rules_estimate_attitude_biases_with_the_vertical_wind_fixed():
+    """Pitch and bank attitude biases (-0.003, 0.002 rad) on six maneuvers. The default
+    rules (vertical wind fixed at its true 0, attitude biases estimated) recover every
+    injected error within 3 standard errors, the attitude biases included. The former
+    defaults (attitude biases left out, vertical wind per maneuver) put the pitch bias into
+    ax_bias as -g theta_bias (0.029 m/s^2 for a true 0, within 10 %)."""
+    errors = {**ERRORS, "theta_bias": -0.003, "phi_bias": 0.002}
+    ms = _maneuvers(6, errors=errors)
+    res = fit_joint(ms, config=CompatibilityConfig())
+    assert res.converged and not res.warnings
+    names = {p.name for p in res.shared if p.free}
+    assert {"theta_bias", "phi_bias"} <= names and "wind_d" not in names
+    for p in res.shared:
+        assert abs(p.value - _truth(p.name, errors)) < 3 * p.std_error, p.name
+    old = fit_joint(ms, config=CompatibilityConfig(),
+                    sharing=Sharing(groups={"attitude": "fixed"}, wind_d="maneuver"))  # fmt: skip
+    ax = old.estimate("ax_bias")
+    assert "theta_bias" not in {p.name for p in old.shared}
+    assert abs(ax.value - 9.80665 * 0.003) < 0.1 * 9.80665 * 0.003
+    assert abs(ax.value) > 10 * ax.std_error
+    with pytest.raises(CompatibilityError, match="sharing scope is 'fixed'"):
+        fit_joint(ms[:2], config=CompatibilityConfig(free=("alpha_bias", "wind_d", "u0")))
