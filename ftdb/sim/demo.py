@@ -125,8 +125,11 @@ class DemoManifest:
 LIGHT_ALL = ("short_period_3211", "short_period_doublet", "phugoid", "aileron_doublet",
              "bank_to_bank", "dutch_roll", "multisine")  # fmt: skip
 #: The last leg of FTL-001 and FTJ-001: a third clean condition for the aero database
-#: (issue 19), flown after the others so that the earlier legs stay as they were.
-THIRD_CLEAN = ("short_period_3211", "aileron_doublet", "dutch_roll")
+#: (issue 19; short period, aileron and rudder doublets), then a windup turn, roller coaster
+#: and phugoid for the joint compatibility check (heading, load factor and speed changes);
+#: flown after the others so that the earlier legs stay as they were.
+THIRD_CLEAN = ("short_period_3211", "aileron_doublet", "dutch_roll", "windup_turn",
+               "roller_coaster", "phugoid")  # fmt: skip
 
 
 def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
@@ -153,7 +156,7 @@ def plans(quick: bool = False) -> list[tuple[str, SortiePlan, float | None]]:
                                          "windup_turn")),
              Leg(1500.0, 38.0, "landing", ("short_period_3211", "aileron_doublet",
                                            "dutch_roll")),
-             Leg(1000.0, 68.0, "clean", THIRD_CLEAN)),
+             Leg(1500.0, 68.0, "clean", THIRD_CLEAN)),
             wind=(3.0, -2.0, 0.0), date="2026-03-02", crew=("A. Pilot", "B. Engineer"),
             notes="stability and control: clean at three conditions, landing configuration"),
          None),
