@@ -48,7 +48,8 @@ def build(
     bps = _breakpoints(breakpoints)
     res = build_database(open_catalog(), aircraft, configuration=configuration, axes=names,
                          breakpoints=bps, prior_fraction=prior_fraction)  # fmt: skip
-    emit_mapping(res, as_json, title=f"aero database {res['aircraft']} {res['configuration']}")
+    shown = res if as_json else {k: v for k, v in res.items() if k != "diagnostics"}
+    emit_mapping(shown, as_json, title=f"aero database {res['aircraft']} {res['configuration']}")
     for w in res["warnings"]:
         typer.echo(f"warn: {w}", err=True)
 
@@ -90,19 +91,24 @@ def show(
     summary, tables = load_database(open_catalog(), aircraft, configuration=configuration,
                                     version=version)  # fmt: skip
     rows = []
+    diagnostics = summary["diagnostics"]
     for n, c in tables.coefficients.items():
+        scale = (diagnostics.get(n) or {}).get("repeats", {}).get("scale", 1.0)
         rows.append({"coefficient": n, "prior": c.prior, "prior_se": c.prior_se,
                      "min": float(np.min(c.value)), "max": float(np.max(c.value)),
                      "nodes_with_flight": int((c.n_points > 0).sum()),
-                     "max_flight_weight": float(np.max(c.flight_weight))})  # fmt: skip
+                     "max_flight_weight": float(np.max(c.flight_weight)),
+                     "se_scale": float(scale)})  # fmt: skip
     if as_json:
         print_json({**summary, "coefficients": rows})
         return
-    emit_mapping(summary, False, title=f"aero database v{summary['version']}")
+    text = {k: v for k, v in summary.items() if k != "diagnostics"}
+    emit_mapping(text, False, title=f"aero database v{summary['version']}")
     for r in rows:
+        scaled = f"  bounds x{r['se_scale']:.2g} (repeats)" if r["se_scale"] > 1.0 else ""
         typer.echo(f"{r['coefficient']:>7} prior {r['prior']:+.4g} (SE {r['prior_se']:.3g})  "
                    f"table {r['min']:+.4g} .. {r['max']:+.4g}  flight nodes "
-                   f"{r['nodes_with_flight']}")  # fmt: skip
+                   f"{r['nodes_with_flight']}{scaled}")  # fmt: skip
 
 
 @app.command()
