@@ -16,11 +16,16 @@ injected error.
   intensities 0.5, 1.0 and 1.5 m/s; per parameter scatter / mean SE over the seeds (target
   0.7-1.5) and |mean z| (bias in SE, target <= 2 / sqrt(seeds) * 3, i.e. a 3-sigma test of the
   seed mean).
-* Scale terms: the same sorties with ``filter_model.SCALE_TERMS`` on (the scale factors'
-  error-state part of the sensitivities), beside the default.
+* Control, gusts on the air data only: kinematically exact flights (``synthetic.
+  kinematic_flight``, four 30-s maneuvers at 60 m/s, the demo errors of
+  ``benchmarks/compat_joint.py``) whose air-data sensors see a Dryden body-axis gust field
+  (``ftdb.sim.turbulence.dryden_gusts``, 1.0 m/s, L = 533 m) that does not move the aircraft.
+  Its figures beside the 6-DOF ones separate the gust model (spectrum, axes) from the gust's
+  effect on the motion (the inertial flow angle holds the gust the aircraft rides).
 
 Run: ``python benchmarks/compat_turbulent.py [--quick]`` (--quick: 2 seeds at 1.0 m/s, no
-sorties, results/compat_turbulent_quick.json; full: 20 seeds, results/compat_turbulent.json).
+sorties or control, results/compat_turbulent_quick.json; full: 20 seeds,
+results/compat_turbulent.json).
 """
 
 from __future__ import annotations
@@ -36,11 +41,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._common import figure, run_group  # noqa: E402
-from ingest.compatibility import (  # noqa: E402
-    CompatibilityConfig,
-    SensorGeometry,
-    filter_model,  # noqa: E402
-)
+from ingest.compatibility import CompatibilityConfig, SensorGeometry  # noqa: E402
 from ingest.compatibility.joint import JointManeuver, fit_joint  # noqa: E402
 from ingest.compatibility.sharing import ManeuverKey  # noqa: E402
 
@@ -138,54 +139,112 @@ def _z(fit, errors) -> dict[str, float]:
             for p in fit.shared if p.free and p.name in SOURCE}  # fmt: skip
 
 
-def sortie_figures(scale_terms: bool = False) -> list[dict]:
+def sortie_figures() -> list[dict]:
     """The demo's turbulent sorties, joint filter error: largest |z|."""
     figs = []
-    filter_model.SCALE_TERMS = scale_terms
-    try:
-        for plan_name in ("FTL-002", "FTJ-002"):
-            items, errors, config = demo_sortie(plan_name)
-            config = dataclasses.replace(config, method="filter_error", attitude_biases=True)
-            z = _z(fit_joint(items, config=config), errors)
-            worst = max(z, key=lambda k: abs(z[k]))
-            what = ", scale terms" if scale_terms else ""
-            zs = {k: round(v, 2) for k, v in z.items()}
-            figs.append(figure(f"{plan_name}{what}: max |estimate - truth| / SE",
-                               abs(z[worst]), "1", None, "<= 2", abs(z[worst]) <= 2.0,
-                               parameter=worst, z=zs))  # fmt: skip
-    finally:
-        filter_model.SCALE_TERMS = False
+    for plan_name in ("FTL-002", "FTJ-002"):
+        items, errors, config = demo_sortie(plan_name)
+        config = dataclasses.replace(config, method="filter_error", attitude_biases=True)
+        z = _z(fit_joint(items, config=config), errors)
+        worst = max(z, key=lambda k: abs(z[k]))
+        zs = {k: round(v, 2) for k, v in z.items()}
+        figs.append(figure(f"{plan_name}: max |estimate - truth| / SE", abs(z[worst]), "1",
+                           None, "<= 2", abs(z[worst]) <= 2.0, parameter=worst, z=zs))  # fmt: skip
     return figs
 
 
-def monte_carlo(seeds: int, intensities=INTENSITIES) -> list[dict]:
-    """Scatter / mean SE and mean z per shared parameter over seeds, per intensity."""
+def air_data_gust_flight(seed: int, sigma: float = 1.0, speed: float = 60.0):
+    """Control: four kinematically exact maneuvers whose air data see a Dryden gust that does
+    not move the aircraft: (maneuvers, errors by parameter name)."""
+    from benchmarks.compat_joint import NOISE, SETS
+    from ftdb.sim.turbulence import Turbulence, dryden_gusts
+    from ingest.compatibility.kinematics import probe_speed, vane_angles
+    from ingest.compatibility.synthetic import DEFAULT_NOISE, kinematic_flight
+
+    errors = SETS["demo"]
+    noise = {**DEFAULT_NOISE, **NOISE}
+    geo = SensorGeometry()
+    out = []
+    for i in range(4):
+        f = kinematic_flight(duration=30.0, errors=errors, noise=dict.fromkeys(noise, 0.0),
+                             amplitude=0.6 + 0.2 * (i % 3), wind=(3.0, -2.0, 0.0),
+                             heading=0.4 * i, speed=speed)  # fmt: skip
+        rng = np.random.default_rng(1000 * seed + i)
+        n, tr = len(f.t), f.true
+        gust = dryden_gusts(Turbulence(sigma, sigma, sigma), vtas=speed,
+                            dt=float(f.t[1] - f.t[0]), n=n, rng=rng)  # fmt: skip
+        al, be, vt = tr["alpha"], tr["beta"], tr["vtas"]
+        ua = vt * np.cos(al) * np.cos(be) - gust[:, 0]
+        va = vt * np.sin(be) - gust[:, 1]
+        wa = vt * np.sin(al) * np.cos(be) - gust[:, 2]
+        rates = (tr["p"], tr["q"], tr["r"])
+        m = dict(f.measured)
+        alpha_v = vane_angles(ua, va, wa, *rates, geo.alpha_vane)[0]
+        beta_v = vane_angles(ua, va, wa, *rates, geo.beta_vane)[1]
+        m["alpha_vane"] = errors["alpha_scale"] * alpha_v + errors["alpha_bias"]
+        m["beta_vane"] = errors["beta_scale"] * beta_v + errors["beta_bias"]
+        v_probe = probe_speed(ua, va, wa, *rates, geo.pitot)
+        m["vtas"] = errors["vtas_scale"] * v_probe + errors["vtas_bias"]
+        for k in m:
+            m[k] = m[k] + noise.get(k.removesuffix("_vane"), 0.0) * rng.standard_normal(n)
+        out.append(JointManeuver(f.t, m, ManeuverKey(i + 1, 1, 1), turbulent=True))
+    return out, errors
+
+
+def _runs(seeds: int, flight) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """Errors and standard errors per shared parameter of ``flight(seed)`` = (maneuvers,
+    truth(name), config) over the seeds."""
+    err: dict[str, list[float]] = {}
+    ses: dict[str, list[float]] = {}
+    for seed in range(seeds):
+        items, truth, config = flight(seed)
+        for p in fit_joint(items, config=config).shared:
+            if p.free and p.name in SOURCE:
+                err.setdefault(p.name, []).append(p.value - truth(p.name))
+                ses.setdefault(p.name, []).append(p.std_error)
+    return err, ses
+
+
+def _jet(sigma: float):
+    def flight(seed: int):
+        items, errors, geometry = jet_flight(seed, sigma)
+        config = CompatibilityConfig(geometry=geometry, method="filter_error",
+                                     attitude_biases=True)  # fmt: skip
+        return items, lambda n: _truth(errors, n), config
+
+    return flight
+
+
+def _control(seed: int):
+    from benchmarks.compat_joint import _truth as truth
+
+    items, errors = air_data_gust_flight(seed)
+    config = CompatibilityConfig(method="filter_error", attitude_biases=True)
+    return items, lambda n: truth(n, errors), config
+
+
+def monte_carlo(seeds: int, intensities=INTENSITIES, control: bool = False) -> list[dict]:
+    """Scatter / mean SE, mean z and coverage per shared parameter over seeds: the 6-DOF jet
+    per intensity, and (``control``) the air-data-only gust flights."""
     figs = []
-    for sigma in intensities:
-        err: dict[str, list[float]] = {}
-        ses: dict[str, list[float]] = {}
-        for seed in range(seeds):
-            items, errors, geometry = jet_flight(seed, sigma)
-            config = CompatibilityConfig(geometry=geometry, method="filter_error",
-                                         attitude_biases=True)  # fmt: skip
-            fit = fit_joint(items, config=config)
-            for p in fit.shared:
-                if p.free and p.name in SOURCE:
-                    err.setdefault(p.name, []).append(p.value - _truth(errors, p.name))
-                    ses.setdefault(p.name, []).append(p.std_error)
+    cases = [(f"sigma {s} m/s", _jet(s)) for s in intensities]
+    if control:
+        cases.append(("air-data gust 1.0 m/s", _control))
+    for label, flight in cases:
+        err, ses = _runs(seeds, flight)
         for name, e in err.items():
             se = statistics.mean(ses[name])
             zs = [a / b for a, b in zip(e, ses[name], strict=True)]
             mean_z = statistics.mean(zs)
-            figs.append(figure(f"sigma {sigma} m/s, {name}: mean z", mean_z, "1", None,
+            figs.append(figure(f"{label}, {name}: mean z", mean_z, "1", None,
                                f"|.| <= {3 / math.sqrt(len(e)):.2f}",
                                abs(mean_z) <= 3 / math.sqrt(len(e)), seeds=len(e)))  # fmt: skip
             cover = float(np.mean(np.abs(zs) < 2.0))
-            figs.append(figure(f"sigma {sigma} m/s, {name}: within 2 SE", cover, "fraction",
+            figs.append(figure(f"{label}, {name}: within 2 SE", cover, "fraction",
                                0.95, ">= 0.9", cover >= 0.9, seeds=len(e)))  # fmt: skip
             if len(e) >= 2:
                 ratio = statistics.stdev(e) / se
-                figs.append(figure(f"sigma {sigma} m/s, {name}: scatter / SE", ratio, "1",
+                figs.append(figure(f"{label}, {name}: scatter / SE", ratio, "1",
                                    1.0, "0.7-1.5", 0.7 <= ratio <= 1.5, seeds=len(e)))  # fmt: skip
     return figs
 
@@ -193,7 +252,7 @@ def monte_carlo(seeds: int, intensities=INTENSITIES) -> list[dict]:
 def figures(quick: bool) -> list[dict]:
     if quick:
         return monte_carlo(2, intensities=(1.0,))
-    return [*sortie_figures(), *sortie_figures(scale_terms=True), *monte_carlo(20)]
+    return [*sortie_figures(), *monte_carlo(20, control=True)]
 
 
 if __name__ == "__main__":

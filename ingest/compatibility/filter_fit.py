@@ -9,7 +9,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import filter_model as fm
 from .config import CompatibilityConfig
 from .errors import CompatibilityError
 from .estimator import (
@@ -28,7 +27,6 @@ from .filter_model import (
     Noise,
     initial_noise,
     linearise_block,
-    scale_columns,
 )
 from .kinematics import SegmentData
 from .parameters import PARAMETERS
@@ -200,12 +198,10 @@ def fit_filter_error(
     lin_x = x.copy()
     minfo = np.eye(len(labels))
     out: dict[str, np.ndarray] = {}
-    pred = np.zeros((n, len(order)))  # H x of the last pass (the scale factors' rows)
     for it in range(1, config.filter_iterations + 1):
         # Residual at x by the linearisation at lin_x (exact after re-linearising).
         cur = res.copy()
         cur[:, :, 0] -= res[:, :, 1:] @ (x - lin_x)
-        cur[:, :, 1:] += scale_columns(prob, x, order, pred)
         out = filter_forward(model, order, cur, mask, noise, q_rates, q_accel)
         gram = out["gram"]
         minfo = gram[1:, 1:]
@@ -238,8 +234,7 @@ def fit_filter_error(
         x_post = out["x_post"] @ cols
         x_prior = out["x_prior"] @ cols
         xs, ps, lag = rts_smooth(x_post, x_prior, out["p_post"], out["p_prior"], out["phi_b"])
-        pred = np.matmul(out["heff"], x_prior[model.blk][:, :, None])[:, :, 0]
-        r_new = cur[:, :, 0] - res[:, :, 1:] @ step
+        r_new = cur[:, :, 0] - cur[:, :, 1:] @ step
         new = em_noise(model, order, r_new, mask, out["heff"], xs, ps, lag, noise)
         change = max(
             [abs(np.sqrt(new.rvar[o] / noise.rvar[o]) - 1.0) for o in order]
@@ -258,11 +253,6 @@ def fit_filter_error(
     # Final pass at the estimate (linearised there) for the statistics and the states.
     if np.any(x != lin_x):
         model, res = linearise(x)
-    if fm.SCALE_TERMS:
-        first = filter_forward(model, order, res[:, :, :1], mask, noise, q_rates, q_accel)
-        pred = np.matmul(first["heff"], first["x_prior"][model.blk])[:, :, 0]
-        res = res.copy()
-        res[:, :, 1:] += scale_columns(prob, x, order, pred)
     consider = {nm: float(v) for nm, v in (consider or {}).items() if nm not in labels}
     columns = res
     if consider:

@@ -23,10 +23,6 @@ NX = 10  # s (3), dv (3), dh, g (3)
 ATT, VEL, ALT, GUST = slice(0, 3), slice(3, 6), 6, slice(7, 10)
 SIGMA_FLOOR = 0.01  # m/s: turbulence intensity below this is calm air
 TAU_RANGE = (0.2, 60.0)  # s
-# The scale factors' error-state part of the sensitivities (``scale_columns``); off: on the
-# demo's turbulent sorties it removes the low alpha_scale of slow maneuvers but overshoots
-# on others and the joint fit diverges (benchmarks/compat_turbulent.py, "scale terms").
-SCALE_TERMS = False
 
 
 @dataclass
@@ -182,30 +178,6 @@ def linearise_block(
         res[ok, j, 0] = _residual(o, z[ok], y[o][ok])
         res[ok, j, 1:] = sens[o][ok]
     return mod, res
-
-
-def scale_columns(
-    prob: _Problem, xv: np.ndarray, order: Sequence[str], pred: np.ndarray
-) -> np.ndarray:
-    """The part of the output sensitivities the error state gives: (N, outputs, P).
-
-    An air-data output reads ``K (y_nominal + h x) + b``: its row ``H = K h`` scales with its
-    scale factor, so the predicted output ``y + H x`` changes with K by ``y / K`` (the nominal
-    part, in the sensitivities) plus ``H x / K``, ``x`` the filter's predicted state (``pred``
-    = ``H x`` per output, (N, outputs)). Without the second part the Gauss-Newton steps
-    regress the vane on the nominal, gust-free flow angle, which in turbulence holds the gust
-    the aircraft flies with (the inertial alpha follows slow vertical gusts): the scale
-    factor comes out low, as in errors in variables."""
-    extra = np.zeros((pred.shape[0], len(order), prob.size))
-    if not SCALE_TERMS:
-        return extra
-    labels = prob.labels()
-    vals = prob.segment_values(xv, 0)
-    for j, o in enumerate(order):
-        name = f"{o}_scale"
-        if name in labels:
-            extra[:, j, labels.index(name)] = pred[:, j] / vals[name]
-    return extra
 
 
 def initial_noise(

@@ -21,18 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import filter_model as fm
 from .config import CompatibilityConfig
 from .estimator import _check_identifiable, _information, input_noise_sigma
 from .filter_kalman import em_noise, filter_forward, rts_smooth
-from .filter_model import (
-    SIGMA_FLOOR,
-    ErrorModel,
-    Noise,
-    initial_noise,
-    linearise_block,
-    scale_columns,
-)
+from .filter_model import SIGMA_FLOOR, ErrorModel, Noise, initial_noise, linearise_block
 from .joint_solver import Block, BlockSolution, _inverse, _reduced, _split, _step
 
 __all__ = ["refine_filter_error"]
@@ -51,7 +43,6 @@ class _State:
     q_rates: np.ndarray
     q_accel: np.ndarray
     block: int
-    pred: np.ndarray  # H x of the last filter pass (the scale factors' sensitivity part)
 
 
 def _start(b: Block, x: np.ndarray, config: CompatibilityConfig) -> _State:
@@ -65,14 +56,12 @@ def _start(b: Block, x: np.ndarray, config: CompatibilityConfig) -> _State:
     noise = initial_noise(seg, order, mask, config, float(np.nanmedian(seg.outputs["vtas"])))
     return _State(model, res, x.copy(), noise, mask, order,
                   (input_noise_sigma(seg.rates) ** 2) * dt,
-                  (input_noise_sigma(seg.accel) ** 2) * dt, blk,
-                  np.zeros((len(seg.t), len(order))))  # fmt: skip
+                  (input_noise_sigma(seg.accel) ** 2) * dt, blk)  # fmt: skip
 
 
-def _filtered(b: Block, st: _State, x: np.ndarray) -> tuple[dict, np.ndarray]:
+def _filtered(st: _State, x: np.ndarray) -> tuple[dict, np.ndarray]:
     cur = st.res.copy()
     cur[:, :, 0] -= st.res[:, :, 1:] @ (x - st.lin_x)
-    cur[:, :, 1:] += scale_columns(b.prob, x, st.order, st.pred)
     return filter_forward(st.model, st.order, cur, st.mask, st.noise, st.q_rates, st.q_accel), cur
 
 
@@ -103,7 +92,7 @@ def refine_filter_error(
                 lin.append((m, g))
                 outs.append(None)
                 continue
-            out, cur = _filtered(b, st, xk)
+            out, cur = _filtered(st, xk)
             lin.append((out["gram"][1:, 1:], out["gram"][1:, 0]))
             outs.append((out, cur))
         if it == 1 and size:
@@ -123,10 +112,7 @@ def refine_filter_error(
             cols = np.r_[1.0, -stepk]
             xsm, ps, lag = rts_smooth(out["x_post"] @ cols, out["x_prior"] @ cols, out["p_post"],
                                       out["p_prior"], out["phi_b"])  # fmt: skip
-            st.pred = np.matmul(out["heff"], (out["x_prior"] @ cols)[st.model.blk][:, :, None])[
-                :, :, 0
-            ]
-            r_new = cur[:, :, 0] - st.res[:, :, 1:] @ stepk
+            r_new = cur[:, :, 0] - cur[:, :, 1:] @ stepk
             new = em_noise(st.model, st.order, r_new, st.mask, out["heff"], xsm, ps, lag,
                            st.noise)  # fmt: skip
             calm = new.sigma <= SIGMA_FLOOR and st.noise.sigma <= 1.5 * SIGMA_FLOOR
@@ -172,11 +158,7 @@ def _final(
             continue
         st.model, st.res = linearise_block(b.prob, xk, st.order, st.mask, st.block)
         st.lin_x = xk.copy()
-        if fm.SCALE_TERMS:
-            first = filter_forward(st.model, st.order, st.res[:, :, :1], st.mask, st.noise,
-                                   st.q_rates, st.q_accel)  # fmt: skip
-            st.pred = np.matmul(first["heff"], first["x_prior"][st.model.blk])[:, :, 0]
-        out, cur = _filtered(b, st, xk)
+        out, cur = _filtered(st, xk)
         lin.append((out["gram"][1:, 1:], out["gram"][1:, 0]))
         pred = np.matmul(out["heff"], out["x_prior"][st.model.blk, :, :1])[:, :, 0]
         res.append({o: np.where(st.mask[:, j] > 0, cur[:, j, 0] - pred[:, j], 0.0)
