@@ -9,6 +9,11 @@ air-data biases of issue 15: ``beta_bias`` (bounds optimistic by about 2 in turb
 docs/compatibility.md, "Filter error") and the airspeed bias and scale factor (correlated
 -0.99; -3.6 standard errors on this seed), checked against the issue's target in a strict
 xfail.
+
+Control: kinematically exact maneuvers whose air-data sensors see a Dryden gust that does not
+move the aircraft (``air_data_gust_flight``): the filter error recovers every error within 3
+standard errors, the airspeed and sideslip ones included, so what stays open above comes
+from the gust's effect on the motion, not from the filter on its own.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import pytest
 
 pytest.importorskip("ftdb.sim")
 
-from benchmarks.compat_turbulent import SOURCE, _truth, jet_flight  # noqa: E402
+from benchmarks.compat_turbulent import SOURCE, _truth, air_data_gust_flight, jet_flight  # noqa: E402
 from ingest.compatibility import CompatibilityConfig  # noqa: E402
 from ingest.compatibility.joint import fit_joint  # noqa: E402
 
@@ -53,3 +58,14 @@ def test_every_error_within_two_standard_errors(joint):
     fit, errors = joint
     z = _z(fit, errors)
     assert all(abs(v) < 2.0 for v in z.values()), z
+
+
+def test_control_gusts_on_the_air_data_only_are_no_bias():
+    from benchmarks.compat_joint import _truth as truth
+
+    items, errors = air_data_gust_flight(0)
+    fit = fit_joint(items, config=CompatibilityConfig(method="filter_error", attitude_biases=True))
+    assert fit.converged
+    z = {p.name: (p.value - truth(p.name, errors)) / p.std_error for p in fit.shared if p.free}
+    assert {"alpha_scale", "beta_bias", "vtas_bias", "vtas_scale", "az_bias"} <= set(z), z
+    assert max(abs(v) for v in z.values()) < 3.0, z
