@@ -81,15 +81,24 @@ def flight(seed: int, errors: dict[str, float], n: int = 8, duration: float = 20
     return out
 
 
+def _partner(name: str) -> str:
+    """The scale factor of a bias and the bias of a scale factor (air-data channels)."""
+    channel, kind = name.rsplit("_", 1)
+    return f"{channel}_{'scale' if kind == 'bias' else 'bias'}"
+
+
 def _best_single(maneuvers, config) -> dict[str, tuple[float, float]]:
     """Per sensor parameter the smallest single-check standard error and that maneuver's
-    mean pitch attitude [rad] (for ``JointResult.single_fit_std_error``)."""
+    mean pitch attitude [rad] (for ``JointResult.single_fit_std_error``). A check that held
+    the parameter's partner (an air-data bias's scale factor, or the reverse) does not count:
+    its estimate means something else (the bias then carries (K - 1) V)."""
     best: dict[str, tuple[float, float]] = {}
     for m in maneuvers:
         res = reconstruct(m.t, m.channels, config=config)
         theta = float(np.nanmean(m.channels["theta"]))
         for p in res.parameters:
             ok = p.free and p.channel is not None and np.isfinite(p.std_error)
+            ok = ok and _partner(p.name) not in res.unidentified
             if ok and p.std_error < best.get(p.name, (np.inf, 0.0))[0]:
                 best[p.name] = (p.std_error, theta)
     return best
@@ -131,8 +140,10 @@ def monte_carlo(seeds: int) -> list[dict]:
                 figure(f"{pre} |mean - truth| / SEM", abs(float(np.mean(v)) - truth) / sem, "1",
                        None, "< 3", abs(float(np.mean(v)) - truth) < 3 * sem),
                 figure(f"{pre} within 2 SE", cover, "fraction", 0.95, ">= 0.9", cover >= 0.9),
-                figure(f"{pre} SE joint / best single", ratio, "1", 1.0, "<= 0.5", ratio <= 0.5),
             ]  # fmt: skip
+            if name in ratios:  # attitude biases: no single check estimates them
+                figs.append(figure(f"{pre} SE joint / best single", ratio, "1", 1.0, "<= 0.5",
+                                   ratio <= 0.5))  # fmt: skip
     return figs
 
 

@@ -261,8 +261,8 @@ def fit_joint(
             setups.append(p)
             segments.append(window_segment(p, slice(None), config))
             n_head = int(np.searchsorted(p.t, p.t[0] + HEAD_S))
-            heads.append(window_segment(p, slice(0, n_head), config) if n_head < len(p.t)
-                         else segments[-1])  # fmt: skip
+            long = p.t[-1] - p.t[0] > LONG_S
+            heads.append(window_segment(p, slice(0, n_head), config) if long else segments[-1])
         except CompatibilityError as exc:
             err = CompatibilityError(f"{label}: {exc.problem}", channel=exc.channel)
             err.parameters = exc.parameters
@@ -321,11 +321,12 @@ def joint_config(config: CompatibilityConfig, sharing: Sharing) -> Compatibility
     return replace(config, fixed=(*config.fixed, *extra), attitude_biases=attitude)
 
 
-# Maneuvers longer than this [s] are first fitted over their first HEAD_S seconds: over a
+# Maneuvers longer than LONG_S [s] are first fitted over their first HEAD_S seconds: over a
 # long maneuver (a 2-minute phugoid) the uncorrected gyro biases turn the attitude by tens of
 # degrees, so Gauss-Newton from the nominal values takes 60-70 iterations or stalls; the
 # short heads give start values from which it converges in a few.
 HEAD_S = 30.0
+LONG_S = 60.0
 
 
 def _head_start(
