@@ -51,12 +51,12 @@ from .filter_model import linearise_block as linearise_block
 from .kinematics import SegmentData
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
 from .reconstruct import (
-    _first_to_fix,
-    _Priors,
-    _setup,
-    _start_locals,
-    _unidentified,
+    Priors,
     assemble_result,
+    first_to_fix,
+    setup_maneuver,
+    start_locals,
+    unidentified_parameters,
 )
 from .result import ChannelFit, CompatibilityResult, ParameterEstimate
 from .verdict import judge
@@ -94,7 +94,7 @@ def run_filter_error(
     ``turbulence_tau`` [s], ``filter_iterations``, ``gust_model_std_errors`` (per sensor
     parameter, the gust-model sensitivity the verdict considers, ``gust_spread``)."""
     config = config or CompatibilityConfig()
-    p = _setup(t, channels, config)
+    p = setup_maneuver(t, channels, config)
     t, inputs, outputs, sources = p.t, p.inputs, p.outputs, p.sources
     fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
     global_free, local_free = p.global_free, p.local_free
@@ -111,11 +111,11 @@ def run_filter_error(
         alpha_at_vane=sources.get("alpha") == "alpha_vane",
         beta_at_vane=sources.get("beta") == "beta_vane",
     )
-    start = {**sensor, **_start_locals(outputs, sensor, config.values, local_free)}
+    start = {**sensor, **start_locals(outputs, sensor, config.values, local_free)}
     # Parameters fixed as unidentifiable (by the check in the fit, then by the rule).
     reasons: dict[str, str] = {}
     noise: Noise | None = None
-    priors = _Priors(config, prior_std_errors)  # consider parameters, as output error
+    priors = Priors(config, prior_std_errors)  # consider parameters, as output error
 
     def fit_with(gfree: tuple[str, ...], lfree: tuple[str, ...]):
         nonlocal noise
@@ -128,7 +128,7 @@ def run_filter_error(
                     )  # fmt: skip
                 return fit, gfree
             except CompatibilityError as exc:
-                drop = None if config.free is not None else _first_to_fix(exc.parameters)
+                drop = None if config.free is not None else first_to_fix(exc.parameters)
                 if drop is None:
                     raise
                 gfree = tuple(n for n in gfree if n != drop)
@@ -149,7 +149,7 @@ def run_filter_error(
                 converged=fit.converged, cost=0.0, warnings=fit.warnings,
                 information=fit.information, std_errors_plain=fit.std_errors_plain,
             )  # fmt: skip
-            drops = _unidentified(proxy, config)
+            drops = unidentified_parameters(proxy, config)
             if not drops:
                 break
             for name, why in drops.items():

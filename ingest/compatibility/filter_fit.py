@@ -12,10 +12,10 @@ import numpy as np
 from .config import CompatibilityConfig
 from .errors import CompatibilityError
 from .estimator import (
-    _check_identifiable,
-    _consider_share,
-    _extended_problem,
-    _Problem,
+    Problem,
+    check_identifiable,
+    consider_share,
+    extended_problem,
     input_noise_sigma,
     normalised_inverse,
 )
@@ -30,7 +30,7 @@ from .filter_model import (
 )
 from .kinematics import SegmentData
 from .parameters import PARAMETERS
-from .reconstruct import _FIX_ORDER, _first_to_fix
+from .reconstruct import FIX_ORDER, first_to_fix
 
 DAMPING = 1e-6  # least Levenberg-Marquardt damping of the normalised information matrix
 # Gust time constants the estimate's sensitivity is taken at, as factors of the estimated one
@@ -132,7 +132,7 @@ def dependency_culprit(m: np.ndarray, labels: Sequence[str], max_correlation: fl
         keep = [i for i, n in enumerate(labels) if n not in fixed]
         return dependent_directions(m[np.ix_(keep, keep)], max_correlation)
 
-    cands = [n for n in _FIX_ORDER if n in labels]
+    cands = [n for n in FIX_ORDER if n in labels]
     base = count(())
     for k in range(1, len(cands) + 1):
         if count(cands[:k]) < base:
@@ -173,7 +173,7 @@ def fit_filter_error(
     geometry, gravity = config.geometry, config.gravity
     gfree = tuple(nm for nm in free if not PARAMETERS[nm].local)
     lfree = tuple(nm for nm in free if PARAMETERS[nm].local)
-    prob = _Problem([seg], [start], gfree, lfree, geometry, gravity)
+    prob = Problem([seg], [start], gfree, lfree, geometry, gravity)
     labels = prob.labels()
     order = prob.outputs
     x = prob.initial_vector()
@@ -207,9 +207,9 @@ def fit_filter_error(
         minfo = gram[1:, 1:]
         if it == 1:
             try:
-                warnings = _check_identifiable(minfo, labels, config.max_correlation)
+                warnings = check_identifiable(minfo, labels, config.max_correlation)
             except CompatibilityError as exc:
-                if config.free is not None or _first_to_fix(exc.parameters):
+                if config.free is not None or first_to_fix(exc.parameters):
                     raise
                 if "depend" in exc.problem:
                     # Default set: name the sensor parameter whose fixing removes the
@@ -256,7 +256,7 @@ def fit_filter_error(
     consider = {nm: float(v) for nm, v in (consider or {}).items() if nm not in labels}
     columns = res
     if consider:
-        ext, x_ext, free_pos, _, prior = _extended_problem(prob, x, consider)
+        ext, x_ext, free_pos, _, prior = extended_problem(prob, x, consider)
         cons_pos = np.setdiff1d(np.arange(ext.size), free_pos)
         _, sens_ext = ext.evaluate(x_ext, 0, sensitivities=True)
         assert sens_ext is not None
@@ -279,7 +279,7 @@ def fit_filter_error(
         where[cons_pos] = nf + np.arange(len(cons_pos))
         m_ext = out["gram"][1:, 1:][np.ix_(where, where)]
         cov_plain, se_plain = cov, se
-        cov = cov + _consider_share(ext, m_ext, free_pos, prior)
+        cov = cov + consider_share(ext, m_ext, free_pos, prior)
         se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     cov_gust = gust_spread(model, order, res, mask, noise, q_rates, q_accel)
     x0 = out["x_post"][:, :, 0]

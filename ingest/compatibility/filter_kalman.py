@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .estimator import NOISE_FLOOR, _gram
+from .estimator import NOISE_FLOOR, gram_matrix
 from .filter_model import ATT, GUST, NX, SIGMA_FLOOR, TAU_RANGE, VEL, ErrorModel, Noise, transition
 
 
@@ -82,7 +82,7 @@ def filter_forward(
     # Innovation Gram over columns: sum nu' B^-1 nu.
     flat = (nb * NX, ncol)
     xf = x_prior.reshape(flat)
-    ee = _gram(we.reshape(n * p, ncol))
+    ee = gram_matrix(we.reshape(n * p, ncol))
     xg = xf.T @ g_blk.reshape(flat)
     gram = ee - xg - xg.T + xf.T @ ax.reshape(flat) - r.reshape(flat).T @ pr.reshape(flat)
     return {

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import CompatibilityConfig
-from .estimator import NOISE_FLOOR, _Problem, _residual, input_noise_sigma
+from .estimator import NOISE_FLOOR, Problem, input_noise_sigma, output_residual
 from .kinematics import SegmentData, simulate
 
 NX = 10  # s (3), dv (3), dh, g (3)
@@ -162,7 +162,7 @@ def transition(f: np.ndarray, g: np.ndarray, dt: np.ndarray, decay: np.ndarray) 
 
 
 def linearise_block(
-    prob: _Problem, xv: np.ndarray, order: Sequence[str], mask: np.ndarray, block: int
+    prob: Problem, xv: np.ndarray, order: Sequence[str], mask: np.ndarray, block: int
 ) -> tuple[ErrorModel, np.ndarray]:
     """The error-state model at ``xv`` and the (N, outputs, 1 + P) residual and sensitivity
     columns of a one-window problem."""
@@ -175,7 +175,7 @@ def linearise_block(
     for j, o in enumerate(order):
         z = np.asarray(seg.outputs[o], float)
         ok = mask[:, j] > 0
-        res[ok, j, 0] = _residual(o, z[ok], y[o][ok])
+        res[ok, j, 0] = output_residual(o, z[ok], y[o][ok])
         res[ok, j, 1:] = sens[o][ok]
     return mod, res
 

@@ -22,10 +22,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import CompatibilityConfig
-from .estimator import _check_identifiable, _information, input_noise_sigma
+from .estimator import check_identifiable, information_matrix, input_noise_sigma
 from .filter_kalman import em_noise, filter_forward, rts_smooth
 from .filter_model import SIGMA_FLOOR, ErrorModel, Noise, initial_noise, linearise_block
-from .joint_solver import Block, BlockSolution, _inverse, _reduced, _split, _step
+from .joint_solver import (
+    Block,
+    BlockSolution,
+    damped_step,
+    reduced_information,
+    scaled_inverse,
+    split_blocks,
+)
 
 __all__ = ["refine_filter_error"]
 
@@ -88,7 +95,7 @@ def refine_filter_error(
         for b, x, st in zip(blocks, xl, states, strict=True):
             xk = b.vector(xs, x)
             if st is None:
-                m, g, _ = _information(b.prob, xk, b.rvar)
+                m, g, _ = information_matrix(b.prob, xk, b.rvar)
                 lin.append((m, g))
                 outs.append(None)
                 continue
@@ -96,14 +103,16 @@ def refine_filter_error(
             lin.append((out["gram"][1:, 1:], out["gram"][1:, 0]))
             outs.append((out, cur))
         if it == 1 and size:
-            _check_identifiable(_reduced(blocks, lin, size)[0], labels, config.max_correlation)
-        step_s, steps_l, _ = _step(blocks, lin, size, 1e-6)
+            check_identifiable(
+                reduced_information(blocks, lin, size)[0], labels, config.max_correlation
+            )
+        step_s, steps_l, _ = damped_step(blocks, lin, size, 1e-6)
         xs = xs + step_s
         xl = [x + d for x, d in zip(xl, steps_l, strict=True)]
         small, change = True, 0.0
         for k, (b, st, o) in enumerate(zip(blocks, states, outs, strict=True)):
             a, _ = lin[k]
-            se = np.sqrt(np.clip(np.diag(_inverse(a)), 1e-300, None))
+            se = np.sqrt(np.clip(np.diag(scaled_inverse(a)), 1e-300, None))
             stepk = np.concatenate((step_s[b.shared], steps_l[k]))
             small = small and bool(np.all(np.abs(stepk) < 1e-2 * se))
             if st is None or o is None:
@@ -151,7 +160,7 @@ def _final(
     for b, x, st in zip(blocks, xl, states, strict=True):
         xk = b.vector(xs, x)
         if st is None:
-            m, g, r = _information(b.prob, xk, b.rvar)
+            m, g, r = information_matrix(b.prob, xk, b.rvar)
             lin.append((m, g))
             res.append(r[0])
             rvar.append(dict(b.rvar))
@@ -164,8 +173,8 @@ def _final(
         res.append({o: np.where(st.mask[:, j] > 0, cur[:, j, 0] - pred[:, j], 0.0)
                     for j, o in enumerate(st.order)})  # fmt: skip
         rvar.append(dict(st.noise.rvar))
-    s, _, parts = _reduced(blocks, lin, size)
-    c = _inverse(s) if size else np.zeros((0, 0))
+    s, _, parts = reduced_information(blocks, lin, size)
+    c = scaled_inverse(s) if size else np.zeros((0, 0))
     # the calm maneuvers' input-noise share, as in the output-error stage
     w = np.zeros((size, size))
     noise_parts = []
@@ -178,8 +187,8 @@ def _final(
     cov_local, scores = [], []
     for k, (b, (a, g), part) in enumerate(zip(blocks, lin, parts, strict=True)):
         contribution[k, b.shared] = np.diag(part)
-        _, a_sl, a_ll = _split(a, len(b.shared))
-        inv = _inverse(a_ll)
+        _, a_sl, a_ll = split_blocks(a, len(b.shared))
+        inv = scaled_inverse(a_ll)
         bk = inv @ a_sl.T
         cov_local.append(inv + bk @ c_plain[np.ix_(b.shared, b.shared)] @ bk.T)
         scores.append(g[: len(b.shared)] - a_sl @ (inv @ g[len(b.shared) :]))
