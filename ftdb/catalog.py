@@ -32,10 +32,10 @@ from ftdb.models import (
     User,
 )
 from ftdb.settings import Settings, load_settings, redacted_url
-from ftdb.store import TimeHistoryStore
 
 if TYPE_CHECKING:
     from ftdb.leases import StoreLeaseHolder
+    from ftdb.store import TimeHistoryStore  # numpy, pyarrow, fsspec: when the store is used
 
 _VERSIONS_DIR = Path(__file__).resolve().parent.parent / "migrations" / "versions"
 
@@ -169,6 +169,8 @@ class Catalog:
     @property
     def store(self) -> TimeHistoryStore:
         if self._store is None:
+            from ftdb.store import TimeHistoryStore
+
             self._store = TimeHistoryStore(self.settings.data)
         return self._store
 

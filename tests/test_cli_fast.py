@@ -60,6 +60,32 @@ def test_help_and_usage_errors_load_no_heavy_library(tmp_path: Path) -> None:
     assert json.loads(proc.stdout.splitlines()[-1]) == []
 
 
+def test_listings_load_neither_pandas_nor_the_store(tmp_path: Path) -> None:
+    """`ftdb flights list` and `ftdb runs list` query the catalog and print a table: the
+    store's libraries (pyarrow, fsspec) and pandas stay unloaded."""
+    from ftdb.catalog import Catalog
+
+    url = f"sqlite:///{(tmp_path / 'catalog.db').as_posix()}"
+    Catalog.open(url=url, data=(tmp_path / "store").as_posix()).init()
+    code = (
+        "import json, sys\n"
+        "from app.cli import main\n"
+        "for args in (['flights', 'list'], ['runs', 'list', '--json']):\n"
+        "    try:\n"
+        "        main(args)\n"
+        "    except SystemExit as exc:\n"
+        "        assert not exc.code, (args, exc.code)\n"
+        "print(json.dumps([m for m in ('pandas', 'pyarrow', 'fsspec') if m in sys.modules]))\n"
+    )
+    env = {"PATH": "/usr/bin:/bin", "FTDB_URL": url, "FTDB_DATA": str(tmp_path / "store"),
+           "HOME": str(tmp_path), "FTDB_USER": "tester"}  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=env,
+                          capture_output=True, text=True)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[-2] == "[]", proc.stdout  # runs list --json: no runs
+    assert json.loads(proc.stdout.splitlines()[-1]) == [], proc.stdout
+
+
 def test_choices_known_up_front_agree_with_the_jobs() -> None:
     from analysis.design import allowed_axes
     from analysis.estimation import available_models
