@@ -2,7 +2,8 @@
 Cmq + Cmadot and Cma + Cmadot Z_alpha cbar/(2V), not Cmadot. With Cmadot left out, the job's
 Cma was that effective value (here: -0.444 for -0.613, -27.5 %; Cmq -19.79 for Cmq + Cmadot
 -19.67; every demo sortie 7-37 % small). The job now fixes Cmadot at the predicted value
-(``[predicted]``, 12 % off the truth here): Cma -0.640 (+4.4 %), Cmq -11.59 (-6.6 %).
+(``[predicted]``, 12 % off the truth here): Cma -0.640 (+4.4 %), Cmq -11.59 (-6.6 %) when
+only Cmadot was fixed; since issue 19 CLq, CLadot and the polar's drag are fixed there too.
 Truth: ftdb.sim 6-DOF (ftdb-light clean, 1500 m, 60 m/s, 3211 elevator), white sensor noise
 of the demo sensors."""
 
@@ -57,9 +58,11 @@ def test_short_period_cma_against_6dof_truth(catalog, predicted):
     params = run_summary(catalog, res.run_id)["parameters"]
     e = res.estimates
     if predicted:
-        assert params["predicted_fixed"] == {
+        assert {k: params["predicted_fixed"][k] for k in ("CLq", "CLadot", "Cmadot")} == {
             k: pytest.approx(getattr(pred, k), rel=1e-6) for k in ("CLq", "CLadot", "Cmadot")
         }
+        # the drag of the predicted polar, linearised at alpha 0
+        assert params["predicted_fixed"]["CDa"] == pytest.approx(2 * pred.k * pred.CL0 * pred.CLa)
         for k in ("CLa", "Cma", "Cmde"):
             assert e[k] == pytest.approx(getattr(aero, k), rel=0.05), k
         assert e["Cmq"] == pytest.approx(aero.Cmq, rel=0.10)

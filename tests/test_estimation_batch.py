@@ -18,7 +18,13 @@ from ftdb.models import AnalysisRun  # noqa: E402
 from tests import batch_killer  # noqa: E402
 from tests import estimation_user_model as user_model  # noqa: E402
 from tests.catalog_fill import add_maneuver_record  # noqa: E402
-from tests.test_estimation_job import UNITS, _cli, _definition, noisy_short_period  # noqa: E402
+from tests.test_estimation_job import (  # noqa: E402
+    UNITS,
+    _cli,
+    _definition,
+    noisy_short_period,
+    short_period_fixed,
+)
 
 N_GOOD = 4
 
@@ -54,7 +60,7 @@ def test_batch_records_every_maneuver_and_a_failed_one(batch_catalog, workers):
     catalog, aero = batch_catalog
     seen = []
     res = run_batch(catalog, "type=short_period", model="short_period", method="oe",
-                    workers=workers, fixed={"CLq": aero.CLq},
+                    workers=workers, fixed=short_period_fixed(aero),
                     progress=lambda done, total, item: seen.append((done, total)))  # fmt: skip
     assert [i.maneuver_id for i in res.items] == [1, 2, 3, 4, 5]
     assert (res.n_done, res.n_failed) == (N_GOOD, 1)
@@ -74,7 +80,7 @@ def test_batch_records_every_maneuver_and_a_failed_one(batch_catalog, workers):
     if workers == 2:
         assert len({i.worker for i in res.items}) == 2
         # the same numbers as a run in this process (reproducible from the catalog)
-        again = run_derivatives(catalog, [4], fixed={"CLq": aero.CLq})
+        again = run_derivatives(catalog, [4], fixed=short_period_fixed(aero))
         assert again.estimates == res.items[3].estimates
     summary = {r["parameter"]: r for r in res.estimate_summary()}
     assert summary["Cma"]["n"] == N_GOOD
@@ -109,7 +115,7 @@ def test_batch_worker_death_fails_that_maneuver_only(batch_catalog, monkeypatch,
     batch_killer.install()
     monkeypatch.setenv(batch_killer.KILL_ENV, "1")
     monkeypatch.setenv(batch_killer.HOW_ENV, how)
-    res = run_batch(catalog, "type=short_period", workers=2, fixed={"CLq": aero.CLq},
+    res = run_batch(catalog, "type=short_period", workers=2, fixed=short_period_fixed(aero),
                     plugins=["tests.batch_killer"])  # fmt: skip
     assert [i.maneuver_id for i in res.items] == [1, 2, 3, 4, 5]
     assert [i.status for i in res.items] == ["failed", "done", "failed", "done", "done"]

@@ -38,6 +38,14 @@ def _definition(with_inertia: bool = True) -> dict:
     }
 
 
+def short_period_fixed(aero) -> dict[str, float]:
+    """The terms the short-period model fixes at the aircraft's prediction, at the
+    simulator's truth (the test aircraft has no [predicted]: left out, runs warn): CLq,
+    CLadot, Cmadot and the drag CD0 + CDa alpha of its polar linearised at alpha 0."""
+    drag = {"CD0": aero.CD0 + aero.k * aero.CL0**2, "CDa": 2 * aero.k * aero.CL0 * aero.CLa}
+    return {"CLq": aero.CLq, "CLadot": aero.CLadot, "Cmadot": aero.Cmadot, **drag}
+
+
 def noisy_short_period(
     ac, tp, *, t0: float, dt: float, duration: float, seed: int, noise_seed: int
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -68,7 +76,7 @@ def test_job_records_run_with_estimates_and_levels(filled):
     catalog, aero = filled
     res = run_derivatives(
         catalog, "type=short_period", model="short_period",
-        fixed={"CLq": aero.CLq, "Cmadot": aero.Cmadot},
+        fixed=short_period_fixed(aero),
     )  # fmt: skip
     assert len(res.maneuver_ids) == 2
     for k in ("CLa", "Cma", "Cmq", "Cmde"):

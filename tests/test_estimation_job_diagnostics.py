@@ -16,7 +16,12 @@ from analysis.jobs.derivatives import run_derivatives  # noqa: E402
 from ftdb.runs import list_runs, run_summary  # noqa: E402
 from tests.catalog_fill import add_maneuver_record  # noqa: E402
 from tests.cli_run import run_cli  # noqa: E402
-from tests.test_estimation_job import UNITS, _definition, noisy_short_period  # noqa: E402
+from tests.test_estimation_job import (  # noqa: E402
+    UNITS,
+    _definition,
+    noisy_short_period,
+    short_period_fixed,
+)
 
 
 @pytest.fixture
@@ -31,7 +36,7 @@ def one_maneuver(catalog):
 
 def test_clean_fit_is_done_and_a_wrong_model_warns(one_maneuver, capsys):
     catalog, aero = one_maneuver
-    fixed = {"CLq": aero.CLq, "Cmadot": aero.Cmadot}
+    fixed = short_period_fixed(aero)
     good = run_summary(catalog, run_derivatives(catalog, [1], fixed=fixed).run_id)
     checks = good["result"]["diagnostics"]["checks"]
     assert good["status"] == "done", good["result"].get("warnings")
@@ -53,7 +58,7 @@ def test_clean_fit_is_done_and_a_wrong_model_warns(one_maneuver, capsys):
     code, out, err = run_cli(capsys, "runs", "list", "--status", "warn", "--json")
     assert code == 0, err
     assert [r["id"] for r in json.loads(out)] == [bad_id]
-    fix = f"CLq={aero.CLq},Cmadot={aero.Cmadot},Cmq={aero.Cmq / 3}"
+    fix = ",".join(f"{k}={v}" for k, v in {**fixed, "Cmq": aero.Cmq / 3}.items())
     code, out, err = run_cli(capsys, "analyze", "derivatives", "-m", "1", "--fix", fix)
     assert code == 0, err
     assert "corrected sd" in out and "warning (run status warn): whiteness" in out

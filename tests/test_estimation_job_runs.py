@@ -25,6 +25,7 @@ from tests.test_estimation_job import (  # noqa: E402
     _cli,
     _definition,
     noisy_short_period,
+    short_period_fixed,
 )
 
 
@@ -54,8 +55,8 @@ def _frame(catalog, run_id):
 def test_store_holds_measured_model_residual_and_validation(three):
     catalog, ac, _ = three
     aero = ac.aero_for("clean")
-    res = run_derivatives(catalog, [1, 2], validate="3",
-                          fixed={"CLq": aero.CLq, "Cmadot": aero.Cmadot})  # fmt: skip
+    fixed = short_period_fixed(aero)
+    res = run_derivatives(catalog, [1, 2], validate="3", fixed=fixed)
     df = _frame(catalog, res.run_id)
     assert sorted(df["maneuver_id"].unique()) == [1.0, 2.0, 3.0]
     assert set(df.loc[df["validation"] == 1, "maneuver_id"]) == {3.0}

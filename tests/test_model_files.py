@@ -247,7 +247,7 @@ def test_good_model_files_load_and_hash(tmp_path):
     for name in ("short_period", "longitudinal", "lateral"):
         assert name in available_models()
         assert builtin_file(name).model.parameter_names == get_model(name).parameter_names
-    assert get_model("short_period").predicted == ("CLq", "CLadot", "Cmadot")
+    assert get_model("short_period").predicted == ("CLq", "CLadot", "CD0", "CDa", "Cmadot")
     assert get_model("lateral").predicted == ("CYp", "CYda")
     # outputs chosen at load time (the job's --outputs), checked against the structure
     assert load_model_file(path, outputs=("alpha", "q", "nz")).model.outputs == ("alpha", "q", "nz")

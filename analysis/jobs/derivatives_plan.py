@@ -23,7 +23,7 @@ from analysis.jobs.derivatives_controls import (
     resolve_start,
     x0_options,
 )
-from analysis.jobs.derivatives_prior import Priors, resolve_priors
+from analysis.jobs.derivatives_prior import Priors, hold_still_inputs, resolve_priors
 from analysis.jobs.derivatives_setup import (
     DEFAULT_ABSENT,
     DEFAULT_ABSENT_REGRESSION,
@@ -164,6 +164,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     if pf or priors.absent:
         base_mdl = base_mdl.with_parameters(fixed=pf, absent=priors.absent)
         mdl = with_maneuver_constants(base_mdl, mb)
+    mans = hold_still_inputs(mans, priors.unexcited)
     man_ids = [raw.maneuver_id for segs, raw, _ in loaded for _ in segs]
     val = [(raw.maneuver_id, accelerations_at_cg(m, acc_pos))
            for segs, raw, _ in val_loaded for m in segs]  # fmt: skip

@@ -7,7 +7,8 @@ a-priori uncertainty is carried into the free parameters' standard errors (a con
 covariance, ``analysis.estimation.consider``). Two kinds of such terms:
 
 - the model's ``predicted`` terms (the built-in short period and longitudinal models: CLq,
-  CLadot, Cmadot; the lateral model: CYp, CYda): a short period identifies Cmq + Cmadot and
+  CLadot, Cmadot, the short period also CD0, CDa, from the predicted polar; the lateral
+  model: CYp, CYda): a short period identifies Cmq + Cmadot and
   CLq with CLde only together; left at zero they bias CLde by -40 % and Cmq, Cma by 5-10 %
   on the demo aircraft;
 - the terms of a control input the maneuvers do not move (the aileron in a rudder-only
@@ -23,7 +24,7 @@ prediction is left out and the run warns, naming it.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -34,7 +35,8 @@ from analysis.jobs.derivatives_controls import CONTROLS, MIN_EXCITATION
 
 NOISE_RATIO = 3.0  # an input moves when its spread is this many times its sample noise
 
-__all__ = ["PRIOR_FLOOR", "PRIOR_FRACTION", "Priors", "excited", "resolve_priors"]
+__all__ = ["PRIOR_FLOOR", "PRIOR_FRACTION", "Priors", "excited", "hold_still_inputs",
+           "resolve_priors", "with_polar_terms"]
 
 
 @dataclass
@@ -58,6 +60,7 @@ class Priors:
             "sigma": dict(self.sigma),
             "sigma_source": dict(self.source),
             "unexcited_inputs": {k: list(v) for k, v in self.unexcited.items()},
+            "held_at_mean": sorted(self.unexcited),
             "missing_prediction": list(self.missing),
             "rule": f"[predicted.uncertainty], else {PRIOR_FRACTION:g} x |value| "
             f"(at least {PRIOR_FLOOR:g})",
@@ -93,6 +96,42 @@ def _unexcited(model: Model, mans: Sequence[Maneuver], chosen: set[str]) -> dict
     return out
 
 
+def hold_still_inputs(mans: Sequence[Maneuver], still: Mapping[str, Any]) -> list[Maneuver]:
+    """``mans`` with each input named in ``still`` replaced by its mean over the maneuver: a
+    surface that does not move is recorded as sensor noise, and noise fed through a fixed
+    term (Clda x noise) acts as process noise that biases output error (the demo jet's
+    Dutch roll: Clr -14 %, Cldr -10 % with the aileron's 0.02 deg noise as input)."""
+    if not still:
+        return list(mans)
+    out = []
+    for m in mans:
+        sig = dict(m.signals)
+        for u in still:
+            if u in sig:
+                sig[u] = np.full_like(sig[u], float(np.nanmean(sig[u])))
+        out.append(replace(m, signals=sig))
+    return out
+
+
+def with_polar_terms(predicted: Mapping[str, Any]) -> dict[str, Any]:
+    """``predicted`` with CD0 and CDa of the linear drag model CD = CD0 + CDa alpha where
+    it gives none: the ``[predicted.polar]`` CD = cd0 + k CL^2 with CL = CL0 + CLa alpha,
+    linearised at alpha = 0 (CD0 = cd0 + k CL0^2, CDa = 2 k CL0 CLa). The short period's az
+    carries CD sin(alpha); left out, CLa comes out about 1 % high on the demo aircraft."""
+    out = dict(predicted)
+    polar = predicted.get("polar")
+    if not isinstance(polar, Mapping):
+        return out
+    cd0, k = _number(polar.get("cd0")), _number(polar.get("k"))
+    cl0, cla = _number(predicted.get("CL0")), _number(predicted.get("CLa"))
+    if cd0 is None or k is None or cl0 is None:
+        return out
+    out.setdefault("CD0", cd0 + k * cl0**2)
+    if cla is not None:
+        out.setdefault("CDa", 2.0 * k * cl0 * cla)
+    return out
+
+
 def _number(v: Any) -> float | None:
     ok = isinstance(v, int | float) and not isinstance(v, bool) and np.isfinite(v)
     return float(v) if ok else None
@@ -112,6 +151,7 @@ def resolve_priors(
     ``unexcited``, the free terms of inputs that do not move; values from ``predicted``
     (the aircraft's ``[predicted]``, with its optional ``uncertainty`` table)."""
     pri = Priors()
+    predicted = with_polar_terms(predicted)
     ch = set(chosen)
     unc = predicted.get("uncertainty")
     unc = {k: float(v) for k, v in unc.items() if _number(v) is not None} if isinstance(
