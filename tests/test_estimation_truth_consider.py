@@ -58,3 +58,20 @@ def test_consider_refuses_a_free_term():
     man, model, _ = short_period_maneuver(np.random.default_rng(1), duration=8.0)
     with pytest.raises(EstimationError, match="consider term 'Cmq' is free"):
         output_error(model, man, AIRCRAFT, consider={"Cmq": 1.0})
+
+
+def test_filter_error_carries_the_consider_term():
+    """Filter error: the same rule, S checked against re-fits at Cmadot -/+ h (2 %)."""
+    from analysis.estimation.filter_error import filter_error
+
+    man, model, _ = short_period_maneuver(np.random.default_rng(7), duration=12.0)
+    fit = {c: filter_error(model.with_parameters(fixed={"Cmadot": c}), man, AIRCRAFT,
+                           bias_free=("q", "az"), consider={"Cmadot": 1.0} if c == 0 else None)
+           for c in (-H, 0.0, H)}  # fmt: skip
+    r = fit[0.0]
+    sens = r.extra["consider"]["Cmadot"]["sensitivity"]
+    for k in ("Cma", "Cmq"):
+        s_fd = (fit[H].estimates[k] - fit[-H].estimates[k]) / (2 * H)
+        assert sens[k] == pytest.approx(s_fd, rel=0.02), k
+        added = r.std_errors[k] ** 2 - r.extra["std_errors_noise_only"][k] ** 2
+        assert added == pytest.approx(s_fd**2, rel=0.04), k

@@ -10,7 +10,8 @@ sec. 6.3; Jategaonkar 2015, sec. 4.17). The reported covariance is
     P_total = P + S Pc S'
 
 with P the Cramer-Rao (noise-only) covariance. ``consider_covariance`` works on an
-output-error problem (``analysis.estimation.oe_problem._Problem``).
+output-error problem (``analysis.estimation.oe_problem._Problem``), ``from_information`` on
+any information matrix (filter error uses it).
 """
 
 from __future__ import annotations
@@ -90,11 +91,23 @@ def consider_covariance(
     th_ext[cons] = [values[k] for k in names]
     res, sens, cols = ext.sensitivities(th_ext)
     m, _ = ext.normal_equations(sens, res, cols, w)
-    m_aa = m[np.ix_(own, own)]
-    m_ac = m[np.ix_(own, cons)]
-    s = -np.linalg.solve(m_aa, m_ac)
+    return from_information(m, own, cons, values, consider)
+
+
+def from_information(
+    m: np.ndarray,
+    own: list[int],
+    cons: list[int],
+    values: Mapping[str, float],
+    consider: Mapping[str, float],
+) -> Consider:
+    """The consider terms from the information matrix ``m`` of the unknowns (rows ``own``, in
+    the estimate's order) and the consider terms (rows ``cons``, in ``consider``'s order)."""
+    names = tuple(consider)
+    s = -np.linalg.solve(m[np.ix_(own, own)], m[np.ix_(own, cons)])
     pc = np.diag([float(consider[k]) ** 2 for k in names])
-    return Consider(names, values, {k: float(consider[k]) for k in names}, s, s @ pc @ s.T)
+    return Consider(names, {k: float(values[k]) for k in names},
+                    {k: float(consider[k]) for k in names}, s, s @ pc @ s.T)  # fmt: skip
 
 
 def _x0_spec(prob: _Problem) -> list[str]:

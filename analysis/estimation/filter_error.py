@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from analysis.estimation.consider import check_consider, from_information
 from analysis.estimation.data import AircraftConstants, Maneuver
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
@@ -77,6 +78,7 @@ class FilterErrorResult:
     measurement_noise_std: dict[str, float] = field(default_factory=dict)
     process_noise_std_errors: dict[str, float] = field(default_factory=dict)
     innovation_covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)), repr=False)
+    extra: dict[str, object] = field(default_factory=dict, repr=False)
 
 
 def measurement_noise(preps: Sequence[Prepared], window_s: float = 0.2) -> np.ndarray:
@@ -316,18 +318,21 @@ def filter_error(
     measurement_noise_cov: np.ndarray | None = None,
     tol_r: float = 0.01,
     progress: Callable[[int, float], None] | None = None,
+    consider: Mapping[str, float] | None = None,
 ) -> FilterErrorResult:
     """Filter-error (maximum-likelihood with a steady-state Kalman filter) estimate.
 
     ``process_noise_start``: f per state name [state unit/sqrt(s)] (default 1 % of the state's
     measured standard deviation per sqrt(s)); ``measurement_noise_cov``: G G' when known (else
     estimated). Raises EstimationError like ``output_error``; ``progress(iteration, cost)``
-    (negative log-likelihood) is called after each iteration.
+    (negative log-likelihood) is called after each iteration. ``consider``: fixed
+    parameters' 1-sigma carried into the standard errors, as in ``output_error``.
     """
     t_start = time.perf_counter()
     mans = [maneuvers] if isinstance(maneuvers, Maneuver) else list(maneuvers)
     c = constants_dict(aircraft)
     model.check_constants(c)
+    cons_sigma = check_consider(model, consider or {})
     preps = [prepare(model, m, constant_inputs=constant_inputs, constants=c) for m in mans]
     for p in preps:
         p.maneuver.require([s for s in model.state_channels if s in model.outputs], "filter error")
@@ -452,6 +457,10 @@ def filter_error(
     keep[jf:] = th[jf:] > 0
     cov = np.full((prob.n_unk, prob.n_unk), np.nan)
     cov[np.ix_(keep, keep)] = _inverse(m_info[np.ix_(keep, keep)])
+    d_noise = np.sqrt(np.diag(cov))
+    cons = _consider(prob, th, r, keep, cons_sigma, (preps, c, fd_step, gg_given))
+    if cons is not None:
+        cov[np.ix_(keep, keep)] += cons.added
     d = np.sqrt(np.diag(cov))
     ng = prob.ng
     corr = cov[:ng, :ng] / np.outer(d[:ng], d[:ng])
@@ -486,4 +495,38 @@ def filter_error(
         ),
         process_noise_std_errors=dict(zip(model.states, d[jf:].tolist(), strict=True)),
         innovation_covariance=r,
+        extra=_consider_extra(cons, prob.free, d_noise),
     )
+
+
+def _consider_extra(cons, free: list[str], d_noise: np.ndarray) -> dict[str, object]:
+    """The result's ``extra``: the consider terms and the noise-only standard errors."""
+    if cons is None:
+        return {}
+    return {
+        "consider": cons.summary(tuple(free)),
+        "std_errors_noise_only": {n: float(d_noise[j]) for j, n in enumerate(free)},
+    }
+
+
+def _consider(prob: _Problem, th: np.ndarray, r: np.ndarray, keep: np.ndarray,
+              sigma: Mapping[str, float], setup: tuple):  # fmt: skip
+    """The consider terms (``analysis.estimation.consider``) of the fixed parameters
+    ``sigma`` at the estimate ``th`` (R held; unknowns ``keep``: f > 0), or None."""
+    if not sigma:
+        return None
+    preps, c, fd_step, gg = setup
+    names = tuple(sigma)
+    values = {k: float(prob.vals[k]) for k in names}
+    wide = prob.model.with_parameters(free=names, values=values)
+    ext = _Problem(wide, preps, c, {**prob.vals, **prob.params(th)}, prob.bidx, fd_step,
+                   prob.f_scale, gg)  # fmt: skip
+    col = {n: j for j, n in enumerate(ext.free)}
+    tail = list(range(ext.ng, ext.n_unk))
+    own_all = [col[n] for n in prob.free] + tail
+    own = [j for j, k in zip(own_all, keep, strict=True) if k]
+    th_ext = np.zeros(ext.n_unk)
+    th_ext[own_all] = th
+    th_ext[[col[k] for k in names]] = [values[k] for k in names]
+    m, _ = ext.information(ext.evaluate(th_ext, r, True))
+    return from_information(m, own, [col[k] for k in names], values, sigma)
