@@ -62,7 +62,8 @@ def test_help_and_usage_errors_load_no_heavy_library(tmp_path: Path) -> None:
 
 def test_listings_load_neither_pandas_nor_the_store(tmp_path: Path) -> None:
     """`ftdb flights list` and `ftdb runs list` query the catalog and print a table: the
-    store's libraries (pyarrow, fsspec) and pandas stay unloaded."""
+    store's libraries (pyarrow, fsspec) and pandas stay unloaded, also with ftdb.query and
+    ftdb.runs imported."""
     from ftdb.catalog import Catalog
 
     url = f"sqlite:///{(tmp_path / 'catalog.db').as_posix()}"
@@ -75,6 +76,7 @@ def test_listings_load_neither_pandas_nor_the_store(tmp_path: Path) -> None:
         "        main(args)\n"
         "    except SystemExit as exc:\n"
         "        assert not exc.code, (args, exc.code)\n"
+        "import ftdb.query, ftdb.runs  # pandas loads with their first frame\n"
         "print(json.dumps([m for m in ('pandas', 'pyarrow', 'fsspec') if m in sys.modules]))\n"
     )
     env = {"PATH": "/usr/bin:/bin", "FTDB_URL": url, "FTDB_DATA": str(tmp_path / "store"),
