@@ -627,14 +627,3 @@ def fit_output_error(
         covariance_plain=cov_plain,
         considered=consider or None,
     )
-
-
-# Former private names, still imported by filter_*.py and joint_filter.py (they follow the
-# public names in their own change; requests.md).
-_Problem = Problem
-_residual = output_residual
-_gram = gram_matrix
-_information = information_matrix
-_check_identifiable = check_identifiable
-_consider_share = consider_share
-_extended_problem = extended_problem

@@ -323,10 +323,11 @@ def joint_config(config: CompatibilityConfig, sharing: Sharing) -> Compatibility
 
 # Maneuvers longer than LONG_S [s] are first fitted over their first HEAD_S seconds: over a
 # long maneuver (a 2-minute phugoid) the uncorrected gyro biases turn the attitude by tens of
-# degrees, so Gauss-Newton from the nominal values takes 60-70 iterations or stalls; the
-# short heads give start values from which it converges in a few.
+# degrees, so Gauss-Newton from the nominal values takes 30-70 iterations or stalls; the
+# short heads give start values from which it converges in a few (the light demo sortie's
+# 44-s phugoid: 3 iterations, 29 without).
 HEAD_S = 30.0
-LONG_S = 60.0
+LONG_S = 40.0
 
 
 def _head_start(

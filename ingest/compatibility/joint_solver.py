@@ -335,10 +335,3 @@ def _statistics(
         noise_parts=tuple(noise_parts),
         cov_plain=c_plain,
     )
-
-
-# Former private names, still imported by joint_filter.py (requests.md).
-_inverse = scaled_inverse
-_reduced = reduced_information
-_split = split_blocks
-_step = damped_step

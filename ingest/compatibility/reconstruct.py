@@ -705,12 +705,3 @@ def reconstruct_record(
     if window_s <= 0:
         raise CompatibilityError("window_s must be positive")
     return _run(t, channels, config or CompatibilityConfig(), float(window_s), prior_std_errors)
-
-
-# Former private names, still imported by filter_error.py and filter_fit.py (requests.md).
-_FIX_ORDER = FIX_ORDER
-_first_to_fix = first_to_fix
-_Priors = Priors
-_setup = setup_maneuver
-_start_locals = start_locals
-_unidentified = unidentified_parameters
