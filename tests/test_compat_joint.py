@@ -141,6 +141,12 @@ def test_wind_shared_per_record_and_bad_rules(six):
     wn = res.estimate("wind_n", "record 1")
     assert abs(wn.value - 3.0) < 3 * wn.std_error
     assert not any(p.name == "wind_n" for p in res.maneuvers[0].parameters)
+    # the vertical wind: held at 0 by default (reported so), one value per flight on request
+    held = {p.name: p for p in res.maneuvers[0].parameters}["wind_d"]
+    assert (held.value, held.free) == (0.0, False)
+    flight = fit_joint(six[:3], config=CompatibilityConfig(), sharing=Sharing(wind_d="flight"))
+    wd = flight.estimate("wind_d", "flight 1")
+    assert abs(wd.value) < 3 * wd.std_error and wd.scope == "flight"
     with pytest.raises(ValueError, match="unknown sensor group 'vane'"):
         parse_sharing({"vane": "flight"})
     with pytest.raises(ValueError, match="wind = 'campaign'"):
