@@ -71,6 +71,14 @@ def plan_runs(cat: Any, aircraft: str) -> list[tuple[str, list[int], float]]:
     return runs
 
 
+def cpu_seconds() -> float:
+    """User + system CPU time [s] of this process and its finished worker processes."""
+    import resource
+
+    me, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def analyse(settings: Any, job: tuple[str, str, list[int], float]) -> tuple[int | None, Any]:
     """One output-error run in a worker process: (run id, its warnings), or (None, the error)."""
     from analysis.jobs.derivatives import run_derivatives
@@ -159,7 +167,7 @@ def run_all(root: Path, quick: bool) -> dict[str, Any]:
     cat.close()
     out["timings"] = {"fly_s": t_fly - t0, "ingest_s": t_ingest - t_fly,
                       "analyse_build_s": time.perf_counter() - t_ingest,
-                      "total_s": time.perf_counter() - t0}  # fmt: skip
+                      "total_s": time.perf_counter() - t0, "cpu_s": cpu_seconds()}  # fmt: skip
     return out
 
 
