@@ -22,6 +22,10 @@ injected error.
   (``ftdb.sim.turbulence.dryden_gusts``, 1.0 m/s, L = 533 m) that does not move the aircraft.
   Its figures beside the 6-DOF ones separate the gust model (spectrum, axes) from the gust's
   effect on the motion (the inertial flow angle holds the gust the aircraft rides).
+* Per-sample filter: the control and the jet at 1.0 m/s with ``filter_block_s`` 0.02 (one
+  50-Hz sample a block) beside the default blocks, whose measurement update leaves out the
+  gust's change within a block (innovation lag-1 autocorrelation of the flow angles about
+  0.4 at the default, white at one sample).
 
 Run: ``python benchmarks/compat_turbulent.py [--quick]`` (--quick: 2 seeds at 1.0 m/s, no
 sorties or control, results/compat_turbulent_quick.json; full: 20 seeds,
@@ -47,6 +51,7 @@ from ingest.compatibility.sharing import ManeuverKey  # noqa: E402
 
 WIND = (-5.0, 4.0, 0.0)
 INTENSITIES = (0.5, 1.0, 1.5)
+BLOCK_S = CompatibilityConfig().filter_block_s  # the default filter block [s]
 # sensor parameter -> (sensor channel, attribute) of ftdb.sim.sensors.ChannelError
 SOURCE = {
     **{f"{c}_bias": (c, "bias") for c in ("ax", "ay", "az", "p", "q", "r", "vtas", "phi",
@@ -205,22 +210,26 @@ def _runs(seeds: int, flight) -> tuple[dict[str, list[float]], dict[str, list[fl
     return err, ses
 
 
-def _jet(sigma: float):
+def _jet(sigma: float, block_s: float = BLOCK_S):
     def flight(seed: int):
         items, errors, geometry = jet_flight(seed, sigma)
         config = CompatibilityConfig(geometry=geometry, method="filter_error",
-                                     attitude_biases=True)  # fmt: skip
+                                     attitude_biases=True, filter_block_s=block_s)  # fmt: skip
         return items, lambda n: _truth(errors, n), config
 
     return flight
 
 
-def _control(seed: int):
+def _control(block_s: float = BLOCK_S):
     from benchmarks.compat_joint import _truth as truth
 
-    items, errors = air_data_gust_flight(seed)
-    config = CompatibilityConfig(method="filter_error", attitude_biases=True)
-    return items, lambda n: truth(n, errors), config
+    def flight(seed: int):
+        items, errors = air_data_gust_flight(seed)
+        config = CompatibilityConfig(method="filter_error", attitude_biases=True,
+                                     filter_block_s=block_s)  # fmt: skip
+        return items, lambda n: truth(n, errors), config
+
+    return flight
 
 
 def monte_carlo(seeds: int, intensities=INTENSITIES, control: bool = False) -> list[dict]:
@@ -229,7 +238,11 @@ def monte_carlo(seeds: int, intensities=INTENSITIES, control: bool = False) -> l
     figs = []
     cases = [(f"sigma {s} m/s", _jet(s)) for s in intensities]
     if control:
-        cases.append(("air-data gust 1.0 m/s", _control))
+        cases += [
+            ("air-data gust 1.0 m/s", _control()),
+            ("air-data gust 1.0 m/s, per-sample filter", _control(0.02)),
+            ("sigma 1.0 m/s, per-sample filter", _jet(1.0, 0.02)),
+        ]
     for label, flight in cases:
         err, ses = _runs(seeds, flight)
         for name, e in err.items():
