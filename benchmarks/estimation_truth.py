@@ -2,21 +2,26 @@
 
 Flies demo sorties (ftdb.sim, demo sensors with their biases, scale factors and noise, calm
 air, constant wind) of ftdb-light and ftdb-jet at three clean flight conditions each, a
-3-2-1-1 short period and a rudder-doublet Dutch roll at each; writes them as the demo's CSV
-files, ingests them (``ingest_paths`` with compatibility checks, as ``ftdb ingest``) and runs
-the derivatives job (output error, built-in models, default options, as ``ftdb analyze``) on
-every maneuver. For every estimated derivative: z = (estimate - truth) / reported SE, truth =
-the simulator's terms of the maneuver's configuration (constant in the linear aero model, so
-the maneuver's condition does not change it).
+3-2-1-1 short period, a rudder-doublet Dutch roll and an aileron doublet at each; writes them
+as the demo's CSV files, ingests them (``ingest_paths`` with compatibility checks, as ``ftdb
+ingest``) and runs the derivatives job (output error, built-in models, default options, as
+``ftdb analyze``) on every short period, and on the Dutch roll and aileron doublet of each
+condition together (one lateral run per condition: a rudder-only Dutch roll cannot separate
+Clb from Clp or Cnb from Cnp, their correlation is 1.000 on the light aircraft). For every
+estimated derivative: z = (estimate - truth) / reported SE, truth = the simulator's terms of
+the maneuver's configuration (constant in the linear aero model, so the maneuver's condition
+does not change it).
 
 Baseline, the same data in the same run: the job as before issue 19 (CLq, CLadot, CD0, CDa,
 CYp, CYda left out, Cmadot fixed at the prediction without its uncertainty, the terms of a
-still aileron estimated from its noise). The mass of both is the maneuver's (the old job took
-the configuration's take-off mass; that part of the fix is not in the baseline).
+still aileron estimated from its noise), each maneuver alone, the Dutch roll without the
+aileron doublet. The mass of both is the maneuver's (the old job took the configuration's
+take-off mass; that part of the fix is not in the baseline). ``dutch_roll_alone_detail``: the
+new job on the Dutch roll alone (the lateral runs of this benchmark before the joint ones).
 
 Figures per aircraft: the fraction of |z| <= 2 (target 1: every derivative within 2 SE), the
-largest |z| and the median |z|. ``detail`` holds every z. ``--quick``: ftdb-light only, two
-conditions.
+largest |z| and the median |z|; the lateral fraction of the joint runs beside the Dutch roll
+alone. ``detail`` holds every z. ``--quick``: ftdb-light only, two conditions.
 
 Run: ``python benchmarks/estimation_truth.py [--quick]``.
 """
@@ -36,8 +41,8 @@ if str(ROOT) not in sys.path:
 
 from benchmarks._common import figure, run_group  # noqa: E402
 
-MANEUVERS = ("short_period_3211", "dutch_roll")
-MODEL = {"short_period": "short_period", "dutch_roll": "lateral"}
+MANEUVERS = ("short_period_3211", "dutch_roll", "aileron_doublet")
+MODEL = {"short_period": "short_period", "dutch_roll": "lateral", "aileron_roll": "lateral"}
 # the job before issue 19, per model (see the module docstring)
 BASELINE = {
     "short_period": {"absent": ("CLq", "CLadot", "CD0", "CDa"), "predicted_fixed": ("Cmadot",),
@@ -102,36 +107,50 @@ def build(root: Path, quick: bool):
     return cat, truth
 
 
-def zs(cat, truth, baseline: bool) -> list[dict[str, Any]]:
-    """One row per estimated derivative of every maneuver's run."""
-    from analysis.jobs.derivatives import run_derivatives
+def runs(cat, truth, variant: str) -> list[tuple[list[int], str, dict[str, Any]]]:
+    """(maneuver ids, model, truth maneuver) of every run of a variant: "new" (one lateral run
+    per leg over its Dutch roll and aileron doublet), "alone" (the Dutch roll alone) or
+    "baseline" (every maneuver alone)."""
     from ftdb.query import query_maneuvers
 
     mans = query_maneuvers(cat, with_runs=False).sort_values("t_start")
-    rows = []
+    out: list[tuple[list[int], str, dict[str, Any]]] = []
     for flight, grp in mans.groupby("sortie"):
-        tr = truth[flight]
-        for (_, m), tm in zip(grp.iterrows(), tr["maneuvers"], strict=True):
+        lateral: dict[int, list[tuple[int, dict[str, Any]]]] = {}
+        for (_, m), tm in zip(grp.iterrows(), truth[flight]["maneuvers"], strict=True):
             model = MODEL.get(m["type"])
-            if model is None:
-                continue
-            kw = BASELINE[model] if baseline else {}
-            res = run_derivatives(cat, [int(m["id"])], model=model, method="oe",
-                                  store_series=False, **kw)  # fmt: skip
-            terms = tr["aero"][tm["config"]]
-            for k, v in res.estimates.items():
-                if k in terms and k not in CONSTANT:
-                    se = res.std_errors[k]
-                    rows.append({"aircraft": tr["aircraft"], "vtas": tm["flight_condition"]["vtas"],
-                                 "model": model, "parameter": k, "estimate": v,
-                                 "truth": terms[k], "std_error": se,
-                                 "z": (v - terms[k]) / se})  # fmt: skip
+            if model == "lateral" and variant == "new":
+                lateral.setdefault(tm["leg"], []).append((int(m["id"]), tm))
+            elif m["type"] == "dutch_roll" or (variant != "alone" and model == "short_period"):
+                out.append(([int(m["id"])], model, tm))
+        for pairs in lateral.values():
+            out.append(([i for i, _ in pairs], "lateral", pairs[0][1]))
+    return out
+
+
+def zs(cat, truth, variant: str) -> list[dict[str, Any]]:
+    """One row per estimated derivative of every run of ``variant`` (see ``runs``)."""
+    from analysis.jobs.derivatives import run_derivatives
+
+    rows = []
+    for ids, model, tm in runs(cat, truth, variant):
+        tr = next(t for t in truth.values() if tm in t["maneuvers"])
+        kw = BASELINE[model] if variant == "baseline" else {}
+        res = run_derivatives(cat, ids, model=model, method="oe", store_series=False, **kw)
+        terms = tr["aero"][tm["config"]]
+        for k, v in res.estimates.items():
+            if k in terms and k not in CONSTANT:
+                se = res.std_errors[k]
+                rows.append({"aircraft": tr["aircraft"], "vtas": tm["flight_condition"]["vtas"],
+                             "model": model, "maneuvers": len(ids), "parameter": k,
+                             "estimate": v, "truth": terms[k], "std_error": se,
+                             "z": (v - terms[k]) / se})  # fmt: skip
     return rows
 
 
 def figures(quick: bool, root: Path):
     cat, truth = build(root, quick)
-    new, old = zs(cat, truth, False), zs(cat, truth, True)
+    new, old, alone = (zs(cat, truth, v) for v in ("new", "baseline", "alone"))
     figs = []
     for ac in sorted({r["aircraft"] for r in new}):
         zn = np.abs([r["z"] for r in new if r["aircraft"] == ac])
@@ -145,8 +164,14 @@ def figures(quick: bool, root: Path):
             figure(f"{ac} median |z|", float(np.median(zn)), "SE", float(np.median(zo)),
                    "<= 0.67 (normal)", float(np.median(zn)) <= 0.67),
         ]  # fmt: skip
+        za = np.abs([r["z"] for r in alone if r["aircraft"] == ac])
+        zl = np.abs([r["z"] for r in new if r["aircraft"] == ac and r["model"] == "lateral"])
+        figs.append(figure(f"{ac} lateral fraction within 2 SE, Dutch roll + aileron doublet "
+                           "(baseline: Dutch roll alone)", float(np.mean(zl <= 2)), "1",
+                           float(np.mean(za <= 2)), "1.0", bool(np.all(zl <= 2)),
+                           n=int(zl.size), n_baseline=int(za.size)))  # fmt: skip
     cat.close()
-    return figs, {"detail": new, "baseline_detail": old}
+    return figs, {"detail": new, "baseline_detail": old, "dutch_roll_alone_detail": alone}
 
 
 if __name__ == "__main__":
