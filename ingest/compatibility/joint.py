@@ -27,7 +27,7 @@ from .kinematics import wrap_angle
 from .parameters import PARAMETERS, local_names
 from .reconstruct import FIX_ORDER, sensor_start, setup_maneuver, start_locals, window_segment
 from .result import ChannelFit, LimitCheck, ParameterEstimate
-from .sharing import SENSOR_GROUPS, WIND, ManeuverKey, Sharing, group_of
+from .sharing import SENSOR_GROUPS, WIND, ManeuverKey, Sharing, group_of, joint_config
 from .verdict import judge, worst
 
 __all__ = [
@@ -297,30 +297,6 @@ def fit_joint(
                    notes, rough)  # fmt: skip
 
 
-def joint_config(config: CompatibilityConfig, sharing: Sharing) -> CompatibilityConfig:
-    """``config`` as the sharing rules make it: names of ``fixed`` scope held (at
-    ``config.values`` or nominal; the vertical wind by default), and with the default free set
-    the attitude biases estimated unless ``attitude`` is ``fixed``. An explicit ``free`` naming
-    a parameter of ``fixed`` scope is refused."""
-    held = sharing.held()
-    if config.free is not None:
-        clash = tuple(n for n in config.free if n in held)
-        if clash:
-            raise CompatibilityError(
-                f"free parameters whose sharing scope is 'fixed': give them a scope "
-                f"(e.g. --share {'wind_d' if 'wind_d' in clash else group_of(clash[0])}=flight)"
-                " or leave them out of free",
-                parameters=clash,
-            )
-    extra = tuple(n for n in held if n not in config.fixed)
-    attitude = config.attitude_biases or (
-        config.free is None and sharing.scope("theta_bias") != "fixed"
-    )
-    if not extra and attitude == config.attitude_biases:
-        return config
-    return replace(config, fixed=(*config.fixed, *extra), attitude_biases=attitude)
-
-
 # Maneuvers longer than LONG_S [s] are first fitted over their first HEAD_S seconds: over a
 # long maneuver (a 2-minute phugoid) the uncorrected gyro biases turn the attitude by tens of
 # degrees, so Gauss-Newton from the nominal values takes 30-70 iterations or stalls; the
@@ -337,11 +313,14 @@ def _head_start(
     config: CompatibilityConfig,
 ) -> list[dict[str, float]]:
     """Start values from an output-error fit over the maneuvers' first ``HEAD_S`` seconds
-    (``starts`` unchanged if the heads alone cannot identify the parameters)."""
+    (``starts`` unchanged if the heads alone cannot identify the parameters or that fit does
+    not converge)."""
     try:
         pre = _solve(lay, heads, starts, replace(config, input_noise_draws=0,
                                                  colored_residuals=False))  # fmt: skip
     except CompatibilityError:
+        return [dict(s) for s in starts]
+    if not pre.converged:
         return [dict(s) for s in starts]
     index = {sk: i for i, sk in enumerate(lay.shared)}
     out = []

@@ -20,8 +20,11 @@ sensor group is shared over the campaign.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
+
+from .config import CompatibilityConfig
+from .errors import CompatibilityError
 
 __all__ = [
     "DEFAULT_RULES",
@@ -31,6 +34,7 @@ __all__ = [
     "ManeuverKey",
     "Sharing",
     "group_of",
+    "joint_config",
     "parse_sharing",
 ]
 
@@ -143,3 +147,27 @@ def parse_sharing(table: Mapping[str, Any] | None, **overrides: str) -> Sharing:
     items = {**dict(table or {}), **{k: v for k, v in overrides.items() if v is not None}}
     top = {k: str(items.pop(k, v)) for k, v in DEFAULT_RULES.items()}
     return Sharing({str(k): str(v) for k, v in items.items()}, **top)
+
+
+def joint_config(config: CompatibilityConfig, sharing: Sharing) -> CompatibilityConfig:
+    """``config`` as the sharing rules make it: names of ``fixed`` scope held (at
+    ``config.values`` or nominal; the vertical wind by default), and with the default free set
+    the attitude biases estimated unless ``attitude`` is ``fixed``. An explicit ``free`` naming
+    a parameter of ``fixed`` scope is refused."""
+    held = sharing.held()
+    if config.free is not None:
+        clash = tuple(n for n in config.free if n in held)
+        if clash:
+            raise CompatibilityError(
+                f"free parameters whose sharing scope is 'fixed': give them a scope "
+                f"(e.g. --share {'wind_d' if 'wind_d' in clash else group_of(clash[0])}=flight)"
+                " or leave them out of free",
+                parameters=clash,
+            )
+    extra = tuple(n for n in held if n not in config.fixed)
+    attitude = config.attitude_biases or (
+        config.free is None and sharing.scope("theta_bias") != "fixed"
+    )
+    if not extra and attitude == config.attitude_biases:
+        return config
+    return replace(config, fixed=(*config.fixed, *extra), attitude_biases=attitude)
