@@ -58,8 +58,8 @@ def test_tabulated_derivatives_keep_the_estimates_consistency_with_truth(built) 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="estimates biased beyond their bounds (docs/aero.md, "
-    "Accuracy): CLa, Cma, CYb, Cnb; strict, so it fails once they are not",
+    reason="estimates biased beyond their bounds (docs/aero.md, Accuracy): Cm0, CYdr, Cnb, "
+    "Cnr, Cndr at 2.2-5 SE (63 of 86 nodes within 2 SE); strict: it fails once they are not",
 )
 def test_every_tabulated_derivative_is_within_2_se_of_truth(built) -> None:
     """Issue 19's done-when in full: every node with flight data within 2 table SE of the
