@@ -185,7 +185,7 @@ def figures_for(res: dict[str, Any], quick: bool) -> list[dict[str, Any]]:
         figs.append(figure(f"aero_{short}_within_2se", c["fraction_within"], "fraction", None,
                            "1.0 (every node with flight data within 2 table SE of truth)",
                            c["n_within"] == c["n_flight_nodes"] and c["n_flight_nodes"] > 0,
-                           nodes=c["n_flight_nodes"], max_abs_z=worst,
+                           nodes=c["n_flight_nodes"], rms_z=c["rms_z"], max_abs_z=worst,
                            estimates=d["estimates"], failures=d["failures"],
                            diagnostics=d["diagnostics"]))  # fmt: skip
         figs.append(figure(f"aero_{short}_prior_where_no_data",

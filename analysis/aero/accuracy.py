@@ -40,13 +40,15 @@ def truth_check(
     Returns ``coefficients`` (name -> nodes with flight data: ``n``, ``within`` (|z| <= limit),
     ``max_abs_z``, per node ``condition``, ``value``, ``std_error``, ``truth``, ``z``; nodes
     without: ``n_prior``, ``prior_equal``) and the totals ``n_flight_nodes``, ``n_within``,
-    ``fraction_within``, ``n_prior_nodes``, ``n_prior_equal``, ``all_met``.
+    ``fraction_within``, ``n_prior_nodes``, ``n_prior_equal``, ``rms_z`` (about 1 for honest
+    SEs without bias), ``all_met``.
     """
     names = list(terms) if terms is not None else [
         n for n in tables.coefficients if n not in POLAR_TERMS
     ]  # fmt: skip
     out: dict[str, Any] = {}
     n_flight = n_within = n_prior = n_equal = 0
+    zs: list[float] = []
     for name in names:
         c = tables.coefficients[name]
         conds = node_conditions(tables, name)
@@ -61,6 +63,7 @@ def truth_check(
         empty = ~reached
         equal = int(np.sum(value[empty] == c.prior)) if c.prior_source != "none" else 0
         within = sum(abs(n["z"]) <= limit for n in nodes)
+        zs += [n["z"] for n in nodes]
         out[name] = {
             "n": len(nodes), "within": within,
             "max_abs_z": max((abs(n["z"]) for n in nodes), default=0.0), "nodes": nodes,
@@ -74,6 +77,7 @@ def truth_check(
         "coefficients": out, "limit": limit, "n_flight_nodes": n_flight, "n_within": n_within,
         "fraction_within": n_within / n_flight if n_flight else float("nan"),
         "n_prior_nodes": n_prior, "n_prior_equal": n_equal,
+        "rms_z": float(np.sqrt(np.mean(np.square(zs)))) if zs else float("nan"),
         "all_met": n_flight > 0 and n_within == n_flight and n_equal == n_prior,
     }  # fmt: skip
 
