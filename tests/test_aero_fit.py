@@ -150,3 +150,24 @@ def test_tables_store_export_and_load_back(tmp_path) -> None:
     sel = frame[(frame.coefficient == "Cma") & np.isclose(frame.alpha, 0.05)
                 & np.isclose(frame.mach, 0.4)]  # fmt: skip
     assert float(sel["value"].iloc[0]) == pytest.approx(cma.value[1, 1])
+
+
+def test_truth_check_counts_nodes_within_2_se_and_prior_nodes() -> None:
+    from analysis.aero.accuracy import truth_check
+
+    rows = pd.DataFrame({
+        "parameter": ["Cma"] * 2, "estimate": [-0.60, -0.61], "std_error": [0.01, 0.01],
+        "alpha": [0.05, 0.05], "mach": [0.4, 0.4], "run_id": [1, 2], "estimate_id": [1, 2],
+    })  # fmt: skip
+    t = build_tables(rows, _predicted(), GRID, Grid(("mach",), (GRID.breakpoints[1],)))
+    cma = t.coefficients["Cma"]
+    j = (1, 1)  # the one node the estimates reach
+    for truth, within in ((cma.value[j], 1), (cma.value[j] + 3 * cma.std_error[j], 0)):
+        check = truth_check(t, lambda truth=truth, **_: {n: truth for n in AERO_TERMS})
+        c = check["coefficients"]["Cma"]
+        assert c["n"] == 1 and c["within"] == within
+        assert c["nodes"][0]["condition"] == {"alpha": 0.05, "mach": 0.4}
+        assert check["n_flight_nodes"] == 1 and check["n_within"] == within
+        # every other node of every derivative is the prediction
+        assert check["n_prior_equal"] == check["n_prior_nodes"] == (len(AERO_TERMS) - 2) * 9 - 1
+    assert abs(check["coefficients"]["Cma"]["nodes"][0]["z"]) == pytest.approx(3.0)
