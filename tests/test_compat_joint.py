@@ -238,3 +238,22 @@ def test_default_rules_estimate_attitude_biases_with_the_vertical_wind_fixed():
     assert abs(ax.value) > 10 * ax.std_error
     with pytest.raises(CompatibilityError, match="sharing scope is 'fixed'"):
         fit_joint(ms[:2], config=CompatibilityConfig(free=("alpha_bias", "wind_d", "u0")))
+
+
+def test_air_data_errors_drawn_from_turbulent_maneuvers_warn(six):
+    """Vane and airspeed errors whose information comes mostly (> 50 %) from maneuvers flagged
+    turbulent get a warn naming them (the gust response biases them); one turbulent maneuver of
+    three does not, and the other sensor groups never do."""
+    import dataclasses
+
+    config = CompatibilityConfig(method="output_error")
+    rough = [dataclasses.replace(m, turbulent=True) for m in six[:3]]
+    res = fit_joint(rough, config=config)
+    vanes = next(g for g in res.groups if g.group == "vanes")
+    (check,) = [c for c in vanes.checks if c.kind == "turbulence"]
+    assert vanes.verdict in ("warn", "fail") and check.verdict == "warn"
+    assert "alpha_scale (100%)" in check.message and check.value == pytest.approx(1.0)
+    assert not [c for g in res.groups if g.group not in ("vanes", "airspeed")
+                for c in g.checks if c.kind == "turbulence"]  # fmt: skip
+    calm = fit_joint([rough[0], six[1], six[2]], config=config)
+    assert not [c for g in calm.groups for c in g.checks if c.kind == "turbulence"]

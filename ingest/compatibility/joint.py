@@ -293,8 +293,41 @@ def fit_joint(
                 f"{drop[0]} [{drop[1]}] held at {sensor.get(drop[0], 0.0):g}: not identifiable "
                 f"from these maneuvers (with {others})"
             )
-    return _result(lay, sol, setups, segments, starts, keys, labels, sharing, config, held,
-                   notes, rough)  # fmt: skip
+    res = _result(lay, sol, setups, segments, starts, keys, labels, sharing, config, held,
+                  notes, rough)  # fmt: skip
+    return _warn_turbulent(res, {lab for lab, m in zip(labels, maneuvers, strict=True)
+                                 if m.turbulent})  # fmt: skip
+
+
+# Flow-angle and airspeed errors that draw more than TURBULENT_SHARE of their information from
+# maneuvers flagged turbulent are doubtful: the aircraft's response to the gusts correlates
+# with the gusts the air data see, which a kinematic reconstruction does not model
+# (benchmarks/compat_turbulent.py: alpha_scale mean z -2.4 at 1 m/s, +0.2 when the gusts
+# reach the sensors only). Their groups get a warn naming the parameters and the shares.
+TURBULENT_SHARE = 0.5
+GUST_BIASED_GROUPS = ("vanes", "airspeed")
+
+
+def _warn_turbulent(res: JointResult, turbulent: set[str]) -> JointResult:
+    if not turbulent:
+        return res
+    groups = []
+    for g in res.groups:
+        shares = [(p.name, sum(v for k, v in p.information.items() if k in turbulent))
+                  for p in g.parameters if p.free]  # fmt: skip
+        heavy = [(n, x) for n, x in shares if x > TURBULENT_SHARE]
+        if g.group in GUST_BIASED_GROUPS and heavy:
+            names = ", ".join(f"{n} ({x:.0%})" for n, x in heavy)
+            g = replace(g, verdict=worst((g.verdict, "warn")), checks=(*g.checks, LimitCheck(
+                name="turbulence", kind="turbulence", channel=None,
+                value=max(x for _, x in heavy), std_error=float("nan"), limit=TURBULENT_SHARE,
+                verdict="warn",
+                message=f"{g.group}: the information of {names} comes from maneuvers flagged "
+                "turbulent, where the aircraft's response to the gusts biases them: check them "
+                "on calm-air maneuvers (or fit them together with a calm flight)",
+            )))  # fmt: skip
+        groups.append(g)
+    return replace(res, groups=tuple(groups))
 
 
 # Maneuvers longer than LONG_S [s] are first fitted over their first HEAD_S seconds: over a
