@@ -43,6 +43,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._common import figure, run_group  # noqa: E402
+from ftdb.sim.sensors import ChannelError  # noqa: E402
 from ingest.compatibility import CompatibilityConfig, reconstruct  # noqa: E402
 from ingest.compatibility.joint import JointManeuver, fit_joint  # noqa: E402
 from ingest.compatibility.sharing import ManeuverKey  # noqa: E402
@@ -87,20 +88,24 @@ def _partner(name: str) -> str:
     return f"{channel}_{'scale' if kind == 'bias' else 'bias'}"
 
 
-def _best_single(maneuvers, config) -> dict[str, tuple[float, float]]:
-    """Per sensor parameter the smallest single-check standard error and that maneuver's
-    mean pitch attitude [rad] (for ``JointResult.single_fit_std_error``). A check that held
-    the parameter's partner (an air-data bias's scale factor, or the reverse) does not count:
-    its estimate means something else (the bias then carries (K - 1) V)."""
-    best: dict[str, tuple[float, float]] = {}
+def _best_single(maneuvers, config) -> dict[str, tuple]:
+    """Per sensor parameter the smallest single-check standard error, that maneuver's mean
+    pitch attitude [rad] (for ``JointResult.single_fit_std_error``), its label and the
+    parameters its check held fixed. Checks that did not converge do not count (the jet's
+    single phugoid checks stop near alpha_scale 0 with a tiny "standard error", verdict
+    fail), nor one that held the parameter's partner (an air-data bias's scale factor, or
+    the reverse): its estimate means something else (the bias then carries (K - 1) V)."""
+    best: dict[str, tuple] = {}
     for m in maneuvers:
         res = reconstruct(m.t, m.channels, config=config)
+        if not res.converged:  # its standard errors describe no estimate
+            continue
         theta = float(np.nanmean(m.channels["theta"]))
         for p in res.parameters:
             ok = p.free and p.channel is not None and np.isfinite(p.std_error)
             ok = ok and _partner(p.name) not in res.unidentified
             if ok and p.std_error < best.get(p.name, (np.inf, 0.0))[0]:
-                best[p.name] = (p.std_error, theta)
+                best[p.name] = (p.std_error, theta, m.key.label, tuple(res.unidentified))
     return best
 
 
@@ -158,6 +163,19 @@ def _sortie_truth(errors: dict, name: str) -> float:
     return float(errors.get(src, {}).get(kind, 1.0 if kind == "scale" else 0.0))
 
 
+def _assess(res, best, truth) -> tuple[dict, dict, dict]:
+    """|estimate - truth| / SE, SE joint / best single (like with like) and the largest
+    information share, per free shared parameter of a joint result."""
+    zs = {p.name: abs(p.value - truth[p.name]) / p.std_error for p in res.shared if p.free}
+    shares = {p.name: max(p.information.values()) for p in res.shared
+              if p.free and p.information}  # fmt: skip
+    return zs, _ratios(res, best), shares
+
+
+def _round(d: dict, n: int = 2) -> dict:
+    return {k: round(v, n) for k, v in d.items()}
+
+
 def sortie_figures() -> list[dict]:
     """The calm 6-DOF demo sorties flown with large errors on the demo sensors: every
     maneuver, the profile's sharing rules (horizontal wind per flight) and the library
@@ -187,12 +205,8 @@ def sortie_figures() -> list[dict]:
             cpu = time.process_time() - t0
             truth = {p.name: _sortie_truth(errors, p.name) for p in res.shared}
             truth.update({w: v for w, v in zip(("wind_n", "wind_e"), wind, strict=False)})
-            zs = {p.name: abs(p.value - truth[p.name]) / p.std_error
-                  for p in res.shared if p.free}  # fmt: skip
+            zs, rs, shares = _assess(res, best, truth)
             worst = max(zs, key=zs.get)
-            rs = _ratios(res, best)
-            shares = {p.name: round(max(p.information.values()), 2)
-                      for p in res.shared if p.free and p.information}  # fmt: skip
             odd = sorted({f"{g.group}: {lab}" for g in res.groups
                           for lab, _, _, p in g.consistency if p < 1e-3})  # fmt: skip
             pre = f"6-DOF {sortie} large errors, {what}"
@@ -200,11 +214,200 @@ def sortie_figures() -> list[dict]:
                 figure(f"{pre}: max |estimate - truth| / SE", zs[worst], "1", None, "<= 2",
                        zs[worst] <= 2.0, parameter=worst, converged=res.converged,
                        iterations=res.iterations, cpu_s=round(cpu, 2), inconsistent=odd,
-                       z={k: round(v, 2) for k, v in zs.items()}),
+                       z=_round(zs)),
                 figure(f"{pre}: max SE joint / best single", max(rs.values()), "1", 1.0,
                        "<= 0.5", max(rs.values()) <= 0.5, maneuvers=len(items),
                        median=round(statistics.median(rs.values()), 3),
-                       ratio={k: round(v, 2) for k, v in rs.items()}, max_share=shares),
+                       ratio=_round(rs), max_share=_round(shares)),
+            ]  # fmt: skip
+    return figs
+
+
+COMPAT_ERRORS = {  # larger than ftdb.sim.sensors.demo_errors(); noise as the demo's
+    "alpha_vane": ChannelError(bias=1.0 * DEG, scale=1.10, noise=0.05 * DEG),
+    "beta_vane": ChannelError(bias=-1.2 * DEG, scale=0.90, noise=0.05 * DEG),
+    "ax": ChannelError(bias=0.10, noise=0.02), "ay": ChannelError(bias=-0.08, noise=0.02),
+    "az": ChannelError(bias=0.25, noise=0.03),
+    "p": ChannelError(bias=-0.006, noise=0.05 * DEG),
+    "q": ChannelError(bias=0.008, noise=0.05 * DEG),
+    "r": ChannelError(bias=0.004, noise=0.05 * DEG),
+    "vtas": ChannelError(bias=2.0, scale=1.04, noise=0.15),
+}  # fmt: skip
+COMPAT_KINDS = ("phugoid", "windup_turn", "roller_coaster", "bank_to_bank", "dutch_roll")
+# (name, aircraft, legs (altitude [m], TAS [m/s], times each maneuver is flown), wind [m/s])
+COMPAT_SORTIES = {
+    "ftdb-light": ("CMP-L01", ((1500.0, 60.0, 2), (2000.0, 58.0, 2), (2500.0, 62.0, 1)),
+                   (3.0, -2.0, 0.0)),
+    "ftdb-jet": ("CMP-J01", ((6000.0, 190.0, 2), (7000.0, 185.0, 2), (5000.0, 195.0, 1)),
+                 (-6.0, 5.0, 0.0)),
+}  # fmt: skip
+
+
+def compat_plan(aircraft: str):
+    """The compatibility sortie of ``aircraft``: three clean legs at nearby conditions (so
+    that the maneuvers are comparable), five of each COMPAT_KINDS maneuver, calm air."""
+    from ftdb.sim.sortie import Leg, SortiePlan
+
+    name, legs, wind = COMPAT_SORTIES[aircraft]
+    return SortiePlan(
+        name, tuple(Leg(h, v, "clean", COMPAT_KINDS * n) for h, v, n in legs), wind=wind,
+        crew=("A. Pilot", "B. Engineer"), max_duration=4000.0,
+        notes="air-data / compatibility sortie: phugoids, windup turns, roller coasters, "
+        "bank-to-banks and Dutch rolls, five each",
+    )  # fmt: skip
+
+
+def _cut(res, measured) -> list[JointManeuver]:
+    """The maneuvers of a sortie's measured record at their true times, read as ingest
+    reads them (the 10-Hz GNSS velocities interpolated onto the 50-Hz base)."""
+    from ingest.compatibility.step import COMPAT_CHANNELS
+
+    tf, fast = measured["fast"]
+    tg, gps = measured["gps"]
+    out = []
+    for i, m in enumerate(res.maneuvers):
+        sel = (tf >= m.t_start - 1e-9) & (tf <= m.t_end + 1e-9)
+        ch = {c: fast[c][sel] for c in COMPAT_CHANNELS if c in fast}
+        for c in ("vn", "ve", "vd"):
+            ch[c] = np.interp(tf[sel], tg, gps[c], left=np.nan, right=np.nan)
+        key = ManeuverKey(i + 1, 1, 1, label=f"{m.maneuver_type} {i + 1}")
+        out.append(JointManeuver(tf[sel], ch, key))
+    return out
+
+
+def _catalog_run(root: Path, aircraft: str, res) -> tuple[dict, dict, int, float]:
+    """The product path: the sortie written as the demo writes it (CSV, sidecar, aircraft
+    file), ingested as ``ftdb ingest`` does (segmentation finds the maneuvers) and fitted by
+    ``run_joint(flight=...)`` (``ftdb records compat --joint --flight``): per parameter
+    (value, SE) and largest information share, the maneuvers fitted, the CPU time [s]."""
+    import json
+
+    from ftdb.catalog import Catalog
+    from ftdb.settings import load_settings
+    from ftdb.sim.demo import write_aircraft, write_csv
+    from ingest.compatibility import run_joint
+    from ingest.pipeline import ingest_paths
+
+    plan = compat_plan(aircraft)
+    write_aircraft(root)
+    (root / "flights").mkdir(exist_ok=True)
+    csv = root / "flights" / f"{plan.name}.csv"
+    write_csv(csv, res, aircraft)
+    sidecar = {
+        "flight": plan.name,
+        "aircraft": aircraft,
+        "sortie": plan.name,
+        "date": plan.date,
+        "start_time": f"{plan.date}T09:00:00Z",
+        "crew": list(plan.crew),
+        "notes": plan.notes,
+        "configuration": ["clean"],
+    }
+    csv.with_name(f"{plan.name}.flight.json").write_text(json.dumps(sidecar))  # fmt: skip
+    cat = Catalog(load_settings(url=f"sqlite:///{(root / 'catalog.db').as_posix()}",
+                                data=(root / "store").as_posix()))  # fmt: skip
+    try:
+        cat.init()
+        cat.add_aircraft_file(root / "aircraft" / f"{aircraft}.toml", replace=True)
+        (got,) = ingest_paths(cat, [csv], config={"compat": "off"})
+        if got.status != "ingested":
+            raise RuntimeError(f"compat sortie ingest failed: {got.error}")
+        t0 = time.process_time()
+        run = run_joint(cat, flight=plan.name)
+        cpu = time.process_time() - t0
+    finally:
+        cat.close()
+    est, shares = {}, {}
+    for c in run.checks:
+        for p in c["figures"]["parameters"]:
+            if p["free"]:
+                est[p["name"]] = (p["value"], p["std_error"])
+                shares[p["name"]] = max(p["information"].values())
+    return est, shares, len(run.maneuvers), cpu
+
+
+def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
+    """The compatibility sortie per aircraft, flown once (calm air: the trajectory does not
+    depend on the seed) with COMPAT_ERRORS on the demo sensors. Product path (seed 0):
+    largest |estimate - truth| / SE and information share per parameter. The same record
+    cut at the true maneuver times: SE joint / best single, like with like. Monte Carlo:
+    the sensors' noise redrawn ``seeds`` times (as ``fly_sortie(seed=s)`` draws it), the
+    joint fit per seed; scatter / mean SE per parameter (target 0.7-1.5)."""
+    import dataclasses
+    import tempfile
+
+    from ftdb.sim import fly_sortie, get_aircraft
+    from ftdb.sim.sensors import demo_sensors
+    from ftdb.sim.simulate import rng_streams
+    from ingest.compatibility.sharing import parse_sharing
+    from ingest.compatibility.step import config_from_profile
+    from ingest.profiles import builtin_profiles, load_profile
+
+    figs = []
+    for name in aircraft:
+        plan = compat_plan(name)
+        base = demo_sensors(name)
+        sensors = dataclasses.replace(base, errors={**base.errors, **COMPAT_ERRORS})
+        res = fly_sortie(get_aircraft(name), plan, seed=0, sensors=sensors)
+        errors = res.truth["sensors"]["errors"]
+        truth = {"wind_n": plan.wind[0], "wind_e": plan.wind[1]}
+        prof = load_profile(builtin_profiles()[name])
+        config = config_from_profile(prof)
+        sharing = parse_sharing(dict(prof.compatibility).get("sharing"))
+        pre = f"compat sortie {plan.name} ({name})"
+        with tempfile.TemporaryDirectory(prefix="ftdb-compat-sortie-") as tmp:
+            est, cat_shares, n_cat, cpu = _catalog_run(Path(tmp), name, res)
+        zc = {k: abs(v - truth.get(k, _sortie_truth(errors, k))) / se
+              for k, (v, se) in est.items()}  # fmt: skip
+        worst = max(zc, key=zc.get)
+        figs.append(figure(f"{pre}, catalog: max |estimate - truth| / SE", zc[worst], "1",
+                           None, "<= 2", zc[worst] <= 2.0, parameter=worst,
+                           maneuvers=n_cat, cpu_s=round(cpu, 2), z=_round(zc),
+                           max_share=_round(cat_shares)))  # fmt: skip
+        items = _cut(res, res.measured)
+        wall = time.perf_counter()
+        best = _best_single(items, config)
+        rows: dict[str, list[tuple[float, float]]] = {}
+        for seed in range(seeds):
+            measured = res.measured if seed == 0 else \
+                sensors.measure(res.t, res.true, 50.0, rng_streams(seed)[1])  # fmt: skip
+            fit = fit_joint(items if seed == 0 else _cut(res, measured), config=config,
+                            sharing=sharing)  # fmt: skip
+            if seed == 0:
+                truth.update({p.name: _sortie_truth(errors, p.name) for p in fit.shared
+                              if p.name not in truth})  # fmt: skip
+                zs, rs, shares = _assess(fit, best, truth)
+            for p in fit.shared:
+                if p.free:
+                    rows.setdefault(p.name, []).append((p.value, p.std_error))
+        wall = time.perf_counter() - wall
+        worst = max(zs, key=zs.get)
+        figs += [
+            figure(f"{pre}: max |estimate - truth| / SE", zs[worst], "1", None, "<= 2",
+                   zs[worst] <= 2.0, parameter=worst, maneuvers=len(items), z=_round(zs)),
+            figure(f"{pre}: max SE joint / best single", max(rs.values()), "1", 1.0, "<= 0.5",
+                   max(rs.values()) <= 0.5, median=round(statistics.median(rs.values()), 3),
+                   ratio=_round(rs), max_share=_round(shares),
+                   met_for=sorted(k for k, v in rs.items() if v <= 0.5),
+                   best_single={k: [b[2], *b[3]] for k, b in best.items()}),
+        ]  # fmt: skip
+        if seeds > 1:
+            spread, bias, cover = {}, {}, {}
+            for k, r in rows.items():
+                v, se = np.array(r).T
+                spread[k] = float(np.std(v, ddof=1) / np.mean(se))
+                bias[k] = abs(float(np.mean(v)) - truth[k]) / (float(np.mean(se)) / len(v) ** 0.5)
+                cover[k] = float(np.mean(np.abs(v - truth[k]) < 2.0 * se))
+            hi = max(spread, key=spread.get)
+            lo = min(spread, key=spread.get)
+            ok = all(0.7 <= x <= 1.5 for x in spread.values())
+            figs += [
+                figure(f"{pre}: Monte Carlo scatter / SE, worst", spread[hi], "1", 1.0,
+                       "0.7-1.5", ok, parameter=hi, seeds=seeds, wall_s=round(wall, 1),
+                       lowest={lo: round(spread[lo], 2)}, scatter_over_se=_round(spread)),
+                figure(f"{pre}: Monte Carlo within 2 SE, lowest", min(cover.values()),
+                       "fraction", 0.95, ">= 0.9", min(cover.values()) >= 0.9,
+                       within_2se=_round(cover), bias_over_sem=_round(bias)),
             ]  # fmt: skip
     return figs
 
@@ -235,10 +438,22 @@ def speed_figures(repeat: int = 3) -> list[dict]:
     ]
 
 
+def _compat_sorties(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
+    """compat_sortie_figures per aircraft, in parallel processes (at most 2)."""
+    if len(aircraft) == 1:
+        return compat_sortie_figures(aircraft, seeds)
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        jobs = [pool.submit(compat_sortie_figures, (name,), seeds) for name in aircraft]
+        return [f for job in jobs for f in job.result()]
+
+
 def figures(quick: bool) -> list[dict]:
-    if quick:  # the 6-DOF sortie alone takes over a minute to fly
-        return [*speed_figures(), *monte_carlo(3)]
-    return [*speed_figures(), *sortie_figures(), *monte_carlo(50)]
+    if quick:  # the demo's 6-DOF sorties alone take over a minute to fly
+        return [*speed_figures(), *monte_carlo(3), *_compat_sorties(("ftdb-light",), 3)]
+    return [*speed_figures(), *sortie_figures(), *monte_carlo(50),
+            *_compat_sorties(("ftdb-light", "ftdb-jet"), 50)]  # fmt: skip
 
 
 if __name__ == "__main__":
