@@ -172,6 +172,21 @@ def _assess(res, best, truth) -> tuple[dict, dict, dict]:
     return zs, _ratios(res, best), shares
 
 
+def _given_attitude(res, best, names=("alpha_scale", "beta_scale")) -> dict[str, float]:
+    """SE joint / best single of ``names`` with the attitude biases held at their estimates
+    (the single checks hold them at zero): the conditional joint standard error."""
+    labels = [n.split("@")[0] for n in res.covariance_names]
+    att = [i for i, n in enumerate(labels) if n in ("phi_bias", "theta_bias", "psi_bias")]
+    c, out = res.covariance, {}
+    for name in names:
+        if name in labels and name in best and att:
+            a = labels.index(name)
+            cab = c[a, att]
+            var = c[a, a] - cab @ np.linalg.solve(c[np.ix_(att, att)], cab)
+            out[name] = math.sqrt(max(float(var), 0.0)) / best[name][0]
+    return out
+
+
 def _round(d: dict, n: int = 2) -> dict:
     return {k: round(v, n) for k, v in d.items()}
 
@@ -377,11 +392,13 @@ def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
                 truth.update({p.name: _sortie_truth(errors, p.name) for p in fit.shared
                               if p.name not in truth})  # fmt: skip
                 zs, rs, shares = _assess(fit, best, truth)
+                given = _given_attitude(fit, best)
             for p in fit.shared:
                 if p.free:
                     rows.setdefault(p.name, []).append((p.value, p.std_error))
         wall = time.perf_counter() - wall
         worst = max(zs, key=zs.get)
+        by = {k: [b[2], *b[3]] for k, b in best.items()}  # best maneuver, what it held fixed
         figs += [
             figure(f"{pre}: max |estimate - truth| / SE", zs[worst], "1", None, "<= 2",
                    zs[worst] <= 2.0, parameter=worst, maneuvers=len(items), z=_round(zs)),
@@ -389,7 +406,7 @@ def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
                    max(rs.values()) <= 0.5, median=round(statistics.median(rs.values()), 3),
                    ratio=_round(rs), max_share=_round(shares),
                    met_for=sorted(k for k, v in rs.items() if v <= 0.5),
-                   best_single={k: [b[2], *b[3]] for k, b in best.items()}),
+                   given_attitude=_round(given), best_single=by),
         ]  # fmt: skip
         if seeds > 1:
             spread, bias, cover = {}, {}, {}
