@@ -22,12 +22,23 @@ flight) and with the library default (per maneuver): the largest |estimate - tru
 against the injected errors and the constant wind (target <= 2), the largest ratio of a
 joint SE to the best single maneuver's (target <= 0.5; it is sqrt of the best maneuver's
 information share, so the shares are listed), and the maneuvers the consistency test
-names. Speed: a 1-hour record's twenty
-30-s maneuvers (50 Hz), CPU time of the joint fit (target <= 20 s) against the sum of the
-twenty single fits (ratio <= 1.2), medians of three.
+names. Compatibility sortie (issue 15's "new simulated set with larger injected errors"):
+per aircraft one calm sortie designed for the check (``compat_plan``: three clean legs at
+nearby conditions, five each of phugoid, windup turn, roller coaster, bank-to-bank and
+Dutch roll; COMPAT_ERRORS: alpha vane 1 deg / 1.10, beta vane -1.2 deg / 0.90, ax 0.1,
+ay -0.08, az 0.25 m/s^2, p -0.006, q 0.008, r 0.004 rad/s, airspeed 2 m/s / 1.04), written
+as the demo writes a sortie, ingested as ``ftdb ingest`` does and fitted by ``run_joint``
+over the flight (largest |estimate - truth| / SE, information shares); on the same record
+cut at the true maneuver times SE joint / best converged single maneuver (also for the
+scale factors with the attitude biases held, as the single checks hold them) and a Monte
+Carlo over the sensor noise (scatter / SE, coverage of 2 SE, bias). Speed: a 1-hour
+record's twenty 30-s maneuvers (50 Hz), CPU time of the joint fit (target <= 20 s) against
+the sum of the twenty single fits (ratio <= 1.2), medians of three.
 
-Run: ``python benchmarks/compat_joint.py [--quick]`` (--quick: 3 seeds and no 6-DOF part, results/
-compat_joint_quick.json; full: 50 seeds, results/compat_joint.json).
+Run: ``python benchmarks/compat_joint.py [--quick]`` (--quick: 3 seeds, no demo sorties, the
+light aircraft's compatibility sortie with 3 noise seeds, about 3 min: flying and ingesting the
+40-min sortie alone take over a minute; results/compat_joint_quick.json; full: 50 seeds,
+both compatibility sorties in two processes, results/compat_joint.json).
 """
 
 from __future__ import annotations
