@@ -21,7 +21,9 @@ new job on the Dutch roll alone (the lateral runs of this benchmark before the j
 
 Figures per aircraft: the fraction of |z| <= 2 (target 1: every derivative within 2 SE), the
 largest |z| and the median |z|; the lateral fraction of the joint runs beside the Dutch roll
-alone. ``detail`` holds every z. ``--quick``: ftdb-light only, two conditions.
+alone; the lateral runs again by filter error (``method="fem"``: process noise takes up the
+control-position noise and the small data errors that output error leaves in the estimates),
+beside output error. ``detail`` holds every z. ``--quick``: ftdb-light only, two conditions.
 
 Run: ``python benchmarks/estimation_truth.py [--quick]``.
 """
@@ -128,15 +130,18 @@ def runs(cat, truth, variant: str) -> list[tuple[list[int], str, dict[str, Any]]
     return out
 
 
-def zs(cat, truth, variant: str) -> list[dict[str, Any]]:
-    """One row per estimated derivative of every run of ``variant`` (see ``runs``)."""
+def zs(cat, truth, variant: str, method: str = "oe") -> list[dict[str, Any]]:
+    """One row per estimated derivative of every run of ``variant`` (see ``runs``) by
+    ``method``; not output error: the lateral runs only."""
     from analysis.jobs.derivatives import run_derivatives
 
     rows = []
     for ids, model, tm in runs(cat, truth, variant):
+        if method != "oe" and model != "lateral":
+            continue
         tr = next(t for t in truth.values() if tm in t["maneuvers"])
         kw = BASELINE[model] if variant == "baseline" else {}
-        res = run_derivatives(cat, ids, model=model, method="oe", store_series=False, **kw)
+        res = run_derivatives(cat, ids, model=model, method=method, store_series=False, **kw)
         terms = tr["aero"][tm["config"]]
         for k, v in res.estimates.items():
             if k in terms and k not in CONSTANT:
@@ -151,6 +156,7 @@ def zs(cat, truth, variant: str) -> list[dict[str, Any]]:
 def figures(quick: bool, root: Path):
     cat, truth = build(root, quick)
     new, old, alone = (zs(cat, truth, v) for v in ("new", "baseline", "alone"))
+    fem, fem_alone = zs(cat, truth, "new", "fem"), zs(cat, truth, "alone", "fem")
     figs = []
     for ac in sorted({r["aircraft"] for r in new}):
         zn = np.abs([r["z"] for r in new if r["aircraft"] == ac])
@@ -170,8 +176,16 @@ def figures(quick: bool, root: Path):
                            "(baseline: Dutch roll alone)", float(np.mean(zl <= 2)), "1",
                            float(np.mean(za <= 2)), "1.0", bool(np.all(zl <= 2)),
                            n=int(zl.size), n_baseline=int(za.size)))  # fmt: skip
+        for rows, base, what in ((fem, zl, "Dutch roll + aileron doublet"),
+                                 (fem_alone, za, "Dutch roll alone")):  # fmt: skip
+            zf = np.abs([r["z"] for r in rows if r["aircraft"] == ac])
+            figs.append(figure(f"{ac} lateral fraction within 2 SE, filter error, {what} "
+                               "(baseline: output error)", float(np.mean(zf <= 2)), "1",
+                               float(np.mean(base <= 2)), "1.0", bool(np.all(zf <= 2)),
+                               n=int(zf.size), largest=float(zf.max())))  # fmt: skip
     cat.close()
-    return figs, {"detail": new, "baseline_detail": old, "dutch_roll_alone_detail": alone}
+    return figs, {"detail": new, "baseline_detail": old, "dutch_roll_alone_detail": alone,
+                  "filter_error_detail": fem, "filter_error_alone_detail": fem_alone}  # fmt: skip
 
 
 if __name__ == "__main__":
