@@ -146,7 +146,9 @@ class CompatibilityConfig:
     (a prior, e.g. a whole-record estimate) or nominal value and the fit repeated; the
     vertical wind is fixed (at its ``values`` entry or 0) when it cannot be told from the
     alpha bias, the horizontal wind when a prior is given in ``values`` (see
-    docs/compatibility.md, "Identifiability rule").
+    docs/compatibility.md, "Identifiability rule"); before that, an air-data scale factor
+    whose channel varies less than ``excitation_ratio`` times its noise about its mean is
+    fixed (``ingest.compatibility.excitation``; 0 turns the test off).
 
     ``method``: ``output_error`` (constant wind per window), ``filter_error`` (Kalman filter
     with the gust as Gauss-Markov states and the inertial-sensor noise as process noise; for
@@ -195,6 +197,7 @@ class CompatibilityConfig:
     input_noise_bias: bool = False
     identify: bool = True
     identified_correlation: float = 0.95
+    excitation_ratio: float = 2.0
     method: str = "auto"
     turbulence_sigma: float = 0.5
     turbulence_length: float = 533.4

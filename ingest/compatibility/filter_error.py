@@ -39,6 +39,7 @@ from .config import CompatibilityConfig
 from .corrections import smoothed_derivative
 from .errors import CompatibilityError
 from .estimator import OutputErrorFit
+from .excitation import unexcited_scale_factors
 from .filter_fit import DAMPING as DAMPING
 from .filter_fit import GUST_TAU_FACTORS as GUST_TAU_FACTORS
 from .filter_fit import FilterErrorFit, fit_filter_error
@@ -139,6 +140,14 @@ def run_filter_error(
                     f"(with {', '.join(n for n in exc.parameters if n != drop)})"
                 )
 
+    if config.free is None and config.identify:  # scale factors without excitation: held
+        for name, why in unexcited_scale_factors(
+            fit_outputs, global_free, config.excitation_ratio
+        ).items():
+            start[name] = float(config.values.get(name, PARAMETERS[name].nominal))
+            reasons[name] = f"fixed at {start[name]:.4g}: {why}"
+            priors.fix(name)
+        global_free = tuple(n for n in global_free if n not in reasons)
     fit, global_free = fit_with(global_free, local_free)
     if config.free is None and config.identify:
         for _ in range(3):

@@ -12,6 +12,7 @@ from .config import CompatibilityConfig
 from .corrections import apply_corrections, smoothed_derivative
 from .errors import CompatibilityError
 from .estimator import OutputErrorFit, fit_output_error, normalised_inverse
+from .excitation import unexcited_scale_factors
 from .interpolated import keep_own_samples
 from .kinematics import SegmentData, euler_to_quaternion, simulate, wrap_angle
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
@@ -518,11 +519,22 @@ def _run(
                     f"(with {', '.join(n for n in exc.parameters if n != drop)})"
                 )
 
-    fit, global_free = fit_with(global_free, local_free)
-    # Identifiability rule (single maneuvers, default set): fix what the maneuver does not
-    # identify, refit, and repeat with the new estimate's statistics (at most three rounds).
+    # Identifiability rule (single maneuvers, default set): scale factors without excitation
+    # are fixed before the fit; then fix what the fit shows the maneuver does not identify,
+    # refit, and repeat with the new estimate's statistics (at most three rounds).
     reasons: dict[str, str] = {}
-    if config.free is None and config.identify and len(segments) == 1:
+    single = config.free is None and config.identify and len(segments) == 1
+    if single:
+        for name, why in unexcited_scale_factors(
+            fit_outputs, global_free, config.excitation_ratio
+        ).items():
+            value = float(config.values.get(name, PARAMETERS[name].nominal))
+            starts[0][name] = value
+            reasons[name] = f"fixed at {value:.4g}: {why}"
+            priors.fix(name)
+        global_free = tuple(n for n in global_free if n not in reasons)
+    fit, global_free = fit_with(global_free, local_free)
+    if single:
         for _ in range(3):
             drops = unidentified_parameters(fit, config)
             if not drops:
