@@ -55,7 +55,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._common import figure, run_group  # noqa: E402
 from ftdb.sim.sensors import ChannelError  # noqa: E402
-from ingest.compatibility import CompatibilityConfig, reconstruct  # noqa: E402
+from ingest.compatibility import (  # noqa: E402
+    CompatibilityConfig,
+    CompatibilityError,
+    reconstruct,
+)
 from ingest.compatibility.joint import JointManeuver, fit_joint  # noqa: E402
 from ingest.compatibility.sharing import ManeuverKey  # noqa: E402
 from ingest.compatibility.synthetic import kinematic_flight  # noqa: E402
@@ -102,13 +106,16 @@ def _partner(name: str) -> str:
 def _best_single(maneuvers, config) -> dict[str, tuple]:
     """Per sensor parameter the smallest single-check standard error, that maneuver's mean
     pitch attitude [rad] (for ``JointResult.single_fit_std_error``), its label and the
-    parameters its check held fixed. Checks that did not converge do not count (the jet's
-    single phugoid checks stop near alpha_scale 0 with a tiny "standard error", verdict
-    fail), nor one that held the parameter's partner (an air-data bias's scale factor, or
+    parameters its check held fixed. Checks that refuse the maneuver or do not converge do
+    not count (the jet's single phugoid checks stop near alpha_scale 0 with a tiny
+    "standard error", verdict fail), nor one that held the parameter's partner (an air-data bias's scale factor, or
     the reverse): its estimate means something else (the bias then carries (K - 1) V)."""
     best: dict[str, tuple] = {}
     for m in maneuvers:
-        res = reconstruct(m.t, m.channels, config=config)
+        try:
+            res = reconstruct(m.t, m.channels, config=config)
+        except CompatibilityError:  # the single check refuses this maneuver
+            continue
         if not res.converged:  # its standard errors describe no estimate
             continue
         theta = float(np.nanmean(m.channels["theta"]))
