@@ -10,9 +10,10 @@ reviewer who is not their author; ``build_database`` twice: the baseline with th
 lateral runs, then the result (those rejected, the filter-error ones accepted but their Cl0
 and Cn0 rejected: ``reject_constants``); per build, tabulated derivative and node
 |table - truth| / table SE (truth: ``ftdb.sim.fleet.aero_truth`` at the node's alpha and
-Mach), the fraction within 2, and whether every node without flight data is the prediction. Filter error on the lateral runs: the noise of the control-position
-sensors acts as process noise and biases output error beyond its bounds (docs/models.md,
-"Lateral accuracy"). ``--quick`` flies only the build maneuvers of those legs (the same
+Mach), the fraction within 2, and whether every node without flight data is the prediction.
+Filter error on the lateral runs: the noise of the control-position sensors acts as process
+noise and biases output error beyond its bounds (docs/models.md, "Lateral accuracy").
+``--quick`` flies only the build maneuvers of those legs (the same
 conditions and designs); the full run flies the whole sorties.
 
 Writes benchmarks/results/aero.json (``--quick``: aero_quick.json).
