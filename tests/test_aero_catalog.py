@@ -63,3 +63,24 @@ def test_build_store_and_reload(db_url: str, tmp_path) -> None:
         build_database(cat, sample.AIRCRAFT["name"])
     assert ids.aircraft_id
     cat.close()
+
+
+def test_lateral_constant_terms_stay_at_the_prediction(db_url: str, tmp_path) -> None:
+    """An accepted run's Cl0 (what a filter-error lateral run fits: Clda times the aileron
+    sensor's bias) is not tabulated: the table is the prediction, and the build says why."""
+    cat = Catalog.open(url=db_url, data=(tmp_path / "store").as_posix())
+    cat.init()
+    sample.fill(cat, n_flights=1, n_maneuvers=30, n_runs=6, record_duration=60.0)
+    from ftdb.models import AnalysisRun, Estimate
+
+    with cat.session() as s:
+        rid = next(r.run_id for r in s.query(Review).filter(Review.verdict == "accepted",
+                                                           Review.estimate_id.is_(None))
+                   if s.get(AnalysisRun, r.run_id).kind == "derivatives")  # fmt: skip
+        s.add(Estimate(run_id=rid, parameter="Cl0", value=-3.5e-4, std_error=1e-5, unit="1"))
+    res = build_database(cat, sample.AIRCRAFT["name"])
+    assert any(f"run {rid} Cl0: a lateral constant term" in n for n in res["notes"])
+    _, tables = load_database(cat, sample.AIRCRAFT["name"], version=res["version"])
+    cl0 = tables.coefficients["Cl0"]
+    assert np.all(cl0.n_points == 0) and np.all(cl0.value == sample.AIRCRAFT["predicted"].get(
+        "Cl0", 0.0))  # fmt: skip

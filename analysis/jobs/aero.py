@@ -4,7 +4,10 @@ fused tables (``analysis.aero``) -> a new version in ``aero_databases`` with the
 An estimate counts when its run's latest run-level review is ``accepted``, its own latest
 review (if any) is not a rejection or repeat, the run did not flag it poorly identified, and
 it has a finite standard error; CD0 and k come from drag-polar runs only, every other term
-from derivative runs. The bound used is the larger of the run's plain and
+from derivative runs. The lateral constant terms (CY0, Cl0, Cn0) are never tabulated from
+flight: a run estimates them as what makes the maneuvers' moments balance, which is trim
+asymmetry and the control-position sensors' biases (Clda times the aileron bias is a Cl0),
+not aerodynamics; they stay at the prediction. The bound used is the larger of the run's plain and
 coloured-residual standard errors.
 """
 
@@ -27,6 +30,8 @@ from ftdb.estimates import estimates_frame
 from ftdb.models import AeroDatabase, AeroDatabaseRun, AnalysisRun, Estimate, Review
 from ftdb.runs import code_version
 
+#: Constant terms of the lateral axis: left at the prediction (module docstring).
+LATERAL_CONSTANTS = ("CY0", "Cl0", "Cn0")
 #: Axes a table may use (estimates_frame columns).
 AXES = ("alpha", "mach", "altitude", "qbar")
 
@@ -74,6 +79,10 @@ def accepted_estimates(
         poor = (results.get(rid) or {}).get("poorly_identified") or []
         if own in ("rejected", "repeat"):
             notes.append(f"run {rid} {r['parameter']}: estimate {own}, left out")
+            keep.append(False)
+        elif r["parameter"] in LATERAL_CONSTANTS:
+            notes.append(f"run {rid} {r['parameter']}: a lateral constant term (trim asymmetry, "
+                         "control-sensor biases), left at the prediction")  # fmt: skip
             keep.append(False)
         elif r["parameter"] in poor:
             notes.append(f"run {rid} {r['parameter']}: poorly identified, left out")
