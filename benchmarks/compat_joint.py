@@ -107,8 +107,8 @@ def _best_single(maneuvers, config) -> dict[str, tuple]:
     """Per sensor parameter the smallest single-check standard error, that maneuver's mean
     pitch attitude [rad] (for ``JointResult.single_fit_std_error``), its label and the
     parameters its check held fixed. Checks that refuse the maneuver or do not converge do
-    not count (the jet's single phugoid checks stop near alpha_scale 0 with a tiny
-    "standard error", verdict fail), nor one that held the parameter's partner (an air-data
+    not count (two of the jet compatibility sortie's five phugoids: verdict fail, their
+    standard errors describe no estimate), nor one that held the parameter's partner (an air-data
     bias's scale factor, or the reverse): its estimate means something else (the bias then
     carries (K - 1) V)."""
     best: dict[str, tuple] = {}
