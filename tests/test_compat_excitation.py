@@ -11,8 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ftdb.noise import noise_std
 from ingest.compatibility import CompatibilityConfig, reconstruct
-from ingest.compatibility.excitation import noise_std, unexcited_scale_factors
+from ingest.compatibility.excitation import unexcited_scale_factors
 from ingest.compatibility.synthetic import DEFAULT_NOISE, kinematic_flight
 
 NO_VEL = ("vn", "ve", "vd")

@@ -32,11 +32,19 @@ import numpy as np
 from analysis.aero.fusion import PRIOR_FLOOR, PRIOR_FRACTION, prior_std_error
 from analysis.estimation import Maneuver, Model
 from analysis.jobs.derivatives_controls import CONTROLS, MIN_EXCITATION
+from ftdb.noise import noise_std
 
 NOISE_RATIO = 3.0  # an input moves when its spread is this many times its sample noise
 
-__all__ = ["PRIOR_FLOOR", "PRIOR_FRACTION", "Priors", "excited", "hold_still_inputs",
-           "resolve_priors", "with_polar_terms"]
+__all__ = [
+    "PRIOR_FLOOR",
+    "PRIOR_FRACTION",
+    "Priors",
+    "excited",
+    "hold_still_inputs",
+    "resolve_priors",
+    "with_polar_terms",
+]
 
 
 @dataclass
@@ -75,9 +83,7 @@ def excited(u: np.ndarray) -> bool:
     u = u[np.isfinite(u)]
     if u.size < 5 or np.ptp(u) < MIN_EXCITATION:
         return False
-    d = np.diff(u)
-    noise = 1.4826 * float(np.median(np.abs(d - np.median(d)))) / np.sqrt(2.0)
-    return float(np.std(u)) > NOISE_RATIO * noise
+    return float(np.std(u)) > NOISE_RATIO * noise_std(u, order=1)
 
 
 def _unexcited(model: Model, mans: Sequence[Maneuver], chosen: set[str]) -> dict[str, list[str]]:

@@ -15,23 +15,12 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["noise_std", "unexcited_scale_factors"]
+from ftdb.noise import noise_std
+
+__all__ = ["unexcited_scale_factors"]
 
 # Channels whose scale factor the test applies to (the air-data sensors).
 AIR_DATA = ("alpha", "beta", "vtas")
-
-
-def noise_std(x: np.ndarray) -> float:
-    """White-noise standard deviation of a sampled signal from its second differences
-    (var(d2) = 6 sigma^2 for white noise), robustly: the median absolute deviation, so the
-    few samples where an input's corners bend the signal do not count as noise."""
-    v = np.asarray(x, float)
-    v = v[np.isfinite(v)]
-    if v.size < 5:
-        return float("nan")
-    d2 = np.diff(v, 2)
-    mad = float(np.median(np.abs(d2 - np.median(d2))))
-    return mad / 0.6744897501960817 / float(np.sqrt(6.0))
 
 
 def unexcited_scale_factors(
