@@ -144,9 +144,7 @@ def run_filter_error(
         for name, why in unexcited_scale_factors(
             fit_outputs, global_free, config.excitation_ratio
         ).items():
-            start[name] = float(config.values.get(name, PARAMETERS[name].nominal))
-            reasons[name] = f"fixed at {start[name]:.4g}: {why}"
-            priors.fix(name)
+            priors.hold(name, why, start, reasons)
         global_free = tuple(n for n in global_free if n not in reasons)
     fit, global_free = fit_with(global_free, local_free)
     if config.free is None and config.identify:
@@ -162,10 +160,7 @@ def run_filter_error(
             if not drops:
                 break
             for name, why in drops.items():
-                value = float(config.values.get(name, PARAMETERS[name].nominal))
-                start[name] = value
-                reasons[name] = f"fixed at {value:.4g}: {why}"
-                priors.fix(name)
+                priors.hold(name, why, start, reasons)
             global_free = tuple(n for n in global_free if n not in drops)
             local_free = tuple(n for n in local_free if n not in drops)
             # Warm start: the parameters still free from the last estimate (the noise

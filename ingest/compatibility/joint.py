@@ -314,9 +314,9 @@ def _warn_turbulent(res: JointResult, turbulent: set[str]) -> JointResult:
     groups = []
     for g in res.groups:
         shares = [(p.name, sum(v for k, v in p.information.items() if k in turbulent))
-                  for p in g.parameters if p.free]  # fmt: skip
+                  for p in g.parameters if p.free and g.group in GUST_BIASED_GROUPS]  # fmt: skip
         heavy = [(n, x) for n, x in shares if x > TURBULENT_SHARE]
-        if g.group in GUST_BIASED_GROUPS and heavy:
+        if heavy:
             names = ", ".join(f"{n} ({x:.0%})" for n, x in heavy)
             g = replace(g, verdict=worst((g.verdict, "warn")), checks=(*g.checks, LimitCheck(
                 name="turbulence", kind="turbulence", channel=None,

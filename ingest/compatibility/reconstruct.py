@@ -319,6 +319,14 @@ class Priors:
         if sigma is not None and sigma > 0.0:
             self.sigma[name] = sigma
 
+    def hold(self, name: str, why: str, start: dict[str, float], reasons: dict[str, str]) -> None:
+        """Fix ``name`` at its prior (``config.values``, else nominal: biases and vertical wind
+        0, scale factors 1) in ``start``, with the reason, and consider it."""
+        value = float(self._config.values.get(name, PARAMETERS[name].nominal))
+        start[name] = value
+        reasons[name] = f"fixed at {value:.4g}: {why}"
+        self.fix(name)
+
     def outside(self, free: tuple[str, ...]) -> dict[str, float]:
         """The consider parameters that are not free."""
         return {n: v for n, v in self.sigma.items() if n not in free}
@@ -528,10 +536,7 @@ def _run(
         for name, why in unexcited_scale_factors(
             fit_outputs, global_free, config.excitation_ratio
         ).items():
-            value = float(config.values.get(name, PARAMETERS[name].nominal))
-            starts[0][name] = value
-            reasons[name] = f"fixed at {value:.4g}: {why}"
-            priors.fix(name)
+            priors.hold(name, why, starts[0], reasons)
         global_free = tuple(n for n in global_free if n not in reasons)
     fit, global_free = fit_with(global_free, local_free)
     if single:
@@ -540,11 +545,7 @@ def _run(
             if not drops:
                 break
             for name, why in drops.items():
-                # the prior: config.values, else nominal (biases and vertical wind 0)
-                value = float(config.values.get(name, PARAMETERS[name].nominal))
-                starts[0][name] = value
-                reasons[name] = f"fixed at {value:.4g}: {why}"
-                priors.fix(name)
+                priors.hold(name, why, starts[0], reasons)
             global_free = tuple(n for n in global_free if n not in drops)
             local_free = tuple(n for n in local_free if n not in drops)
             fit, global_free = fit_with(global_free, local_free)
