@@ -11,18 +11,23 @@ sec. 6.3; Jategaonkar 2015, sec. 4.17). The reported covariance is
 
 with P the Cramer-Rao (noise-only) covariance. ``consider_covariance`` works on an
 output-error problem (``analysis.estimation.oe_problem._Problem``), ``from_information`` on
-any information matrix (filter error uses it).
+any information matrix (filter error uses it), ``from_regression`` on a least-squares fit
+(equation error, stepwise regression): there theta = (X'X)^-1 X'(z - Xc c) is linear in
+c, so S = -(X'X)^-1 X'Xc holds exactly, whatever the residuals' colour.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from analysis.estimation.errors import EstimationError
-from analysis.estimation.oe_problem import _Problem
+
+if TYPE_CHECKING:  # imported where used: regression (polar fits) needs no simulation
+    from analysis.estimation.oe_problem import _Problem
 
 
 @dataclass(frozen=True)
@@ -52,12 +57,12 @@ class Consider:
 
 def check_consider(model, consider: Mapping[str, float]) -> dict[str, float]:
     """The consider terms of ``model`` with a positive finite sigma (fixed ones only);
-    raises EstimationError for a free or unknown name or a negative sigma."""
+    raises EstimationError for a free, absent or unknown name or a negative sigma."""
     out: dict[str, float] = {}
     for name, sigma in consider.items():
         p = model.parameter(name)
-        if p.status == "free":
-            raise EstimationError(f"consider term {name!r} is free: only fixed terms count")
+        if p.status != "fixed":
+            raise EstimationError(f"consider term {name!r} is {p.status}: only fixed terms count")
         s = float(sigma)
         if not np.isfinite(s) or s < 0:
             raise EstimationError(f"consider term {name!r}: sigma must be >= 0, not {sigma!r}")
@@ -72,6 +77,8 @@ def consider_covariance(
     """S and S Pc S' over every unknown of ``prob`` at ``th`` (weights ``w`` = R^-1) for the
     fixed parameters ``consider`` (name -> 1-sigma), one batch of sensitivities with the
     consider terms freed."""
+    from analysis.estimation.oe_problem import _Problem
+
     names = tuple(consider)
     n = prob.n
     if not names:
@@ -108,6 +115,41 @@ def from_information(
     pc = np.diag([float(consider[k]) ** 2 for k in names])
     return Consider(names, {k: float(values[k]) for k in names},
                     {k: float(consider[k]) for k in names}, s, s @ pc @ s.T)  # fmt: skip
+
+
+def from_regression(
+    x: np.ndarray,
+    xc: np.ndarray,
+    values: Mapping[str, float],
+    consider: Mapping[str, float],
+) -> Consider:
+    """The consider terms of a least-squares fit on regressors ``x`` (N, p) whose fixed terms
+    (columns ``xc`` (N, k), in ``consider``'s order, value x column already subtracted from
+    the measured side) have 1-sigma ``consider``: S = -(X'X)^-1 X'Xc."""
+    names = tuple(consider)
+    p = x.shape[1]
+    if not names:
+        return Consider((), {}, {}, np.zeros((p, 0)), np.zeros((p, p)))
+    a = np.column_stack([x, np.reshape(xc, (x.shape[0], len(names)))])
+    return from_information(a.T @ a, list(range(p)), list(range(p, a.shape[1])), values,
+                            consider)  # fmt: skip
+
+
+def merge_summaries(
+    parts: Sequence[Mapping[str, Mapping[str, object]]],
+    values: Mapping[str, float],
+    sigma: Mapping[str, float],
+) -> dict[str, dict[str, object]]:
+    """One ``Consider.summary`` view of several independent fits (equations): every consider
+    term of ``sigma`` with its value and the sensitivities of the free parameters of each
+    fit it enters (empty where it enters none)."""
+    out: dict[str, dict[str, object]] = {
+        k: {"value": float(values[k]), "sigma": float(sigma[k]), "sensitivity": {}} for k in sigma
+    }
+    for part in parts:
+        for k, v in part.items():
+            out[k]["sensitivity"].update(v["sensitivity"])  # type: ignore[attr-defined]
+    return out
 
 
 def _x0_spec(prob: _Problem) -> list[str]:

@@ -9,6 +9,10 @@ autocorrelation):
     Rvv(k) = 1/N sum_i v(i) v(i + k),
 
 the double sum taken over lags |i - j| <= L within each maneuver.
+
+Fixed terms moved to the measured side (z - Xc c, c a prediction with 1-sigma sigma_c) are
+given as ``consider``: their uncertainty adds S Pc S', S = -(X'X)^-1 X'Xc, to the reported
+covariance, the plain and the corrected one alike (``analysis.estimation.consider``).
 """
 
 from __future__ import annotations
@@ -19,9 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.estimation.colored import auto_max_lag, corrected_covariance
+from analysis.estimation.consider import Consider, from_regression
 from analysis.estimation.errors import EstimationError
 
 __all__ = [
+    "FixedTerm",
     "RegressionResult",
     "auto_max_lag",
     "block_correlation",
@@ -31,9 +37,24 @@ __all__ = [
 
 
 @dataclass(frozen=True)
+class FixedTerm:
+    """A fixed regressor on the measured side of a fit: its column, the value whose
+    contribution (value x column) the caller subtracted from z, and that value's 1-sigma."""
+
+    column: np.ndarray
+    value: float
+    sigma: float
+
+
+@dataclass(frozen=True)
 class RegressionResult:
     """Least-squares fit: estimates, standard errors (coloured-corrected and white), fit
-    statistics. Units follow the regressors; ``s2`` is the residual variance [unit(z)^2]."""
+    statistics. Units follow the regressors; ``s2`` is the residual variance [unit(z)^2].
+
+    With fixed terms considered (``consider``), ``covariance``, ``std_errors`` and
+    ``std_errors_white`` include their S Pc S'; ``covariance_noise`` and
+    ``std_errors_noise`` are the reported ones without it; ``covariance_white`` is always
+    s^2 (X'X)^-1 (noise only)."""
 
     names: tuple[str, ...]
     estimates: np.ndarray
@@ -49,6 +70,10 @@ class RegressionResult:
     max_lag: int
     colored: bool
     covariance_white: np.ndarray | None = None
+    covariance_noise: np.ndarray | None = None
+    std_errors_noise: np.ndarray | None = None
+    consider: Consider | None = None
+    consider_share: float = 0.0
 
     def as_dict(self) -> dict[str, float]:
         """Estimates by name."""
@@ -59,13 +84,21 @@ class RegressionResult:
         return dict(zip(self.names, self.std_errors.tolist(), strict=True))
 
     def std_dict_plain(self) -> dict[str, float]:
-        """Plain (white-residual) standard errors s (X'X)^-1/2 by name."""
+        """Plain (white-residual) standard errors s (X'X)^-1/2 by name (with the consider
+        terms' share, when any)."""
         return dict(zip(self.names, self.std_errors_white.tolist(), strict=True))
 
+    def std_dict_noise_only(self) -> dict[str, float]:
+        """The reported standard errors without the consider terms' share, by name."""
+        sd = self.std_errors if self.std_errors_noise is None else self.std_errors_noise
+        return dict(zip(self.names, sd.tolist(), strict=True))
+
     def correlation(self) -> np.ndarray:
-        """Correlation matrix of the estimates."""
-        d = np.sqrt(np.diag(self.covariance))
-        return self.covariance / np.outer(d, d)
+        """Correlation matrix of the estimates: the data's (noise-only covariance; the
+        consider terms move the estimates together but say nothing of identifiability)."""
+        cov = self.covariance if self.covariance_noise is None else self.covariance_noise
+        d = np.sqrt(np.diag(cov))
+        return cov / np.outer(d, d)
 
 
 def block_correlation(regs: Mapping[str, RegressionResult]) -> tuple[list[str], np.ndarray]:
@@ -103,12 +136,15 @@ def least_squares(
     colored: bool = True,
     max_lag: int | None = None,
     segments: Sequence[int] | None = None,
+    consider: Mapping[str, FixedTerm] | None = None,
 ) -> RegressionResult:
     """Least-squares fit of ``z`` on named ``regressors`` (or a matrix ``x`` with ``names``).
 
     ``segments`` are the lengths of independent pieces (maneuvers) of the data, for the
     coloured-residual correction; ``max_lag`` None chooses it with ``auto_max_lag``.
-    Raises EstimationError when the regressors are linearly dependent (naming them).
+    ``consider``: fixed terms already subtracted from ``z`` whose 1-sigma goes into the
+    standard errors (those with sigma 0 are left out). Raises EstimationError when the
+    regressors are linearly dependent (naming them).
     """
     z = np.asarray(z, dtype=float).ravel()
     if regressors is not None:
@@ -152,6 +188,9 @@ def least_squares(
         cov, lag = colored_covariance(x, v, xtx_inv, segments or [n], max_lag)
     else:
         cov, lag = cov_white, 0
+    cons = _consider(x, names, consider)
+    added = cons.added if cons is not None else np.zeros_like(cov)
+    share = _residual_share(x, cons, consider or {}, float(v @ v))
     zbar = z.mean()
     sst = float(np.sum((z - zbar) ** 2))
     sse = float(v @ v)
@@ -163,9 +202,9 @@ def least_squares(
     return RegressionResult(
         names=names,
         estimates=theta,
-        std_errors=np.sqrt(np.abs(np.diag(cov))),
-        std_errors_white=np.sqrt(np.diag(cov_white)),
-        covariance=cov,
+        std_errors=np.sqrt(np.abs(np.diag(cov + added))),
+        std_errors_white=np.sqrt(np.diag(cov_white + added)),
+        covariance=cov + added,
         r_squared=float(r2),
         f_statistic=float(f),
         s2=s2,
@@ -175,4 +214,45 @@ def least_squares(
         max_lag=lag,
         colored=colored,
         covariance_white=cov_white,
+        covariance_noise=cov if cons is not None else None,
+        std_errors_noise=np.sqrt(np.abs(np.diag(cov))) if cons is not None else None,
+        consider=cons,
+        consider_share=share,
     )
+
+
+def _residual_share(
+    x: np.ndarray, cons: Consider | None, terms: Mapping[str, FixedTerm], sse: float
+) -> float:
+    """sum_k sigma_k^2 |(I - H) xc_k|^2 / v'v: (I - H) xc = xc + X S."""
+    if cons is None or sse <= 0:
+        return 0.0
+    total = 0.0
+    for k, name in enumerate(cons.names):
+        col = np.broadcast_to(np.asarray(terms[name].column, float), (x.shape[0],))
+        orth = col + x @ cons.sensitivity[:, k]
+        total += cons.sigma[name] ** 2 * float(orth @ orth)
+    return total / sse
+
+
+def _consider(
+    x: np.ndarray, names: tuple[str, ...], consider: Mapping[str, FixedTerm] | None
+) -> Consider | None:
+    """The consider terms of a fit on ``x`` (None when no term has a positive sigma)."""
+    n = x.shape[0]
+    both = sorted(set(names) & set(consider or {}))
+    if both:
+        raise EstimationError(f"least_squares: {both} cannot be both fitted and fixed")
+    bad = [k for k, t in (consider or {}).items() if not (np.isfinite(t.sigma) and t.sigma >= 0)]
+    if bad:
+        raise EstimationError(f"least_squares: consider term(s) {bad} need a finite sigma >= 0")
+    terms = {k: t for k, t in (consider or {}).items() if t.sigma > 0}
+    if not terms:
+        return None
+    xc = np.column_stack(
+        [np.broadcast_to(np.asarray(t.column, float), (n,)) for t in terms.values()]
+    )
+    if not np.all(np.isfinite(xc)):
+        raise EstimationError(f"least_squares: consider column(s) of {list(terms)} hold NaN or inf")
+    return from_regression(x, xc, {k: t.value for k, t in terms.items()},
+                           {k: float(t.sigma) for k, t in terms.items()})  # fmt: skip

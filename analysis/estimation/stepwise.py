@@ -7,7 +7,9 @@ removed (smallest first). A term is entered only when it lowers the predicted sq
     PSE = (1/N) v'v + sigma_max^2 p / N,   sigma_max^2 = (1/N) sum (z - zbar)^2,
 
 p = number of terms (K&M eq. 5.9x), so the search stops when PSE would rise. The bias term is
-always in the model.
+always in the model. Fixed terms (already on the measured side) given as ``consider`` carry
+their uncertainty into the final fit's standard errors (``least_squares``); they do not
+take part in the selection.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.estimation.errors import EstimationError
-from analysis.estimation.regression import RegressionResult, least_squares
+from analysis.estimation.regression import FixedTerm, RegressionResult, least_squares
 
 
 @dataclass(frozen=True)
@@ -59,11 +61,12 @@ def stepwise_regression(
     max_terms: int | None = None,
     colored: bool = True,
     segments: Sequence[int] | None = None,
+    consider: Mapping[str, FixedTerm] | None = None,
 ) -> StepwiseResult:
     """Select regressors for measured ``z`` from ``candidates`` (name -> array).
 
     ``forced`` terms are always kept. The final fit is ``least_squares`` on the selection with
-    coloured-residual standard errors.
+    coloured-residual standard errors, plus the share of the fixed terms ``consider``.
     """
     z = np.asarray(z, dtype=float).ravel()
     n = z.size
@@ -72,6 +75,9 @@ def stepwise_regression(
     cand = {k: np.broadcast_to(np.asarray(v, float), z.shape) for k, v in candidates.items()}
     if bias_name in cand:
         raise EstimationError(f"stepwise: candidate name {bias_name!r} is reserved for the bias")
+    both = sorted(set(consider or {}) & set(cand))
+    if both:
+        raise EstimationError(f"stepwise: {both} cannot be both candidates and fixed")
     bad = [f for f in forced if f not in cand]
     if bad:
         raise EstimationError(f"stepwise: forced term(s) {bad} are not candidates")
@@ -128,5 +134,6 @@ def stepwise_regression(
             selected.remove(worst)
             sse, pse = worst_sse, pse_of(worst_sse, len(selected))
             history.append(StepwiseStep("remove", worst, float(worst_f), 1 - sse / sst, pse))
-    fit = least_squares(z, {k: cols[k] for k in selected}, colored=colored, segments=segments)
+    fit = least_squares(z, {k: cols[k] for k in selected}, colored=colored, segments=segments,
+                        consider=consider)  # fmt: skip
     return StepwiseResult(tuple(selected), fit, tuple(history), float(pse))
