@@ -29,16 +29,22 @@ Dutch roll; COMPAT_ERRORS: alpha vane 1 deg / 1.10, beta vane -1.2 deg / 0.90, a
 ay -0.08, az 0.25 m/s^2, p -0.006, q 0.008, r 0.004 rad/s, airspeed 2 m/s / 1.04), written
 as the demo writes a sortie, ingested as ``ftdb ingest`` does and fitted by ``run_joint``
 over the flight (largest |estimate - truth| / SE, information shares); on the same record
-cut at the true maneuver times SE joint / best converged single maneuver (also for the
-scale factors with the attitude biases held, as the single checks hold them) and a Monte
-Carlo over the sensor noise (scatter / SE, coverage of 2 SE, bias). Speed: a 1-hour
+cut at the true maneuver times SE joint / best converged single maneuver, compared two
+ways: unconditional (the joint SE with the attitude biases estimated; the single check holds
+them at zero, so its SE is conditional on them) and under the single's assumptions (the
+joint SE conditional on the attitude biases and on every shared parameter that maneuver's
+single check held, e.g. ``beta_scale`` on a roller coaster: like for like, the target's
+figure), and a Monte Carlo over the sensor noise (scatter / SE, coverage of 2 SE, bias;
+``benchmarks/compat_sortie_filter.py`` compares filter error on the same sortie). Speed: a 1-hour
 record's twenty 30-s maneuvers (50 Hz), CPU time of the joint fit (target <= 20 s) against
 the sum of the twenty single fits (ratio <= 1.2), medians of three.
 
-Run: ``python benchmarks/compat_joint.py [--quick]`` (--quick: 3 seeds, no demo sorties, the
-light aircraft's compatibility sortie with 3 noise seeds, about 3 min: flying and ingesting the
-40-min sortie alone take over a minute; results/compat_joint_quick.json; full: 50 seeds,
-both compatibility sorties in two processes, results/compat_joint.json).
+Run: ``python benchmarks/compat_joint.py [--quick]`` (--quick: 3 seeds, no demo sorties,
+the speed figure once, the light aircraft's short compatibility sortie ``CMP-L01-Q`` (its
+first two legs, each maneuver once per leg: ten maneuvers, 3 noise seeds; a smoke test of the
+product path, its SE ratios are not the full sortie's), about 32 s CPU;
+results/compat_joint_quick.json; full: 50 seeds, both compatibility sorties in two
+processes, results/compat_joint.json).
 """
 
 from __future__ import annotations
@@ -191,14 +197,19 @@ def _assess(res, best, truth) -> tuple[dict, dict, dict]:
     return zs, _ratios(res, best), shares
 
 
-def _given_attitude(res, best, names=("alpha_scale", "beta_scale")) -> dict[str, float]:
+def _given_attitude(res, best, names=("alpha_scale", "beta_scale"), held: bool = False):
     """SE joint / best single of ``names`` with the attitude biases held at their estimates
-    (the single checks hold them at zero): the conditional joint standard error."""
+    (the single checks hold them at zero): the conditional joint standard error; ``held``:
+    also every other shared parameter the best single check held (its ``unidentified``,
+    e.g. ``beta_scale`` on a roller coaster), the joint SE under the single's assumptions."""
     labels = [n.split("@")[0] for n in res.covariance_names]
-    att = [i for i, n in enumerate(labels) if n in ("phi_bias", "theta_bias", "psi_bias")]
     c, out = res.covariance, {}
     for name in names:
-        if name in labels and name in best and att:
+        if name not in labels or name not in best:
+            continue
+        fix = {"phi_bias", "theta_bias", "psi_bias"} | (set(best[name][3]) if held else set())
+        att = [i for i, n in enumerate(labels) if n in fix and n != name]
+        if att:
             a = labels.index(name)
             cab = c[a, att]
             var = c[a, a] - cab @ np.linalg.solve(c[np.ix_(att, att)], cab)
@@ -252,7 +263,7 @@ def sortie_figures() -> list[dict]:
                 figure(f"{pre}: max SE joint / best single", max(rs.values()), "1", 1.0,
                        "<= 0.5", max(rs.values()) <= 0.5, maneuvers=len(items),
                        median=round(statistics.median(rs.values()), 3),
-                       ratio=_round(rs), max_share=_round(shares)),
+                       ratio_by_parameter=_round(rs), max_share=_round(shares)),
             ]  # fmt: skip
     return figs
 
@@ -277,17 +288,21 @@ COMPAT_SORTIES = {
 }  # fmt: skip
 
 
-def compat_plan(aircraft: str):
+def compat_plan(aircraft: str, quick: bool = False):
     """The compatibility sortie of ``aircraft``: three clean legs at nearby conditions (so
-    that the maneuvers are comparable), five of each COMPAT_KINDS maneuver, calm air."""
+    that the maneuvers are comparable), five of each COMPAT_KINDS maneuver, calm air
+    (``quick``: its first two legs, each maneuver once per leg, two of each)."""
     from ftdb.sim.sortie import Leg, SortiePlan
 
     name, legs, wind = COMPAT_SORTIES[aircraft]
+    if quick:
+        name, legs = f"{name}-Q", tuple((h, v, 1) for h, v, _ in legs[:2])
+    each = sum(n for *_, n in legs)
     return SortiePlan(
         name, tuple(Leg(h, v, "clean", COMPAT_KINDS * n) for h, v, n in legs), wind=wind,
         crew=("A. Pilot", "B. Engineer"), max_duration=4000.0,
         notes="air-data / compatibility sortie: phugoids, windup turns, roller coasters, "
-        "bank-to-banks and Dutch rolls, five each",
+        f"bank-to-banks and Dutch rolls, {each} each",
     )  # fmt: skip
 
 
@@ -309,11 +324,14 @@ def _cut(res, measured) -> list[JointManeuver]:
     return out
 
 
-def _catalog_run(root: Path, aircraft: str, res) -> tuple[dict, dict, int, float]:
+def _catalog_run(
+    root: Path, plan, aircraft: str, res, settings: dict | None = None
+) -> tuple[dict, dict, int, float]:
     """The product path: the sortie written as the demo writes it (CSV, sidecar, aircraft
     file), ingested as ``ftdb ingest`` does (segmentation finds the maneuvers) and fitted by
-    ``run_joint(flight=...)`` (``ftdb records compat --joint --flight``): per parameter
-    (value, SE) and largest information share, the maneuvers fitted, the CPU time [s]."""
+    ``run_joint(flight=..., settings=...)`` (``ftdb records compat --joint --flight``): per
+    parameter (value, SE) and largest information share, the maneuvers fitted, the CPU time
+    [s]."""
     import json
 
     from ftdb.catalog import Catalog
@@ -322,7 +340,6 @@ def _catalog_run(root: Path, aircraft: str, res) -> tuple[dict, dict, int, float
     from ingest.compatibility import run_joint
     from ingest.pipeline import ingest_paths
 
-    plan = compat_plan(aircraft)
     write_aircraft(root)
     (root / "flights").mkdir(exist_ok=True)
     csv = root / "flights" / f"{plan.name}.csv"
@@ -347,7 +364,7 @@ def _catalog_run(root: Path, aircraft: str, res) -> tuple[dict, dict, int, float
         if got.status != "ingested":
             raise RuntimeError(f"compat sortie ingest failed: {got.error}")
         t0 = time.process_time()
-        run = run_joint(cat, flight=plan.name)
+        run = run_joint(cat, flight=plan.name, settings=settings)
         cpu = time.process_time() - t0
     finally:
         cat.close()
@@ -360,7 +377,7 @@ def _catalog_run(root: Path, aircraft: str, res) -> tuple[dict, dict, int, float
     return est, shares, len(run.maneuvers), cpu
 
 
-def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
+def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int, quick: bool = False) -> list[dict]:
     """The compatibility sortie per aircraft, flown once (calm air: the trajectory does not
     depend on the seed) with COMPAT_ERRORS on the demo sensors. Product path (seed 0):
     largest |estimate - truth| / SE and information share per parameter. The same record
@@ -379,7 +396,7 @@ def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
 
     figs = []
     for name in aircraft:
-        plan = compat_plan(name)
+        plan = compat_plan(name, quick)
         base = demo_sensors(name)
         sensors = dataclasses.replace(base, errors={**base.errors, **COMPAT_ERRORS})
         res = fly_sortie(get_aircraft(name), plan, seed=0, sensors=sensors)
@@ -390,7 +407,7 @@ def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
         sharing = parse_sharing(dict(prof.compatibility).get("sharing"))
         pre = f"compat sortie {plan.name} ({name})"
         with tempfile.TemporaryDirectory(prefix="ftdb-compat-sortie-") as tmp:
-            est, cat_shares, n_cat, cpu = _catalog_run(Path(tmp), name, res)
+            est, cat_shares, n_cat, cpu = _catalog_run(Path(tmp), plan, name, res)
         zc = {k: abs(v - truth.get(k, _sortie_truth(errors, k))) / se
               for k, (v, se) in est.items()}  # fmt: skip
         worst = max(zc, key=zc.get)
@@ -412,6 +429,7 @@ def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
                               if p.name not in truth})  # fmt: skip
                 zs, rs, shares = _assess(fit, best, truth)
                 given = _given_attitude(fit, best)
+                given_held = _given_attitude(fit, best, tuple(rs), held=True)
             for p in fit.shared:
                 if p.free:
                     rows.setdefault(p.name, []).append((p.value, p.std_error))
@@ -423,9 +441,14 @@ def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
                    zs[worst] <= 2.0, parameter=worst, maneuvers=len(items), z=_round(zs)),
             figure(f"{pre}: max SE joint / best single", max(rs.values()), "1", 1.0, "<= 0.5",
                    max(rs.values()) <= 0.5, median=round(statistics.median(rs.values()), 3),
-                   ratio=_round(rs), max_share=_round(shares),
+                   ratio_by_parameter=_round(rs), max_share=_round(shares),
                    met_for=sorted(k for k, v in rs.items() if v <= 0.5),
                    given_attitude=_round(given), best_single=by),
+            figure(f"{pre}: max SE joint / best single, the single's assumptions",
+                   max(given_held.values()), "1", 1.0, "<= 0.5",
+                   max(given_held.values()) <= 0.5, parameter=max(given_held, key=given_held.get),
+                   ratio_by_parameter=_round(given_held),
+                   met_for=sorted(k for k, v in given_held.items() if v <= 0.5)),
         ]  # fmt: skip
         if seeds > 1:
             spread, bias, cover = {}, {}, {}
@@ -487,7 +510,8 @@ def _compat_sorties(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
 
 def figures(quick: bool) -> list[dict]:
     if quick:  # the demo's 6-DOF sorties alone take over a minute to fly
-        return [*speed_figures(), *monte_carlo(3), *_compat_sorties(("ftdb-light",), 3)]
+        return [*speed_figures(1), *monte_carlo(3),
+                *compat_sortie_figures(("ftdb-light",), 3, quick=True)]  # fmt: skip
     return [*speed_figures(), *sortie_figures(), *monte_carlo(50),
             *_compat_sorties(("ftdb-light", "ftdb-jet"), 50)]  # fmt: skip
 
