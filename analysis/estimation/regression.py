@@ -73,7 +73,7 @@ class RegressionResult:
     covariance_noise: np.ndarray | None = None
     std_errors_noise: np.ndarray | None = None
     consider: Consider | None = None
-    consider_share: float = 0.0
+    consider_offset: dict[str, tuple[float, float]] | None = None
 
     def as_dict(self) -> dict[str, float]:
         """Estimates by name."""
@@ -183,14 +183,18 @@ def least_squares(
     fitted = x @ theta
     v = z - fitted
     s2 = float(v @ v / (n - p))
-    cov_white = s2 * xtx_inv
+    cons, xc = _consider(x, names, consider)
+    # the noise from the residuals of the fit with the consider terms freed: a fixed value's
+    # error (dc xc) is no noise, and outside the regressors' span it would inflate s^2
+    wide = _Wide(x, xc, z) if cons is not None else None
+    v_n, s2_n = (v, s2) if wide is None else (wide.residuals, wide.s2)
+    cov_white = s2_n * xtx_inv
     if colored:
-        cov, lag = colored_covariance(x, v, xtx_inv, segments or [n], max_lag)
+        cov, lag = colored_covariance(x, v_n, xtx_inv, segments or [n], max_lag)
     else:
         cov, lag = cov_white, 0
-    cons = _consider(x, names, consider)
     added = cons.added if cons is not None else np.zeros_like(cov)
-    share = _residual_share(x, cons, consider or {}, float(v @ v))
+    offset = {} if wide is None else wide.offsets(cons, segments or [n], colored, max_lag)
     zbar = z.mean()
     sst = float(np.sum((z - zbar) ** 2))
     sse = float(v @ v)
@@ -217,28 +221,53 @@ def least_squares(
         covariance_noise=cov if cons is not None else None,
         std_errors_noise=np.sqrt(np.abs(np.diag(cov))) if cons is not None else None,
         consider=cons,
-        consider_share=share,
+        consider_offset=offset,
     )
 
 
-def _residual_share(
-    x: np.ndarray, cons: Consider | None, terms: Mapping[str, FixedTerm], sse: float
-) -> float:
-    """sum_k sigma_k^2 |(I - H) xc_k|^2 / v'v: (I - H) xc = xc + X S."""
-    if cons is None or sse <= 0:
-        return 0.0
-    total = 0.0
-    for k, name in enumerate(cons.names):
-        col = np.broadcast_to(np.asarray(terms[name].column, float), (x.shape[0],))
-        orth = col + x @ cons.sensitivity[:, k]
-        total += cons.sigma[name] ** 2 * float(orth @ orth)
-    return total / sse
+class _Wide:
+    """The fit of ``z`` on the regressors ``x`` and the fixed terms' columns ``xc`` together
+    (normalised columns, rank-revealing least squares)."""
+
+    def __init__(self, x: np.ndarray, xc: np.ndarray, z: np.ndarray) -> None:
+        self.a = np.column_stack([x, xc])
+        self.p = x.shape[1]
+        norms = np.linalg.norm(self.a, axis=0)
+        norms[norms == 0] = 1.0
+        an = self.a / norms
+        coef, _, self.rank, sv = np.linalg.lstsq(an, z, rcond=1e-10)
+        self.coef = coef / norms
+        self.residuals = z - self.a @ self.coef
+        dof = z.size - self.rank
+        if dof <= 0:
+            raise EstimationError(
+                f"least_squares: {z.size} samples for {self.rank} regressors and fixed terms"
+            )
+        self.s2 = float(self.residuals @ self.residuals / dof)
+        self.full = self.rank == self.a.shape[1]
+
+    def offsets(
+        self, cons: Consider, segments: Sequence[int], colored: bool, max_lag: int | None
+    ) -> dict[str, tuple[float, float]]:
+        """Per consider term what the data say of its fixed value: (estimate - fixed value,
+        its standard error) from the wide fit ({} when the data cannot separate the terms)."""
+        if not self.full:
+            return {}
+        inv = np.linalg.inv(self.a.T @ self.a)
+        if colored:
+            cov, _ = colored_covariance(self.a, self.residuals, inv, segments, max_lag)
+        else:
+            cov = self.s2 * inv
+        sd = np.sqrt(np.abs(np.diag(cov)))
+        return {k: (float(self.coef[self.p + j]), float(sd[self.p + j]))
+                for j, k in enumerate(cons.names)}  # fmt: skip
 
 
 def _consider(
     x: np.ndarray, names: tuple[str, ...], consider: Mapping[str, FixedTerm] | None
-) -> Consider | None:
-    """The consider terms of a fit on ``x`` (None when no term has a positive sigma)."""
+) -> tuple[Consider | None, np.ndarray]:
+    """The consider terms of a fit on ``x`` and their columns (None and no columns when no
+    term has a positive sigma)."""
     n = x.shape[0]
     both = sorted(set(names) & set(consider or {}))
     if both:
@@ -248,11 +277,12 @@ def _consider(
         raise EstimationError(f"least_squares: consider term(s) {bad} need a finite sigma >= 0")
     terms = {k: t for k, t in (consider or {}).items() if t.sigma > 0}
     if not terms:
-        return None
+        return None, np.zeros((n, 0))
     xc = np.column_stack(
         [np.broadcast_to(np.asarray(t.column, float), (n,)) for t in terms.values()]
     )
     if not np.all(np.isfinite(xc)):
         raise EstimationError(f"least_squares: consider column(s) of {list(terms)} hold NaN or inf")
-    return from_regression(x, xc, {k: t.value for k, t in terms.items()},
+    cons = from_regression(x, xc, {k: t.value for k, t in terms.items()},
                            {k: float(t.sigma) for k, t in terms.items()})  # fmt: skip
+    return cons, xc
