@@ -152,7 +152,7 @@ def run_derivatives(
     unless ``force``, the terms of a control input that does not move on the maneuvers are
     fixed there too (``analysis.jobs.derivatives_prior``). The prediction's 1-sigma
     (``[predicted.uncertainty]``, else 20 % of its magnitude) is carried into the standard
-    errors of oe and soe (consider covariance; noise-only ones in the diagnostics); a term
+    errors of every method (consider covariance; noise-only ones in the diagnostics); a term
     to fix without a prediction is left out and the run warns. The values used are in the
     run parameters (``predicted_fixed``, ``priors``). With ``store_series`` the measured and
     model time histories and residuals are written to one store file (``store_path``).

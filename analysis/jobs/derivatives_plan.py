@@ -179,7 +179,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
                                          "interpolation": job["interpolation"], "gain": gain,
                                          "noise": noise}, mdl)  # fmt: skip
     options.update(x0_options(x0, mdl, mans) if method in ("oe", "soe") else {})
-    if method in ("oe", "soe", "fem") and priors.sigma:
+    if priors.sigma:  # every method carries the fixed terms' uncertainty
         options["consider"] = dict(priors.sigma)
     if start_what != "ee":
         options["start_method"] = "model"  # parameters without a start value: the model's
