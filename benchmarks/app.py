@@ -15,6 +15,8 @@ the median of the next ones, against the same page on the empty catalog. Target:
 (the 2 s server render plus the browser's drawing). ``--no-browser`` skips this part.
 
     python benchmarks/app.py [--quick] [--no-browser]
+
+writes benchmarks/results/app.json (``--quick``: app_quick.json).
 """
 
 from __future__ import annotations
@@ -202,7 +204,7 @@ def main() -> None:
         )
     )  # fmt: skip
     write_results(
-        "app",
+        "app_quick" if args.quick else "app",
         figures,
         quick=args.quick,
         repeat=repeat,

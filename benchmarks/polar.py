@@ -20,7 +20,8 @@ Figures (medians over runs; ``baseline`` says what the value is compared with):
 - ``<method> CD0 median / truth, deck +/-3 %``: bias with a thrust error, target within
   the reported total uncertainty (informational; thrust error dominates).
 
-Run: ``python benchmarks/polar.py [--quick] [--runs N] [--out PATH]``.
+Run: ``python benchmarks/polar.py [--quick] [--runs N] [--out PATH]`` (writes
+results/polar.json; ``--quick``: results/polar_quick.json).
 """
 
 from __future__ import annotations
@@ -171,10 +172,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="few runs (under a minute)")
     parser.add_argument("--runs", type=int, default=None, help="Monte Carlo runs")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--out", type=Path, default=Path(__file__).parent / "results" / "polar.json"
-    )
+    parser.add_argument("--out", type=Path, default=None,
+                        help="result file (default results/polar.json; --quick: "
+                             "results/polar_quick.json)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.out is None:
+        name = "polar_quick.json" if args.quick else "polar.json"
+        args.out = Path(__file__).parent / "results" / name
     runs = args.runs or (4 if args.quick else 40)
     t0 = time.perf_counter()
     figures, summary = run(runs, seed=args.seed)

@@ -24,6 +24,8 @@ the post-ingest step stays a small part of ingest, which may take 1.5x its floor
 ``--quick``: 15-minute and 1-hour records (the same 4x ratio), fewer runs.
 
 Usage: python benchmarks/segmentation.py [--quick] [--runs N]
+
+Writes benchmarks/results/segmentation.json (``--quick``: segmentation_quick.json).
 """
 
 from __future__ import annotations
@@ -286,7 +288,7 @@ def main() -> None:
         cat.close()
     figs = figures_of(rows)
     write_results(
-        "segmentation",
+        "segmentation_quick" if args.quick else "segmentation",
         figs,
         benchmark="segmentation",
         mode="quick" if args.quick else "full",
