@@ -133,10 +133,10 @@ def test_a_fixed_term_outside_the_regressors_span_is_no_noise():
     """xc with a large part outside the regressors' span (orth 0.4, where dc xc would make
     70 % of the residual sum of squares): the noise comes from the fit with c freed, so the
     SEs still match the scatter within TOL (with s^2 of the fixed fit th0 and th2 came out
-    30 % conservative); the wide fit's offset of c is dc within 3 of its SE in 99 % of draws."""
+    30 % conservative)."""
     cols, xc = _design(0.4)
     z0 = _truth_z(cols, xc)
-    est, sd, pulls = [], [], []
+    est, sd = [], []
     for seed in range(DRAWS):
         rng = np.random.default_rng(seed)
         c_pred = C_TRUE + SIGMA_C * rng.standard_normal()
@@ -144,12 +144,8 @@ def test_a_fixed_term_outside_the_regressors_span_is_no_noise():
                           consider={"c": FixedTerm(xc, c_pred, SIGMA_C)})  # fmt: skip
         est.append(r.estimates)
         sd.append(r.std_errors)
-        off, off_sd = r.consider_offset["c"]
-        pulls.append((off - (C_TRUE - c_pred)) / off_sd)
     ratio = np.array(est).std(axis=0, ddof=1) / np.array(sd).mean(axis=0)
     np.testing.assert_allclose(ratio, 1.0, atol=TOL)
-    assert np.std(pulls) == pytest.approx(1.0, rel=TOL)
-    assert np.mean(np.abs(pulls) > 3) < 0.01
 
 
 def test_stepwise_final_fit_carries_the_consider_share():

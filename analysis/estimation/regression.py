@@ -73,7 +73,6 @@ class RegressionResult:
     covariance_noise: np.ndarray | None = None
     std_errors_noise: np.ndarray | None = None
     consider: Consider | None = None
-    consider_offset: dict[str, tuple[float, float]] | None = None
 
     def as_dict(self) -> dict[str, float]:
         """Estimates by name."""
@@ -186,15 +185,13 @@ def least_squares(
     cons, xc = _consider(x, names, consider)
     # the noise from the residuals of the fit with the consider terms freed: a fixed value's
     # error (dc xc) is no noise, and outside the regressors' span it would inflate s^2
-    wide = _Wide(x, xc, z) if cons is not None else None
-    v_n, s2_n = (v, s2) if wide is None else (wide.residuals, wide.s2)
+    v_n, s2_n = (v, s2) if cons is None else _wide_residuals(x, xc, z)
     cov_white = s2_n * xtx_inv
     if colored:
         cov, lag = colored_covariance(x, v_n, xtx_inv, segments or [n], max_lag)
     else:
         cov, lag = cov_white, 0
     added = cons.added if cons is not None else np.zeros_like(cov)
-    offset = {} if wide is None else wide.offsets(cons, segments or [n], colored, max_lag)
     zbar = z.mean()
     sst = float(np.sum((z - zbar) ** 2))
     sse = float(v @ v)
@@ -221,46 +218,22 @@ def least_squares(
         covariance_noise=cov if cons is not None else None,
         std_errors_noise=np.sqrt(np.abs(np.diag(cov))) if cons is not None else None,
         consider=cons,
-        consider_offset=offset,
     )
 
 
-class _Wide:
-    """The fit of ``z`` on the regressors ``x`` and the fixed terms' columns ``xc`` together
-    (normalised columns, rank-revealing least squares)."""
-
-    def __init__(self, x: np.ndarray, xc: np.ndarray, z: np.ndarray) -> None:
-        self.a = np.column_stack([x, xc])
-        self.p = x.shape[1]
-        norms = np.linalg.norm(self.a, axis=0)
-        norms[norms == 0] = 1.0
-        an = self.a / norms
-        coef, _, self.rank, sv = np.linalg.lstsq(an, z, rcond=1e-10)
-        self.coef = coef / norms
-        self.residuals = z - self.a @ self.coef
-        dof = z.size - self.rank
-        if dof <= 0:
-            raise EstimationError(
-                f"least_squares: {z.size} samples for {self.rank} regressors and fixed terms"
-            )
-        self.s2 = float(self.residuals @ self.residuals / dof)
-        self.full = self.rank == self.a.shape[1]
-
-    def offsets(
-        self, cons: Consider, segments: Sequence[int], colored: bool, max_lag: int | None
-    ) -> dict[str, tuple[float, float]]:
-        """Per consider term what the data say of its fixed value: (estimate - fixed value,
-        its standard error) from the wide fit ({} when the data cannot separate the terms)."""
-        if not self.full:
-            return {}
-        inv = np.linalg.inv(self.a.T @ self.a)
-        if colored:
-            cov, _ = colored_covariance(self.a, self.residuals, inv, segments, max_lag)
-        else:
-            cov = self.s2 * inv
-        sd = np.sqrt(np.abs(np.diag(cov)))
-        return {k: (float(self.coef[self.p + j]), float(sd[self.p + j]))
-                for j, k in enumerate(cons.names)}  # fmt: skip
+def _wide_residuals(x: np.ndarray, xc: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, float]:
+    """Residuals and residual variance of ``z`` fitted on the regressors ``x`` and the fixed
+    terms' columns ``xc`` together (normalised columns, rank-revealing least squares)."""
+    a = np.column_stack([x, xc])
+    norms = np.linalg.norm(a, axis=0)
+    a = a / np.where(norms == 0, 1.0, norms)
+    coef, _, rank, _ = np.linalg.lstsq(a, z, rcond=1e-10)
+    v = z - a @ coef
+    if z.size <= rank:
+        raise EstimationError(
+            f"least_squares: {z.size} samples for {rank} regressors and fixed terms"
+        )
+    return v, float(v @ v / (z.size - rank))
 
 
 def _consider(

@@ -33,27 +33,32 @@ def _correlation_blocks(regs: Mapping[str, Any]) -> dict[str, Any]:
     return {"names": names, "matrix": m.tolist()}
 
 
-def _stepwise(mdl: Model, mans: Sequence[Maneuver], consts, f_in: float, f_out: float):
+def _stepwise(mdl: Model, mans: Sequence[Maneuver], consts, f_in: float, f_out: float,
+              consider: Mapping[str, float] | None = None):  # fmt: skip
     """Stepwise regression of each of the model's equations (partial-F entry and exit, PSE);
-    the equation's constant term is the always-included bias."""
-    from analysis.estimation.equation_error import regression_data
+    the equation's constant term is the always-included bias. ``consider``: fixed terms'
+    1-sigma, carried into the final fits' standard errors."""
+    from analysis.estimation.consider import check_consider
+    from analysis.estimation.equation_error import fixed_terms, regression_columns
     from analysis.estimation.simulation import constants_dict
     from analysis.estimation.stepwise import stepwise_regression
 
     if not mdl.regressions:
         raise EstimationError(f"model {mdl.name!r} defines no equation-error form for swr")
     c = constants_dict(consts)
+    sigma = check_consider(mdl, consider or {})
     regs, info, skipped, excluded = {}, {}, {}, []
     for reg in mdl.regressions:
         try:
-            z, cols, seg = regression_data(mdl, mans, c, reg.name)
+            z, cols, fixed, seg = regression_columns(mdl, mans, c, reg.name)
         except EstimationError as exc:
             skipped[reg.name] = str(exc)
             continue
         const = [k for k, v in cols.items() if np.ptp(v) == 0 and v.size and v[0] != 0]
         bias = const[0] if const else f"{reg.name}_bias"
         cand = {k: v for k, v in cols.items() if k != bias}
-        res = stepwise_regression(z, cand, bias_name=bias, f_in=f_in, f_out=f_out, segments=seg)
+        res = stepwise_regression(z, cand, bias_name=bias, f_in=f_in, f_out=f_out, segments=seg,
+                                  consider=fixed_terms(mdl, fixed, sigma))  # fmt: skip
         regs[reg.name] = res.fit
         excluded += [k for k in cand if k not in res.selected]
         info[reg.name] = {
@@ -77,6 +82,20 @@ def _stepwise(mdl: Model, mans: Sequence[Maneuver], consts, f_in: float, f_out: 
     if not regs:
         raise EstimationError(f"stepwise regression: no equation could be fitted ({skipped})")
     return regs, info, skipped, tuple(excluded)
+
+
+def _regression_consider(
+    mdl: Model, regs: Mapping[str, Any], consider: Mapping[str, float], est: Mapping[str, float]
+) -> dict[str, Any]:
+    """``consider`` (each fixed term's value, sigma and d(free)/d(term) of the equations it
+    enters) and ``std_errors_noise_only`` of regression fits per equation ``regs``."""
+    from analysis.estimation.consider import check_consider, merge_summaries
+
+    sigma = check_consider(mdl, consider)
+    parts = [r.consider.summary(r.names) for r in regs.values() if r.consider is not None]
+    values = {k: mdl.parameter(k).value for k in sigma}
+    noise = {k: v for r in regs.values() for k, v in r.std_dict_noise_only().items() if k in est}
+    return {"consider": merge_summaries(parts, values, sigma), "std_errors_noise_only": noise}
 
 
 def _start(base: Model, names: Sequence[str], mans, consts) -> dict[str, float] | None:
@@ -105,12 +124,13 @@ def _estimate(
     from analysis.estimation.stabilized import stabilized_output_error
 
     if method in ("ee", "swr"):
+        consider = (options or {}).get("consider") or {}
         if method == "ee":
-            ee = equation_error(mdl, mans, consts, skip_missing=True)
+            ee = equation_error(mdl, mans, consts, skip_missing=True, consider=consider)
             regs, skipped, excluded = ee.regressions, ee.skipped, ()
             result: dict[str, Any] = {"skipped": skipped}
         else:
-            regs, info, skipped, excluded = _stepwise(mdl, mans, consts, f_in, f_out)
+            regs, info, skipped, excluded = _stepwise(mdl, mans, consts, f_in, f_out, consider)
             result = {"skipped": skipped, "stepwise": info}
         est = {k: v for r in regs.values() for k, v in r.as_dict().items()
                if k in mdl.parameter_names}  # fmt: skip
@@ -123,6 +143,8 @@ def _estimate(
             for name in regs:
                 fit[name]["pse"] = {name: result["stepwise"][name]["pse"]}
         result["correlation"] = _correlation_blocks(regs)
+        if consider:  # the fixed terms' uncertainty in the bounds, as oe, soe and fem
+            result.update(_regression_consider(mdl, regs, consider, est))
         result.update(bounds_and_diagnostics(method, regressions=regs))
         return _Estimate(est, sd, fit, result, _regression_series(ids, mans, regs), excluded)
     opts = dict(options or {})
