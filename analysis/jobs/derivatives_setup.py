@@ -58,10 +58,12 @@ def import_plugins(modules: Sequence[str] | None) -> None:
             raise EstimationError(f"cannot import model module {name!r}: {exc}") from exc
 
 
-def _definition_position(definition: Mapping[str, Any] | None) -> tuple[float, ...] | None:
-    """``[sensor_positions] accelerometer = [x, y, z]`` [m, body axes from the CG] of an
-    aircraft definition, or None."""
-    pos = ((definition or {}).get("sensor_positions") or {}).get("accelerometer")
+def _definition_position(
+    definition: Mapping[str, Any] | None, sensor: str = "accelerometer"
+) -> tuple[float, ...] | None:
+    """``[sensor_positions] <sensor> = [x, y, z]`` [m, body axes from the CG] of an aircraft
+    definition, or None."""
+    pos = ((definition or {}).get("sensor_positions") or {}).get(sensor)
     if pos is None:
         return None
     try:
@@ -69,8 +71,47 @@ def _definition_position(definition: Mapping[str, Any] | None) -> tuple[float, .
     except (TypeError, ValueError):
         xyz = ()
     if len(xyz) != 3 or not all(np.isfinite(xyz)):
-        raise CatalogError(f"sensor_positions.accelerometer must be [x, y, z] in m, not {pos!r}")
+        raise CatalogError(f"sensor_positions.{sensor} must be [x, y, z] in m, not {pos!r}")
     return xyz
+
+
+VANE_INPUTS = ("p", "q", "r", "vtas")
+
+
+def _vane_geometry(catalog: Catalog, raw: ManeuverData) -> Any:
+    """The vane positions of the maneuver's aircraft definition (``[sensor_positions]
+    alpha_vane, beta_vane``) as a ``SensorGeometry``, or None when it has neither (or the
+    maneuver has no aircraft)."""
+    from analysis.jobs.lookup import maneuver_aircraft
+    from ingest.compatibility.config import SensorGeometry
+
+    try:
+        info = maneuver_aircraft(catalog, raw.maneuver_id, raw.info.get("aircraft_id"),
+                                 raw.info.get("configuration_id"), job="estimator")  # fmt: skip
+    except CatalogError:
+        return None
+    pos = {v: _definition_position(info.definition, v) for v in ("alpha_vane", "beta_vane")}
+    pos = {v: xyz for v, xyz in pos.items() if xyz is not None and any(xyz)}
+    return SensorGeometry(**pos) if pos else None
+
+
+def corrected_flow_angles(
+    frame: Any, corrections: Mapping[str, Any], geometry: Any
+) -> dict[str, np.ndarray]:
+    """alpha and beta [rad] at the CG from the raw ``alpha_vane``/``beta_vane`` columns of
+    ``frame`` with the sensor corrections: vane errors removed first, then moved to the CG
+    with the corrected p, q, r and vtas (``ingest.compatibility.corrections
+    .flow_angles_from_vanes``). The ingest's derived alpha and beta moved the raw vanes with
+    the raw airspeed; removing the vane scale factor after that move scales the lever-arm
+    term by 1 / scale."""
+    from ftdb.runs import apply_sensor_corrections
+    from ingest.compatibility.corrections import flow_angles_from_vanes
+
+    aux = apply_sensor_corrections({c: frame[c].to_numpy(dtype=float) for c in VANE_INPUTS},
+                                   dict(corrections))  # fmt: skip
+    vanes = {v: frame[v].to_numpy(dtype=float) for v in ("alpha_vane", "beta_vane")
+             if v in frame.columns}  # fmt: skip
+    return flow_angles_from_vanes(aux["vtas"], aux, corrections, geometry, **vanes)
 
 
 def accelerations_at_cg(
@@ -108,6 +149,43 @@ def accelerations_at_cg(
     return replace(man, signals=sig)
 
 
+# the first input of a derived qbar's route (``ingest.derived``) that makes it 0.5 rho vtas^2
+QBAR_FROM_VTAS = ("vtas", "vn")  # the airspeed route from vtas; the ground-velocity route
+
+
+def _qbar_from_vtas(catalog: Catalog, record_id: int) -> bool:
+    """Whether the record's qbar was derived at ingest as 0.5 rho vtas^2 from its vtas (the
+    derived channel's source name lists the route's inputs, first the airspeed it used)."""
+    from ftdb.models import Channel
+
+    with catalog.session() as s:
+        src = s.scalars(select(Channel.source_name).where(
+            Channel.record_id == record_id, Channel.name == "qbar", Channel.derived.is_(True)
+        )).first()  # fmt: skip
+    return src is not None and label_uses_vtas(src)
+
+
+def label_uses_vtas(label: str) -> bool:
+    """Whether a derived channel's source label (``"vtas, h; ISA temperature at h"``: the
+    route's inputs, then its assumptions) is a route that computes 0.5 rho vtas^2."""
+    return label.split(";")[0].split(",")[0].strip() in QBAR_FROM_VTAS
+
+
+def qbar_with_corrected_airspeed(
+    qbar: np.ndarray, vtas_raw: np.ndarray, corrections: Mapping[str, Any]
+) -> np.ndarray:
+    """A qbar [Pa] derived at ingest from the raw vtas [m/s] (0.5 rho vtas^2) with the
+    airspeed correction applied to it too: qbar (vtas_corrected / vtas_raw)^2, vtas_corrected
+    = (vtas_raw - vtas_bias) / vtas_scale. Correcting vtas alone leaves qbar with twice the
+    airspeed's error (2 % for the demo's 1 % scale factor)."""
+    from ftdb.runs import apply_sensor_corrections
+
+    v = np.asarray(vtas_raw, dtype=float)
+    vc = apply_sensor_corrections({"vtas": v}, dict(corrections))["vtas"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.asarray(qbar, dtype=float) * (vc / v) ** 2
+
+
 def _load(
     catalog: Catalog,
     maneuver_id: int,
@@ -134,8 +212,19 @@ def _load(
 
         raise EstimationError(f"maneuver {maneuver_id} {missing_channels_hint(absent)}")
     extra = [c for c in dict.fromkeys(optional) if c in units and c not in chans]
-    frames = raw.segments(chans + extra)
     corr = recorded_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}
+    # flow angles from the raw vanes: corrected first, then moved to the CG (see
+    # corrected_flow_angles); only with corrections, vane positions and p, q, r, vtas
+    angles = [a for a in ("alpha", "beta") if f"{a}_vane" in units
+              and (a in chans + extra or f"{a}_vane" in chans)]  # fmt: skip
+    geometry = None
+    if corr and angles and all(c in units for c in VANE_INPUTS):
+        geometry = _vane_geometry(catalog, raw)
+    aux = [c for c in (*VANE_INPUTS, "alpha_vane", "beta_vane") if c in units] if geometry else []
+    rescale_qbar = bool(corr) and "qbar" in chans + extra and "vtas" in units \
+        and _qbar_from_vtas(catalog, raw.record_id)  # fmt: skip
+    cols = list(dict.fromkeys(chans + extra + aux + (["vtas"] if rescale_qbar else [])))
+    frames = raw.segments(cols)
     t_first = float(frames[0].index[0])
     mans = []
     for k, frame in enumerate(frames):
@@ -150,6 +239,12 @@ def _load(
             )
         sig = {c.removesuffix("_vane"): frame[c].to_numpy(dtype=float) for c in chans + extra}
         sig = apply_sensor_corrections(sig, corr)
+        if geometry is not None:
+            flow = corrected_flow_angles(frame, corr, geometry)
+            sig.update({a: flow[a] for a in angles if a in flow})
+        if rescale_qbar:
+            sig["qbar"] = qbar_with_corrected_airspeed(sig["qbar"], frame["vtas"].to_numpy(float),
+                                                       corr)  # fmt: skip
         # a uniform time base within the segment (the estimators integrate at one data rate)
         tu = np.linspace(t[0], t[-1], t.size)
         if not np.allclose(tu, t, rtol=0, atol=1e-9):

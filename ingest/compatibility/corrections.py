@@ -11,7 +11,7 @@ from .kinematics import vane_angles
 from .parameters import PARAMETERS
 from .result import CompatibilityResult
 
-__all__ = ["apply_corrections", "smoothed_derivative"]
+__all__ = ["apply_corrections", "flow_angles_from_vanes", "smoothed_derivative"]
 
 
 def _savgol_derivative(y: np.ndarray, n: int, dt: float) -> np.ndarray:
@@ -73,6 +73,42 @@ def _vanes_to_cg(
         if beta_v is not None:
             b = b + (beta_v - vane_angles(u, v, w, p, q, r, geometry.beta_vane)[1])
     return a, b
+
+
+def flow_angles_from_vanes(
+    vtas: np.ndarray,
+    rates: Mapping[str, np.ndarray],
+    values: Mapping[str, float],
+    geometry: SensorGeometry,
+    *,
+    alpha_vane: np.ndarray | None = None,
+    beta_vane: np.ndarray | None = None,
+    min_airspeed: float = 10.0,
+) -> dict[str, np.ndarray]:
+    """Angle of attack and sideslip [rad] at the CG from raw vane readings [rad]: each vane's
+    bias and scale factor removed first (``values``: ``alpha_bias alpha_scale beta_bias
+    beta_scale``, missing ones nominal), then moved to the CG with the corrected airspeed
+    ``vtas`` [m/s] and body rates ``rates`` (p, q, r [rad/s]) by inverting the vane model
+    (``kinematics.vane_angles``, the compatibility check's own). Removing the errors after the
+    move, with the raw airspeed, leaves 1 - 1 / (scale * raw V / V) of the lever-arm term:
+    7 % of p y / V on the demo light aircraft's wing-tip alpha vane (0.15 deg at 0.5 rad/s).
+    Below ``min_airspeed`` [m/s] the corrected vane values pass unchanged (as
+    ``ingest.derived.flow_angles_at_cg``)."""
+    vt = np.asarray(vtas, float)
+
+    def fix(ch: str, m: np.ndarray | None) -> np.ndarray | None:
+        if m is None:
+            return None
+        return (np.asarray(m, float) - _value(values, f"{ch}_bias")) / _value(values, f"{ch}_scale")
+
+    a, b = fix("alpha", alpha_vane), fix("beta", beta_vane)
+    if a is None and b is None:
+        return {}
+    slow = ~(vt >= min_airspeed)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        alpha, beta = _vanes_to_cg(a, b, None, None, np.where(slow, np.nan, vt), rates, geometry)
+    return {k: np.where(slow, m, v) for k, v, m in (("alpha", alpha, a), ("beta", beta, b))
+            if m is not None}  # fmt: skip
 
 
 def _probe_to_cg(
