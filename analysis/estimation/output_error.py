@@ -23,7 +23,9 @@ S Pc S' to the covariance (``analysis.estimation.consider``). Beside them
 (``std_errors_corrected``) the bounds corrected for coloured residuals
 (``analysis.estimation.colored``, Morelli's method), from the same final sensitivities.
 Initial states and output biases are nuisance parameters per maneuver; several maneuvers share
-the model parameters and R. Integration: see ``analysis.estimation.simulation``.
+the model parameters and R. Integration: RK4 at the data rate with the inputs at the step
+midpoints by 4-point cubic interpolation of the samples (``interpolation="cubic"``, default;
+``"linear"``, ``"hold"``), see ``analysis.estimation.simulation``.
 """
 
 from __future__ import annotations
@@ -212,7 +214,7 @@ def output_error(
     x0_values: Sequence[Mapping[str, float]] | None = None,
     bias_free: bool | Sequence[str] = True,
     constant_inputs: Sequence[str] = (),
-    interpolation: str = "linear",
+    interpolation: str = "cubic",
     full_r: bool = False,
     max_iter: int = 50,
     tol_cost: float = 1e-4,

@@ -1,9 +1,23 @@
 """Fixed-step integration of a model over a maneuver, batched over parameter sets.
 
-Scheme (stated for every estimator): classical 4th-order Runge-Kutta with the step equal to the
-data sample interval; inputs linearly interpolated between samples (midpoint = mean of the two
-neighbouring samples), or held constant over the step (``interpolation="hold"``). Output
-equations are evaluated at the samples, vectorised over time.
+Scheme (stated for every estimator: output error, stabilised output error, filter error's
+Kalman passes, fit quality and ``simulate``): classical 4th-order Runge-Kutta with the step
+equal to the data sample interval; the inputs at the step midpoints (the 2nd and 3rd RK4
+stages) come from ``interpolation``:
+
+- ``"cubic"`` (default): the 4-point cubic through the samples k-1 .. k+2,
+  (-u[k-1] + 9 u[k] + 9 u[k+1] - u[k+2]) / 16, error O(dt^4) for a smooth input (linear in the
+  first and last interval);
+- ``"linear"``: the mean of the two neighbouring samples, error dt^2 u''/8;
+- ``"hold"``: the sample at the step start (the 4th stage too).
+
+Measured states of the stabilised equations take the cubic midpoints (held with ``"hold"``,
+as before: cubic with ``"linear"`` too). Output equations are evaluated at the samples,
+vectorised over time. Accuracy (``tests/test_integration_accuracy.py``, docs/models.md
+"Integration accuracy"): on a smooth (multisine) input the cubic midpoints return a textbook
+linear model's derivatives from noise-free 50 Hz samples within 0.001 %, linear ones within
+0.26 %; an input with a corner between two samples (a command step through an actuator lag)
+is no better reconstructed by either, the samples do not hold where the corner lies.
 """
 
 from __future__ import annotations
@@ -17,6 +31,31 @@ from analysis.estimation.data import AircraftConstants, Maneuver
 from analysis.estimation.differentiate import smooth
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.models.base import Model, SignalView
+
+INTERPOLATIONS = ("cubic", "linear", "hold")
+
+
+def check_interpolation(interpolation: str) -> None:
+    """Refuse an unknown input interpolation."""
+    if interpolation not in INTERPOLATIONS:
+        raise EstimationError(
+            f"interpolation must be one of {', '.join(INTERPOLATIONS)}, not {interpolation!r}"
+        )
+
+
+def midpoints(v: np.ndarray, interpolation: str) -> np.ndarray:
+    """Values of a sampled signal at the midpoints of its N - 1 sample intervals.
+
+    "hold": the sample at the interval start; "linear": the mean of the two neighbours;
+    "cubic": the 4-point cubic through the samples k-1 .. k+2, (-v[k-1] + 9 v[k] + 9 v[k+1]
+    - v[k+2]) / 16 (error O(dt^4) for a smooth signal), linear in the two end intervals."""
+    v = np.asarray(v, dtype=float)
+    if interpolation == "hold":
+        return v[:-1]
+    mid = 0.5 * (v[:-1] + v[1:])
+    if interpolation == "cubic" and v.shape[0] >= 4:
+        mid[1:-1] = (-v[:-3] + 9.0 * v[1:-2] + 9.0 * v[2:-1] - v[3:]) / 16.0
+    return mid
 
 
 @dataclass(frozen=True)
@@ -32,7 +71,7 @@ class Prepared:
     view: SignalView
     dt: float
     mid_columns: dict[str, np.ndarray] | None = None  # inputs at the integration midpoints
-    interpolation: str = "linear"
+    interpolation: str = "cubic"
 
     @property
     def n(self) -> int:
@@ -53,22 +92,24 @@ class Stacked:
 
 
 def stack_prepared(
-    preps: Sequence[Prepared], rows: Sequence[int], interpolation: str = "linear"
+    preps: Sequence[Prepared], rows: Sequence[int], interpolation: str | None = None
 ) -> Stacked:
-    """One batch for ``preps`` with ``rows[i]`` batch rows for maneuver i.
+    """One batch for ``preps`` with ``rows[i]`` batch rows for maneuver i, the midpoint
+    inputs by ``interpolation`` (default: the one the maneuvers were prepared with).
 
     Per step, an input is a Python float when it is the same on every row (one maneuver, or
     a channel constant over the whole batch), else an array over the batch rows; shorter
     maneuvers are padded with their last input sample."""
     n = max(p.n for p in preps)
     names = list(preps[0].inputs)
+    if interpolation is None:
+        interpolation = preps[0].interpolation
+    check_interpolation(interpolation)
 
     def mids_of(p: Prepared) -> dict[str, np.ndarray]:
         if p.mid_columns is not None and p.interpolation == interpolation:
             return p.mid_columns
-        if interpolation == "hold":
-            return {k: v[:-1] for k, v in p.inputs.items()}
-        return {k: 0.5 * (v[:-1] + v[1:]) for k, v in p.inputs.items()}
+        return {k: midpoints(v, interpolation) for k, v in p.inputs.items()}
 
     def pad(a: np.ndarray, size: int) -> np.ndarray:
         a = np.asarray(a, dtype=float)
@@ -129,7 +170,7 @@ def prepare(
     *,
     constant_inputs: Sequence[str] = (),
     trim_window_s: float = 1.0,
-    interpolation: str = "linear",
+    interpolation: str = "cubic",
     smoothing_window_s: float = 0.2,
     need_outputs: bool = True,
     constants: Mapping[str, float] | None = None,
@@ -141,8 +182,7 @@ def prepare(
     are formed by smoothed differentiation of channel ``<x>``. With ``constants`` (the
     aircraft constants) the model's derived input channels (``Model.input_fn``) are added.
     """
-    if interpolation not in ("linear", "hold"):
-        raise EstimationError("interpolation must be 'linear' or 'hold'")
+    check_interpolation(interpolation)
     n, dt = maneuver.n, maneuver.dt
     u = model.input_signals(maneuver.signals, maneuver_name=maneuver.name, n=n)
     trim = maneuver.t <= maneuver.t[0] + trim_window_s
@@ -173,10 +213,7 @@ def prepare(
         if ch in maneuver.signals:
             w = min(smoothing_window_s, 0.1 * (maneuver.t[-1] - maneuver.t[0]))
             x0[i] = smooth(maneuver.signals[ch], dt, window_s=max(w, 4 * dt))[0]
-    if interpolation == "hold":
-        mid_cols = {k: v[:-1] for k, v in u.items()}
-    else:
-        mid_cols = {k: 0.5 * (v[:-1] + v[1:]) for k, v in u.items()}
+    mid_cols = {k: midpoints(v, interpolation) for k, v in u.items()}
     if constants is not None and model.input_fn is not None:
         u = dict(u)
         u.update(_derived(model, u, constants, n))
@@ -211,7 +248,7 @@ def integrate(
     prep: Prepared | Stacked,
     c: Mapping[str, float],
     *,
-    interpolation: str = "linear",
+    interpolation: str = "cubic",
     gain: np.ndarray | None = None,
     x_meas: np.ndarray | None = None,
 ) -> np.ndarray:
@@ -250,12 +287,7 @@ def integrate(
     else:
         kt = np.asarray(gain, dtype=float).T
         xm = np.asarray(x_meas, dtype=float)  # (N, nx) or (N, nb, nx)
-        if hold:
-            xmid = xm[:-1]
-        else:  # 4-point cubic midpoint interpolation (O(dt^4)); linear in the end intervals
-            xmid = 0.5 * (xm[:-1] + xm[1:])
-            if xm.shape[0] >= 4:
-                xmid[1:-1] = (-xm[:-3] + 9.0 * xm[1:-2] + 9.0 * xm[2:-1] - xm[3:]) / 16.0
+        xmid = midpoints(xm, "hold" if hold else "cubic")
         for k in range(n - 1):
             um = mids[k]
             u1 = um if hold else steps[k + 1]
@@ -295,7 +327,7 @@ def simulate(
     values: Mapping[str, float] | None = None,
     x0: Sequence[float] | None = None,
     constant_inputs: Sequence[str] = (),
-    interpolation: str = "linear",
+    interpolation: str = "cubic",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Simulate ``model`` with the inputs of ``maneuver``; returns (states (N, nx), outputs
     (N, ny)). Parameter values default to the model's; ``x0`` to the measured states at t0
