@@ -191,3 +191,19 @@ def test_qbar_derived_from_vtas_gets_the_airspeed_correction() -> None:
     for have, expected in cases.items():
         label = next(d.label for d in plan_derivations(have) if "qbar" in d.outputs)
         assert label_uses_vtas(label) is expected, label
+
+
+def test_airspeed_corrections_from_single_checks_warn() -> None:
+    from analysis.jobs.derivatives_setup import correction_warnings
+
+    single = {"checks": [3, 2], "joint_checks": []}
+    lateral = ("beta", "p", "r", "phi", "ay", "vtas", "qbar", "da", "dr")
+    (none,) = correction_warnings({"alpha_bias": 0.01, "compat_source": single}, lateral)
+    assert none.startswith("vtas not corrected") and "--joint" in none
+    (pooled,) = correction_warnings({"vtas_bias": 1.6, "compat_source": single}, lateral)
+    assert pooled.startswith("vtas corrected from single-maneuver checks")
+    joint = {"checks": [], "joint_checks": [7, 8]}
+    assert correction_warnings({"vtas_bias": 0.5, "vtas_scale": 1.01, "compat_source": joint},
+                               lateral) == []  # fmt: skip
+    assert correction_warnings({}, lateral) == []  # nothing applied (--no-compat)
+    assert correction_warnings({"vtas_bias": 1.6, "compat_source": single}, ("alpha",)) == []

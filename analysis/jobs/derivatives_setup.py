@@ -186,6 +186,27 @@ def qbar_with_corrected_airspeed(
         return np.asarray(qbar, dtype=float) * (vc / v) ** 2
 
 
+def correction_warnings(corrections: Mapping[str, Any], channels: Sequence[str]) -> list[str]:
+    """Reasons to doubt the corrected airspeed of a maneuver whose model uses ``channels``
+    (its inputs and outputs), from its ``recorded_corrections``: none with no corrections
+    applied or no vtas used. Single-maneuver checks estimate a wind per maneuver, with which
+    vtas_bias and vtas_scale are nearly collinear (demo sorties, clean legs: vtas 0.84 % low
+    on ftdb-light, not identified and 1.2 % high on ftdb-jet; a joint fit with one wind over
+    the flight: within 0.2 %)."""
+    if not corrections or "vtas" not in channels:
+        return []
+    source = corrections.get("compat_source") or {}
+    if source.get("joint_checks"):
+        return []
+    fix = "run `ftdb records compat RECORD --joint` (one wind over the flight)"
+    if not any(k in corrections for k in ("vtas_bias", "vtas_scale")):
+        return [f"vtas not corrected: no compatibility check identified the airspeed errors "
+                f"(the derivatives scale with qbar and 1/V); {fix}"]  # fmt: skip
+    return [f"vtas corrected from single-maneuver checks, each with its own wind (the "
+            f"airspeed errors are nearly collinear with it; on the demo light aircraft 0.8 % "
+            f"off); {fix}"]  # fmt: skip
+
+
 def _load(
     catalog: Catalog,
     maneuver_id: int,
