@@ -114,8 +114,8 @@ class _Problem:
         self.fd_step = fd_step
         self.f_scale = f_scale
         self.groups: dict[float, list[int]] = {}
-        for i, prep in enumerate(preps):
-            self.groups.setdefault(prep.dt, []).append(i)
+        for i, prep in enumerate(preps):  # dt to 1e-9 s: one batch despite rounding
+            self.groups.setdefault(round(prep.dt, 9), []).append(i)
 
     def columns(self, i: int) -> list[int]:
         """Unknowns that influence maneuver i: parameters, its own biases, f."""
@@ -158,6 +158,25 @@ class _Problem:
         """Perturbation scale of an unknown."""
         return self.f_scale[col - self.jf] if col >= self.jf else 1e-2
 
+    def row_gains(self, i: int, used: list[np.ndarray], r: np.ndarray) -> list[Gain]:
+        """Gain of maneuver i per unknown vector of ``used`` (nominal first); rows that
+        differ in the biases only share one, the perturbed ones come from the nominal's P
+        by Newton steps (``Filter.gains``)."""
+        pos: dict[bytes, int] = {}
+        idx, uniq = [], []
+        for th in used:
+            key = th[: self.ng].tobytes() + th[self.jf :].tobytes()
+            if key not in pos:
+                pos[key] = len(uniq)
+                uniq.append(th)
+            idx.append(pos[key])
+        ut = np.array(uniq)
+        p: dict[str, object] = {k: float(v) for k, v in self.vals.items()}
+        for j, n in enumerate(self.free):
+            p[n] = ut[:, j].copy()
+        gains = self.flt.gains(i, p, ut[:, self.jf :], r, self.gg)
+        return [gains[j] for j in idx]
+
     def evaluate(self, theta: np.ndarray, r: np.ndarray, sens: bool) -> dict:
         """One batched filter pass: per maneuver the innovations ``v``, with ``sens`` the
         output sensitivities ``s`` (n, ny, n_unk) and the derivative of diag(K C) ``dkc``
@@ -171,15 +190,10 @@ class _Problem:
         for group in self.groups.values():
             ks, bias_rows, th_rows, kcs, bs = [], [], [], [], []
             for i in group:
-                cache: dict[bytes, Gain] = {}
                 cols = self.columns(i)
                 used = [rows[0]] + [rows[1 + 2 * j + s] for j in cols for s in (0, 1)] if sens \
                     else [rows[0]]  # fmt: skip
-                for th in used:
-                    key = th[: self.ng].tobytes() + th[self.jf :].tobytes()
-                    if key not in cache:
-                        cache[key] = self.flt.gain(i, self.params(th), th[self.jf :], r, self.gg)
-                    g = cache[key]
+                for th, g in zip(used, self.row_gains(i, used, r), strict=True):
                     ks.append(g.k)
                     bs.append(r if g.b is None else g.b)
                     kcs.append(g.kc_diag)
@@ -190,7 +204,9 @@ class _Problem:
             for j, n in enumerate(self.free):
                 p[n] = allth[:, j].copy()
             nper = len(th_rows) // len(group)
-            vs = self.flt.run(group, [nper] * len(group), p, np.array(ks), np.array(bias_rows))
+            stop = [gi * nper for gi in range(len(group))]  # the nominal rows
+            vs = self.flt.run(group, [nper] * len(group), p, np.array(ks), np.array(bias_rows),
+                              stop_rows=stop)  # fmt: skip
             for gi, (i, v) in enumerate(zip(group, vs, strict=True)):
                 kc = np.array(kcs[gi * nper : (gi + 1) * nper])
                 b = np.array(bs[gi * nper : (gi + 1) * nper])
