@@ -10,7 +10,10 @@ v the innovations, R their covariance. Unknowns: the model parameters, the outpu
 the process-noise distribution matrix F = diag(f) [state unit / sqrt(s)]. Each iteration:
 
 1. Gauss-Newton step on (parameters, biases, f) with R held; sensitivities by central
-   differences in one batched filter pass in which every perturbed row has its own gain K;
+   differences in one batched filter pass (all maneuvers whose dt agree to 1e-9 s in one
+   batch) in which every perturbed row has its own gain K: the nominal's from the Riccati
+   equation, the perturbed rows' by Newton steps from the nominal's P, all rows at once
+   (``kalman.Filter.gains``); rows that differ in the biases only share the nominal's;
    the step is halved until J = 1/2 sum v' R^-1 v falls; f >= 0 (a state at f = 0 with a
    negative step is held there); the linearised constraint diag(K C) <= 1 is imposed on the
    step by projection (J ch. 5, constrained Gauss-Newton).

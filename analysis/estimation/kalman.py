@@ -10,7 +10,11 @@ Riccati equation in the form that uses R, not the measurement-noise covariance,
 (J eq. 5.31) and the measurement-noise covariance follows as G G' = R - C P C'; with G G'
 known, P from the discrete Riccati equation instead and R = C P C' + G G'. The filter
 pass integrates the nonlinear model (RK4 at the data rate) from the corrected state
-x^_k = x~_k + K v_k, v_k = z_k - y~_k - bias, for a batch of parameter rows at once.
+x^_k = x~_k + K v_k, v_k = z_k - y~_k - bias, for a batch of parameter rows at once; the
+state equations are evaluated for y~_k only when the outputs use xdot (``output_needs_xdot``),
+and a pass whose nominal rows diverge stops early. For the rows of a finite-difference batch
+the gains come from the nominal's P by Newton steps on the difference P - P0, every row at
+once (``steady_gains_near``; a row that does not converge is solved directly).
 """
 
 from __future__ import annotations
