@@ -97,7 +97,7 @@ def test_controls_reach_the_estimator_and_are_recorded(one, capsys, monkeypatch,
         (("--start", "nofile.toml"), "not a file"),
         (("--gain", "3"), "gain is for soe"),
         (("--method", "soe", "--noise", "alpha=0.1,q=0.1"), "noise must be"),
-        (("--interpolation", "cubic"), "--interpolation must be linear or hold"),
+        (("--interpolation", "spline"), "--interpolation must be linear, cubic, hold"),
     ],
 )
 def test_bad_control_is_refused_in_one_line(one, capsys, args, words):

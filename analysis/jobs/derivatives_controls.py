@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from analysis.estimation import EstimationError, Maneuver, Model
+from analysis.estimation.simulation import INTERPOLATIONS
 from analysis.jobs.derivatives_fit import type_mismatch
 
 X0_MODES = ("estimate", "first", "smoothed")
 START_KINDS = ("ee", "predicted")
-INTERPOLATIONS = ("linear", "hold")
 NOISE_MODES = ("diagonal", "full")
 # which run controls each method takes
 TAKES = {
@@ -145,7 +145,7 @@ def check_controls(method: str, given: Mapping[str, Any]) -> None:
         )
     interp = given.get("interpolation")
     if interp is not None and interp not in INTERPOLATIONS:
-        raise EstimationError(f"interpolation must be hold or linear, not {interp!r}")
+        raise EstimationError(f"interpolation must be {', '.join(INTERPOLATIONS)}, not {interp!r}")
     noise = given.get("noise")
     if isinstance(noise, str) and method == "fem" and noise in NOISE_MODES:
         raise EstimationError("fem estimates its noise; to fix it give a 1-sigma per output")

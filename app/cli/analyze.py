@@ -208,7 +208,9 @@ GAIN_OPTION = typer.Option(
     help="soe stabilisation gain K [1/s]: one value or per state, 'alpha=3,q=5' (default 5).",
 )
 INTERPOLATION_OPTION = typer.Option(
-    None, "--interpolation", help="Inputs between samples: linear (default) or hold (oe, soe)."
+    None,
+    "--interpolation",
+    help="Inputs between samples: linear (default), cubic or hold (oe, soe).",
 )
 NOISE_OPTION = typer.Option(
     None,
@@ -299,8 +301,13 @@ def _model_fits(cat, maneuvers: str, model: str) -> None:
 
 def _controls(start, x0, max_iter, tol, gain, interpolation, noise, force) -> dict:
     """Run-control keywords of the job; values checked before the heavy imports."""
-    if interpolation is not None and interpolation not in ("linear", "hold"):
-        raise UsageError(f"--interpolation must be linear or hold, not {interpolation!r}")
+    if interpolation is not None:
+        from analysis.estimation.simulation import INTERPOLATIONS
+
+        if interpolation not in INTERPOLATIONS:
+            raise UsageError(
+                f"--interpolation must be {', '.join(INTERPOLATIONS)}, not {interpolation!r}"
+            )
     if max_iter is not None and max_iter < 1:
         raise UsageError(f"--max-iter must be at least 1, not {max_iter}")
     if tol is not None and not tol > 0:
