@@ -508,12 +508,17 @@ def _compat_sorties(aircraft: tuple[str, ...], seeds: int) -> list[dict]:
         return [f for job in jobs for f in job.result()]
 
 
-def figures(quick: bool) -> list[dict]:
+def figures(quick: bool) -> tuple[list[dict], dict]:
+    """The figures and this process's CPU time [s] (the wall time includes the machine's
+    load; the full run's compatibility sorties run in child processes, not counted)."""
+    t0 = time.process_time()
     if quick:  # the demo's 6-DOF sorties alone take over a minute to fly
-        return [*speed_figures(1), *monte_carlo(3),
+        figs = [*speed_figures(1), *monte_carlo(3),
                 *compat_sortie_figures(("ftdb-light",), 3, quick=True)]  # fmt: skip
-    return [*speed_figures(), *sortie_figures(), *monte_carlo(50),
-            *_compat_sorties(("ftdb-light", "ftdb-jet"), 50)]  # fmt: skip
+    else:
+        figs = [*speed_figures(), *sortie_figures(), *monte_carlo(50),
+                *_compat_sorties(("ftdb-light", "ftdb-jet"), 50)]  # fmt: skip
+    return figs, {"cpu_time_s": round(time.process_time() - t0, 1)}
 
 
 if __name__ == "__main__":
