@@ -1,17 +1,18 @@
 """Integration accuracy of output error against known truth (issue 19).
 
 The estimators integrate the model by RK4 at the data rate with the inputs at the step
-midpoints interpolated from the samples (``analysis.estimation.simulation``). Noise-free data
-whose truth is known exactly must return the truth:
+midpoints interpolated from the samples (``analysis.estimation.simulation``: linear by
+default, or a 4-point cubic). Noise-free data whose truth is known exactly must return it:
 
 - a textbook linear lateral model (docs/models.md, ``structure = "linear"``) driven by a
-  multisine, its response the exact periodic solution sampled at 50 Hz: the cubic midpoints
-  (default) return every derivative within 0.005 % (measured: 0.0008 % at worst, Ydr), at
-  least 20 times closer than linear midpoints (measured: 0.26 %, Ydr);
+  multisine, its response the exact periodic solution sampled at 50 Hz: cubic midpoints return
+  every derivative within 0.005 % (measured: 0.0008 % at worst, Ydr), at least 20 times
+  closer than linear ones (measured: 0.26 %, Ydr);
 - the 6-DOF simulator (ftdb.sim, RK4 at the demo's step of 0.02 s, ideal sensors at the CG)
-  through the built-in lateral model, a rudder and an aileron doublet together: every
-  derivative within 0.25 % of its truth or 0.25 of its standard error with the demo's sensor
-  noise (measured: 0.15 % at worst, Cnda; Cnp 1.3 % = 0.10 SE).
+  through the built-in lateral model, a rudder and an aileron doublet together, by the
+  default (linear) midpoints: every derivative within 0.25 % of its truth or 0.25 of its
+  standard error with the demo's sensor noise (measured: Cnp 1.4 % = 0.11 SE, the rest
+  within 0.11 %).
 """
 
 from __future__ import annotations
@@ -85,7 +86,7 @@ def test_midpoints_are_exact_for_their_polynomial_degree():
 
 def test_unknown_interpolation_is_refused():
     m = _multisine_maneuver(duration=1.0)
-    with pytest.raises(EstimationError, match="cubic, linear, hold"):
+    with pytest.raises(EstimationError, match="linear, cubic, hold"):
         prepare(_textbook(), m, interpolation="spline")
 
 

@@ -24,8 +24,9 @@ S Pc S' to the covariance (``analysis.estimation.consider``). Beside them
 (``analysis.estimation.colored``, Morelli's method), from the same final sensitivities.
 Initial states and output biases are nuisance parameters per maneuver; several maneuvers share
 the model parameters and R. Integration: RK4 at the data rate with the inputs at the step
-midpoints by 4-point cubic interpolation of the samples (``interpolation="cubic"``, default;
-``"linear"``, ``"hold"``), see ``analysis.estimation.simulation``.
+midpoints linearly interpolated between the samples (``interpolation="linear"``, default),
+by a 4-point cubic (``"cubic"``: for smooth, low-noise inputs) or held (``"hold"``); see
+``analysis.estimation.simulation``.
 """
 
 from __future__ import annotations
@@ -214,7 +215,7 @@ def output_error(
     x0_values: Sequence[Mapping[str, float]] | None = None,
     bias_free: bool | Sequence[str] = True,
     constant_inputs: Sequence[str] = (),
-    interpolation: str = "cubic",
+    interpolation: str = "linear",
     full_r: bool = False,
     max_iter: int = 50,
     tol_cost: float = 1e-4,

@@ -5,19 +5,21 @@ Kalman passes, fit quality and ``simulate``): classical 4th-order Runge-Kutta wi
 equal to the data sample interval; the inputs at the step midpoints (the 2nd and 3rd RK4
 stages) come from ``interpolation``:
 
-- ``"cubic"`` (default): the 4-point cubic through the samples k-1 .. k+2,
+- ``"linear"`` (default): the mean of the two neighbouring samples, error dt^2 u''/8;
+- ``"cubic"``: the 4-point cubic through the samples k-1 .. k+2,
   (-u[k-1] + 9 u[k] + 9 u[k+1] - u[k+2]) / 16, error O(dt^4) for a smooth input (linear in the
   first and last interval);
-- ``"linear"``: the mean of the two neighbouring samples, error dt^2 u''/8;
 - ``"hold"``: the sample at the step start (the 4th stage too).
 
-Measured states of the stabilised equations take the cubic midpoints (held with ``"hold"``,
-as before: cubic with ``"linear"`` too). Output equations are evaluated at the samples,
-vectorised over time. Accuracy (``tests/test_integration_accuracy.py``, docs/models.md
-"Integration accuracy"): on a smooth (multisine) input the cubic midpoints return a textbook
-linear model's derivatives from noise-free 50 Hz samples within 0.001 %, linear ones within
-0.26 %; an input with a corner between two samples (a command step through an actuator lag)
-is no better reconstructed by either, the samples do not hold where the corner lies.
+Measured states of the stabilised equations take the cubic midpoints (held with ``"hold"``).
+Output equations are evaluated at the samples, vectorised over time. Accuracy
+(``tests/test_integration_accuracy.py``, docs/models.md "Integration accuracy"): on a smooth,
+noise-free input (a multisine) the cubic midpoints return a textbook linear model's
+derivatives within 0.001 %, linear ones within 0.26 %. Linear stays the default: on the demo
+flights the simulator's surfaces move linearly between the samples, and with the control
+sensors' noise cubic midpoints pass more of it into the response (Clb, Clp, Clda 0.7-1.1 SE
+further from the truth on the demo light aircraft); an input with a corner between two
+samples (a command step through an actuator lag) is no better reconstructed by either.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ from analysis.estimation.differentiate import smooth
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.models.base import Model, SignalView
 
-INTERPOLATIONS = ("cubic", "linear", "hold")
+INTERPOLATIONS = ("linear", "cubic", "hold")
 
 
 def check_interpolation(interpolation: str) -> None:
@@ -71,7 +73,7 @@ class Prepared:
     view: SignalView
     dt: float
     mid_columns: dict[str, np.ndarray] | None = None  # inputs at the integration midpoints
-    interpolation: str = "cubic"
+    interpolation: str = "linear"
 
     @property
     def n(self) -> int:
@@ -170,7 +172,7 @@ def prepare(
     *,
     constant_inputs: Sequence[str] = (),
     trim_window_s: float = 1.0,
-    interpolation: str = "cubic",
+    interpolation: str = "linear",
     smoothing_window_s: float = 0.2,
     need_outputs: bool = True,
     constants: Mapping[str, float] | None = None,
@@ -248,7 +250,7 @@ def integrate(
     prep: Prepared | Stacked,
     c: Mapping[str, float],
     *,
-    interpolation: str = "cubic",
+    interpolation: str = "linear",
     gain: np.ndarray | None = None,
     x_meas: np.ndarray | None = None,
 ) -> np.ndarray:
@@ -327,7 +329,7 @@ def simulate(
     values: Mapping[str, float] | None = None,
     x0: Sequence[float] | None = None,
     constant_inputs: Sequence[str] = (),
-    interpolation: str = "cubic",
+    interpolation: str = "linear",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Simulate ``model`` with the inputs of ``maneuver``; returns (states (N, nx), outputs
     (N, ny)). Parameter values default to the model's; ``x0`` to the measured states at t0
