@@ -110,13 +110,14 @@ def fits():
 
 
 def test_output_error_white_residuals_corrected_equals_plain(fits):
-    """White measurement noise only: corrected / plain within 0.75-1.2 for every parameter
-    (400 samples: the sampling noise of Rvv over the lag window, and the fitted residuals'
-    slightly negative autocorrelation at small lags, put it 5-18 % below 1)."""
+    """White measurement noise only: corrected / plain within 0.85-1.15 for every parameter
+    and a residual autoregression of low order (AIC; 0 for strictly white residuals). Was
+    0.75-1.2 and a lag window >= 5 with Morelli's banded sum, whose fitted residuals' negative
+    lag sum put it 5-18 % below 1; the autoregressive correction is 0-7 % below here."""
     res = fits[0]
     ratio = np.array([res.std_errors_corrected[k] / res.std_errors[k] for k in res.names])
-    assert np.all((ratio > 0.75) & (ratio < 1.2)), dict(zip(res.names, ratio, strict=True))
-    assert res.correction_lag >= 5
+    assert np.all((ratio > 0.85) & (ratio < 1.15)), dict(zip(res.names, ratio, strict=True))
+    assert res.correction_lag <= 3
 
 
 def test_output_error_coloured_residuals_corrected_are_larger(fits):
