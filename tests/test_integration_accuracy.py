@@ -22,7 +22,7 @@ import pytest
 
 from analysis.estimation import Maneuver, linear_model, output_error
 from analysis.estimation.errors import EstimationError
-from analysis.estimation.simulation import midpoints, prepare
+from analysis.estimation.simulation import midpoints, prepare, stack_prepared
 
 TRUE = {"Yb": -0.25, "Yr": -0.99, "Ydr": 0.03, "Lb": -12.0, "Lp": -3.0, "Lr": 1.2,
         "Lda": -18.0, "Ldr": 2.0, "Nb": 4.0, "Np": -0.2, "Nr": -0.5, "Nda": 0.6,
@@ -143,3 +143,12 @@ def test_six_dof_simulator_lateral_doublets_return_the_truth():
             truth[k],
             fits[1.0].std_errors[k],
         )
+
+
+def test_a_batch_takes_the_interpolation_its_maneuvers_were_prepared_with():
+    m = _multisine_maneuver(duration=1.0)
+    for interp in ("linear", "cubic", "hold"):
+        prep = prepare(_textbook(), m, interpolation=interp)
+        st = stack_prepared([prep, prep], [1, 2])  # two maneuvers: rebuilt per batch row
+        da = np.array([row["da"][0] for row in st.mid_inputs])
+        assert np.allclose(da, midpoints(m["da"], interp), rtol=0, atol=1e-15), interp
