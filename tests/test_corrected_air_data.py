@@ -6,8 +6,9 @@
 * Flow angles at the CG from vanes measured by the simulator's own sensor model
   (``ftdb.sim.sensors.SensorModel``: a wing-tip vane, 6 % scale factor, biases) with the
   corrections removed first and the vanes then moved to the CG
-  (``corrected_flow_angles``), noise-free and with the demo's noise; the old order (ingest's
-  move with the raw airspeed, then the vane corrections) fails the same tolerances.
+  (``corrected_air_data``), noise-free and with the demo's noise; the old order (ingest's
+  move with the raw airspeed, then the vane corrections) fails the same tolerances. The
+  airspeed of a probe on the same boom moved to the CG.
 * A qbar derived at ingest from the raw vtas gets the airspeed correction too.
 """
 
@@ -20,7 +21,7 @@ import pandas as pd
 import pytest
 
 from analysis.jobs.derivatives_setup import (
-    corrected_flow_angles,
+    corrected_air_data,
     label_uses_vtas,
     qbar_with_corrected_airspeed,
 )
@@ -140,7 +141,7 @@ def test_flow_angles_at_the_cg_from_corrected_vanes(noise: bool) -> None:
     truth = _roll()
     frame = _measured(truth, noise)
     geom = SensorGeometry(alpha_vane=LIGHT_VANES[0], beta_vane=LIGHT_VANES[1])
-    new = corrected_flow_angles(frame, CORRECTIONS, geom)
+    new = corrected_air_data(frame, CORRECTIONS, geom)
     old = _old_order(frame)
     p = truth["p"]
     for ch in ("alpha", "beta"):
@@ -165,7 +166,7 @@ def test_flow_angles_below_the_minimum_airspeed_pass_corrected() -> None:
     frame = _measured(truth, False)
     frame["vtas"] = 3.0  # on the ground: no lever-arm correction
     geom = SensorGeometry(alpha_vane=LIGHT_VANES[0], beta_vane=LIGHT_VANES[1])
-    out = corrected_flow_angles(frame, CORRECTIONS, geom)
+    out = corrected_air_data(frame, CORRECTIONS, geom)
     b, s = ERRORS["alpha_vane"][:2]
     assert np.allclose(out["alpha"], (frame["alpha_vane"].to_numpy() - b) / s, atol=1e-15)
     assert np.all(np.isfinite(out["beta"]))
@@ -207,3 +208,23 @@ def test_airspeed_corrections_from_single_checks_warn() -> None:
                                lateral) == []  # fmt: skip
     assert correction_warnings({}, lateral) == []  # nothing applied (--no-compat)
     assert correction_warnings({"vtas_bias": 1.6, "compat_source": single}, ("alpha",)) == []
+
+
+def test_airspeed_from_a_probe_off_the_cg_is_moved_to_the_cg() -> None:
+    truth = _roll()
+    frame = _measured(truth, False)
+    p, q, r = truth["p"], truth["q"], truth["r"]
+    x, y, z = LIGHT_VANES[0]  # a pitot on the wing-tip boom: reads |V + omega x r_p|
+    lever = (q * z - r * y, r * x - p * z, p * y - q * x)
+    speed = np.sqrt(sum((a + b) ** 2 for a, b in zip(
+        (truth["u_air"], truth["v_air"], truth["w_air"]), lever, strict=True)))  # fmt: skip
+    frame["vtas"] = 1.01 * speed + 0.4
+    geom = SensorGeometry(alpha_vane=LIGHT_VANES[0], beta_vane=LIGHT_VANES[1], pitot=(x, y, z))
+    out = corrected_air_data(frame, CORRECTIONS, geom)
+    probe_err = (frame["vtas"].to_numpy() - 0.4) / 1.01 - truth["vtas"]
+    assert np.max(np.abs(probe_err)) > 0.5  # r y up to 0.9 m/s on the wing tip
+    # the probe model inverted with the CG flow direction (two refinements: 1.2e-6 m/s)
+    assert np.max(np.abs(out["vtas"] - truth["vtas"])) < 1e-5
+    assert np.max(np.abs(out["alpha"] - truth["alpha"])) < 1e-8
+    no_pitot = corrected_air_data(frame, CORRECTIONS, SensorGeometry(alpha_vane=LIGHT_VANES[0]))
+    assert "vtas" not in no_pitot and set(no_pitot) == {"alpha", "beta"}

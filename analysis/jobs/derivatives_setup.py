@@ -78,10 +78,10 @@ def _definition_position(
 VANE_INPUTS = ("p", "q", "r", "vtas")
 
 
-def _vane_geometry(catalog: Catalog, raw: ManeuverData) -> Any:
-    """The vane positions of the maneuver's aircraft definition (``[sensor_positions]
-    alpha_vane, beta_vane``) as a ``SensorGeometry``, or None when it has neither (or the
-    maneuver has no aircraft)."""
+def _sensor_geometry(catalog: Catalog, raw: ManeuverData) -> Any:
+    """The vane and airspeed-probe positions of the maneuver's aircraft definition
+    (``[sensor_positions] alpha_vane, beta_vane, pitot``) as a ``SensorGeometry``, or None
+    when it has none of them (or the maneuver has no aircraft)."""
     from analysis.jobs.lookup import maneuver_aircraft
     from ingest.compatibility.config import SensorGeometry
 
@@ -90,28 +90,43 @@ def _vane_geometry(catalog: Catalog, raw: ManeuverData) -> Any:
                                  raw.info.get("configuration_id"), job="estimator")  # fmt: skip
     except CatalogError:
         return None
-    pos = {v: _definition_position(info.definition, v) for v in ("alpha_vane", "beta_vane")}
+    pos = {
+        v: _definition_position(info.definition, v) for v in ("alpha_vane", "beta_vane", "pitot")
+    }
     pos = {v: xyz for v, xyz in pos.items() if xyz is not None and any(xyz)}
     return SensorGeometry(**pos) if pos else None
 
 
-def corrected_flow_angles(
+def corrected_air_data(
     frame: Any, corrections: Mapping[str, Any], geometry: Any
 ) -> dict[str, np.ndarray]:
-    """alpha and beta [rad] at the CG from the raw ``alpha_vane``/``beta_vane`` columns of
-    ``frame`` with the sensor corrections: vane errors removed first, then moved to the CG
-    with the corrected p, q, r and vtas (``ingest.compatibility.corrections
-    .flow_angles_from_vanes``). The ingest's derived alpha and beta moved the raw vanes with
-    the raw airspeed; removing the vane scale factor after that move scales the lever-arm
-    term by 1 / scale."""
+    """vtas [m/s], alpha and beta [rad] at the CG from the raw ``vtas``, ``p q r`` and
+    ``alpha_vane``/``beta_vane`` columns of ``frame`` with the sensor corrections, as the
+    compatibility check models the sensors: each sensor's errors removed first, then the
+    airspeed moved from the probe (``geometry.pitot``; only when set: else no ``vtas`` key)
+    and the vanes to the CG with the corrected rates and CG airspeed
+    (``ingest.compatibility.corrections.flow_angles_from_vanes``). Ingest's derived alpha and
+    beta moved the raw vanes with the raw airspeed; removing the vane errors after that move
+    leaves 1 - 1 / (scale * raw V / V) of the lever-arm term."""
     from ftdb.runs import apply_sensor_corrections
-    from ingest.compatibility.corrections import flow_angles_from_vanes
+    from ingest.compatibility.corrections import flow_angles_from_vanes, probe_to_cg
 
     aux = apply_sensor_corrections({c: frame[c].to_numpy(dtype=float) for c in VANE_INPUTS},
                                    dict(corrections))  # fmt: skip
     vanes = {v: frame[v].to_numpy(dtype=float) for v in ("alpha_vane", "beta_vane")
              if v in frame.columns}  # fmt: skip
-    return flow_angles_from_vanes(aux["vtas"], aux, corrections, geometry, **vanes)
+    out: dict[str, np.ndarray] = {}
+    if any(geometry.pitot):
+        # the probe reads |V + omega x r|: V along the CG flow direction, which needs V; from
+        # the vanes' directions first, then twice from the CG angles (exact when they agree)
+        vp = aux["vtas"]
+        aux["vtas"] = probe_to_cg(vp, vanes, corrections, aux, geometry)
+        for _ in range(2):
+            flow = flow_angles_from_vanes(aux["vtas"], aux, corrections, geometry, **vanes)
+            aux["vtas"] = probe_to_cg(vp, flow, {}, aux, geometry)
+        out["vtas"] = aux["vtas"]
+    out.update(flow_angles_from_vanes(aux["vtas"], aux, corrections, geometry, **vanes))
+    return out
 
 
 def accelerations_at_cg(
@@ -234,13 +249,13 @@ def _load(
         raise EstimationError(f"maneuver {maneuver_id} {missing_channels_hint(absent)}")
     extra = [c for c in dict.fromkeys(optional) if c in units and c not in chans]
     corr = recorded_corrections(catalog, raw.record_id, maneuver_id) if use_compat else {}
-    # flow angles from the raw vanes: corrected first, then moved to the CG (see
-    # corrected_flow_angles); only with corrections, vane positions and p, q, r, vtas
+    # vtas and flow angles from the raw probe and vanes: corrected first, then moved to the
+    # CG (corrected_air_data); only with corrections, sensor positions and p, q, r, vtas
     angles = [a for a in ("alpha", "beta") if f"{a}_vane" in units
               and (a in chans + extra or f"{a}_vane" in chans)]  # fmt: skip
     geometry = None
-    if corr and angles and all(c in units for c in VANE_INPUTS):
-        geometry = _vane_geometry(catalog, raw)
+    if corr and (angles or "vtas" in chans + extra) and all(c in units for c in VANE_INPUTS):
+        geometry = _sensor_geometry(catalog, raw)
     aux = [c for c in (*VANE_INPUTS, "alpha_vane", "beta_vane") if c in units] if geometry else []
     rescale_qbar = bool(corr) and "qbar" in chans + extra and "vtas" in units \
         and _qbar_from_vtas(catalog, raw.record_id)  # fmt: skip
@@ -261,8 +276,8 @@ def _load(
         sig = {c.removesuffix("_vane"): frame[c].to_numpy(dtype=float) for c in chans + extra}
         sig = apply_sensor_corrections(sig, corr)
         if geometry is not None:
-            flow = corrected_flow_angles(frame, corr, geometry)
-            sig.update({a: flow[a] for a in angles if a in flow})
+            at_cg = corrected_air_data(frame, corr, geometry)
+            sig.update({a: at_cg[a] for a in (*angles, "vtas") if a in at_cg and a in sig})
         if rescale_qbar:
             sig["qbar"] = qbar_with_corrected_airspeed(sig["qbar"], frame["vtas"].to_numpy(float),
                                                        corr)  # fmt: skip

@@ -11,7 +11,7 @@ from .kinematics import vane_angles
 from .parameters import PARAMETERS
 from .result import CompatibilityResult
 
-__all__ = ["apply_corrections", "flow_angles_from_vanes", "smoothed_derivative"]
+__all__ = ["apply_corrections", "flow_angles_from_vanes", "probe_to_cg", "smoothed_derivative"]
 
 
 def _savgol_derivative(y: np.ndarray, n: int, dt: float) -> np.ndarray:
@@ -111,7 +111,7 @@ def flow_angles_from_vanes(
             if m is not None}  # fmt: skip
 
 
-def _probe_to_cg(
+def probe_to_cg(
     vp: np.ndarray,
     channels: Mapping[str, np.ndarray],
     values: Mapping[str, float],
@@ -181,7 +181,7 @@ def apply_corrections(
     if "vtas" in channels:
         out["vtas"] = fix("vtas")
         if any(geometry.pitot) and len(rates) == 3:
-            out["vtas"] = _probe_to_cg(out["vtas"], channels, values, rates, geometry)
+            out["vtas"] = probe_to_cg(out["vtas"], channels, values, rates, geometry)
     vt = out.get("vtas")
     have_rates = len(rates) == 3 and vt is not None
     alpha = fix("alpha", "alpha_vane") if "alpha_vane" in channels else None
