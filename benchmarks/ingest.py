@@ -9,8 +9,10 @@ kinematic channels come from a known-truth synthetic maneuver (ingest.compatibil
 tiled, so that compatibility can run on 10 maneuvers (``--quick``: 9; ingest's chunks scaled down to
 8,192 rows).
 
-Every measurement runs in its own subprocess; wall time from a monotonic clock, CPU time
-(user + system, all threads) and peak RSS from ``os.wait4`` (the child's rusage). ``ftdb
+Every measurement runs in its own subprocess, started by a small launcher (``LAUNCH``); wall
+time from a monotonic clock, CPU time (user + system, all threads) and peak RSS from the
+launcher's rusage of it (forked from the benchmark itself, a child's peak RSS would start at the
+benchmark's, which holds the generated data). ``ftdb
 ingest`` runs as it does by default (quality checks, derived channels, segmentation) except for
 the compatibility figure, which adds ``compat=on`` and leaves segmentation off so that
 compatibility runs on exactly the sidecar's maneuvers. The floor and ingest runs alternate (a
@@ -228,22 +230,37 @@ con.close()
 """
 
 
+# Runs the command and reports its wall time, peak RSS and CPU time on stderr's last line. A
+# child's ru_maxrss starts at the RSS of the process it was forked from (Linux keeps the
+# high-water mark over fork and exec), so the measured command must be forked from this small
+# process, not from the benchmark, whose RSS holds the generated data.
+LAUNCH = r"""
+import resource, subprocess, sys, time
+t0 = time.perf_counter()
+code = subprocess.call(sys.argv[1:])
+wall = time.perf_counter() - t0
+u = resource.getrusage(resource.RUSAGE_CHILDREN)
+sys.stderr.write(f"\n@measure {wall!r} {u.ru_maxrss} {u.ru_utime + u.ru_stime!r}\n")
+sys.exit(code)
+"""
+
+
 def measure(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
-    """Wall time [s], peak RSS [MB] and CPU time (user + system) [s] of one subprocess."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, env=env, cwd=DATA, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    _pid, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    out = proc.stdout.read().decode() if proc.stdout else ""
-    err = proc.stderr.read().decode() if proc.stderr else ""
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode != 0:
+    """Wall time [s], peak RSS [MB] and CPU time (user + system) [s] of one subprocess, run
+    from a small launcher (``LAUNCH``) so that its peak RSS is its own."""
+    proc = subprocess.Popen([sys.executable, "-c", LAUNCH, *cmd], env=env, cwd=DATA,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    out_b, err_b = proc.communicate()
+    out, err = out_b.decode(), err_b.decode()
+    head, _, last = err.rstrip().rpartition("\n")
+    if proc.returncode != 0 or not last.startswith("@measure "):
         raise RuntimeError(f"{' '.join(cmd[:4])} failed ({proc.returncode}): {err[-2000:]}")
     if "--json" in cmd:
         res = json.loads(out)
         if res["failed"] or not res["ingested"]:
             raise RuntimeError(f"ingest did not ingest: {out[-2000:]}")
-    return wall, usage.ru_maxrss / 1024.0, usage.ru_utime + usage.ru_stime  # Linux: kB
+    wall, rss_kb, cpu = (float(x) for x in last.split()[1:])
+    return wall, rss_kb / 1024.0, cpu  # Linux: ru_maxrss in kB
 
 
 def ftdb_cmd(path: Path, *extra: str) -> list[str]:
@@ -403,20 +420,22 @@ def main() -> None:
         )
     w, _r, _, _c = res["ingest_csv"]
     nw, nr, _, _nc = res["naive_csv"]
+    fw = res["floor_csv"][0]
     figures.append(
         figure(
             "ingest_csv_speedup_vs_naive",
             nw / w,
             "x",
-            None,
+            nw / fw,
             ">= 10",
             nw / w >= 10,
             ingest_wall_s=round(w, 3),
             naive_wall_s=round(nw, 3),
             naive_peak_rss_mb=round(nr, 1),
+            baseline_is="the floor's speed-up over the naive peer (same run): the most any "
+            "ingest that parses the CSV can reach",
         )
     )
-    fw = res["floor_csv"][0]
     figures.append(
         figure(
             "floor_csv_speedup_vs_naive",
@@ -445,7 +464,17 @@ def main() -> None:
         )
     )
     r1 = res["ingest_csv"][1]
-    figures.append(figure("ingest_csv_peak_rss", r1, "MB", None, "<= 1536", r1 <= 1536))
+    figures.append(
+        figure(
+            "ingest_csv_peak_rss",
+            r1,
+            "MB",
+            res["floor_csv"][1],
+            "<= 1536",
+            r1 <= 1536,
+            baseline_is="the floor's peak RSS (pyarrow read + write, same file, same run)",
+        )
+    )
     r4 = res["ingest_csv_4x"][1]
     figures.append(
         figure(
