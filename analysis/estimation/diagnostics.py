@@ -18,8 +18,10 @@ and aircraft). Checks and their thresholds (module constants):
   judged: constant terms trade off with the initial states and output biases, and a poorly
   determined one is the job's ``poorly_identified``);
 - ``bounds``: unknowns at a parameter bound;
-- ``std_error_ratio``: largest coloured-residual corrected / plain standard error; warn above
-  ``STD_RATIO_MAX`` (the plain Cramer-Rao bounds are then optimistic: quote the corrected);
+- ``std_error_ratio``: largest coloured-residual corrected / plain standard error, both
+  noise only (without the consider share of fixed terms, which would pull the ratio toward 1
+  and hide the colour); warn above ``STD_RATIO_MAX`` (the plain Cramer-Rao bounds are then
+  optimistic: quote the corrected);
 - ``stability`` (plain output error only): eigenvalues of the state matrix linearised (central
   differences of ``state_fn``) at each maneuver's fitted initial states and initial inputs;
   warn when one doubles within the maneuver (real part > ln 2 / duration), advising
@@ -188,18 +190,49 @@ def bounds_check(at_bounds: Sequence[str]) -> Check:
     return Check("bounds", "pass", "no unknown at a bound", [])
 
 
+def consider_variance(summary: Mapping[str, Any] | None) -> dict[str, float]:
+    """Per free parameter the variance the consider terms of fixed parameters add,
+    sum_k (d theta / d c_k sigma_k)^2, from a ``Consider.summary`` view (``extra["consider"]``
+    of an estimator's result); {} without consider terms."""
+    out: dict[str, float] = {}
+    for term in (summary or {}).values():
+        sigma = float(term["sigma"])
+        for name, d in term["sensitivity"].items():
+            out[name] = out.get(name, 0.0) + (float(d) * sigma) ** 2
+    return out
+
+
+def noise_only(std: Mapping[str, float], added: Mapping[str, float]) -> dict[str, float]:
+    """Standard errors without the consider share ``added`` (variances by name, from
+    ``consider_variance``): sqrt(std^2 - added), clipped at 0."""
+    return {k: math.sqrt(max(float(v) ** 2 - added.get(k, 0.0), 0.0)) for k, v in std.items()}
+
+
 def std_ratio_check(plain: Mapping[str, float], corrected: Mapping[str, float]) -> Check:
-    """Coloured-residual corrected / plain standard error per parameter."""
+    """Coloured-residual corrected / plain standard error per parameter. Both should be the
+    noise-only ones (without the consider share of fixed terms, ``noise_only``): a share
+    common to both pulls the ratio toward 1 and would hide coloured residuals."""
     ratio = {k: corrected[k] / plain[k] for k in plain if k in corrected and plain[k] > 0}
     if not ratio:
         return Check("std_error_ratio", "skipped", "no corrected standard errors")
     worst = max(ratio, key=ratio.get)
-    text = f"corrected / plain standard error up to {ratio[worst]:.2f} ({worst})"
+    text = (f"corrected / plain standard error (noise only) up to {ratio[worst]:.2f} "
+            f"({worst})")  # fmt: skip
     if ratio[worst] > STD_RATIO_MAX:
         return Check("std_error_ratio", "warn",
                      f"{text} > {STD_RATIO_MAX:g}: the plain bounds are optimistic, quote the "
                      "corrected ones", ratio)  # fmt: skip
     return Check("std_error_ratio", "pass", text, ratio)
+
+
+def result_std_ratio_check(res) -> Check:
+    """``std_ratio_check`` of an estimator result (output error, filter error) on its
+    noise-only standard errors: the consider share (``extra["consider"]``) taken out of the
+    plain and the corrected ones alike."""
+    extra = getattr(res, "extra", None) or {}
+    added = consider_variance(extra.get("consider"))
+    corrected = getattr(res, "std_errors_corrected", None) or {}
+    return std_ratio_check(noise_only(res.std_errors, added), noise_only(corrected, added))
 
 
 def stability_check(
@@ -264,12 +297,19 @@ def diagnose_output_error(
         checks.append(conditioning_check(np.linalg.inv(np.asarray(full))))
     checks.append(correlation_check(res.names, res.correlation))
     checks.append(bounds_check(res.at_bounds))
-    checks.append(std_ratio_check(res.std_errors, res.std_errors_corrected))
+    checks.append(result_std_ratio_check(res))
     if res.method == "output_error" and model is not None and maneuvers is not None:
         est = {k: v for k, v in res.estimates.items() if k in model.parameter_names}
         x0 = [m.x0 for m in res.maneuvers]
         checks.append(stability_check(model, est, list(maneuvers), x0, aircraft))
     return Diagnostics(tuple(checks))
+
+
+def _noise_white(r) -> np.ndarray:
+    """Plain (white-residual) standard errors of a regression fit without the consider share."""
+    if r.covariance_white is None:
+        return np.asarray(r.std_errors_white)
+    return np.sqrt(np.diag(r.covariance_white))
 
 
 def diagnose_equation_error(ee) -> Diagnostics:
@@ -287,7 +327,10 @@ def diagnose_equation_error(ee) -> Diagnostics:
     conds = [conditioning_check(np.linalg.inv(r.covariance_white)) for r in regs.values()]
     checks.append(max(conds, key=lambda c: c.value))
     checks.append(correlation_check(*block_correlation(regs)))
-    plain = {p: s for r in regs.values() for p, s in r.std_dict_plain().items()}
-    corrected = {p: s for r in regs.values() if r.colored for p, s in r.std_dict().items()}
+    # noise only: s (X'X)^-1/2 and the corrected ones without the consider share
+    plain = {p: float(s) for r in regs.values()
+             for p, s in zip(r.names, _noise_white(r), strict=True)}  # fmt: skip
+    corrected = {p: s for r in regs.values() if r.colored
+                 for p, s in r.std_dict_noise_only().items()}  # fmt: skip
     checks.append(std_ratio_check(plain, corrected))
     return Diagnostics(tuple(checks))

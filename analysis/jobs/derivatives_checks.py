@@ -21,7 +21,7 @@ from analysis.estimation.diagnostics import (
     correlation_check,
     diagnose_equation_error,
     diagnose_output_error,
-    std_ratio_check,
+    result_std_ratio_check,
     tic_check,
     whiteness_check,
 )
@@ -29,7 +29,7 @@ from analysis.estimation.diagnostics import (
 
 def _filter_error(res, outputs: Sequence[str]) -> Diagnostics:
     """The checks a filter-error result supports (its innovations' fit, correlation, bounds,
-    corrected / plain standard errors when it has them)."""
+    corrected / plain standard errors when it has them, noise only)."""
     checks: list[Check] = []
     quals = list(getattr(res, "quality", ()) or ())
     if quals:
@@ -39,8 +39,7 @@ def _filter_error(res, outputs: Sequence[str]) -> Diagnostics:
                                  for j, o in enumerate(outputs)}))  # fmt: skip
     checks.append(correlation_check(res.names, res.correlation))
     checks.append(bounds_check(tuple(getattr(res, "at_bounds", ()) or ())))
-    corrected = getattr(res, "std_errors_corrected", None) or {}
-    checks.append(std_ratio_check(res.std_errors, corrected))
+    checks.append(result_std_ratio_check(res))
     return Diagnostics(tuple(checks))
 
 
