@@ -13,8 +13,6 @@ import pytest
 
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 KEYS = {"name", "value", "unit", "baseline", "ratio", "target", "met"}
-#: Scripts in benchmarks/ that are not benchmarks (no results file).
-NOT_BENCHMARKS = {"compat_figures"}  # writes the SVG figures of docs/compatibility.md
 #: Results files with a known shape fault, and why (requested of their owner).
 KNOWN = {
     name: "a per-parameter dict passed as ratio= replaces the figure's ratio"
@@ -23,13 +21,15 @@ KNOWN = {
 
 
 def _scripts() -> list[Path]:
-    """benchmarks/*.py with a ``__main__`` block, helpers (``_*.py``) and NOT_BENCHMARKS out."""
+    """The benchmarks: benchmarks/*.py (not ``_*.py`` helpers) with a ``__main__`` block that
+    name a results file or call ``run_group`` (not e.g. compat_figures.py, which draws the
+    docs' figures, or a Monte-Carlo study that prints)."""
     return [
         p
         for p in sorted(BENCH.glob("*.py"))
         if not p.name.startswith("_")
-        and p.stem not in NOT_BENCHMARKS
-        and '__name__ == "__main__"' in p.read_text()
+        and '__name__ == "__main__"' in (text := p.read_text())
+        and ("results" in text or "run_group(" in text)
     ]
 
 
