@@ -6,20 +6,29 @@ Morelli & Klein, J. Aircraft 34(2), 1997) is
 
     cov = D [ sum_i sum_j x_i R_vv(i - j) x_j' ] D,   D = (X'X)^-1,
 
-evaluated within each independent segment (maneuver) by FFT convolution. R_vv is the
-autocovariance of an autoregressive model fitted to the residuals (Yule-Walker, order by AIC
-up to ``MAX_AR_ORDER``) rather than the raw sample autocorrelation: summed over all lags the
-raw estimate is exactly zero for a constant regressor (least-squares residuals sum to zero),
-which would make the intercept CD0 look perfectly known.
+evaluated within each independent segment (maneuver), with R_vv the autocovariance of an
+autoregressive model of the residuals at all lags (Yule-Walker, order by AIC), corrected for
+the fit's own removal of residual power: ``analysis.estimation.colored`` (method ``"ar"``),
+whose docstring states the method, its references and its Monte Carlo figures. Not the raw
+sample autocorrelation: summed over all lags that is exactly zero for a constant regressor
+(least-squares residuals sum to zero), which would make the intercept CD0 look perfectly
+known. ``colored_sandwich`` (the middle term alone, for other estimators' sensitivities) uses
+the same autoregressive model without the fit correction (it has no D).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import fftconvolve
+
+from analysis.estimation.colored import (
+    MAX_AR_ORDER,
+    corrected_covariance,
+    toeplitz_sum,
+    var_autocovariance,
+    var_fit,
+)
 
 __all__ = ["LsqResult", "colored_sandwich", "least_squares", "residual_autocovariance"]
 
@@ -47,57 +56,16 @@ class LsqResult:
         return np.sqrt(np.diag(self.cov_white))
 
 
-def _toeplitz_apply(acf: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """(T x) with T_ij = acf[|i - j|], for each column of x (n x p)."""
-    n = x.shape[0]
-    kernel = np.concatenate([acf[:0:-1], acf])  # lags -(n-1)..(n-1)
-    out = fftconvolve(x, kernel[:, None], axes=0)
-    return out[n - 1 : 2 * n - 1]
-
-
-MAX_AR_ORDER = 20
-
-
-def _sample_acov(v: np.ndarray, nlags: int) -> np.ndarray:
-    """Biased sample autocovariance of v for lags 0..nlags."""
-    n = v.size
-    full = fftconvolve(v, v[::-1])
-    return full[n - 1 : n + nlags] / n
-
-
 def residual_autocovariance(v: np.ndarray, max_order: int = MAX_AR_ORDER) -> np.ndarray:
-    """Autocovariance of v for lags 0..n-1 from a Yule-Walker AR(p) fit, p by AIC.
-
-    Levinson-Durbin recursion on the sample autocovariance; the AR model's autocovariance is
-    extended to all lags by its own recursion r(k) = sum_j a_j r(k - j).
-    """
+    """Autocovariance of v for lags 0..n-1 from a Yule-Walker AR(p) fit, p by AIC
+    (``analysis.estimation.colored.var_fit``), extended by the model's own recursion (zero
+    once it has decayed to 1e-13)."""
     v = np.asarray(v, dtype=float)
     n = v.size
-    pmax = int(max(0, min(max_order, n // 10)))
-    r = _sample_acov(v, pmax)
-    if r[0] <= 0:
-        return np.zeros(n)
-    best_aic, best_a = n * math.log(r[0]), np.zeros(0)
-    a = np.zeros(0)
-    err = r[0]
-    for p in range(1, pmax + 1):
-        kappa = (r[p] - a @ r[p - 1 : 0 : -1]) / err if p > 1 else r[1] / err
-        a = np.concatenate([a - kappa * a[::-1], [kappa]])
-        err *= 1.0 - kappa**2
-        if err <= 0:
-            break
-        aic = n * math.log(err) + 2 * p
-        if aic < best_aic:
-            best_aic, best_a = aic, a.copy()
-    p = best_a.size
+    coef, r0 = var_fit(v, max_order)
     acov = np.zeros(n)
-    acov[: p + 1] = r[: p + 1]
-    if p:
-        rev = best_a[::-1]
-        for k in range(p + 1, n):
-            acov[k] = rev @ acov[k - p : k]
-            if abs(acov[k]) < 1e-12 * r[0]:
-                break
+    model = var_autocovariance(coef, r0, n)[:, 0, 0]
+    acov[: model.size] = model
     return acov
 
 
@@ -115,8 +83,8 @@ def colored_sandwich(
         if vs.size < 2:
             middle += np.outer(xs[0], xs[0]) * vs[0] ** 2 if vs.size else 0.0
             continue
-        middle += xs.T @ _toeplitz_apply(residual_autocovariance(vs), xs)
-    return 0.5 * (middle + middle.T)
+        middle += toeplitz_sum(xs[:, None, :], residual_autocovariance(vs)[:, None, None])
+    return middle
 
 
 def least_squares(x: np.ndarray, z: np.ndarray, *, segments: np.ndarray | None = None) -> LsqResult:
@@ -135,7 +103,11 @@ def least_squares(x: np.ndarray, z: np.ndarray, *, segments: np.ndarray | None =
     s2 = float(v @ v / (n - p))
     d = np.linalg.inv(x.T @ x)
     cov_white = s2 * d
-    cov = d @ colored_sandwich(x, v, segments) @ d
+    labels = np.zeros(n, dtype=int) if segments is None else np.asarray(segments)
+    parts = [labels == seg for seg in np.unique(labels)]
+    cov, _ = corrected_covariance(d, [x[i][:, None, :] for i in parts],
+                                  [v[i][:, None] for i in parts], [range(p)] * len(parts),
+                                  np.ones((1, 1)))  # fmt: skip
     # The corrected covariance is never smaller than the white one in practice; guard the
     # degenerate case where the sample autocorrelation underestimates it.
     if np.any(np.diag(cov) < np.diag(cov_white)):
