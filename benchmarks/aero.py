@@ -13,8 +13,9 @@ and Cn0 rejected: ``reject_constants``); per build, tabulated derivative and nod
 Mach), the fraction within 2, and whether every node without flight data is the prediction.
 Filter error on the lateral runs: the noise of the control-position sensors acts as process
 noise and biases output error beyond its bounds (docs/models.md, "Lateral accuracy").
-``--quick`` flies only the build maneuvers of those legs (the same
-conditions and designs); the full run flies the whole sorties.
+``--quick`` flies only FTL-001 (ftdb-light: its three clean conditions, a
+short period and a lateral run at each) and only the build maneuvers of those legs (the same
+conditions and designs), about 30 s of CPU; the full run flies both whole sorties.
 
 Writes benchmarks/results/aero.json (``--quick``: aero_quick.json).
 
@@ -39,6 +40,8 @@ sys.path.insert(0, str(HERE.parent))
 from benchmarks._common import figure, write_results  # noqa: E402
 
 FLIGHTS = {"FTL-001": "ftdb-light", "FTJ-001": "ftdb-jet"}
+#: ``--quick``: the light aircraft's sortie only (its three clean conditions).
+QUICK_FLIGHTS = {"FTL-001": "ftdb-light"}
 CONFIG = "clean"
 REVIEWER = "aero-reviewer"
 QUICK_KINDS = ("short_period_3211", "short_period_doublet", "aileron_doublet", "dutch_roll")
@@ -47,12 +50,17 @@ LATERAL = ("dutch_roll", "aileron_roll")
 LATERAL_METHOD, BASELINE_METHOD = "fem", "oe"
 
 
+def flights(quick: bool) -> dict[str, str]:
+    """Aircraft per sortie flown: both demo aircraft, ``--quick`` the light one."""
+    return QUICK_FLIGHTS if quick else FLIGHTS
+
+
 def fly(root: Path, quick: bool) -> dict[str, float]:
-    """Write the aircraft files and the two sorties (in parallel); seconds per flight."""
+    """Write the aircraft files and the sorties (in parallel); seconds per flight."""
     from ftdb.sim import demo
 
     demo.write_aircraft(root)
-    jobs = [j for j in demo.flight_jobs(root) if j.plan.name in FLIGHTS]
+    jobs = [j for j in demo.flight_jobs(root) if j.plan.name in flights(quick)]
     if quick:
         jobs = [replace(j, plan=replace(j.plan, legs=tuple(
             replace(leg, maneuvers=tuple(k for k in leg.maneuvers if k in QUICK_KINDS))
@@ -182,17 +190,19 @@ def run_all(root: Path, quick: bool) -> dict[str, Any]:
     t_ingest = time.perf_counter()
     add_user(cat, REVIEWER, "reviewer")
     out: dict[str, Any] = {"aircraft": {}, "simulate_s": sim_s}
-    planned = {ac: plan_runs(cat, ac) for ac in FLIGHTS.values()}
+    planned = {ac: plan_runs(cat, ac) for ac in flights(quick).values()}
     both = (LATERAL_METHOD, BASELINE_METHOD)
     jobs = [(ac, model, ids, mach, m) for ac, items in planned.items()
             for model, ids, mach in items
             for m in (both if model == "lateral" else ("oe",))]  # fmt: skip
+    # the longest first (filter-error lateral runs, then output-error ones): no lone tail
+    jobs.sort(key=lambda j: (j[1] != "lateral", j[4] != LATERAL_METHOD))
     with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
         done = list(pool.map(analyse, [cat.settings] * len(jobs), jobs))
     pairs = list(zip(jobs, done, strict=True))
     out["lateral_cpu_s"] = {m: [c for (_, model, _, _, mm), (_, _, c) in pairs
                                 if model == "lateral" and mm == m] for m in both}  # fmt: skip
-    for aircraft in FLIGHTS.values():
+    for aircraft in flights(quick).values():
         runs, failures = [], []
         for (ac, model, ids, mach, method), (run_id, outcome, cpu) in zip(jobs, done, strict=True):
             if ac != aircraft:
@@ -225,7 +235,8 @@ def run_all(root: Path, quick: bool) -> dict[str, Any]:
 
 
 def figures_for(res: dict[str, Any], quick: bool) -> list[dict[str, Any]]:
-    """The done-when figures per aircraft and over both (baseline: output-error lateral runs)."""
+    """The done-when figures per aircraft and over all (baseline: the build with the
+    output-error lateral runs; of the wall time: the run's CPU time)."""
     figs: list[dict[str, Any]] = []
     tot = {v: [0, 0, 0, 0] for v in ("baseline", "result")}  # flight, within, prior, equal
     for ac, d in res["aircraft"].items():
@@ -234,7 +245,7 @@ def figures_for(res: dict[str, Any], quick: bool) -> list[dict[str, Any]]:
         c, cb = r["check"], b["check"]
         worst = {n: round(v["max_abs_z"], 2) for n, v in c["coefficients"].items() if v["n"]}
         figs.append(figure(f"aero_{short}_conditions", float(len(r["conditions"])), "conditions",
-                           None, ">= 3", len(r["conditions"]) >= 3,
+                           float(len(b["conditions"])), ">= 3", len(r["conditions"]) >= 3,
                            conditions=r["conditions"]))  # fmt: skip
         figs.append(figure(f"aero_{short}_within_2se", c["fraction_within"], "fraction",
                            cb["fraction_within"],
@@ -247,9 +258,8 @@ def figures_for(res: dict[str, Any], quick: bool) -> list[dict[str, Any]]:
                            misses=misses(c), estimates=r["estimates"],
                            baseline_estimates=b["estimates"], failures=d["failures"],
                            diagnostics=r["diagnostics"]))  # fmt: skip
-        figs.append(figure(f"aero_{short}_prior_where_no_data",
-                           c["n_prior_equal"] / c["n_prior_nodes"] if c["n_prior_nodes"] else 1.0,
-                           "fraction", None, "1.0 (equal to the prediction)",
+        figs.append(figure(f"aero_{short}_prior_where_no_data", prior_fraction(c), "fraction",
+                           prior_fraction(cb), "1.0 (equal to the prediction)",
                            c["n_prior_equal"] == c["n_prior_nodes"],
                            nodes=c["n_prior_nodes"]))  # fmt: skip
         for v, cc in (("baseline", cb), ("result", c)):
@@ -268,10 +278,19 @@ def figures_for(res: dict[str, Any], quick: bool) -> list[dict[str, Any]]:
                        note=f"mean CPU per lateral run: {LATERAL_METHOD} (value) beside "
                             f"{BASELINE_METHOD} (baseline), same run"))  # fmt: skip
     limit = 60.0 if quick else 600.0
-    figs.append(figure("aero_wall" + ("_quick" if quick else ""), res["timings"]["total_s"], "s",
-                       None, f"< {limit:g} s", res["timings"]["total_s"] < limit,
-                       timings=res["timings"], load_1min=res.get("load_1min")))  # fmt: skip
+    tm = res["timings"]
+    figs.append(figure("aero_wall" + ("_quick" if quick else ""), tm["total_s"], "s",
+                       tm["cpu_s"], f"< {limit:g} s", tm["total_s"] < limit, timings=tm,
+                       aircraft=sorted(res["aircraft"]), load_1min=res.get("load_1min"),
+                       baseline_is="user + system CPU of the run, workers included (the wall "
+                                   "at idle on 2 cores is about half of it)"))  # fmt: skip
     return figs
+
+
+def prior_fraction(check: dict[str, Any]) -> float:
+    """Fraction of the nodes without flight data equal to the prediction (1 if none)."""
+    n = check["n_prior_nodes"]
+    return check["n_prior_equal"] / n if n else 1.0
 
 
 def misses(check: dict[str, Any]) -> dict[str, Any]:
