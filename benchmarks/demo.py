@@ -129,7 +129,8 @@ def figures_for(size: str, cur: list[dict], old: dict[str, Any]) -> list[dict[st
                           True))  # fmt: skip
     for key in sorted(cur[0]["task_s"]):
         value = statistics.median(r["task_s"].get(key, 0.0) for r in cur)
-        out.append(figure(f"{name}_tasks_{key}", value, "s", None,
+        base = (old.get("task_s") or {}).get(key)  # None: the baseline does not report it
+        out.append(figure(f"{name}_tasks_{key}", value, "s", base,
                           "information (summed over workers)", True))  # fmt: skip
     return out
 
