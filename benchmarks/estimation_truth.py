@@ -130,33 +130,65 @@ def runs(cat, truth, variant: str) -> list[tuple[list[int], str, dict[str, Any]]
     return out
 
 
-def zs(cat, truth, variant: str, method: str = "oe") -> list[dict[str, Any]]:
-    """One row per estimated derivative of every run of ``variant`` (see ``runs``) by
-    ``method``; not output error: the lateral runs only."""
+def _estimate(settings: Any, ids: list[int], model: str, method: str, kw: dict[str, Any]):
+    """One derivatives run in a worker process: (estimates, standard errors)."""
     from analysis.jobs.derivatives import run_derivatives
+    from ftdb.catalog import Catalog
 
-    rows = []
-    for ids, model, tm in runs(cat, truth, variant):
-        if method != "oe" and model != "lateral":
-            continue
-        tr = next(t for t in truth.values() if tm in t["maneuvers"])
-        kw = BASELINE[model] if variant == "baseline" else {}
+    cat = Catalog(settings)
+    try:
         res = run_derivatives(cat, ids, model=model, method=method, store_series=False, **kw)
-        terms = tr["aero"][tm["config"]]
-        for k, v in res.estimates.items():
-            if k in terms and k not in CONSTANT:
-                se = res.std_errors[k]
-                rows.append({"aircraft": tr["aircraft"], "vtas": tm["flight_condition"]["vtas"],
-                             "model": model, "maneuvers": len(ids), "parameter": k,
-                             "estimate": v, "truth": terms[k], "std_error": se,
-                             "z": (v - terms[k]) / se})  # fmt: skip
+    finally:
+        cat.close()
+    return res.estimates, res.std_errors
+
+
+def zs_all(cat, truth, cases: list[tuple[str, str]]) -> list[list[dict[str, Any]]]:
+    """``zs`` of every (variant, method) of ``cases``, their runs on 2 worker processes (the
+    longest, filter error, first); the same numbers as one after the other."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    tasks = [(c, ids, model, tm) for c, (variant, method) in enumerate(cases)
+             for ids, model, tm in runs(cat, truth, variant)
+             if method == "oe" or model == "lateral"]  # fmt: skip
+    order = sorted(range(len(tasks)), key=lambda i: cases[tasks[i][0]][1] == "oe")
+    with ProcessPoolExecutor(max_workers=min(2, os.cpu_count() or 1)) as pool:
+        futs = {i: pool.submit(_estimate, cat.settings, tasks[i][1], tasks[i][2],
+                               cases[tasks[i][0]][1],
+                               BASELINE[tasks[i][2]] if cases[tasks[i][0]][0] == "baseline"
+                               else {}) for i in order}  # fmt: skip
+        done = {i: f.result() for i, f in futs.items()}
+    out: list[list[dict[str, Any]]] = [[] for _ in cases]
+    for i, (c, ids, model, tm) in enumerate(tasks):
+        out[c] += rows_of(truth, ids, model, tm, *done[i])
+    return out
+
+
+def rows_of(truth, ids, model, tm, estimates, std_errors) -> list[dict[str, Any]]:
+    """One row per estimated derivative of a run with its z against the simulator's truth."""
+    tr = next(t for t in truth.values() if tm in t["maneuvers"])
+    terms = tr["aero"][tm["config"]]
+    rows = []
+    for k, v in estimates.items():
+        if k in terms and k not in CONSTANT:
+            se = std_errors[k]
+            rows.append({"aircraft": tr["aircraft"], "vtas": tm["flight_condition"]["vtas"],
+                         "model": model, "maneuvers": len(ids), "parameter": k,
+                         "estimate": v, "truth": terms[k], "std_error": se,
+                         "z": (v - terms[k]) / se})  # fmt: skip
     return rows
 
 
 def figures(quick: bool, root: Path):
     cat, truth = build(root, quick)
-    new, old, alone = (zs(cat, truth, v) for v in ("new", "baseline", "alone"))
-    fem, fem_alone = zs(cat, truth, "new", "fem"), zs(cat, truth, "alone", "fem")
+    # one row per estimated derivative of every run of a variant (see ``runs``) by a method
+    # (not output error: the lateral runs only)
+    new, old, alone, fem, fem_alone = zs_all(
+        cat,
+        truth,
+        [("new", "oe"), ("baseline", "oe"), ("alone", "oe"), ("new", "fem"), ("alone", "fem")],
+    )
     figs = []
     for ac in sorted({r["aircraft"] for r in new}):
         zn = np.abs([r["z"] for r in new if r["aircraft"] == ac])
