@@ -183,8 +183,9 @@ def _pipeline(run: _Run, *, analyses: bool) -> None:
             clock.mark("compatibility", 0.0)
             task_s["compatibility"] += out["elapsed_s"]
             verdicts = ", ".join(f"{k} {v}" for k, v in out["verdicts"].items())
+            what = "joint fit of " if out.get("joint") else ""
             clock.line(f"compatibility {n_checks}/{len(checks)}: record {out['record_id']}, "
-                       f"{len(out['maneuvers'])} maneuver(s) ({verdicts}) in "
+                       f"{what}{len(out['maneuvers'])} maneuver(s) ({verdicts}) in "
                        f"{out['elapsed_s']:.1f} s")  # fmt: skip
         else:
             n_runs += 1
@@ -254,6 +255,11 @@ def _fly_and_ingest(run: _Run) -> dict[int, list[Any]]:
                 )  # fmt: skip
                 for chunk in _chunks(mans)
             ]
+            # one set of sensor errors per record (the analyses apply the joint corrections)
+            compat_tasks[res.record_id].append(client.submit(
+                demo_tasks.compat_joint, settings, res.record_id,
+                priority=_PRIORITY_COMPAT, pure=False,
+            ))  # fmt: skip
     n_new = sum(r["status"] == "ingested" for r in summary.ingested)
     clock.line(f"ingested {n_new} file(s), {len(summary.ingested) - n_new} already there")
     return compat_tasks

@@ -122,6 +122,23 @@ def compat(settings: Settings, record_id: int, maneuver_ids: Sequence[int]) -> d
     }
 
 
+def compat_joint(settings: Settings, record_id: int) -> dict[str, Any]:
+    """The joint compatibility fit over a record's maneuvers (the profile's sharing rules:
+    one wind over the flight, one value per sensor error), stored; as ``compat``."""
+    from ingest.compatibility.joint_step import run_joint
+
+    t0 = time.perf_counter()
+    run = run_joint(worker_catalog(settings), record_ids=[record_id])
+    verdicts = [c["verdict"] for c in run.checks]
+    return {
+        "record_id": record_id,
+        "maneuvers": list(run.maneuvers),
+        "joint": True,
+        "verdicts": {v: verdicts.count(v) for v in dict.fromkeys(verdicts)},
+        "elapsed_s": time.perf_counter() - t0,
+    }
+
+
 def analyse(settings: Settings, module: str, item: dict[str, Any], *_after: Any) -> dict[str, Any]:
     """One analysis run of a job's ``demo_plan`` (``module.demo_run``), stored; its summary
     with the time it took [s]. ``_after``: results of the tasks it waits for (unused)."""

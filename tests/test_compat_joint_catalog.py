@@ -97,6 +97,8 @@ def test_joint_takes_precedence_over_single_checks(demo) -> None:  # noqa: F811
 
 def test_bad_joint_requests_are_refused(demo, capsys) -> None:  # noqa: F811
     cat, record_id, _ = demo
+    with cat.session() as s:  # the demo's own joint checks
+        before = len(s.scalars(select(CheckResult).where(CheckResult.name == CHECK_NAME)).all())
     code, _, err = _run(["records", "compat", str(record_id), str(record_id)], capsys)
     assert code != 0 and "add --joint" in err
     args = ["records", "compat", str(record_id), "--joint", "--share", "vane=flight"]
@@ -107,7 +109,8 @@ def test_bad_joint_requests_are_refused(demo, capsys) -> None:  # noqa: F811
     with pytest.raises(CompatibilityError, match="no flight 'nope'"):
         run_joint(cat, flight="nope")
     with cat.session() as s:
-        assert not s.scalars(select(CheckResult).where(CheckResult.name == CHECK_NAME)).all()
+        after = s.scalars(select(CheckResult).where(CheckResult.name == CHECK_NAME)).all()
+    assert len(after) == before  # refused requests store nothing
 
 
 def test_joint_fit_at_ingest(catalog, tmp_path: Path) -> None:

@@ -216,7 +216,8 @@ def run_derivatives(
                 run.store_path = write_series(catalog, series, _output_units(mdl))
             run.result = finite({**e.result, "fit": e.fit, "modes": modes,
                                   "validation": validation})  # fmt: skip
-            for reason in [*p.priors.warnings, *check_warnings(e.result)]:  # status warn
+            doubts = [*p.priors.warnings, *p.data_warnings, *check_warnings(e.result)]
+            for reason in doubts:  # status warn
                 run.warn(reason)
     except Exception as exc:
         # the run is stored as failed; let callers (the batch) know which run holds the error

@@ -38,6 +38,7 @@ from analysis.jobs.derivatives_setup import (
     _load,
     accelerations_at_cg,
     check_request,
+    correction_warnings,
     with_maneuver_constants,
 )
 from analysis.jobs.lookup import AircraftInfo, maneuver_aircraft, resolve_maneuvers
@@ -69,6 +70,7 @@ class Plan:
     options: dict[str, Any]
     params: dict[str, Any]
     priors: Priors
+    data_warnings: tuple[str, ...] = ()  # doubts about the data the run uses (status warn)
 
     def summary(self) -> dict[str, Any]:
         """Plain-JSON view of what the run would do."""
@@ -221,7 +223,20 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
         params.update(f_in=job["f_in"], f_out=job["f_out"])
     params.update(job["tags"] or {})
     return Plan(ids, man_ids, mans, val, raws, mdl, base_mdl, mb, biases, info, consts,
-                start_what, start, options, params, priors)  # fmt: skip
+                start_what, start, options, params, priors,
+                _correction_doubts(loaded, needed))  # fmt: skip
+
+
+def _correction_doubts(loaded: list[tuple[list[Maneuver], Any, dict]],
+                       needed: list[str]) -> tuple[str, ...]:  # fmt: skip
+    """``correction_warnings`` of the estimated maneuvers, each reason once with the
+    maneuvers it concerns."""
+    by_reason: dict[str, list[int]] = {}
+    for _, raw, corr in loaded:
+        for reason in correction_warnings(corr, needed):
+            by_reason.setdefault(reason, []).append(int(raw.maneuver_id))
+    return tuple(f"maneuver(s) {', '.join(map(str, ids))}: {reason}"
+                 for reason, ids in by_reason.items())  # fmt: skip
 
 
 def _mass(catalog: Catalog, mans: list[Maneuver], man_ids: list[int]):
