@@ -48,7 +48,7 @@ Morelli 0.99-1.08 / 1.07-1.16 / 1.2-1.4 / 1.3-2.3, this method 0.95-1.05 / 0.97-
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.signal import lfilter, lfiltic
@@ -57,6 +57,7 @@ MIN_LAG = 5  # smallest lag window of the correction
 BAND = 1.96  # 95 % white-noise band of a normalised autocorrelation: +-BAND/sqrt(N)
 BIAS_ITERATIONS = 8  # most fixed-point steps of the fitted-residual correction
 BIAS_TOL = 2e-3  # ... until no variance changes by more than this fraction
+CHUNK = 32  # lags per step of the autocovariance recursion
 MAX_ROOT = 0.999  # largest modulus of an AR root accepted (closer to 1: not stationary)
 MAX_AR_ORDER = 20  # largest order of the residual autoregression (also at most N / (10 ny))
 
@@ -201,19 +202,27 @@ def var_autocovariance(coef: np.ndarray, rvv0: np.ndarray, n_lags: int) -> np.nd
         zi = lfiltic([1.0], den, rvv0[p:0:-1, 0, 0])
         tail = lfilter([1.0], den, np.zeros(n_lags - p - 1), zi=zi)[0]
         return np.concatenate([rvv0[: p + 1, 0, 0], tail])[:, None, None]
-    out = np.zeros((n_lags, ny, ny))
-    out[: p + 1] = rvv0[: p + 1]
-    g = np.transpose(out, (0, 2, 1))  # view: Gamma(k) = Rvv(k)'
-    flat = coef.transpose(1, 0, 2).reshape(ny, p * ny)  # [A_1 .. A_p]
-    for k in range(p + 1, n_lags):
-        g[k] = flat @ g[k - p : k][::-1].reshape(p * ny, ny)
-    return out
+    # chunks of CHUNK lags: X_k = [Gamma(k); ..; Gamma(k - p + 1)], X_(k+j) = F^j X_k (F the
+    # companion matrix), Gamma(k + j) = (first block row of F^j) X_k
+    m = p * ny
+    companion = np.eye(m, k=-ny)
+    companion[:ny] = coef.transpose(1, 0, 2).reshape(ny, m)
+    rows = np.empty((CHUNK, ny, m))
+    rows[0] = companion[:ny]
+    for j in range(1, CHUNK):
+        rows[j] = rows[j - 1] @ companion
+    g = list(np.transpose(rvv0[: p + 1], (0, 2, 1)))  # Gamma(0..p)
+    while len(g) < n_lags:
+        state = np.concatenate(g[: -p - 1 : -1])  # Gamma(k), .., Gamma(k - p + 1)
+        g.extend(rows @ state)
+    return np.transpose(np.array(g[:n_lags]), (0, 2, 1))
 
 
-def toeplitz_apply(sw: np.ndarray, rvv: np.ndarray) -> np.ndarray:
+def toeplitz_apply(sw: np.ndarray, rvv: np.ndarray, cache: dict | None = None) -> np.ndarray:
     """T_i = sum_j Cov(v_i, v_j) sw_j (N, ny, p) for weighted sensitivities ``sw`` (N, ny, p)
     and autocovariances ``rvv`` (L, ny, ny), Cov(v_i, v_(i+k)) = Rvv(k), Rvv(-k) = Rvv(k)',
-    zero beyond lag L - 1 (L <= N); a block-Toeplitz product by FFT."""
+    zero beyond lag L - 1 (L <= N); a block-Toeplitz product by FFT (``cache``: a dict kept
+    between calls with the same ``sw`` holds its transforms)."""
     n = sw.shape[0]
     lags = min(rvv.shape[0], n)
     # T_i = sum_m C(m) sw_(i+m), C(m) = Rvv(m) (m >= 0), Rvv(-m)' (m < 0): a convolution
@@ -221,7 +230,11 @@ def toeplitz_apply(sw: np.ndarray, rvv: np.ndarray) -> np.ndarray:
     kern = np.concatenate([rvv[lags - 1 : 0 : -1], np.transpose(rvv[:lags], (0, 2, 1))])
     nfft = 1 << int(np.ceil(np.log2(n + 2 * lags - 1)))
     kf = np.fft.rfft(kern, nfft, axis=0)
-    uf = np.fft.rfft(sw, nfft, axis=0)
+    if cache is None:
+        cache = {}
+    if nfft not in cache:
+        cache[nfft] = np.fft.rfft(sw, nfft, axis=0)
+    uf = cache[nfft]
     t = np.fft.irfft(np.einsum("fab,fbp->fap", kf, uf), nfft, axis=0)
     return t[lags - 1 : lags - 1 + n]
 
@@ -253,13 +266,14 @@ class _Maneuver:
     model: np.ndarray  # the model's autocovariance at lags 0..p
     t: np.ndarray | None = None  # Cov(v) R^-1 S under the model
     part: np.ndarray | None = None
+    ffts: dict = field(default_factory=dict)  # transforms of sw
 
 
 def _ar_middle(items: list[_Maneuver], n_all: int) -> np.ndarray:
     mid = np.zeros((n_all, n_all))
     for it in items:
         rvv = var_autocovariance(it.coef, it.model, it.s.shape[0])
-        it.t = toeplitz_apply(it.sw, rvv)
+        it.t = toeplitz_apply(it.sw, rvv, it.ffts)
         p = it.sw.shape[2]
         part = it.sw.reshape(-1, p).T @ it.t.reshape(-1, p)
         it.part = 0.5 * (part + part.T)
