@@ -11,7 +11,7 @@ from __future__ import annotations
 from datetime import UTC, date, datetime, timedelta
 
 import numpy as np
-from sqlalchemy import insert
+from sqlalchemy import insert, select
 
 from ftdb import migrate
 from ftdb.catalog import Catalog
@@ -299,9 +299,17 @@ def build(
         with engine.begin() as conn:
             conn.exec_driver_sql("ANALYZE")
     engine.dispose()
+    from ftdb.permissions import login, own_name
     from ftdb.testpoints import match
 
     cat = Catalog(load_settings(url=url))
+    # the bulk rows hold no user of this process: on PostgreSQL its database login would be
+    # refused, so it becomes the catalog's admin (on SQLite the OS login, as a new catalog's)
+    me = own_name(cat)
+    with cat.engine.begin() as conn:
+        if conn.execute(select(User.id).where(User.name == me)).first() is None:
+            conn.execute(insert(User).values(name=me, role="admin", login=login(cat),
+                                             created_at=now))  # fmt: skip
     match(cat, "bench-campaign")
     with cat.engine.begin() as conn:  # statistics after matching: test_point_id is now set
         conn.exec_driver_sql("ANALYZE")
