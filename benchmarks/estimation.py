@@ -17,6 +17,9 @@
 
     python benchmarks/estimation.py [--quick]
 
+``--quick``: (a) over 10 runs of 12 s, (b) once, (cb) over 10 runs of 8 s; (c) and (fe) are
+left to ``benchmarks/estimation_batch.py --quick`` and ``benchmarks/estimation_fem.py --quick``.
+
 writes benchmarks/results/estimation.json ({"figures": [...]}, medians).
 """
 
@@ -69,52 +72,74 @@ def _lat(seed: int, duration: float):
     return [m1, m2], model.with_parameters(absent=LAT_ABSENT), truth
 
 
+def _realisation(case: str, s: int, duration: float) -> dict:
+    """One noise realisation of section (a): output error, equation error (all equations;
+    the short period's Cm equation also alone, coloured and plain), truth."""
+    names, bias = (SP_PRIMARY, SP_BIAS) if case == "short_period" else (LAT_PRIMARY, LAT_BIAS)
+    man, model, truth = _sp(s, duration) if case == "short_period" else _lat(1000 + s, duration)
+    res = output_error(model, man, AIRCRAFT, bias_free=bias)
+    ref = equation_error(model, man, AIRCRAFT)
+    out = {"truth": truth, "est": [res.estimates[k] for k in names],
+           "crb": [res.std_errors[k] for k in names],
+           "base": [ref.estimates[k] for k in names],
+           "base_se": [ref.std_errors[k] for k in names]}  # fmt: skip
+    if case == "short_period":
+        ee = equation_error(model, man, AIRCRAFT, equations=["Cm"])
+        plain = equation_error(model, man, AIRCRAFT, equations=["Cm"], colored=False)
+        out["ee"] = (ee.estimates["Cma"], ee.std_errors["Cma"], plain.std_errors["Cma"])
+    return out
+
+
 def accuracy(runs: int, duration: float) -> list[dict]:
+    """Section (a), the realisations on 2 worker processes; the baseline of each figure:
+    equation error (output error's start) on the same realisations, and for the
+    coloured-residual SE the plain least-squares SE."""
     figs = []
-    cases = (
-        ("short_period", SP_PRIMARY, lambda s: _sp(s, duration), SP_BIAS),
-        ("lateral", LAT_PRIMARY, lambda s: _lat(1000 + s, duration), LAT_BIAS),
-    )
-    for case, names, make, bias in cases:
-        est = {k: [] for k in names}
-        crb = {k: [] for k in names}
-        ee_est, ee_se = [], []
-        truth = None
-        for s in range(runs):
-            man, model, truth = make(s)
-            res = output_error(model, man, AIRCRAFT, bias_free=bias)
-            for k in names:
-                est[k].append(res.estimates[k])
-                crb[k].append(res.std_errors[k])
-            if case == "short_period":
-                ee = equation_error(model, man, AIRCRAFT, equations=["Cm"])
-                ee_est.append(ee.estimates["Cma"])
-                ee_se.append(ee.std_errors["Cma"])
-        ratios = []
+    cases = (("short_period", SP_PRIMARY), ("lateral", LAT_PRIMARY))
+    with ProcessPoolExecutor(max_workers=2) as ex:
+        done = {c: list(ex.map(_realisation, [c] * runs, range(runs), [duration] * runs))
+                for c, _ in cases}  # fmt: skip
+    for case, names in cases:
+        reals = done[case]
+        truth = reals[-1]["truth"]
+        est, crb, base, base_se = (
+            {k: [r[part][i] for r in reals] for i, k in enumerate(names)}
+            for part in ("est", "crb", "base", "base_se")
+        )
+        ee_est, ee_se, ee_plain_se = ([r["ee"][j] for r in reals if "ee" in r] for j in range(3))
+        ratios, base_ratios = [], []
         for k in names:
-            e = np.array(est[k])
+            e, eb = np.array(est[k]), np.array(base[k])
             scatter = float(np.std(e, ddof=1))
             bias_rel = float((np.mean(e) - truth[k]) / abs(truth[k]))
             ratio = scatter / float(np.mean(crb[k]))
             ratios.append(ratio)
+            b_bias = float((np.mean(eb) - truth[k]) / abs(truth[k]))
+            b_ratio = float(np.std(eb, ddof=1)) / float(np.mean(base_se[k]))
+            base_ratios.append(b_ratio)
             figs.append(
-                figure(f"{case} {k} bias / |truth|", bias_rel, "1", None, "|bias| < 0.02",
-                       abs(bias_rel) < 0.02, scatter=scatter, truth=truth[k], runs=runs)
+                figure(f"{case} {k} bias / |truth|", bias_rel, "1", b_bias, "|bias| < 0.02",
+                       abs(bias_rel) < 0.02, scatter=scatter, truth=truth[k], runs=runs,
+                       baseline_is="equation error, same realisations")
             )  # fmt: skip
             figs.append(
-                figure(f"{case} {k} scatter / mean CRB", ratio, "1", None, "0.7-1.5",
-                       0.7 <= ratio <= 1.5, runs=runs)
+                figure(f"{case} {k} scatter / mean CRB", ratio, "1", b_ratio, "0.7-1.5",
+                       0.7 <= ratio <= 1.5, runs=runs,
+                       baseline_is="equation error: scatter / mean reported SE")
             )  # fmt: skip
         med = statistics.median(ratios)
         figs.append(
-            figure(f"{case} median scatter / mean CRB", med, "1", None, "0.7-1.5",
-                   0.7 <= med <= 1.5, runs=runs)
+            figure(f"{case} median scatter / mean CRB", med, "1", statistics.median(base_ratios),
+                   "0.7-1.5", 0.7 <= med <= 1.5, runs=runs,
+                   baseline_is="equation error: scatter / mean reported SE")
         )  # fmt: skip
         if ee_est:
-            r = float(np.mean(ee_se) / np.std(ee_est, ddof=1))
+            sd = float(np.std(ee_est, ddof=1))
+            r = float(np.mean(ee_se) / sd)
             figs.append(
-                figure("equation error Cma coloured-residual SE / MC scatter", r, "1", None,
-                       "0.5-2", 0.5 <= r <= 2.0, runs=runs)
+                figure("equation error Cma coloured-residual SE / MC scatter", r, "1",
+                       float(np.mean(ee_plain_se) / sd), "0.5-2", 0.5 <= r <= 2.0, runs=runs,
+                       baseline_is="the plain least-squares SE / MC scatter")
             )  # fmt: skip
     return figs
 
@@ -211,9 +236,8 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="smaller data, under a minute")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    if args.quick:
-        figs = accuracy(runs=10, duration=12.0) + speed(repeat=1) + throughput(True)
-        figs += fem_figures(True)
+    if args.quick:  # (c) and (fe): their own quick runs (estimation_batch, estimation_fem)
+        figs = accuracy(runs=10, duration=12.0) + speed(repeat=1)
         figs += colored_figures(runs=10, duration=8.0)
     else:
         figs = accuracy(runs=30, duration=30.0) + speed(repeat=5) + throughput(False)
