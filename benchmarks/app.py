@@ -2,8 +2,9 @@
 
 The catalog is ``benchmarks/synthetic_catalog.build`` (1,000 flights, 100,000 maneuvers, a
 500-point matched campaign, derivative runs with estimates and reviews; ``--quick``: 50 flights
-and 5,000 maneuvers) plus ``app.dashboard.sample.fill`` on top (records with time histories,
-checks, compatibility, polars, designs), on SQLite. Each page runs under streamlit.testing
+and 5,000 maneuvers, cold renders only, in the browser ``QUICK_BROWSER_PAGES`` loaded twice)
+plus ``app.dashboard.sample.fill`` on top (records with time histories, checks,
+compatibility, polars, designs), on SQLite. Each page runs under streamlit.testing
 ``AppTest`` (the script run on the server, no browser): *cold* with every Streamlit cache
 cleared before the run, *warm* with the caches filled by the previous run. The baseline is the
 same page, cold, on an empty catalog. Target: median cold render <= 2 s per page.
@@ -48,6 +49,9 @@ PAGES = (
     "testpoints",
     "ingest",
 )
+#: ``--quick``: the pages loaded in the browser (the slowest of the full run there), each
+#: once after its first load; the server renders stay every page's, cold only.
+QUICK_BROWSER_PAGES = ("overview", "checks", "testpoints")
 
 
 def _use(url: str, data: str) -> None:
@@ -91,26 +95,30 @@ def _render(name: str, *, cold: bool) -> float:
     return dt
 
 
-def _medians(repeat: int) -> dict[str, tuple[float, float]]:
-    out = {}
+def _medians(repeat: int, warm: bool = True) -> dict[str, tuple[float, float | None]]:
+    """(cold, warm) median render seconds per page; warm None when not ``warm``."""
+    out: dict[str, tuple[float, float | None]] = {}
     for name in PAGES[:1]:
         _render(name, cold=True)  # imports and first-use costs out of the way
     for name in PAGES:
-        cold = [_render(name, cold=True) for _ in range(repeat)]
-        warm = [_render(name, cold=False) for _ in range(repeat)]
-        out[name] = (statistics.median(cold), statistics.median(warm))
-        print(f"  {name:11s} cold {out[name][0]:.3f} s  warm {out[name][1]:.3f} s", flush=True)
+        cold = statistics.median(_render(name, cold=True) for _ in range(repeat))
+        hot = statistics.median(_render(name, cold=False) for _ in range(repeat)) if warm else None
+        out[name] = (cold, hot)
+        print(f"  {name:11s} cold {cold:.3f} s  warm {'-' if hot is None else f'{hot:.3f}'} s",
+              flush=True)  # fmt: skip
     return out
 
 
-def _browser(url: str, data: str, repeat: int) -> dict[str, tuple[float, float]]:
+def _browser(
+    url: str, data: str, repeat: int, pages: tuple[str, ...] = PAGES
+) -> dict[str, tuple[float, float]]:
     """(first load, median of the next ``repeat``) seconds to idle per page in Chromium."""
     from app.dashboard import browse
 
     out = {}
     with browse.serve(url, data, user=None) as base, browse.browser() as page:
         browse.load_time(page, base, "design")  # static files and imports out of the way
-        for name in PAGES:
+        for name in pages:
             path = "" if name == "overview" else name
             first = browse.load_time(page, base, path)
             rest = [browse.load_time(page, base, path) for _ in range(repeat)]
@@ -121,7 +129,9 @@ def _browser(url: str, data: str, repeat: int) -> dict[str, tuple[float, float]]
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="5,000 maneuvers, 1 repeat")
+    ap.add_argument(
+        "--quick", action="store_true", help="5,000 maneuvers, 1 repeat, 3 pages in the browser"
+    )
     ap.add_argument("--repeat", type=int, default=None, help="runs per page and state")
     ap.add_argument(
         "--reuse", metavar="DIR", default=None,
@@ -155,16 +165,17 @@ def main() -> None:
 
         print("empty catalog:")
         _use(empty_url, str(root / "store-empty"))
-        base = _medians(repeat)
+        base = _medians(repeat, warm=not args.quick)
         print(f"catalog with {counts['maneuvers']:,} maneuvers:")
         _use(full_url, str(root / "store"))
-        big = _medians(repeat)
+        big = _medians(repeat, warm=not args.quick)
         web_base = web_big = None
         if not args.no_browser:
+            loads, pages = (1, QUICK_BROWSER_PAGES) if args.quick else (max(repeat, 3), PAGES)
             print("browser, empty catalog:")
-            web_base = _browser(empty_url, str(root / "store-empty"), max(repeat, 3))
+            web_base = _browser(empty_url, str(root / "store-empty"), loads, pages)
             print(f"browser, catalog with {counts['maneuvers']:,} maneuvers:")
-            web_big = _browser(full_url, str(root / "store"), max(repeat, 3))
+            web_big = _browser(full_url, str(root / "store"), loads, pages)
 
     figures = []
     for name in PAGES:
@@ -181,7 +192,7 @@ def main() -> None:
                 baseline_is="same page, cold, empty catalog",
             )
         )
-    for name in PAGES if web_big and web_base else ():
+    for name in web_big if web_big and web_base else ():
         first, then = web_big[name]
         figures.append(
             figure(
