@@ -130,7 +130,15 @@ def test_cli_whole_record_recovers_the_injected_sensor_errors(demo, capsys) -> N
         p, true = params[name], float(errors[channel][attr])
         assert p["free"], name
         assert abs(p["value"] - true) < 3.0 * p["std_error"], (name, p["value"], true)
-    # the analyses pick the corrections up (no maneuver check: the record's)
+    # the analyses pick the corrections up (no maneuver check: the record's; the demo's
+    # joint check of the record, which would take precedence, removed)
+    joint = select(CheckResult).where(
+        CheckResult.record_id == record_id, CheckResult.name == "compatibility_joint"
+    )
+    with cat.session() as s:
+        for row in s.scalars(joint).all():
+            s.delete(row)
+        s.commit()
     with cat.session() as s:
         mid = s.scalars(select(Maneuver.id).where(Maneuver.record_id == record_id)).first()
     corr = sensor_corrections(cat, record_id, mid)  # the CLI's JSON: 12 significant digits
