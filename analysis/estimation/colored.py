@@ -228,7 +228,7 @@ def toeplitz_apply(sw: np.ndarray, rvv: np.ndarray, cache: dict | None = None) -
     # T_i = sum_m C(m) sw_(i+m), C(m) = Rvv(m) (m >= 0), Rvv(-m)' (m < 0): a convolution
     # with K(d) = C(-d), d = -(lags - 1) .. lags - 1
     kern = np.concatenate([rvv[lags - 1 : 0 : -1], np.transpose(rvv[:lags], (0, 2, 1))])
-    nfft = 1 << int(np.ceil(np.log2(n + 2 * lags - 1)))
+    nfft = 1 << int(np.ceil(np.log2(n + lags - 1)))  # no wrap-around into T_0 .. T_(N-1)
     kf = np.fft.rfft(kern, nfft, axis=0)
     if cache is None:
         cache = {}
