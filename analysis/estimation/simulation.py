@@ -16,9 +16,9 @@ Output equations are evaluated at the samples, vectorised over time. Accuracy
 (``tests/test_integration_accuracy.py``, docs/models.md "Integration accuracy"): on a smooth,
 noise-free input (a multisine) the cubic midpoints return a textbook linear model's
 derivatives within 0.001 %, linear ones within 0.26 %. Linear stays the default: on the demo
-flights the simulator's surfaces move linearly between the samples, and with the control
-sensors' noise cubic midpoints pass more of it into the response (Clb, Clp, Clda 0.7-1.1 SE
-further from the truth on the demo light aircraft); an input with a corner between two
+flights the simulator's surfaces move linearly between the samples, and the cubic smooths the
+control sensors' noise less (on a demo-like light aircraft Clb, Clp, Clda move by +0.7-0.9 SE
+and their rms error grows from 2.5-2.7 to 2.8-3.0 SE); an input with a corner between two
 samples (a command step through an actuator lag) is no better reconstructed by either.
 """
 
