@@ -39,10 +39,14 @@ of the sample autocovariance (``method="morelli"``, as SIDPAC's ``r_colores``: l
 sample lag sum over all lags is exactly zero and over a window L it shrinks toward 0 as L
 grows (the known downward bias of kernel / HAC estimators from fitted residuals). Monte Carlo
 (``benchmarks/colored_monte_carlo.py``, N = 400, AR(1) residuals, scatter of the estimates /
-mean SE; 1 is right), regression on slowly varying regressors, rho 0 / 0.5 / 0.8 / 0.95:
-Morelli 0.99-1.08 / 1.07-1.16 / 1.2-1.4 / 1.3-2.3, this method 0.95-1.05 / 0.97-1.04 /
-0.99-1.05 / 0.92-1.06; linear short-period output error: Morelli 1.03-1.13 / 1.08-1.19 /
-1.13-1.26 / 1.19-1.31, this method 0.99-1.08 / 0.99-1.08 / 0.99-1.08 / 1.03-1.10.
+mean SE; 1 is right; full run, 400 / 300 draws), regression on four slowly varying regressors,
+rho 0 / 0.5 / 0.8 / 0.95: Morelli 1.07-1.12 / 1.13-1.20 / 1.25-1.44 / 1.36-2.35, this method
+1.02-1.07 / 1.02-1.06 / 1.02-1.06 / 0.99-1.05; linear short-period output error: Morelli
+0.98-1.06 / 1.03-1.12 / 1.06-1.20 / 1.16-1.28, this method 0.93-1.01 / 0.93-1.02 / 0.93-1.02 /
+0.99-1.10. Known limit: a finite AR order only approximates coloured plus white noise (an
+ARMA process; turbulence seen through sensor noise): AR(1) rho 0.9 plus white noise of equal
+variance gives 1.02-1.23, turbulent short periods 1.14 (120 runs; Morelli 1.26). The kernel
+stage of Andrews & Monahan on the prewhitened residuals would address it.
 """
 
 from __future__ import annotations
@@ -59,6 +63,7 @@ BIAS_ITERATIONS = 8  # most fixed-point steps of the fitted-residual correction
 BIAS_TOL = 2e-3  # ... until no variance changes by more than this fraction
 CHUNK = 32  # lags per step of the autocovariance recursion
 MAX_ROOT = 0.999  # largest modulus of an AR root accepted (closer to 1: not stationary)
+AIC_PENALTY = 2.0  # per coefficient: Akaike's criterion
 MAX_AR_ORDER = 20  # largest order of the residual autoregression (also at most N / (10 ny))
 
 
@@ -178,7 +183,7 @@ def var_fit(v: np.ndarray, max_order: int = MAX_AR_ORDER) -> tuple[np.ndarray, n
         fit = _solve(big, rhs, g, p, ny)
         if fit is None or not fit[1] > 0:
             break
-        aic = n * np.log(fit[1]) + 2 * p * ny * ny
+        aic = n * np.log(fit[1]) + AIC_PENALTY * p * ny * ny
         if best is None or aic < best[0]:
             best = (aic, fit[0])
     coef = best[1] if best is not None else np.zeros((0, ny, ny))
