@@ -85,3 +85,20 @@ def test_unknown_method_is_refused():
     with pytest.raises(ValueError, match="method"):
         corrected_covariance(np.eye(1), [np.ones((5, 1, 1))], [np.ones((5, 1))], [[0]],
                              np.eye(1), method="hac")  # fmt: skip
+
+
+def test_an_unmodelled_offset_is_not_taken_for_white_noise():
+    """Residuals with a constant offset the regressors cannot fit (no intercept): the
+    autoregression has a root near 1 (0.997 here) and the corrected SE of the slow regressor
+    is several times the plain one; it must not fall back to the white-noise bound."""
+    n = 400
+    t = np.arange(n) * 0.02
+    x = np.column_stack([np.sin(t), np.cos(3 * t)])
+    z = 0.5 + 0.1 * np.random.default_rng(0).standard_normal(n)
+    xtx_inv = np.linalg.inv(x.T @ x)
+    v = z - x @ (xtx_inv @ (x.T @ z))
+    cov, order = corrected_covariance(xtx_inv, [x[:, None, :]], [v[:, None]], [range(2)],
+                                      np.ones((1, 1)))  # fmt: skip
+    plain = np.sqrt(np.diag(v @ v / (n - 2) * xtx_inv))
+    assert order >= 1
+    assert np.sqrt(cov[0, 0]) > 2.0 * plain[0]

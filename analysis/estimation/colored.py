@@ -184,11 +184,10 @@ def var_fit(v: np.ndarray, max_order: int = MAX_AR_ORDER) -> tuple[np.ndarray, n
         if fit is None or not fit[1] > 0:
             break
         aic = n * np.log(fit[1]) + AIC_PENALTY * p * ny * ny
-        if best is None or aic < best[0]:
+        # stationary in theory (a positive definite sample sequence); round-off aside
+        if (best is None or aic < best[0]) and spectral_radius(fit[0]) < 1.0:
             best = (aic, fit[0])
     coef = best[1] if best is not None else np.zeros((0, ny, ny))
-    if spectral_radius(coef) >= MAX_ROOT:  # not from a positive definite sample sequence
-        coef = np.zeros((0, ny, ny))
     return coef, rvv[: coef.shape[0] + 1]
 
 
@@ -200,7 +199,9 @@ def var_autocovariance(coef: np.ndarray, rvv0: np.ndarray, n_lags: int) -> np.nd
     if p == 0:
         return rvv0[:1].copy()
     rad = spectral_radius(coef)
-    need = p + 1 + (int(np.log(1e-13) / np.log(rad)) if rad > 0 else 0)
+    need = n_lags  # not stationary (round-off): every lag
+    if rad < 1.0:
+        need = p + 1 + (int(np.log(1e-13) / np.log(rad)) if rad > 0 else 0)
     n_lags = max(min(n_lags, need), p + 1)
     if ny == 1:
         den = np.concatenate([[1.0], -coef[:, 0, 0]])
