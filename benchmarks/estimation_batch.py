@@ -147,16 +147,19 @@ def batch_figures(quick: bool) -> list[dict]:
     cpu_bound = statistics.median(m["jobs_cpu_s"] for m in one) / statistics.median(
         m["worker_cpu_s"] for m in two
     )
+    jobs_cpu1 = statistics.median(m["jobs_cpu_s"] for m in one)
     load = os.getloadavg()
     common = {"maneuvers": n, "maneuver_s": DURATION_S, "repeats": repeats,
               "cpus": os.cpu_count(), "load_average": load}  # fmt: skip
     return [
-        figure(f"batch of {n} maneuvers, 1 worker (in process)", t1, "s", None, "-", True,
-               per_maneuver_s=t1 / n, jobs_cpu_s=statistics.median(m["jobs_cpu_s"] for m in one),
+        figure(f"batch of {n} maneuvers, 1 worker (in process)", t1, "s", jobs_cpu1, "-", True,
+               per_maneuver_s=t1 / n, jobs_cpu_s=jobs_cpu1,
+               baseline_is="the jobs' CPU time (the work; wall / CPU - 1: the overhead)",
                **common),
-        figure(f"batch of {n} maneuvers, 2 worker processes", t2, "s", None, "-", True,
+        figure(f"batch of {n} maneuvers, 2 worker processes", t2, "s", t1, "-", True,
                jobs_cpu_s=statistics.median(m["jobs_cpu_s"] for m in two),
-               parent_cpu_s=statistics.median(m["parent_cpu_s"] for m in two), **common),
+               parent_cpu_s=statistics.median(m["parent_cpu_s"] for m in two),
+               baseline_is="1 worker (in process), same run", **common),
         figure(f"batch of {n} maneuvers, 2 workers vs 1, throughput ratio", speedup, "x", 1.0,
                ">= 1.6", speedup >= 1.6, cpu_time_bound=cpu_bound, identical_estimates=same,
                catalog_build_s=build_s,
