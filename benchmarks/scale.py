@@ -5,7 +5,8 @@
    2-core machine: the cluster's own overhead is in both).
 2. A mixed load on a throwaway PostgreSQL database: 4 writers ingesting their own files,
    8 dashboard sessions rendering pages (Streamlit AppTest processes), a gc loop, for 300 s
-   (``--quick``: 20 s); nothing lost, p95 page time reported beside the median.
+   (``--quick``: 2 writers and 4 sessions for 10 s); nothing lost, p95 page time reported
+   beside the median.
 
 Figures go to benchmarks/results/scale.json (scale_quick.json with --quick).
 """
@@ -61,26 +62,31 @@ def throughput(root: Path, n: int) -> dict:
             res = run_batch(cat, list(range(2, n + 1)), scheduler=address,
                             fixed={"CLq": aero.CLq})  # fmt: skip
             wall = time.perf_counter() - t0
+        errors = sorted({(i.error or "")[-300:] for i in res.items if i.status == "failed"})
         out[workers] = {"wall_s": wall, "per_s": (n - 1) / wall, "done": res.n_done,
-                        "failed": res.n_failed}  # fmt: skip
+                        "failed": res.n_failed, "errors": errors[:3]}  # fmt: skip
     cat.close()
     return out
 
 
 def figures(quick: bool, pg: str, root: Path) -> tuple[list[dict], dict]:
     """Both parts in the scratch folder ``root``; (figures, {"consistency": the load's})."""
-    tp = throughput(root / "batch", 24 if quick else 200)
+    n_batch = 24 if quick else 200
+    tp = throughput(root / "batch", n_batch)
     print(f"batch: {tp}", flush=True)
     from benchmarks._load import mixed_load
 
-    ld = mixed_load(root / "load", pg, 20.0 if quick else 300.0, env_of=_env, ftdb=ftdb,
-                    consistency=consistency, pages=True)  # fmt: skip
+    ld = mixed_load(root / "load", pg, 10.0 if quick else 300.0, env_of=_env, ftdb=ftdb,
+                    consistency=consistency, pages=True, writers=2 if quick else 4,
+                    readers=4 if quick else 8)  # fmt: skip
     speedup = tp[2]["per_s"] / tp[1]["per_s"]
+    # a throughput of failed runs is no throughput: every maneuver done on both clusters
+    all_done = all(tp[w]["failed"] == 0 and tp[w]["done"] == n_batch - 1 for w in (1, 2))
     lost = max(ld["lost"], 0) + max(ld["consistency"]["damaged_or_missing"], 0)
     figs = [
         figure("batch throughput, 2 workers", tp[2]["per_s"], "maneuvers/s", tp[1]["per_s"],
-               ">= 1.7x the 1-worker cluster", speedup >= 1.7, speedup=speedup,
-               runs=tp),
+               ">= 1.7x the 1-worker cluster, every run done", speedup >= 1.7 and all_done,
+               speedup=speedup, all_done=all_done, runs=tp),
         figure("mixed load: lost records", lost, "count", None, "0", lost == 0,
                ingested=ld["ingested"], writers=ld["writers"], sessions=ld["readers"],
                seconds=ld["seconds"], writer_errors=ld["writer_errors"]),
@@ -93,4 +99,4 @@ def figures(quick: bool, pg: str, root: Path) -> tuple[list[dict], dict]:
 
 if __name__ == "__main__":
     run_group("scale", figures, __doc__, pg=True, scratch="ftdb-scale-",
-              quick_help="smaller, under a minute or two")  # fmt: skip
+              quick_help="24 maneuvers, a 10-s load of 2 writers, 4 sessions")  # fmt: skip
