@@ -10,11 +10,13 @@ the reported bound is too large, above 1 too small.
 - ``regression``: z = X theta + v, N samples, X = [1, sin(2 pi t / 8 s), 3211 multistep of
   4-s steps, slow ramp] at 50 Hz: slowly varying regressors (the hard case for fitted
   residuals);
+- ``segments``: three maneuvers sharing three regressors, each with its own intercept (a
+  local unknown): the per-maneuver models and the fit correction across maneuvers;
 - ``output_error``: the linear short period x' = A x + B u, x = (alpha, q), outputs both
   states, A and B unknown (6 parameters), a 3211 elevator input, by Gauss-Newton with
   central-difference sensitivities and R re-estimated, AR(1) noise on each output.
 
-    from benchmarks.colored_monte_carlo import regression_mc, output_error_mc
+    from benchmarks.colored_monte_carlo import regression_mc, segments_mc, output_error_mc
 """
 
 from __future__ import annotations
@@ -68,6 +70,36 @@ def regression_mc(rho: float, draws: int, n: int = 400, seed: int = 0) -> dict[s
         for m in ("morelli", "ar"):
             cov, _ = corrected_covariance(xtx_inv, [x[:, None, :]], [v[:, None]], [range(4)],
                                           np.ones((1, 1)), method=m)  # fmt: skip
+            se[m].append(std_from(cov))
+    return _ratios(np.array(est), {m: np.array(s) for m, s in se.items()})
+
+
+def segments_mc(rho: float, draws: int, n: int = 150, seed: int = 0) -> dict[str, np.ndarray]:
+    """Three maneuvers of ``n`` samples: three shared regressors (those of ``regressors``
+    without the constant, varied per maneuver) and a per-maneuver intercept (a local unknown,
+    as output error's initial states and biases); AR(1) residuals independent between
+    maneuvers. Scatter / mean SE per unknown (``METHODS`` -> (6,))."""
+    k = 3
+    x = np.vstack([regressors(n) for _ in range(k)])
+    x[n : 2 * n, 1] *= -0.5
+    x[2 * n :, 3] *= 2.0
+    local = np.kron(np.eye(k), np.ones((n, 1)))
+    xx = np.column_stack([x[:, 1:], local])
+    xtx_inv = np.linalg.inv(xx.T @ xx)
+    cols = [[0, 1, 2, 3 + i] for i in range(k)]
+    sens = [xx[i * n : (i + 1) * n][:, None, c] for i, c in enumerate(cols)]
+    rng = np.random.default_rng(seed)
+    est, se = [], {m: [] for m in METHODS}
+    for _ in range(draws):
+        z = np.concatenate([ar1(rng, (n,), rho) for _ in range(k)])
+        th = xtx_inv @ (xx.T @ z)
+        v = z - xx @ th
+        res = [v[i * n : (i + 1) * n, None] for i in range(k)]
+        est.append(th)
+        s2 = float(v @ v) / (k * n - xx.shape[1])
+        se["plain"].append(np.sqrt(s2 * np.diag(xtx_inv)))
+        for m in ("morelli", "ar"):
+            cov, _ = corrected_covariance(xtx_inv, sens, res, cols, np.ones((1, 1)), method=m)
             se[m].append(std_from(cov))
     return _ratios(np.array(est), {m: np.array(s) for m, s in se.items()})
 
@@ -135,7 +167,9 @@ if __name__ == "__main__":  # pragma: no cover
     import sys
 
     draws = int(sys.argv[1]) if len(sys.argv) > 1 else 300
-    for name, fn in (("regression", regression_mc), ("output_error", output_error_mc)):
+    cases = (("regression", regression_mc), ("segments", segments_mc),
+             ("output_error", output_error_mc))  # fmt: skip
+    for name, fn in cases:
         for rho in (0.0, 0.5, 0.8, 0.95):
             r = fn(rho, draws)
             print(name, rho, {m: np.round(v, 3).tolist() for m, v in r.items()})

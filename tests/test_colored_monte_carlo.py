@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from benchmarks.colored_monte_carlo import output_error_mc, regression_mc
+from benchmarks.colored_monte_carlo import output_error_mc, regression_mc, segments_mc
 
 
 @pytest.mark.parametrize("rho", [0.0, 0.5, 0.8, 0.95])
@@ -24,6 +24,14 @@ def test_regression_ar_standard_errors_match_the_scatter(rho):
     if rho >= 0.8:  # the plain bound is far off; Morelli's is too small
         assert np.all(r["plain"] > 2.5), r["plain"]
         assert np.median(r["morelli"]) > 1.18, r["morelli"]
+
+
+def test_three_maneuvers_with_local_unknowns_match_the_scatter():
+    """Three 150-sample maneuvers, shared regressors and a per-maneuver intercept, AR(1) rho
+    0.8 in each, 100 draws (sampling error 7 %): every unknown within 0.82-1.22."""
+    r = segments_mc(0.8, draws=100, seed=2)
+    assert np.all((r["ar"] > 0.82) & (r["ar"] < 1.22)), r["ar"]
+    assert np.median(r["morelli"]) > 1.15, r["morelli"]
 
 
 def test_output_error_ar_standard_errors_match_the_scatter():
