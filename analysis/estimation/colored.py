@@ -45,8 +45,10 @@ rho 0 / 0.5 / 0.8 / 0.95: Morelli 1.07-1.12 / 1.13-1.20 / 1.25-1.44 / 1.36-2.35,
 0.98-1.06 / 1.03-1.12 / 1.06-1.20 / 1.16-1.28, this method 0.93-1.01 / 0.93-1.02 / 0.93-1.02 /
 0.99-1.10. Known limit: a finite AR order only approximates coloured plus white noise (an
 ARMA process; turbulence seen through sensor noise): AR(1) rho 0.9 plus white noise of equal
-variance gives 1.02-1.23, turbulent short periods 1.14 (120 runs; Morelli 1.26). The kernel
-stage of Andrews & Monahan on the prewhitened residuals would address it.
+variance gives 1.02-1.23, turbulent short periods 1.14 (120 runs; Morelli 1.26). A Bartlett
+kernel stage on the prewhitened residuals (Andrews & Monahan's second step) does not recover
+it (tried: unchanged, the fitted residuals lack that low-frequency power); a smaller order
+penalty (``AIC_PENALTY`` 1) halves it at 1-3 % more scatter / SE for white residuals.
 """
 
 from __future__ import annotations
