@@ -12,7 +12,11 @@ after ``ftdb store gc``, no ``running`` run without a live process after ``ftdb 
    moments; afterwards the file ingests exactly once and the killed runs end ``abandoned``.
 3. load: on PostgreSQL (``--pg URL`` of a server where throwaway databases may be created,
    default the local one), writers ingesting their own files, a gc loop, an analysis loop and
-   dashboard-style readers at once for 300 s (``--quick``: 20 s).
+   dashboard-style readers at once for 300 s; the same on SQLite for 60 s.
+
+``--quick``: 2 damaged copies per file (the kinds of damage rotate over the files), 4 kills,
+the loads 10 s and 8 s with 2 writers and 4 readers (every part and its consistency check
+kept).
 
 Figures go to benchmarks/results/reliability.json (reliability_quick.json with --quick).
 """
@@ -202,10 +206,12 @@ def kills(root: Path, n: int, seed: int = 0) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- 3. load
 
 
-def load(root: Path, pg: str | None, seconds: float) -> dict:
+def load(root: Path, pg: str | None, seconds: float, quick: bool = False) -> dict:
+    """The mixed load for ``seconds``: 4 writers and 8 readers (``quick``: 2 and 4)."""
     from benchmarks._load import mixed_load
 
-    return mixed_load(root, pg, seconds, env_of=_env, ftdb=ftdb, consistency=consistency)
+    return mixed_load(root, pg, seconds, env_of=_env, ftdb=ftdb, consistency=consistency,
+                      writers=2 if quick else 4, readers=4 if quick else 8)  # fmt: skip
 
 
 def _found(n: int) -> int:
@@ -214,13 +220,19 @@ def _found(n: int) -> int:
 
 def figures(quick: bool, pg: str, root: Path) -> tuple[list[dict], dict[str, Any]]:
     """The three parts in the scratch folder ``root``; (figures, {"parts": their details})."""
-    fz = fuzz(root / "fuzz", per_file=3 if quick else 12, ingest_every=6 if quick else 4)
+    part_s: dict[str, float] = {}  # wall seconds per part
+    t0 = time.perf_counter()
+    fz = fuzz(root / "fuzz", per_file=2 if quick else 12, ingest_every=6 if quick else 4)
     print(f"fuzz: {fz['files']} files, {len(fz['defects'])} defects", flush=True)
-    kl = kills(root / "kill", n=6 if quick else 24)
+    part_s["fuzz"], t0 = time.perf_counter() - t0, time.perf_counter()
+    kl = kills(root / "kill", n=4 if quick else 24)
     print(f"kills: {kl['kills']}, consistency {kl['consistency']}", flush=True)
-    ls = load(root / "load-sqlite", None, 15.0 if quick else 60.0)
+    part_s["kills"], t0 = time.perf_counter() - t0, time.perf_counter()
+    ls = load(root / "load-sqlite", None, 8.0 if quick else 60.0, quick)
     print(f"load on SQLite: {ls['ingested']} ingested, {ls['lost']} lost", flush=True)
-    ld = load(root / "load", pg, 20.0 if quick else 300.0)
+    part_s["load_sqlite"], t0 = time.perf_counter() - t0, time.perf_counter()
+    ld = load(root / "load", pg, 10.0 if quick else 300.0, quick)
+    part_s["load"] = time.perf_counter() - t0
     c_all = [fz["consistency"], kl["consistency"], ls["consistency"], ld["consistency"]]
     n_kills = sum(kl["kills"].values())
     tracebacks = (
@@ -251,7 +263,8 @@ def figures(quick: bool, pg: str, root: Path) -> tuple[list[dict], dict[str, Any
                ingested=ls["ingested"], writer_errors=ls["writer_errors"],
                analysis_runs=ls["analysis_runs"]),
     ]  # fmt: skip
-    return figs, {"parts": {"fuzz": fz, "kills": kl, "load": ld, "load_sqlite": ls}}
+    return figs, {"parts": {"fuzz": fz, "kills": kl, "load": ld, "load_sqlite": ls},
+                  "part_wall_s": part_s}  # fmt: skip
 
 
 if __name__ == "__main__":
