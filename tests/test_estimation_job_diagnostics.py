@@ -41,10 +41,10 @@ def test_clean_fit_is_done_and_a_wrong_model_warns(one_maneuver, capsys):
     checks = good["result"]["diagnostics"]["checks"]
     assert good["status"] == "done", good["result"].get("warnings")
     assert {"whiteness", "tic", "std_error_ratio", "stability"} <= set(checks)
-    assert good["result"]["std_error_reported"] == "plain"
+    assert good["result"]["std_error_reported"] == "corrected"  # oe: coloured-residual bound
     for e in good["estimates"]:
-        assert e["std_error_is"] == "plain" and e["std_error_plain"] == e["std_error"]
-        assert e["std_error_corrected"] > 0
+        assert e["std_error_is"] == "corrected" and e["std_error_corrected"] == e["std_error"]
+        assert e["std_error_plain"] > 0
     # Cmq a third of its value: the fit converges, but residuals are coloured
     bad_id = run_derivatives(catalog, [1], fixed={**fixed, "Cmq": aero.Cmq / 3}).run_id
     bad = run_summary(catalog, bad_id)

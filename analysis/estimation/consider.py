@@ -87,7 +87,7 @@ def consider_covariance(
     values = {k: float(prob.base[k]) for k in names}
     wide = model.with_parameters(free=names, values=values)
     ext = _Problem(
-        wide, prob.preps, prob.c, prob.base, _x0_spec(prob), _bias_spec(prob),
+        wide, prob.preps, prob.c, prob.base, x0_spec(prob), bias_spec(prob),
         prob.interp, prob.gain, prob.x_meas, prob.step,
     )  # fmt: skip
     index = {lab: i for i, lab in enumerate(ext.layout.names)}
@@ -152,11 +152,13 @@ def merge_summaries(
     return out
 
 
-def _x0_spec(prob: _Problem) -> list[str]:
+def x0_spec(prob: _Problem) -> list[str]:
+    """The states whose initial values ``prob`` estimates."""
     idx = prob.layout.x0_idx[0] if prob.layout.x0_idx else []
     return [prob.model.states[i] for i in idx]
 
 
-def _bias_spec(prob: _Problem) -> list[str]:
+def bias_spec(prob: _Problem) -> list[str]:
+    """The outputs whose biases ``prob`` estimates."""
     idx = prob.layout.bias_idx[0] if prob.layout.bias_idx else []
     return [prob.model.outputs[i] for i in idx]

@@ -40,6 +40,7 @@ import numpy as np
 from analysis.estimation.colored import corrected_covariance, std_from
 from analysis.estimation.consider import check_consider, consider_covariance
 from analysis.estimation.data import AircraftConstants, Maneuver
+from analysis.estimation.data_consider import DataTerm, data_consider
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
 from analysis.estimation.models.base import Model
@@ -50,7 +51,7 @@ from analysis.estimation.oe_problem import (
     _Problem,
     singular_check,
 )
-from analysis.estimation.simulation import constants_dict, prepare
+from analysis.estimation.simulation import Prepared, constants_dict, prepare
 
 __all__ = [
     "Iteration",
@@ -225,6 +226,7 @@ def output_error(
     raise_on_max_iter: bool = True,
     progress: Callable[[int, float], None] | None = None,
     consider: Mapping[str, float] | None = None,
+    data_terms: Sequence[DataTerm] = (),
     _gain: np.ndarray | None = None,
     _method: str = "output_error",
 ) -> OutputErrorResult:
@@ -239,7 +241,10 @@ def output_error(
     ``consider`` maps fixed parameters to the 1-sigma uncertainty of their fixed values: the
     reported covariance and standard errors (plain and corrected) include it,
     P + S Pc S' (``analysis.estimation.consider``); the noise-only ones are in
-    ``extra["std_errors_noise_only"]``, the terms in ``extra["consider"]``.
+    ``extra["std_errors_noise_only"]``, the terms in ``extra["consider"]``. ``data_terms``
+    (``analysis.estimation.data_consider``): corrections applied to the data (sensor
+    calibration) with their 1-sigma; their effect on the estimate is added the same way
+    (``extra["data_consider"]``).
     """
     t_start = time.perf_counter()
     mans = _as_list(maneuvers)
@@ -375,7 +380,18 @@ def output_error(
     # the identifiability diagnostics (correlation) are the data's: noise-only covariance
     corr_all = cov / np.outer(std_noise, std_noise)
     cons = consider_covariance(prob, th, w, cons_sigma)
-    cov, cov_c = cov + cons.added, cov_c + cons.added
+    overrides = list(x0_values or ())
+
+    def reprepare(man: Maneuver, orig: Prepared) -> Prepared:
+        new = prepare(model, man, constant_inputs=constant_inputs, interpolation=interpolation,
+                      constants=c)  # fmt: skip
+        i = next(j for j, p in enumerate(preps) if p is orig)
+        for k in overrides[i] if i < len(overrides) else {}:  # given initial states stay
+            new.x0[model.states.index(k)] = orig.x0[model.states.index(k)]
+        return new
+
+    dcons = data_consider(prob, th, m, sens, cols, w, data_terms, reprepare)
+    cov, cov_c = cov + cons.added + dcons.added, cov_c + cons.added + dcons.added
     std = np.sqrt(np.diag(cov))
     std_c = std_from(cov_c)
     ng = lay.n_global
@@ -428,7 +444,8 @@ def output_error(
         extra={"full_covariance": cov, "full_covariance_corrected": cov_c,
                "labels": tuple(lay.names),
                "std_errors_noise_only": {n: float(std_noise[j]) for j, n in enumerate(prob.free)},
-               "consider": cons.summary(tuple(prob.free))},
+               "consider": cons.summary(tuple(prob.free)),
+               "data_consider": dcons.summary(tuple(prob.free))},
         std_errors_corrected={n: float(std_c[j]) for j, n in enumerate(prob.free)},
         covariance_corrected=cov_c[:ng, :ng],
         correction_lag=lag,

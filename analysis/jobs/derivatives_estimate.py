@@ -165,8 +165,18 @@ def _estimate(
     if extra.get("consider"):  # the fixed terms' uncertainty in the bounds (consider)
         result["consider"] = extra["consider"]
         result["std_errors_noise_only"] = extra["std_errors_noise_only"]
+    if extra.get("data_consider"):  # the sensor calibration's uncertainty in the bounds
+        result["data_consider"] = extra["data_consider"]
+        result["std_errors_noise_only"] = extra["std_errors_noise_only"]
     result.update(bounds_and_diagnostics(method, res=res, model=mdl, maneuvers=mans,
                                          aircraft=consts))  # fmt: skip
+    corrected = result.get("std_errors_corrected") or {}
+    if method in ("oe", "soe") and corrected and all(k in corrected for k in sd):
+        # output error's residuals are coloured (model error, input noise, turbulence): the
+        # reported bound is the one corrected for it (analysis.estimation.colored), plain
+        # Cramer-Rao bounds are optimistic by the std_error_ratio (both stay in the result)
+        sd = {k: float(corrected[k]) for k in sd}
+        result["std_error_reported"] = "corrected"
     outs = tuple(mdl.outputs)
     if method == "fem":
         fit = {m.name: _quality(outs, q) for m, q in zip(mans, res.quality, strict=True)}

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from analysis.estimation import AircraftConstants, EstimationError, Maneuver, Model
+from analysis.estimation.data_consider import DataTerm
 from analysis.estimation.models import load_if_model_file
 from analysis.jobs.derivatives_controls import (
     check_controls,
@@ -183,6 +184,9 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     options.update(x0_options(x0, mdl, mans) if method in ("oe", "soe") else {})
     if priors.sigma:  # every method carries the fixed terms' uncertainty
         options["consider"] = dict(priors.sigma)
+    calibration = _calibration(catalog, loaded, needed) if use_compat else []
+    if calibration and method in ("oe", "soe"):
+        options["data_terms"] = calibration
     if start_what != "ee":
         options["start_method"] = "model"  # parameters without a start value: the model's
     measured = sorted({c for m in mans for c in MEASURED_RATES if m.has(c)})
@@ -212,6 +216,8 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
         "corrected": bool(use_compat),
         "corrections": loaded[0][2],
         "corrections_by_maneuver": {str(raw.maneuver_id): c for _, raw, c in loaded},
+        "calibration_sigma": {t.name: t.sigma for t in calibration},
+        "calibration_in_bounds": bool(calibration) and method in ("oe", "soe"),
         "segments": _segments(loaded + val_loaded),
         "controls": controls,
         "validation": [
@@ -225,6 +231,21 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     return Plan(ids, man_ids, mans, val, raws, mdl, base_mdl, mb, biases, info, consts,
                 start_what, start, options, params, priors,
                 _correction_doubts(loaded, needed))  # fmt: skip
+
+
+def _calibration(catalog: Catalog, loaded: list[tuple[list[Maneuver], Any, dict]],
+                 needed: list[str]) -> list[DataTerm]:  # fmt: skip
+    """The corrections' consider terms (``derivatives_calibration``), one set per record."""
+    from analysis.jobs.derivatives_calibration import correction_sigmas, data_terms
+    from analysis.jobs.derivatives_setup import _qbar_from_vtas
+
+    per: dict[int, tuple[list[str], dict]] = {}
+    for segs, raw, corr in loaded:
+        if corr:
+            per.setdefault(int(raw.record_id), ([], corr))[0].extend(m.name for m in segs)
+    rows = [(rid, names, corr, correction_sigmas(catalog, corr), _qbar_from_vtas(catalog, rid))
+            for rid, (names, corr) in per.items()]  # fmt: skip
+    return data_terms(rows, needed)
 
 
 def _correction_doubts(loaded: list[tuple[list[Maneuver], Any, dict]],
