@@ -438,7 +438,9 @@ def list_runs(
 
 
 # Channels whose compatibility-check biases and scale factors the analysis jobs apply.
-CORRECTABLE = ("ax", "ay", "az", "p", "q", "r", "alpha", "beta", "vtas", "phi", "theta", "h")
+CORRECTABLE = (
+    "ax", "ay", "az", "p", "q", "r", "alpha", "beta", "vtas", "phi", "theta", "h", "qc",
+)  # fmt: skip
 
 
 def _is_correction(p: dict[str, Any]) -> bool:
@@ -563,7 +565,9 @@ def apply_sensor_corrections(
     channels: dict[str, np.ndarray], corrections: dict[str, float]
 ) -> dict[str, np.ndarray]:
     """Channels with true = (measured - bias) / scale applied to the CORRECTABLE ones present
-    (a new dict; the measured arrays are left as they are)."""
+    (a new dict; the measured arrays are left as they are). ``qc`` is the impact pressure
+    [Pa] (``qc_bias`` [Pa], ``qc_scale``: the compatibility check's pitot calibration); a
+    qbar derived from it is recomputed by the jobs (``analysis.jobs.derivatives_setup``)."""
     out = dict(channels)
     for ch in CORRECTABLE:
         if ch in out:

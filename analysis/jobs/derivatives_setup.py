@@ -186,6 +186,40 @@ def label_uses_vtas(label: str) -> bool:
     return label.split(";")[0].split(",")[0].strip() in QBAR_FROM_VTAS
 
 
+def _qbar_from_qc(catalog: Catalog, record_id: int) -> bool:
+    """Whether the record's qbar was derived at ingest from ps and qc (the pressures route:
+    its source label lists ``ps`` and ``qc`` as the inputs)."""
+    from ftdb.models import Channel
+
+    with catalog.session() as s:
+        src = s.scalars(select(Channel.source_name).where(
+            Channel.record_id == record_id, Channel.name == "qbar", Channel.derived.is_(True)
+        )).first()  # fmt: skip
+    return src is not None and label_uses_qc(src)
+
+
+def label_uses_qc(label: str) -> bool:
+    """Whether a derived channel's source label is the route from ps and qc (``"ps, qc"``,
+    ``"ps, qc, tt"``)."""
+    inputs = [x.strip() for x in label.split(";")[0].split(",")]
+    return inputs[:2] == ["ps", "qc"]
+
+
+def qbar_with_corrected_qc(
+    ps: np.ndarray, qc_raw: np.ndarray, corrections: Mapping[str, Any]
+) -> np.ndarray:
+    """qbar [Pa] = (gamma/2) ps M^2 with M from ps [Pa] and the corrected impact pressure
+    qc = (qc_raw - qc_bias) / qc_scale [Pa] (the check's pitot calibration), as ingest derives
+    it from the raw qc (``ingest.derived.air_data_channels``)."""
+    from ftdb.atmosphere import dynamic_pressure, mach_from_pressures
+    from ftdb.runs import apply_sensor_corrections
+
+    qc = apply_sensor_corrections({"qc": np.asarray(qc_raw, float)}, dict(corrections))["qc"]
+    ps = np.asarray(ps, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return dynamic_pressure(ps, mach_from_pressures(qc, ps))
+
+
 def qbar_with_corrected_airspeed(
     qbar: np.ndarray, vtas_raw: np.ndarray, corrections: Mapping[str, Any]
 ) -> np.ndarray:
@@ -259,7 +293,13 @@ def _load(
     aux = [c for c in (*VANE_INPUTS, "alpha_vane", "beta_vane") if c in units] if geometry else []
     rescale_qbar = bool(corr) and "qbar" in chans + extra and "vtas" in units \
         and _qbar_from_vtas(catalog, raw.record_id)  # fmt: skip
-    cols = list(dict.fromkeys(chans + extra + aux + (["vtas"] if rescale_qbar else [])))
+    # a qbar derived from ps and qc is recomputed from the calibrated qc (issue 19: the demo
+    # jet's qc scale 1.005 made every derivative 0.4 % small)
+    qc_qbar = (not rescale_qbar and any(k in corr for k in ("qc_bias", "qc_scale"))
+               and "qbar" in chans + extra and "ps" in units and "qc" in units
+               and _qbar_from_qc(catalog, raw.record_id))  # fmt: skip
+    cols = list(dict.fromkeys(chans + extra + aux + (["vtas"] if rescale_qbar else [])
+                              + (["ps", "qc"] if qc_qbar else [])))  # fmt: skip
     frames = raw.segments(cols)
     t_first = float(frames[0].index[0])
     mans = []
@@ -281,6 +321,9 @@ def _load(
         if rescale_qbar:
             sig["qbar"] = qbar_with_corrected_airspeed(sig["qbar"], frame["vtas"].to_numpy(float),
                                                        corr)  # fmt: skip
+        if qc_qbar:
+            sig["qbar"] = qbar_with_corrected_qc(frame["ps"].to_numpy(float),
+                                                 frame["qc"].to_numpy(float), corr)  # fmt: skip
         # a uniform time base within the segment (the estimators integrate at one data rate)
         tu = np.linspace(t[0], t[-1], t.size)
         if not np.allclose(tu, t, rtol=0, atol=1e-9):

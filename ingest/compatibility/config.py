@@ -53,6 +53,7 @@ def default_max_bias() -> dict[str, float]:
         "alpha": 0.035,
         "beta": 0.035,
         "vtas": 3.0,
+        "qc": 100.0,
         "phi": 0.035,
         "theta": 0.035,
         "psi": 0.05,
@@ -72,6 +73,7 @@ def default_max_scale_error() -> dict[str, float]:
         "alpha": 0.15,
         "beta": 0.15,
         "vtas": 0.05,
+        "qc": 0.03,
     }
 
 
@@ -81,6 +83,7 @@ def default_max_residual_rms() -> dict[str, float]:
         "alpha": 0.005,
         "beta": 0.005,
         "vtas": 1.0,
+        "qc": 100.0,
         "phi": 0.01,
         "theta": 0.01,
         "psi": 0.02,
@@ -173,6 +176,10 @@ class CompatibilityConfig:
     checks' priors from: ``none`` (``values`` or nominal, limit / sqrt(3) consider sigma) or
     ``whole`` (a whole-record fit first; its sensor estimates and standard errors); the
     reconstruction itself ignores it.
+
+    ``qc_calibration``: when the maneuver has ``qc`` and ``ps`` (output error only), fit the
+    impact pressure as an output, ``qc = qc_scale qc(V, ps, T) + qc_bias`` (pitot-static
+    calibration against the reconstructed airspeed; docs "Impact-pressure calibration").
     """
 
     geometry: SensorGeometry = field(default_factory=SensorGeometry)
@@ -206,6 +213,7 @@ class CompatibilityConfig:
     filter_tolerance: float = 0.01
     filter_relinearise: float = 0.5
     priors: str = "none"
+    qc_calibration: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

@@ -152,7 +152,7 @@ def apply_corrections(
     mapping of parameter values (missing ones nominal). Returns the canonical names present
     among ``ax ay az`` (specific force moved to the CG), ``p q r``, ``alpha`` and ``beta``
     (from ``alpha_vane``/``beta_vane`` moved to the CG by inverting the vane model, or from
-    ``alpha``/``beta``), ``vtas``,
+    ``alpha``/``beta``), ``vtas``, ``qc`` (impact pressure),
     ``phi theta psi`` and ``h``; SI units. true = (measured - bias) / scale; airspeed moved
     from the probe to the CG when ``geometry.pitot`` is set.
     """
@@ -182,6 +182,8 @@ def apply_corrections(
         out["vtas"] = fix("vtas")
         if any(geometry.pitot) and len(rates) == 3:
             out["vtas"] = probe_to_cg(out["vtas"], channels, values, rates, geometry)
+    if "qc" in channels:
+        out["qc"] = fix("qc")
     vt = out.get("vtas")
     have_rates = len(rates) == 3 and vt is not None
     alpha = fix("alpha", "alpha_vane") if "alpha_vane" in channels else None

@@ -50,6 +50,7 @@ ANGLE_WRAPPED = frozenset({"psi"})
 OUTPUT_ONLY = frozenset(
     {f"{c}_bias" for c in ("alpha", "beta", "vtas", "phi", "theta", "psi", "h")}
     | {f"{c}_scale" for c in ("alpha", "beta", "vtas")}
+    | {"qc_bias", "qc_scale"}
 )
 # Floor of the noise standard deviation per output (about twice the model's own integration
 # error, docs/compatibility.md "Integration"): a channel derived from noise-free data (e.g.
@@ -57,7 +58,7 @@ OUTPUT_ONLY = frozenset(
 # likelihood without bound, and the fit would never converge.
 NOISE_FLOOR: dict[str, float] = {
     "alpha": 1e-5, "beta": 1e-5, "phi": 1e-5, "theta": 1e-5, "psi": 1e-5,
-    "vtas": 1e-3, "vn": 1e-3, "ve": 1e-3, "vd": 1e-3, "h": 1e-2,
+    "vtas": 1e-3, "vn": 1e-3, "ve": 1e-3, "vd": 1e-3, "h": 1e-2, "qc": 1e-2,
 }  # fmt: skip
 
 
@@ -188,7 +189,7 @@ class Problem:
 
 
 def _output_order(name: str) -> int:
-    order = ("alpha", "beta", "vtas", "phi", "theta", "psi", "h", "vn", "ve", "vd")
+    order = ("alpha", "beta", "vtas", "phi", "theta", "psi", "h", "vn", "ve", "vd", "qc")
     return order.index(name) if name in order else len(order)
 
 

@@ -19,8 +19,8 @@ from ftdb.noise import noise_std
 
 __all__ = ["unexcited_scale_factors"]
 
-# Channels whose scale factor the test applies to (the air-data sensors).
-AIR_DATA = ("alpha", "beta", "vtas")
+# Channels whose scale factor the test applies to (the air-data sensors and the impact pressure).
+AIR_DATA = ("alpha", "beta", "vtas", "qc")
 
 
 def unexcited_scale_factors(

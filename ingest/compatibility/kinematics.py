@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftdb.atmosphere import impact_pressure, speed_of_sound
+
 from .config import SensorGeometry
 
 __all__ = [
@@ -30,6 +32,8 @@ __all__ = [
     "SegmentData",
     "probe_speed",
     "euler_to_quaternion",
+    "impact",
+    "impact_slope",
     "input_noise_gradients",
     "simulate",
     "simulate_tangent",
@@ -48,6 +52,7 @@ OUTPUT_CHANNELS: tuple[str, ...] = (
     "vn",
     "ve",
     "vd",
+    "qc",
 )
 
 
@@ -69,6 +74,21 @@ class SegmentData:
     outputs: Mapping[str, np.ndarray]
     alpha_at_vane: bool = True
     beta_at_vane: bool = True
+    air: Mapping[str, np.ndarray] | None = None
+
+
+def impact(v: np.ndarray, ps: np.ndarray, sat: np.ndarray) -> np.ndarray:
+    """Impact pressure qc [Pa] of airspeed v [m/s] at static pressure ps [Pa] and static
+    temperature sat [K] (compressible: ``ftdb.atmosphere.impact_pressure`` of M = v / a)."""
+    return impact_pressure(np.asarray(v, float) / speed_of_sound(sat), ps)
+
+
+def impact_slope(v: np.ndarray, ps: np.ndarray, sat: np.ndarray) -> np.ndarray:
+    """d qc / d v [Pa s/m] of ``impact`` (central difference in Mach, step 1e-6)."""
+    a = speed_of_sound(sat)
+    m = np.asarray(v, float) / a
+    h = 1e-6
+    return (impact_pressure(m + h, ps) - impact_pressure(m - h, ps)) / (2.0 * h * a)
 
 
 def wrap_angle(x: np.ndarray) -> np.ndarray:
@@ -332,6 +352,9 @@ def simulate(
     if any(geometry.pitot):
         vt_s = probe_speed(u, v, wz, p_, q_, r_, geometry.pitot)
     out["vtas"] = _col(params, "vtas_scale") * vt_s + _col(params, "vtas_bias")
+    if "qc" in names and seg.air is not None:
+        qc = impact(vt_s, seg.air["ps"], seg.air["sat"])
+        out["qc"] = _col(params, "qc_scale") * qc + _col(params, "qc_bias")
     out["phi"] = phi + _col(params, "phi_bias")
     out["theta"] = theta + _col(params, "theta_bias")
     out["psi"] = wrap_angle(psi + _col(params, "psi_bias"))
@@ -553,10 +576,15 @@ def simulate_tangent(
         sens["beta"] = float(params["beta_scale"]) * sens["beta"]
     if any(geometry.pitot):
         uv, vv, wv, duv, dvv, dwv = flow(geometry.pitot)
-        dvt = (uv * duv + vv * dvv + wv * dwv) / np.sqrt(uv**2 + vv**2 + wv**2)
+        vt_s = np.sqrt(uv**2 + vv**2 + wv**2)
+        dvt = (uv * duv + vv * dvv + wv * dwv) / vt_s
     else:
+        vt_s = vt
         dvt = (u * du + v * dv + wz * dwz) / vt
     sens["vtas"] = float(params["vtas_scale"]) * dvt
+    if "qc" in names_out and seg.air is not None:
+        slope = impact_slope(vt_s, seg.air["ps"], seg.air["sat"])
+        sens["qc"] = float(params["qc_scale"]) * slope * dvt
     # Euler angles of C' = (I + [psi x]) C: dC[:, j] = psi x C[:, j].
     c00, c10, c20 = c[0, 0], c[1, 0], c[2, 0]
     c01, c11, c21 = c[0, 1], c[1, 1], c[2, 1]
@@ -672,10 +700,17 @@ def input_noise_gradients(
         vv2 = uu**2 + vv**2 + ww**2
         lam = weights["beta"] * float(params["beta_scale"]) / (vv2 * np.sqrt(uu**2 + ww**2))
         at_sensor(pos or (0.0, 0.0, 0.0), (-lam * vv * uu, lam * (vv2 - vv**2), -lam * vv * ww))
-    if "vtas" in weights:
+    qc_w = "qc" in weights and seg.air is not None
+    if "vtas" in weights or qc_w:
         pos = geometry.pitot if any(geometry.pitot) else None
         uu, vv, ww = local(pos)
-        lam = weights["vtas"] * float(params["vtas_scale"]) / np.sqrt(uu**2 + vv**2 + ww**2)
+        vt_s = np.sqrt(uu**2 + vv**2 + ww**2)
+        lam = zero.copy()
+        if "vtas" in weights:
+            lam = lam + weights["vtas"] * float(params["vtas_scale"]) / vt_s
+        if qc_w and seg.air is not None:
+            slope = impact_slope(vt_s, seg.air["ps"], seg.air["sat"])
+            lam = lam + weights["qc"] * float(params["qc_scale"]) * slope / vt_s
         at_sensor(pos or (0.0, 0.0, 0.0), (lam * uu, lam * vv, lam * ww))
     c00, c10, c20 = c[0, 0], c[1, 0], c[2, 0]
     c01, c11, c21 = c[0, 1], c[1, 1], c[2, 1]

@@ -3,7 +3,9 @@
 Sensor models (measured = K * true + b):
     accelerometers ax ay az and gyros p q r: ``<ch>_bias`` [m/s^2 | rad/s], ``<ch>_scale`` [1];
     air data: ``alpha_bias``/``beta_bias`` [rad], ``vtas_bias`` [m/s], ``*_scale`` [1];
-    attitude and altitude: ``phi_bias theta_bias psi_bias`` [rad], ``h_bias`` [m].
+    attitude and altitude: ``phi_bias theta_bias psi_bias`` [rad], ``h_bias`` [m];
+    impact pressure (pitot): ``qc_bias`` [Pa], ``qc_scale`` [1] (qc modelled from the
+    reconstructed airspeed, the static pressure and temperature: ``kinematics.impact``).
 Per-window (local) parameters: initial air-relative body velocity ``u0 v0 w0`` [m/s], initial
 attitude ``phi0 theta0 psi0`` [rad], initial altitude ``h0`` [m] and a constant wind
 ``wind_n wind_e wind_d`` [m/s] (the velocity of the air mass in north-east-down axes).
@@ -57,6 +59,8 @@ def _specs() -> tuple[ParameterSpec, ...]:
     for ch, unit, scale in (("alpha", "rad", 0.01), ("beta", "rad", 0.01), ("vtas", "m/s", 1.0)):
         out.append(ParameterSpec(f"{ch}_bias", unit, 0.0, scale, False, ch, f"{ch} bias"))
         out.append(ParameterSpec(f"{ch}_scale", "1", 1.0, 0.01, False, ch, f"{ch} scale factor"))
+    out.append(ParameterSpec("qc_bias", "Pa", 0.0, 10.0, False, "qc", "impact pressure bias"))
+    out.append(ParameterSpec("qc_scale", "1", 1.0, 0.01, False, "qc", "impact pressure scale"))
     for ch in ("phi", "theta", "psi"):
         out.append(ParameterSpec(f"{ch}_bias", "rad", 0.0, 0.01, False, ch, f"{ch} bias"))
     out.append(ParameterSpec("h_bias", "m", 0.0, 10.0, False, "h", "altitude bias"))

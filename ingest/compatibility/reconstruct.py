@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -16,6 +16,7 @@ from .excitation import unexcited_scale_factors
 from .interpolated import keep_own_samples
 from .kinematics import SegmentData, euler_to_quaternion, simulate, wrap_angle
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
+from .pitot import QC_PARAMETERS, air_for_qc
 from .result import ChannelFit, CompatibilityResult, LimitCheck, ParameterEstimate
 from .verdict import judge, limit_of
 
@@ -169,10 +170,10 @@ def _free_sets(
 # Order in which default-set parameters are given up when unidentifiable: scale factors, then
 # attitude and air-data biases (never initial states, wind or inertial biases).
 FIX_ORDER: tuple[str, ...] = (
-    "vtas_scale", "beta_scale", "alpha_scale",
+    "qc_scale", "vtas_scale", "beta_scale", "alpha_scale",
     "ax_scale", "ay_scale", "az_scale", "p_scale", "q_scale", "r_scale",
     "psi_bias", "phi_bias", "theta_bias", "h_bias",
-    "vtas_bias", "beta_bias", "alpha_bias",
+    "qc_bias", "vtas_bias", "beta_bias", "alpha_bias",
 )  # fmt: skip
 
 
@@ -189,11 +190,11 @@ def first_to_fix(involved: tuple[str, ...]) -> str | None:
 # when a prior is given in config.values, air-data biases, inertial biases. Initial states
 # and the horizontal wind without a prior are never fixed.
 _GIVE_UP: tuple[str, ...] = (
-    "vtas_scale", "beta_scale", "alpha_scale",
+    "qc_scale", "vtas_scale", "beta_scale", "alpha_scale",
     "ax_scale", "ay_scale", "az_scale", "p_scale", "q_scale", "r_scale",
     "psi_bias", "phi_bias", "theta_bias", "h_bias", "wind_d",
 )  # fmt: skip
-_AIR_BIASES: tuple[str, ...] = ("vtas_bias", "beta_bias", "alpha_bias")
+_AIR_BIASES: tuple[str, ...] = ("qc_bias", "vtas_bias", "beta_bias", "alpha_bias")
 _INERTIAL_BIASES: tuple[str, ...] = tuple(f"{c}_bias" for c in ACCEL_CHANNELS + GYRO_CHANNELS)
 
 
@@ -406,6 +407,7 @@ class _Setup:
     sample_notes: list[str]
     global_free: tuple[str, ...]
     local_free: tuple[str, ...]
+    air: dict[str, np.ndarray] | None = None
 
 
 def setup_maneuver(
@@ -420,11 +422,22 @@ def setup_maneuver(
     if unknown:
         raise CompatibilityError("unknown parameter names in config.values", parameters=unknown)
     global_free, local_free = _free_sets(outputs, config)
+    air, note = air_for_qc(t, channels, kept, config.qc_calibration, MIN_SAMPLES)
+    if note:
+        sample_notes = (*sample_notes, note)
+    if air is not None:
+        own, _ = keep_own_samples(t, {"qc": air["qc"]}, {"qc": "qc"})
+        air["qc"] = own["qc"]
+        sources = {**sources, "qc": "qc"}
+        if config.free is None:
+            want = QC_PARAMETERS if config.airdata_scale_factors else QC_PARAMETERS[:1]
+            add = {n for n in want if n not in config.fixed}
+            global_free = tuple(n for n in global_names() if n in global_free or n in add)
     if not global_free and not local_free:
         raise CompatibilityError("no free parameters")
     return _Setup(
         t, inputs, outputs, sources, kept, fit_outputs, list(sample_notes), global_free,
-        local_free,
+        local_free, air,
     )  # fmt: skip
 
 
@@ -441,10 +454,15 @@ def window_segment(p: _Setup, sl: slice, config: CompatibilityConfig) -> Segment
     rates = np.column_stack([p.inputs[c] for c in GYRO_CHANNELS])[sl]
     tt = p.t[sl]
     outs = {k: v[sl] for k, v in p.fit_outputs.items()}
+    air = None
+    if p.air is not None:
+        outs["qc"] = p.air["qc"][sl]
+        air = {"ps": p.air["ps"][sl], "sat": p.air["sat"][sl]}
     for k, v in outs.items():
         if int(np.sum(np.isfinite(v))) < 3:
             raise CompatibilityError(
-                f"window {tt[0]:.1f}-{tt[-1]:.1f} s has no samples", channel=p.sources[k]
+                f"window {tt[0]:.1f}-{tt[-1]:.1f} s has no samples",
+                channel=p.sources.get(k, k),
             )
     return SegmentData(
         t=tt,
@@ -454,6 +472,7 @@ def window_segment(p: _Setup, sl: slice, config: CompatibilityConfig) -> Segment
         outputs=outs,
         alpha_at_vane=p.sources.get("alpha") == "alpha_vane",
         beta_at_vane=p.sources.get("beta") == "beta_vane",
+        air=air,
     )
 
 
@@ -465,6 +484,11 @@ def _run(
     prior_std_errors: Mapping[str, float] | None = None,
 ) -> CompatibilityResult:
     p = setup_maneuver(t, channels, config)
+    if p.air is not None:  # the impact pressure is an output of output error only
+        p = replace(
+            p, outputs={**p.outputs, "qc": p.air["qc"]},
+            fit_outputs={**p.fit_outputs, "qc": p.air["qc"]},
+        )  # fmt: skip
     t, outputs, sources = p.t, p.outputs, p.sources
     fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
     global_free, local_free = p.global_free, p.local_free

@@ -66,6 +66,10 @@ COMPAT_CHANNELS = (
     "vn",
     "ve",
     "vd",
+    "qc",
+    "ps",
+    "sat",
+    "tt",
 )
 SENSORS = ("alpha_vane", "beta_vane", "accelerometer", "pitot", "gps_antenna")
 ReadWindow = Callable[[Sequence[str], float, float], tuple[np.ndarray, dict[str, np.ndarray]]]
