@@ -67,3 +67,23 @@ def test_a_term_that_touches_nothing_adds_nothing(fits):
                        data_terms=[DataTerm("beta_bias", 0.01, lambda m: m)])  # fmt: skip
     assert res.std_errors == pytest.approx(fits["base"].std_errors, rel=1e-12)
     assert res.extra["data_consider"]["beta_bias"]["shift"]["Cma"] == 0.0
+
+
+def test_filter_error_carries_the_data_term():
+    """Filter error: the same rule, the shift checked against re-fits at -/+ sigma (15 %: the
+    shift holds the innovation covariance R, the re-fits estimate it again)."""
+    from analysis.estimation.filter_error import filter_error
+
+    man, model, _ = short_period_maneuver(np.random.default_rng(7), duration=12.0)
+    s = SIGMA["alpha_scale"]
+    kw = {"bias_free": ("q", "az")}
+    term = DataTerm("alpha_scale", s, lambda m: _moved(m, "alpha_scale", s))
+    r = filter_error(model, man, AIRCRAFT, data_terms=[term], **kw)
+    lo, hi = (filter_error(model, _moved(man, "alpha_scale", sign * s), AIRCRAFT, **kw)
+              for sign in (-1, 1))  # fmt: skip
+    shift = r.extra["data_consider"]["alpha_scale"]["shift"]
+    for k in ("CLa", "Cma"):
+        fd = (hi.estimates[k] - lo.estimates[k]) / 2.0
+        assert shift[k] == pytest.approx(fd, rel=0.15), k
+        added = r.std_errors[k] ** 2 - r.extra["std_errors_noise_only"][k] ** 2
+        assert added == pytest.approx(shift[k] ** 2, rel=1e-6), k

@@ -42,6 +42,7 @@ import numpy as np
 
 from analysis.estimation.consider import check_consider, from_information
 from analysis.estimation.data import AircraftConstants, Maneuver
+from analysis.estimation.data_consider import DataConsider, DataTerm
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
 from analysis.estimation.kalman import Filter, Gain
@@ -338,6 +339,7 @@ def filter_error(
     tol_r: float = 0.01,
     progress: Callable[[int, float], None] | None = None,
     consider: Mapping[str, float] | None = None,
+    data_terms: Sequence[DataTerm] = (),
 ) -> FilterErrorResult:
     """Filter-error (maximum-likelihood with a steady-state Kalman filter) estimate.
 
@@ -345,7 +347,10 @@ def filter_error(
     measured standard deviation per sqrt(s)); ``measurement_noise_cov``: G G' when known (else
     estimated). Raises EstimationError like ``output_error``; ``progress(iteration, cost)``
     (negative log-likelihood) is called after each iteration. ``consider``: fixed
-    parameters' 1-sigma carried into the standard errors, as in ``output_error``.
+    parameters' 1-sigma carried into the standard errors, as in ``output_error``;
+    ``data_terms``: corrections of the data known to their 1-sigma, the same
+    (``analysis.estimation.data_consider``; innovations at the estimate with R and the gains'
+    parameters held, one batched pass).
     """
     t_start = time.perf_counter()
     mans = [maneuvers] if isinstance(maneuvers, Maneuver) else list(maneuvers)
@@ -480,6 +485,11 @@ def filter_error(
     cons = _consider(prob, th, r, keep, cons_sigma, (preps, c, fd_step, gg_given))
     if cons is not None:
         cov[np.ix_(keep, keep)] += cons.added
+    dcons = _data_shifts(prob, th, r, keep, m_info, ev, data_terms,
+                         lambda man: prepare(model, man, constant_inputs=constant_inputs,
+                                             constants=c))  # fmt: skip
+    if dcons is not None:
+        cov[np.ix_(keep, keep)] += dcons.added[np.ix_(keep, keep)]
     d = np.sqrt(np.diag(cov))
     ng = prob.ng
     corr = cov[:ng, :ng] / np.outer(d[:ng], d[:ng])
@@ -514,18 +524,54 @@ def filter_error(
         ),
         process_noise_std_errors=dict(zip(model.states, d[jf:].tolist(), strict=True)),
         innovation_covariance=r,
-        extra=_consider_extra(cons, prob.free, d_noise),
+        extra=_consider_extra(cons, dcons, prob.free, d_noise),
     )
 
 
-def _consider_extra(cons, free: list[str], d_noise: np.ndarray) -> dict[str, object]:
-    """The result's ``extra``: the consider terms and the noise-only standard errors."""
-    if cons is None:
-        return {}
-    return {
-        "consider": cons.summary(tuple(free)),
-        "std_errors_noise_only": {n: float(d_noise[j]) for j, n in enumerate(free)},
-    }
+def _consider_extra(cons, dcons, free: list[str], d_noise: np.ndarray) -> dict[str, object]:
+    """The result's ``extra``: the consider terms of fixed parameters and of the data
+    corrections, and the noise-only standard errors."""
+    out: dict[str, object] = {}
+    if cons is not None:
+        out["consider"] = cons.summary(tuple(free))
+    if dcons is not None:
+        out["data_consider"] = dcons.summary(tuple(free))
+    if out:
+        out["std_errors_noise_only"] = {n: float(d_noise[j]) for j, n in enumerate(free)}
+    return out
+
+
+def _data_shifts(prob: _Problem, th: np.ndarray, r: np.ndarray, keep: np.ndarray,
+                 m_info: np.ndarray, ev: dict, terms: Sequence[DataTerm],
+                 prepare_fn: Callable[[Maneuver], Prepared]) -> DataConsider | None:  # fmt: skip
+    """The data corrections' shifts of the unknowns ``keep`` for +1 sigma: M^-1 sum s' B^-1
+    dv, dv the innovations' change with the data moved (every moved maneuver in one pass)."""
+    terms = [t for t in terms if np.isfinite(t.sigma) and t.sigma > 0]
+    if not terms:
+        return None
+    moved = []  # (term, maneuver, prepared moved data)
+    for k, term in enumerate(terms):
+        for i, p in enumerate(prob.preps):
+            a = term.perturb(p.maneuver)
+            if a is not p.maneuver:
+                moved.append((k, i, prepare_fn(a)))
+    n = prob.n_unk
+    shifts = np.zeros((n, len(terms)))
+    if moved:
+        big = _Problem(prob.model, [q for _, _, q in moved], prob.flt.c, prob.vals, prob.bidx,
+                       prob.fd_step, prob.f_scale, prob.gg)  # fmt: skip
+        ng, nbi, jf = prob.ng, prob.nbi, prob.jf
+        parts = [th[:ng]] + [th[ng + i * nbi : ng + (i + 1) * nbi] for _, i, _ in moved]
+        vb = big.evaluate(np.concatenate([*parts, th[jf:]]), r, False)["v"]
+        g = np.zeros((n, len(terms)))
+        for (k, i, _), v in zip(moved, vb, strict=True):
+            sw = np.einsum("kyp,yz->kzp", ev["s"][i], np.linalg.inv(ev["b"][i]))
+            g[:, k] += np.einsum("kzp,kz->p", sw, v - ev["v"][i])
+        idx = np.flatnonzero(keep)
+        shifts[idx] = np.linalg.solve(m_info[np.ix_(idx, idx)], g[idx])
+    names = tuple(t.name for t in terms)
+    return DataConsider(names, {t.name: float(t.sigma) for t in terms}, shifts,
+                        shifts @ shifts.T)  # fmt: skip
 
 
 def _consider(prob: _Problem, th: np.ndarray, r: np.ndarray, keep: np.ndarray,

@@ -185,7 +185,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
     if priors.sigma:  # every method carries the fixed terms' uncertainty
         options["consider"] = dict(priors.sigma)
     calibration = _calibration(catalog, loaded, needed) if use_compat else []
-    if calibration and method in ("oe", "soe"):
+    if calibration and method in ("oe", "soe", "fem"):
         options["data_terms"] = calibration
     if start_what != "ee":
         options["start_method"] = "model"  # parameters without a start value: the model's
@@ -217,7 +217,7 @@ def make_plan(catalog: Catalog, maneuvers: Any, job: Mapping[str, Any]) -> Plan:
         "corrections": loaded[0][2],
         "corrections_by_maneuver": {str(raw.maneuver_id): c for _, raw, c in loaded},
         "calibration_sigma": {t.name: t.sigma for t in calibration},
-        "calibration_in_bounds": bool(calibration) and method in ("oe", "soe"),
+        "calibration_in_bounds": bool(calibration) and method in ("oe", "soe", "fem"),
         "segments": _segments(loaded + val_loaded),
         "controls": controls,
         "validation": [
