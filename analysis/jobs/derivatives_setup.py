@@ -198,6 +198,21 @@ def _qbar_from_qc(catalog: Catalog, record_id: int) -> bool:
     return src is not None and label_uses_qc(src)
 
 
+def _qc_from_joint(catalog: Catalog, corrections: Mapping[str, Any]) -> bool:
+    """Whether the qc correction comes from a joint check of the ``pitot`` group (one wind
+    over the flight). Single-maneuver checks estimate a wind each, with which the airspeed
+    and so the qc calibration is nearly collinear (demo jet: qc_scale 0.98-1.00 per maneuver
+    against 1.005; the joint fit 1.0056): their qc is not applied to qbar."""
+    from ftdb.models import CheckResult
+
+    ids = list((corrections.get("compat_source") or {}).get("joint_checks") or ())
+    if not ids:
+        return False
+    with catalog.session() as s:
+        rows = s.scalars(select(CheckResult).where(CheckResult.id.in_(ids))).all()
+    return any(str((r.figures or {}).get("group") or r.channel) == "pitot" for r in rows)
+
+
 def label_uses_qc(label: str) -> bool:
     """Whether a derived channel's source label is the route from ps and qc (``"ps, qc"``,
     ``"ps, qc, tt"``)."""
@@ -297,7 +312,8 @@ def _load(
     # jet's qc scale 1.005 made every derivative 0.4 % small)
     qc_qbar = (not rescale_qbar and any(k in corr for k in ("qc_bias", "qc_scale"))
                and "qbar" in chans + extra and "ps" in units and "qc" in units
-               and _qbar_from_qc(catalog, raw.record_id))  # fmt: skip
+               and _qbar_from_qc(catalog, raw.record_id)
+               and _qc_from_joint(catalog, corr))  # fmt: skip
     cols = list(dict.fromkeys(chans + extra + aux + (["vtas"] if rescale_qbar else [])
                               + (["ps", "qc"] if qc_qbar else [])))  # fmt: skip
     frames = raw.segments(cols)
