@@ -197,7 +197,8 @@ def test_priors_from_the_whole_record(demo, capsys) -> None:
         f = m["figures"]
         assert f["priors"] == f"record check {record['id']}", f.get("priors")
         assert f["method"] == "output_error"
-        assert set(f["prior_std_errors"]) == set(COMPAT_PARAM_SOURCE)  # sensors only
+        # sensors only (with the pitot calibration: the demo record has qc and ps)
+        assert set(f["prior_std_errors"]) == set(COMPAT_PARAM_SOURCE) | {"qc_bias", "qc_scale"}
         for name, se in f["prior_std_errors"].items():
             assert se == prior[name]["std_error"], name
         for p in f["parameters"]:
