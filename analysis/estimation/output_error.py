@@ -19,9 +19,11 @@ reduces J from the start values, or when the simulation diverges.
 Cramer-Rao bounds: Cov(theta) ~ M^-1 at the optimum with the final R; standard errors are the
 square roots of its diagonal; the correlation matrix (of M^-1, what the data separate) is
 reported for every estimate. Fixed parameters given with an uncertainty (``consider``) add
-S Pc S' to the covariance (``analysis.estimation.consider``). Beside them
-(``std_errors_corrected``) the bounds corrected for coloured residuals
-(``analysis.estimation.colored``, Morelli's method), from the same final sensitivities.
+S Pc S' to the covariance (``analysis.estimation.consider``), corrections of the data known
+to their 1-sigma (``data_terms``: the sensor calibration) their shifts' outer products
+(``analysis.estimation.data_consider``). Beside them (``std_errors_corrected``) the bounds
+corrected for coloured residuals (``analysis.estimation.colored``: a vector autoregression of
+the residuals at all lags, corrected for the fit), from the same final sensitivities.
 Initial states and output biases are nuisance parameters per maneuver; several maneuvers share
 the model parameters and R. Integration: RK4 at the data rate with the inputs at the step
 midpoints linearly interpolated between the samples (``interpolation="linear"``, default),
@@ -93,10 +95,11 @@ class ManeuverFit:
 @dataclass(frozen=True)
 class OutputErrorResult:
     """Estimates with Cramer-Rao standard errors (``std_errors``, the plain bounds) and the
-    coloured-residual corrected ones (``std_errors_corrected``, lag window
-    ``correction_lag`` samples), correlation, R and per-maneuver fits. ``det_r`` is det(R) at
-    the estimate, ``start_det_r`` at the start values and ``reference_det_r`` at the
-    equation-error start when the fit started elsewhere (NaN when not computed)."""
+    coloured-residual corrected ones (``std_errors_corrected``; ``correction_lag``: the order
+    of the residual autoregression, 0 for white residuals), correlation, R and per-maneuver
+    fits. ``det_r`` is det(R) at the estimate, ``start_det_r`` at the start values and
+    ``reference_det_r`` at the equation-error start when the fit started elsewhere (NaN when
+    not computed)."""
 
     model_name: str
     method: str

@@ -2,13 +2,13 @@
 
 z = X theta + v, theta = (X'X)^-1 X'z, s^2 = v'v/(N - p) (Klein & Morelli 2006, ch. 5).
 Flight-data residuals are coloured, which makes s^2 (X'X)^-1 optimistic. The corrected
-covariance is Morelli's (Klein & Morelli 2006, section 5.x, eq. for Cov(theta) with residual
-autocorrelation):
+covariance (Klein & Morelli 2006, section 5.x) is
 
-    Cov(theta) = (X'X)^-1 [ sum_i sum_j x(i) Rvv(i - j) x(j)' ] (X'X)^-1,
-    Rvv(k) = 1/N sum_i v(i) v(i + k),
+    Cov(theta) = (X'X)^-1 [ sum_i sum_j x(i) Rvv(i - j) x(j)' ] (X'X)^-1
 
-the double sum taken over lags |i - j| <= L within each maneuver.
+within each maneuver, Rvv from an autoregressive model of the residuals at all lags,
+corrected for the fit (``analysis.estimation.colored``; ``max_lag=L`` instead gives Morelli's
+banded sum of the sample autocovariance over |i - j| <= L).
 
 Fixed terms moved to the measured side (z - Xc c, c a prediction with 1-sigma sigma_c) are
 given as ``consider``: their uncertainty adds S Pc S', S = -(X'X)^-1 X'Xc, to the reported
@@ -140,7 +140,8 @@ def least_squares(
     """Least-squares fit of ``z`` on named ``regressors`` (or a matrix ``x`` with ``names``).
 
     ``segments`` are the lengths of independent pieces (maneuvers) of the data, for the
-    coloured-residual correction; ``max_lag`` None chooses it with ``auto_max_lag``.
+    coloured-residual correction; ``max_lag`` None: the autoregressive correction
+    (``RegressionResult.max_lag`` is then its order), an int: Morelli's banded sum.
     ``consider``: fixed terms already subtracted from ``z`` whose 1-sigma goes into the
     standard errors (those with sigma 0 are left out). Raises EstimationError when the
     regressors are linearly dependent (naming them).
