@@ -6,7 +6,9 @@ has one, else the pooled single checks, as ``ftdb.runs.recorded_corrections`` ch
 values) enter the output-error estimate as consider terms of the data
 (``analysis.estimation.data_consider``): each correction moves the corrected channel by its
 1-sigma (true = (measured - bias) / scale), a qbar derived at ingest from vtas moving with
-the airspeed, one term per record and correction.
+the airspeed, one recomputed from the calibrated impact pressure moving with qc (to first
+order, dqbar = dqc: exact at low Mach, 9 % larger than the compressible relation's at Mach
+0.6), one term per record and correction.
 """
 
 from __future__ import annotations
@@ -66,21 +68,25 @@ def _moved(man: Maneuver, channel: str, kind: str, scale: float, sigma: float,
 
 
 def data_terms(
-    per_record: Sequence[tuple[int, Sequence[str], Mapping[str, Any], Mapping[str, float], bool]],
+    per_record: Sequence[tuple[int, Sequence[str], Mapping[str, Any], Mapping[str, float], str]],
     channels: Sequence[str],
 ) -> list[DataTerm]:
     """Consider terms of the corrections: per record (its id, the names of its maneuver
-    segments, its corrections, their sigmas, whether its qbar was derived from vtas) one
-    term per correction of a channel in ``channels`` (the model's inputs, outputs and state
-    channels) that has a sigma."""
+    segments, its corrections, their sigmas, where its qbar comes from: ``"vtas"`` derived
+    from the airspeed, ``"qc"`` recomputed from the calibrated qc, else ``""``) one term per
+    correction of a channel in ``channels`` (the model's inputs, outputs and state channels)
+    that has a sigma."""
     terms: list[DataTerm] = []
-    for record_id, names, corr, sigmas, qbar_with_vtas in per_record:
+    for record_id, names, corr, sigmas, qbar_from in per_record:
         which = frozenset(names)
+        qbar_with_vtas = qbar_from == "vtas"
         for name, sigma in sorted(sigmas.items()):
             channel, _, kind = name.rpartition("_")
-            if kind not in ("bias", "scale") or channel not in channels:
+            if channel == "qc" and qbar_from == "qc" and "qbar" in channels:
+                channel = "qbar"  # the calibrated qc's uncertainty, carried by qbar
+            elif kind not in ("bias", "scale") or channel not in channels:
                 continue
-            scale = float(corr.get(f"{channel}_scale", 1.0))
+            scale = float(corr.get(f"{name.rpartition('_')[0]}_scale", 1.0))
 
             def perturb(m: Maneuver, ch=channel, kd=kind, k=scale, s=sigma, q=qbar_with_vtas,
                         own=which) -> Maneuver:  # fmt: skip

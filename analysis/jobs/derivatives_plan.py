@@ -237,13 +237,20 @@ def _calibration(catalog: Catalog, loaded: list[tuple[list[Maneuver], Any, dict]
                  needed: list[str]) -> list[DataTerm]:  # fmt: skip
     """The corrections' consider terms (``derivatives_calibration``), one set per record."""
     from analysis.jobs.derivatives_calibration import correction_sigmas, data_terms
-    from analysis.jobs.derivatives_setup import _qbar_from_vtas
+    from analysis.jobs.derivatives_setup import _qbar_from_qc, _qbar_from_vtas, _qc_from_joint
 
     per: dict[int, tuple[list[str], dict]] = {}
     for segs, raw, corr in loaded:
         if corr:
             per.setdefault(int(raw.record_id), ([], corr))[0].extend(m.name for m in segs)
-    rows = [(rid, names, corr, correction_sigmas(catalog, corr), _qbar_from_vtas(catalog, rid))
+
+    def qbar_from(rid: int, corr: dict) -> str:  # as derivatives_setup._load corrects qbar
+        if _qbar_from_vtas(catalog, rid):
+            return "vtas"
+        qc = any(k in corr for k in ("qc_bias", "qc_scale"))
+        return "qc" if qc and _qbar_from_qc(catalog, rid) and _qc_from_joint(catalog, corr) else ""
+
+    rows = [(rid, names, corr, correction_sigmas(catalog, corr), qbar_from(rid, corr))
             for rid, (names, corr) in per.items()]  # fmt: skip
     return data_terms(rows, needed)
 
