@@ -24,6 +24,7 @@ largest |z| and the median |z|; the lateral fraction of the joint runs beside th
 alone; the lateral runs again by filter error (``method="fem"``: process noise takes up the
 control-position noise and the small data errors that output error leaves in the estimates),
 beside output error. ``detail`` holds every z. ``--quick``: ftdb-light only, two conditions.
+The derivative runs go to 2 worker processes (the same numbers as one after the other).
 
 Run: ``python benchmarks/estimation_truth.py [--quick]``.
 """
