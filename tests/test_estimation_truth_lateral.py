@@ -87,10 +87,9 @@ def test_dutch_roll_with_aileron_doublet_separates_roll_terms(catalog):
     """Dutch roll alone: Clb/Clp and Cnb/Cnp correlated > 0.95 and the run says so; with an
     aileron doublet at the same condition Clb/Clp no longer warns (Cnb/Cnp may: Cnp is small
     on the light aircraft) and the SEs of Clb and Cnb shrink by more than half. (Not asserted:
-    every z within 2. The joint run's SEs are small enough to show a 0.4 % bias of Clb, Clp,
-    Clda from integrating at the 50 Hz data rate with linearly interpolated inputs; on the
-    same flight sampled at 100 Hz the model's trajectories match the simulator's 30 to 190
-    times better.)"""
+    every z within 2. These flights are simulated at a 0.01 s step: a command step reaches
+    the actuator between two 50 Hz samples, and the integration with interpolated inputs
+    leaves Clp -0.2 %, Clda -0.1 % (<= 1 SE; docs/models.md, "Integration accuracy").)"""
     d = sim_aircraft_definition("ftdb-light", "I")
     d["predicted"] = sim.get_aircraft("ftdb-light").to_definition()["predicted"]
     catalog.add_aircraft(d)
