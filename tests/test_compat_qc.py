@@ -153,3 +153,18 @@ def test_qbar_from_the_corrected_qc_matches_the_simulator():
 def test_qbar_route_label():
     assert label_uses_qc("ps, qc, tt") and label_uses_qc("ps, qc; ISA temperature at h")
     assert not label_uses_qc("vtas, h; ISA temperature at h") and not label_uses_qc("ps, pt")
+
+
+def test_qc_is_left_out_when_the_airspeed_errors_are_held():
+    """qc is calibrated against the reconstructed airspeed: with vtas_scale (vtas_bias) held
+    by the identifiability rule, qc_scale (qc_bias) rests on the held value."""
+    from ingest.compatibility.pitot import held_with_airspeed
+
+    default = ("vtas_bias", "vtas_scale", "qc_bias", "qc_scale")
+    outputs = {"vtas": np.ones(3), "qc": np.ones(3)}
+    held = held_with_airspeed(("vtas_bias", "qc_bias", "qc_scale"), default, outputs)
+    assert set(held) == {"qc_scale"} and "vtas_scale is held" in held["qc_scale"]
+    assert held_with_airspeed(default, default, outputs) == {}
+    # vtas_scale fixed by the request (not in the default set): qc is calibrated against it
+    assert held_with_airspeed(("vtas_bias", "qc_bias", "qc_scale"), default[:1] + default[2:],
+                              outputs) == {}  # fmt: skip

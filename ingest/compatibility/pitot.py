@@ -18,7 +18,7 @@ from ftdb import atmosphere
 
 from .errors import CompatibilityError
 
-__all__ = ["QC_PARAMETERS", "TEMPERATURE_SMOOTHING_S", "air_for_qc"]
+__all__ = ["QC_PARAMETERS", "TEMPERATURE_SMOOTHING_S", "air_for_qc", "held_with_airspeed"]
 
 MIN_SAMPLES = 20
 
@@ -78,3 +78,23 @@ def air_for_qc(
     size = int(np.clip(round(TEMPERATURE_SMOOTHING_S / np.median(np.diff(t))), 1, len(t)))
     sat = uniform_filter1d(sat, size, mode="nearest")
     return {"qc": qc, "ps": ps, "sat": sat}, None
+
+
+def held_with_airspeed(
+    free: tuple[str, ...], default: tuple[str, ...], outputs: Mapping[str, np.ndarray]
+) -> dict[str, str]:
+    """qc parameters still ``free`` whose airspeed counterpart (``vtas_scale`` for
+    ``qc_scale``, ``vtas_bias`` for ``qc_bias``) the identifiability rule held although the
+    ``default`` set had it: qc is calibrated against the reconstructed airspeed, which then
+    rests on the held value (demo jet: qc_scale 0.98 against 1.005), name -> reason."""
+    out: dict[str, str] = {}
+    if "vtas" not in outputs:
+        return out
+    for kind in ("scale", "bias"):
+        q, v = f"qc_{kind}", f"vtas_{kind}"
+        if q in free and v in default and v not in free:
+            out[q] = (
+                f"not identifiable from this maneuver (qc is calibrated against the airspeed, "
+                f"whose {v} is held)"
+            )
+    return out

@@ -16,7 +16,7 @@ from .excitation import unexcited_scale_factors
 from .interpolated import keep_own_samples
 from .kinematics import SegmentData, euler_to_quaternion, simulate, wrap_angle
 from .parameters import ACCEL_CHANNELS, GYRO_CHANNELS, PARAMETERS, global_names, local_names
-from .pitot import QC_PARAMETERS, air_for_qc
+from .pitot import QC_PARAMETERS, air_for_qc, held_with_airspeed
 from .result import ChannelFit, CompatibilityResult, LimitCheck, ParameterEstimate
 from .verdict import judge, limit_of
 
@@ -572,6 +572,17 @@ def _run(
                 priors.hold(name, why, starts[0], reasons)
             global_free = tuple(n for n in global_free if n not in drops)
             local_free = tuple(n for n in local_free if n not in drops)
+            fit, global_free = fit_with(global_free, local_free)
+        tied = held_with_airspeed(global_free, p.global_free, outputs)
+        if tied:  # qc then left out of this check (held, it would fail its residual limit)
+            fixed_notes.append("qc not calibrated on this maneuver: " + "; ".join(tied.values()))
+            segments = [replace(sg, outputs={k: v for k, v in sg.outputs.items() if k != "qc"})
+                        for sg in segments]  # fmt: skip
+            outputs = {k: v for k, v in p.outputs.items() if k != "qc"}
+            fit_outputs = {k: v for k, v in p.fit_outputs.items() if k != "qc"}
+            p = replace(p, outputs=outputs, fit_outputs=fit_outputs)
+            global_free = tuple(n for n in global_free if n not in QC_PARAMETERS)
+            reasons = {k: v for k, v in reasons.items() if k not in QC_PARAMETERS}
             fit, global_free = fit_with(global_free, local_free)
     multi = len(segments) > 1
     se_by_label = dict(zip(fit.names, fit.std_errors, strict=True))
