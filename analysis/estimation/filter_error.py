@@ -482,6 +482,9 @@ def filter_error(
     cov = np.full((prob.n_unk, prob.n_unk), np.nan)
     cov[np.ix_(keep, keep)] = _inverse(m_info[np.ix_(keep, keep)])
     d_noise = np.sqrt(np.diag(cov))
+    ng = prob.ng
+    # the identifiability diagnostics (correlation) are the data's: noise-only covariance
+    corr = cov[:ng, :ng] / np.outer(d_noise[:ng], d_noise[:ng])
     cons = _consider(prob, th, r, keep, cons_sigma, (preps, c, fd_step, gg_given))
     if cons is not None:
         cov[np.ix_(keep, keep)] += cons.added
@@ -491,8 +494,6 @@ def filter_error(
     if dcons is not None:
         cov[np.ix_(keep, keep)] += dcons.added[np.ix_(keep, keep)]
     d = np.sqrt(np.diag(cov))
-    ng = prob.ng
-    corr = cov[:ng, :ng] / np.outer(d[:ng], d[:ng])
     est = prob.params(th)
     gains = prob.gains(th, r)
     if gg_given is None:
