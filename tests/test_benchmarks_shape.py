@@ -14,10 +14,7 @@ import pytest
 BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 KEYS = {"name", "value", "unit", "baseline", "ratio", "target", "met"}
 #: Results files with a known shape fault, and why (requested of their owner).
-KNOWN = {
-    name: "a per-parameter dict passed as ratio= replaces the figure's ratio"
-    for name in ("compat_joint", "compat_joint_quick")
-}
+KNOWN: dict[str, str] = {}  # results files known not to meet the shape: name -> why
 
 
 def _scripts() -> list[Path]:
