@@ -45,6 +45,7 @@ __all__ = [
 GROUP_CHANNELS: dict[str, tuple[str, ...]] = {
     "vanes": ("alpha", "beta"),
     "airspeed": ("vtas",),
+    "pitot": ("qc",),
     "attitude": ("phi", "theta", "psi"),
     "altitude": ("h",),
     "accelerometers": (),

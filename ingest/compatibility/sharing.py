@@ -41,6 +41,7 @@ __all__ = [
 SENSOR_GROUPS: dict[str, tuple[str, ...]] = {
     "vanes": ("alpha_bias", "alpha_scale", "beta_bias", "beta_scale"),
     "airspeed": ("vtas_bias", "vtas_scale"),
+    "pitot": ("qc_bias", "qc_scale"),
     "accelerometers": tuple(f"{c}_{k}" for c in ("ax", "ay", "az") for k in ("bias", "scale")),
     "gyros": tuple(f"{c}_{k}" for c in ("p", "q", "r") for k in ("bias", "scale")),
     "attitude": ("phi_bias", "theta_bias", "psi_bias"),
