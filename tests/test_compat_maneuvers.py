@@ -104,7 +104,9 @@ def test_good_maneuvers_pass_and_identified_errors_match_the_truth(sortie, kind)
     truth = _effective_truth(res, errors, chans)
     judged = {c.name for c in res.checks if c.kind in ("bias", "scale")}
     free = [p for p in res.parameters if p.free and p.name in SENSOR]
-    assert {p.name for p in free} == judged  # the verdict judges exactly the identified ones
+    # the verdict judges exactly the identified ones (and the pitot calibration, which
+    # tests/test_compat_qc.py checks against its truth)
+    assert {p.name for p in free} == judged - {"qc_bias", "qc_scale"}
     assert len(free) >= 8  # six inertial biases and at least two air-data parameters
     for p in free:
         z = abs(p.value - truth[p.name]) / p.std_error
