@@ -98,7 +98,10 @@ def run_filter_error(
     p = setup_maneuver(t, channels, config)
     t, inputs, outputs, sources = p.t, p.inputs, p.outputs, p.sources
     fit_outputs, sample_notes = p.fit_outputs, p.sample_notes
-    global_free, local_free = p.global_free, p.local_free
+    # the filter models no qc output: the pitot calibration is output error's (and the joint
+    # fit's calm maneuvers')
+    global_free = tuple(n for n in p.global_free if not n.startswith("qc_"))
+    local_free = p.local_free
     sensor = {n_: PARAMETERS[n_].nominal for n_ in global_names()}
     sensor.update({k: float(v) for k, v in config.values.items() if k in sensor})
     accel = np.column_stack([inputs[c] for c in ACCEL_CHANNELS])

@@ -54,7 +54,7 @@ class _State:
 
 def _start(b: Block, x: np.ndarray, config: CompatibilityConfig) -> _State:
     seg = b.prob.segments[0]
-    order = tuple(b.prob.outputs)
+    order = tuple(o for o in b.prob.outputs if o != "qc")  # the filter models no qc output
     mask = np.column_stack([np.isfinite(np.asarray(seg.outputs[o], float)) for o in order])
     mask = mask.astype(float)
     dt = float(np.median(np.diff(seg.t)))
