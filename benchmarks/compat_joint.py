@@ -377,6 +377,29 @@ def _catalog_run(
     return est, shares, len(run.maneuvers), cpu
 
 
+def fly_compat_sortie(name: str, quick: bool = False):
+    """The compatibility sortie of ``name`` flown once (seed 0, COMPAT_ERRORS on the demo
+    sensors): (plan, result, the sensor model, injected errors, wind truth, the builtin
+    profile's compatibility config and sharing rules)."""
+    import dataclasses
+
+    from ftdb.sim import fly_sortie, get_aircraft
+    from ftdb.sim.sensors import demo_sensors
+    from ingest.compatibility.sharing import parse_sharing
+    from ingest.compatibility.step import config_from_profile
+    from ingest.profiles import builtin_profiles, load_profile
+
+    plan = compat_plan(name, quick)
+    base = demo_sensors(name)
+    sensors = dataclasses.replace(base, errors={**base.errors, **COMPAT_ERRORS})
+    res = fly_sortie(get_aircraft(name), plan, seed=0, sensors=sensors)
+    truth: dict[str, float] = {"wind_n": plan.wind[0], "wind_e": plan.wind[1]}
+    prof = load_profile(builtin_profiles()[name])
+    sharing = parse_sharing(dict(prof.compatibility).get("sharing"))
+    errors = res.truth["sensors"]["errors"]
+    return plan, res, sensors, errors, truth, config_from_profile(prof), sharing
+
+
 def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int, quick: bool = False) -> list[dict]:
     """The compatibility sortie per aircraft, flown once (calm air: the trajectory does not
     depend on the seed) with COMPAT_ERRORS on the demo sensors. Product path (seed 0):
@@ -384,27 +407,13 @@ def compat_sortie_figures(aircraft: tuple[str, ...], seeds: int, quick: bool = F
     cut at the true maneuver times: SE joint / best single, like with like. Monte Carlo:
     the sensors' noise redrawn ``seeds`` times (as ``fly_sortie(seed=s)`` draws it), the
     joint fit per seed; scatter / mean SE per parameter (target 0.7-1.5)."""
-    import dataclasses
     import tempfile
 
-    from ftdb.sim import fly_sortie, get_aircraft
-    from ftdb.sim.sensors import demo_sensors
     from ftdb.sim.simulate import rng_streams
-    from ingest.compatibility.sharing import parse_sharing
-    from ingest.compatibility.step import config_from_profile
-    from ingest.profiles import builtin_profiles, load_profile
 
     figs = []
     for name in aircraft:
-        plan = compat_plan(name, quick)
-        base = demo_sensors(name)
-        sensors = dataclasses.replace(base, errors={**base.errors, **COMPAT_ERRORS})
-        res = fly_sortie(get_aircraft(name), plan, seed=0, sensors=sensors)
-        errors = res.truth["sensors"]["errors"]
-        truth = {"wind_n": plan.wind[0], "wind_e": plan.wind[1]}
-        prof = load_profile(builtin_profiles()[name])
-        config = config_from_profile(prof)
-        sharing = parse_sharing(dict(prof.compatibility).get("sharing"))
+        plan, res, sensors, errors, truth, config, sharing = fly_compat_sortie(name, quick)
         pre = f"compat sortie {plan.name} ({name})"
         with tempfile.TemporaryDirectory(prefix="ftdb-compat-sortie-") as tmp:
             est, cat_shares, n_cat, cpu = _catalog_run(Path(tmp), plan, name, res)

@@ -52,7 +52,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._common import figure, run_group  # noqa: E402
 from benchmarks.compat_joint import (  # noqa: E402
-    COMPAT_ERRORS,
     _best_single,
     _catalog_run,
     _cut,
@@ -60,7 +59,7 @@ from benchmarks.compat_joint import (  # noqa: E402
     _ratios,
     _round,
     _sortie_truth,
-    compat_plan,
+    fly_compat_sortie,
 )
 from ingest.compatibility.joint import JointManeuver, fit_joint  # noqa: E402
 from ingest.compatibility.sharing import ManeuverKey  # noqa: E402
@@ -119,24 +118,11 @@ def design_figures(pre: str, items: list, again: list, config, sharing) -> list[
 def sortie_figures(aircraft: tuple[str, ...], seeds: int, quick: bool = False) -> list[dict]:
     """Per aircraft: the catalog fit by filter error (seed 0), then both methods over the
     noise seeds on the cut record."""
-    from ftdb.sim import fly_sortie, get_aircraft
-    from ftdb.sim.sensors import demo_sensors
     from ftdb.sim.simulate import rng_streams
-    from ingest.compatibility.sharing import parse_sharing
-    from ingest.compatibility.step import config_from_profile
-    from ingest.profiles import builtin_profiles, load_profile
 
     figs = []
     for name in aircraft:
-        plan = compat_plan(name, quick)
-        base = demo_sensors(name)
-        sensors = dataclasses.replace(base, errors={**base.errors, **COMPAT_ERRORS})
-        res = fly_sortie(get_aircraft(name), plan, seed=0, sensors=sensors)
-        errors = res.truth["sensors"]["errors"]
-        truth: dict[str, float] = {"wind_n": plan.wind[0], "wind_e": plan.wind[1]}
-        prof = load_profile(builtin_profiles()[name])
-        config = config_from_profile(prof)
-        sharing = parse_sharing(dict(prof.compatibility).get("sharing"))
+        plan, res, sensors, errors, truth, config, sharing = fly_compat_sortie(name, quick)
         pre = f"compat sortie {plan.name} ({name})"
         with tempfile.TemporaryDirectory(prefix="ftdb-compat-sortie-") as tmp:
             est, _, n_cat, cpu = _catalog_run(
