@@ -136,6 +136,9 @@ def test_a_large_airspeed_error_is_within_the_consider_standard_errors(
     large_airspeed, kind
 ) -> None:
     config, errors, maneuvers = large_airspeed
+    # the airspeed channel alone: a qc output would identify the airspeed errors here (the
+    # pitot calibration: tests/test_compat_qc.py)
+    config = dataclasses.replace(config, qc_calibration=False)
     t, chans = maneuvers[kind]
     res = reconstruct(t, chans, config=config)
     assert res.converged

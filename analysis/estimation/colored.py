@@ -57,7 +57,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import lfilter, lfiltic
 
 MIN_LAG = 5  # smallest lag window of the correction
 BAND = 1.96  # 95 % white-noise band of a normalised autocorrelation: +-BAND/sqrt(N)
@@ -207,6 +206,8 @@ def var_autocovariance(coef: np.ndarray, rvv0: np.ndarray, n_lags: int) -> np.nd
     n_lags = max(min(n_lags, need), p + 1)
     if ny == 1:
         den = np.concatenate([[1.0], -coef[:, 0, 0]])
+        from scipy.signal import lfilter, lfiltic  # here: scipy.signal costs 1.5 s at import
+
         zi = lfiltic([1.0], den, rvv0[p:0:-1, 0, 0])
         tail = lfilter([1.0], den, np.zeros(n_lags - p - 1), zi=zi)[0]
         return np.concatenate([rvv0[: p + 1, 0, 0], tail])[:, None, None]

@@ -417,6 +417,8 @@ def _channel_fits(
 ) -> tuple[ChannelFit, ...]:
     fits = []
     for name, z in seg.outputs.items():
+        if name not in residuals:  # an output the filter stage does not model (qc)
+            continue
         mask = masks[name]
         d = residuals[name][mask]
         zz = np.asarray(z, float)[mask]
