@@ -323,7 +323,8 @@ def _checks(s: Any, flight_ids: Sequence[int]) -> dict[str, Any]:
     ).tuples()
     shown = base.where(
         or_(CheckResult.verdict != "pass", CheckResult.name == "compatibility")
-    ).order_by(CheckResult.record_id, CheckResult.maneuver_id, CheckResult.id)
+    ).order_by(CheckResult.record_id, CheckResult.maneuver_id.is_(None),  # nulls last on
+               CheckResult.maneuver_id, CheckResult.id)  # every backend  # fmt: skip
     items = [
         {
             "id": c.id,
