@@ -60,6 +60,31 @@ class DataConsider:
         }  # fmt: skip
 
 
+def usable(terms: Sequence[DataTerm]) -> list[DataTerm]:
+    """The terms with a positive finite sigma."""
+    return [t for t in terms if np.isfinite(t.sigma) and t.sigma > 0]
+
+
+def moved_maneuvers(
+    terms: Sequence[DataTerm], preps: Sequence[Prepared],
+    prepare_fn: Callable[[Maneuver, Prepared], Prepared],
+) -> list[tuple[int, int, Prepared]]:  # fmt: skip
+    """(term, maneuver, the prepared moved data) for every maneuver a term touches."""
+    out = []
+    for k, term in enumerate(terms):
+        for i, p in enumerate(preps):
+            a = term.perturb(p.maneuver)
+            if a is not p.maneuver:
+                out.append((k, i, prepare_fn(a, p)))
+    return out
+
+
+def from_shifts(terms: Sequence[DataTerm], shifts: np.ndarray) -> DataConsider:
+    """The ``DataConsider`` of ``terms`` with their shifts (n_unknowns, n_terms)."""
+    return DataConsider(tuple(t.name for t in terms), {t.name: float(t.sigma) for t in terms},
+                        shifts, shifts @ shifts.T)  # fmt: skip
+
+
 def data_consider(
     prob: _Problem,
     th: np.ndarray,
@@ -78,18 +103,13 @@ def data_consider(
     from analysis.estimation.oe_problem import _Problem
 
     n = prob.n
-    terms = [t for t in terms if np.isfinite(t.sigma) and t.sigma > 0]
+    terms = usable(terms)
     if not terms:
-        return DataConsider((), {}, np.zeros((n, 0)), np.zeros((n, n)))
+        return from_shifts((), np.zeros((n, 0)))
     base = prob.residuals(th)
     lay = prob.layout
     # every moved maneuver of every term in one batch (one integration, as the iterations')
-    moved: list[tuple[int, int, Prepared]] = []  # (term, maneuver, prepared moved data)
-    for k, term in enumerate(terms):
-        for i, p in enumerate(prob.preps):
-            a = term.perturb(p.maneuver)
-            if a is not p.maneuver:
-                moved.append((k, i, prepare_fn(a, p)))
+    moved = moved_maneuvers(terms, prob.preps, prepare_fn)
     shifts = np.zeros((n, len(terms)))
     if moved:
         preps = [q for _, _, q in moved]
@@ -111,6 +131,4 @@ def data_consider(
         for k, dv in dv_of.items():
             _, g = prob.normal_equations(sens, dv, cols, w)
             shifts[:, k] = np.linalg.solve(m, g)
-    names = tuple(t.name for t in terms)
-    return DataConsider(names, {t.name: float(t.sigma) for t in terms}, shifts,
-                        shifts @ shifts.T)  # fmt: skip
+    return from_shifts(terms, shifts)

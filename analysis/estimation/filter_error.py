@@ -42,7 +42,13 @@ import numpy as np
 
 from analysis.estimation.consider import check_consider, from_information
 from analysis.estimation.data import AircraftConstants, Maneuver
-from analysis.estimation.data_consider import DataConsider, DataTerm
+from analysis.estimation.data_consider import (
+    DataConsider,
+    DataTerm,
+    from_shifts,
+    moved_maneuvers,
+    usable,
+)
 from analysis.estimation.errors import EstimationError
 from analysis.estimation.fit_quality import FitQuality, fit_quality
 from analysis.estimation.kalman import Filter, Gain
@@ -547,15 +553,10 @@ def _data_shifts(prob: _Problem, th: np.ndarray, r: np.ndarray, keep: np.ndarray
                  prepare_fn: Callable[[Maneuver], Prepared]) -> DataConsider | None:  # fmt: skip
     """The data corrections' shifts of the unknowns ``keep`` for +1 sigma: M^-1 sum s' B^-1
     dv, dv the innovations' change with the data moved (every moved maneuver in one pass)."""
-    terms = [t for t in terms if np.isfinite(t.sigma) and t.sigma > 0]
+    terms = usable(terms)
     if not terms:
         return None
-    moved = []  # (term, maneuver, prepared moved data)
-    for k, term in enumerate(terms):
-        for i, p in enumerate(prob.preps):
-            a = term.perturb(p.maneuver)
-            if a is not p.maneuver:
-                moved.append((k, i, prepare_fn(a)))
+    moved = moved_maneuvers(terms, prob.preps, lambda a, _p: prepare_fn(a))
     n = prob.n_unk
     shifts = np.zeros((n, len(terms)))
     if moved:
@@ -570,9 +571,7 @@ def _data_shifts(prob: _Problem, th: np.ndarray, r: np.ndarray, keep: np.ndarray
             g[:, k] += np.einsum("kzp,kz->p", sw, v - ev["v"][i])
         idx = np.flatnonzero(keep)
         shifts[idx] = np.linalg.solve(m_info[np.ix_(idx, idx)], g[idx])
-    names = tuple(t.name for t in terms)
-    return DataConsider(names, {t.name: float(t.sigma) for t in terms}, shifts,
-                        shifts @ shifts.T)  # fmt: skip
+    return from_shifts(terms, shifts)
 
 
 def _consider(prob: _Problem, th: np.ndarray, r: np.ndarray, keep: np.ndarray,
